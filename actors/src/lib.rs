@@ -1,0 +1,3 @@
+//! llpm-actors: the actor loop that steps vectorised environments with the current policy.
+//! It samples actions, computes the proxy reward locally and writes `RolloutBatch`es.
+//! Never computes a gradient; the learner does.

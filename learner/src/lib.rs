@@ -1,0 +1,3 @@
+//! llpm-learner: PPO on faer (GAE, clipped objective), batch assembly and weight publishing.
+//! It also hosts the GAIfO discriminator update and writes checkpoints.
+//! Never steps an environment; actors do.

@@ -1,0 +1,92 @@
+//! NPZ expert files: a zip of `observations.npy` (f32 `[N, obs_dim]`) and
+//! `traj_lengths.npy` (i64 `[K]`), as `numpy.savez` writes them.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::Path;
+
+use super::npy::{self, NpyArray};
+use crate::atomic::write_atomic;
+use crate::DatasetError;
+
+/// Reads the two arrays of an NPZ expert file.
+pub(crate) fn read(path: &Path) -> Result<(NpyArray, NpyArray), DatasetError> {
+    let file = File::open(path).map_err(|source| DatasetError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let zip_err = |e: zip::result::ZipError| DatasetError::Zip {
+        path: path.into(),
+        reason: e.to_string(),
+    };
+    let mut archive = zip::ZipArchive::new(file).map_err(zip_err)?;
+    let mut load = |name: &str| -> Result<NpyArray, DatasetError> {
+        let mut entry = match archive.by_name(&format!("{name}.npy")) {
+            Ok(e) => e,
+            Err(zip::result::ZipError::FileNotFound) => {
+                return Err(DatasetError::MissingArray {
+                    path: path.into(),
+                    name: name.into(),
+                })
+            }
+            Err(e) => return Err(zip_err(e)),
+        };
+        let mut bytes = Vec::with_capacity(entry.size() as usize);
+        entry
+            .read_to_end(&mut bytes)
+            .map_err(|e| DatasetError::BadArray {
+                path: path.into(),
+                name: name.into(),
+                reason: format!("cannot be read: {e}"),
+            })?;
+        npy::decode(&bytes).map_err(|reason| DatasetError::BadArray {
+            path: path.into(),
+            name: name.into(),
+            reason,
+        })
+    };
+    let obs = load("observations")?;
+    let lengths = load("traj_lengths")?;
+    Ok((obs, lengths))
+}
+
+/// Writes an NPZ expert file atomically (stored, uncompressed, as `numpy.savez` does).
+pub(crate) fn write(
+    path: &Path,
+    observations: &[f32],
+    obs_dim: usize,
+    traj_lengths: &[usize],
+) -> Result<(), DatasetError> {
+    let obs_bytes: Vec<u8> = observations.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let len_bytes: Vec<u8> = traj_lengths
+        .iter()
+        .flat_map(|&v| (v as i64).to_le_bytes())
+        .collect();
+    let rows = observations.len() / obs_dim.max(1);
+    let arrays = [
+        (
+            "observations.npy",
+            npy::encode("<f4", &[rows, obs_dim], &obs_bytes),
+        ),
+        (
+            "traj_lengths.npy",
+            npy::encode("<i8", &[traj_lengths.len()], &len_bytes),
+        ),
+    ];
+    write_atomic(path, |file| {
+        let mut zip = zip::ZipWriter::new(file);
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored)
+            .large_file(arrays[0].1.len() > u32::MAX as usize / 2);
+        for (name, bytes) in &arrays {
+            zip.start_file(*name, options).map_err(std::io::Error::other)?;
+            zip.write_all(bytes)?;
+        }
+        zip.finish().map_err(std::io::Error::other)?;
+        Ok(())
+    })
+    .map_err(|source| DatasetError::Io {
+        path: path.into(),
+        source,
+    })
+}

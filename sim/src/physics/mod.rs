@@ -1,0 +1,1 @@
+//! A generalized-coordinate engine for planar kinematic trees, following MuJoCo's formulation.

@@ -1,0 +1,28 @@
+//! The subcommands of `llpm`, a file each.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// Learn stabilization controllers from expert state-only observations (LSO-LLPM).
+///
+/// llpm fits a Lyapunov-like proxy model to expert state sequences, turns it into a
+/// reward, and trains a policy with PPO.
+#[derive(Debug, Parser)]
+#[command(name = "llpm", version, about, long_about = None)]
+pub struct Cli {
+    /// More log output (-v debug, -vv trace); `RUST_LOG` overrides it.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// What to do; without one, llpm prints this help.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// A subcommand.
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// Runs one subcommand.
+pub fn run(command: Command) -> Result<()> {
+    match command {}
+}

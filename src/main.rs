@@ -1,0 +1,44 @@
+//! llpm: learn stabilization controllers from expert state-only observations.
+//! The command-line front end: parses arguments, then calls one library function per
+//! subcommand and prints errors with their full context.
+
+mod cli;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{CommandFactory, Parser};
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    init_logging(args.verbose);
+    let Some(command) = args.command else {
+        // Until the end-to-end pipeline lands, a bare `llpm` explains itself.
+        let _ = cli::Cli::command().print_help();
+        println!();
+        return ExitCode::SUCCESS;
+    };
+    match cli::run(command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Logs to stderr; `RUST_LOG` overrides the level that `-v` picks.
+fn init_logging(verbose: u8) {
+    let default = match verbose {
+        0 => "info",
+        1 => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+}

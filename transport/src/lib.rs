@@ -1,0 +1,3 @@
+//! llpm-transport: the wire types and the channels between llpm's processes.
+//! iceoryx2 services carry rollouts and weights on one host, Zenoh across hosts, MCAP records both.
+//! A leaf: knows nothing of environments, networks or rewards.
