@@ -1,3 +1,10 @@
 //! llpm-transport: the wire types and the channels between llpm's processes.
 //! iceoryx2 services carry rollouts and weights on one host, Zenoh across hosts, MCAP records both.
 //! A leaf: knows nothing of environments, networks or rewards.
+#![warn(missing_docs)]
+
+mod error;
+pub mod rollout;
+
+pub use error::WireError;
+pub use rollout::{RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout};

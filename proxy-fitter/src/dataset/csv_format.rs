@@ -23,7 +23,13 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
     let mut lines = reader.lines().enumerate();
     let header = loop {
         match lines.next() {
-            None => return Err(csv_err(1, 0, "file is empty (expected a header `traj,...`)".into())),
+            None => {
+                return Err(csv_err(
+                    1,
+                    0,
+                    "file is empty (expected a header `traj,...`)".into(),
+                ))
+            }
             Some((_, line)) => {
                 let line = line.map_err(io)?;
                 if !line.trim().is_empty() {
@@ -59,11 +65,19 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
             return Err(csv_err(
                 number,
                 0,
-                format!("{} cells, expected {} (traj + {obs_dim} observations)", cells.len(), obs_dim + 1),
+                format!(
+                    "{} cells, expected {} (traj + {obs_dim} observations)",
+                    cells.len(),
+                    obs_dim + 1
+                ),
             ));
         }
         let traj: i64 = cells[0].parse().map_err(|_| {
-            csv_err(number, 1, format!("`{}` is not an integer trajectory index", cells[0]))
+            csv_err(
+                number,
+                1,
+                format!("`{}` is not an integer trajectory index", cells[0]),
+            )
         })?;
         if current != Some(traj) {
             if !seen.insert(traj) {
@@ -78,9 +92,9 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
         }
         *lengths.last_mut().expect("pushed above") += 1;
         for (col, cell) in cells[1..].iter().enumerate() {
-            let value: f32 = cell.parse().map_err(|_| {
-                csv_err(number, col + 2, format!("`{cell}` is not a number"))
-            })?;
+            let value: f32 = cell
+                .parse()
+                .map_err(|_| csv_err(number, col + 2, format!("`{cell}` is not a number")))?;
             observations.push(value);
         }
     }

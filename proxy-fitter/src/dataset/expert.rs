@@ -69,7 +69,7 @@ impl ExpertDataset {
         if obs_dim == 0 {
             return Err(invalid("`observations` has 0 columns".into()));
         }
-        if observations.len() % obs_dim != 0 {
+        if !observations.len().is_multiple_of(obs_dim) {
             return Err(invalid(format!(
                 "{} values do not form rows of {obs_dim}",
                 observations.len()
@@ -167,7 +167,10 @@ impl ExpertDataset {
         let mut traj_lengths = Vec::with_capacity(lengths.data.len());
         for (i, &l) in lengths.data.iter().enumerate() {
             if l < 0.0 {
-                return Err(bad("traj_lengths", format!("entry {i} is {l}, expected ≥ 0")));
+                return Err(bad(
+                    "traj_lengths",
+                    format!("entry {i} is {l}, expected ≥ 0"),
+                ));
             }
             traj_lengths.push(l as usize);
         }
@@ -351,7 +354,8 @@ mod tests {
         let data = sample();
         for (name, format) in [("d.npz", DatasetFormat::Npz), ("d.csv", DatasetFormat::Csv)] {
             let path = dir.path().join(name);
-            data.write(&path, format, &["a".into(), "b".into()]).unwrap();
+            data.write(&path, format, &["a".into(), "b".into()])
+                .unwrap();
             assert_eq!(ExpertDataset::read(&path).unwrap(), data, "{name}");
         }
         // A directory with observations.npz reads too.
@@ -378,9 +382,18 @@ mod tests {
             ("", "line 1, column 0: file is empty"),
             ("traj,a,b\n", "no data rows"),
             ("t,a\n0,1\n", "line 1, column 1: first column is `t`"),
-            ("traj,a,b\n0,1,2\n0,1\n", "line 3, column 0: 2 cells, expected 3"),
-            ("traj,a,b\n0,1,2\n0,1,x\n", "line 3, column 3: `x` is not a number"),
-            ("traj,a\n0,1\n1,2\n0,3\n", "line 4, column 1: trajectory 0 appears again"),
+            (
+                "traj,a,b\n0,1,2\n0,1\n",
+                "line 3, column 0: 2 cells, expected 3",
+            ),
+            (
+                "traj,a,b\n0,1,2\n0,1,x\n",
+                "line 3, column 3: `x` is not a number",
+            ),
+            (
+                "traj,a\n0,1\n1,2\n0,3\n",
+                "line 4, column 1: trajectory 0 appears again",
+            ),
         ];
         for (text, expected) in cases {
             std::fs::write(&path, text).unwrap();

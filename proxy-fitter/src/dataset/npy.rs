@@ -126,7 +126,10 @@ fn parse_shape(header: &str) -> Result<Vec<usize>, String> {
         .split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<usize>().map_err(|_| format!("bad shape entry `{s}`")))
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|_| format!("bad shape entry `{s}`"))
+        })
         .collect()
 }
 
@@ -167,7 +170,11 @@ mod tests {
         let values = [1.5f32, -2.0, 3.25, 0.0, 7.0, -0.5];
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let npy = encode("<f4", &[3, 2], &bytes);
-        assert_eq!((npy.len() - bytes.len()) % 64, 0, "header must be 64-aligned");
+        assert_eq!(
+            (npy.len() - bytes.len()) % 64,
+            0,
+            "header must be 64-aligned"
+        );
         let arr = decode(&npy).unwrap();
         assert_eq!(arr.dtype, Dtype::F32);
         assert_eq!(arr.shape, vec![3, 2]);

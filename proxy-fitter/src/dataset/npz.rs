@@ -79,7 +79,8 @@ pub(crate) fn write(
             .compression_method(zip::CompressionMethod::Stored)
             .large_file(arrays[0].1.len() > u32::MAX as usize / 2);
         for (name, bytes) in &arrays {
-            zip.start_file(*name, options).map_err(std::io::Error::other)?;
+            zip.start_file(*name, options)
+                .map_err(std::io::Error::other)?;
             zip.write_all(bytes)?;
         }
         zip.finish().map_err(std::io::Error::other)?;

@@ -1,0 +1,72 @@
+//! Error types of llpm-transport.
+
+/// A message on the wire is malformed: it is counted, logged with this reason and dropped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    /// The magic number is not the one of this message kind.
+    #[error("{message}: bad magic {got:#010x}, expected {expected:#010x}")]
+    Magic {
+        /// Message kind.
+        message: &'static str,
+        /// Magic found.
+        got: u32,
+        /// Magic expected.
+        expected: u32,
+    },
+    /// The format version is not the one this build speaks.
+    #[error("{message}: format version {got}, expected {expected}")]
+    Version {
+        /// Message kind.
+        message: &'static str,
+        /// Version found.
+        got: u32,
+        /// Version expected.
+        expected: u32,
+    },
+    /// The message belongs to another run.
+    #[error("{message}: run id {got:#x}, expected {expected:#x}")]
+    RunId {
+        /// Message kind.
+        message: &'static str,
+        /// Run id found.
+        got: u64,
+        /// Run id expected.
+        expected: u64,
+    },
+    /// The header's sizes disagree with the payload or with the expected dimensions.
+    #[error("{message}: {field} is {got}, expected {expected}")]
+    Size {
+        /// Message kind.
+        message: &'static str,
+        /// The header field or derived size at fault.
+        field: &'static str,
+        /// Value found.
+        got: usize,
+        /// Value expected.
+        expected: usize,
+    },
+    /// A value that must be finite is NaN or infinite.
+    #[error("{message}: `{array}` entry {index} is {value} (expected a finite value)")]
+    NotFinite {
+        /// Message kind.
+        message: &'static str,
+        /// The array holding it.
+        array: &'static str,
+        /// Flat index within the array.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// A flag array holds a value other than 0 or 1.
+    #[error("{message}: `{array}` entry {index} is {value} (expected 0 or 1)")]
+    Flag {
+        /// Message kind.
+        message: &'static str,
+        /// The array holding it.
+        array: &'static str,
+        /// Flat index within the array.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+}
