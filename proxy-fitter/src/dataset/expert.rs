@@ -338,7 +338,8 @@ mod tests {
     #[test]
     fn transitions_never_span_two_trajectories() {
         let data = sample();
-        assert_eq!(data.num_transitions(), 3 + 0 + 1);
+        // 3 + 0 + 1 transitions in trajectories of 4, 1 and 2 states.
+        assert_eq!(data.num_transitions(), 4);
         let (s, s_next) = data.transitions();
         let obs = data.observations();
         // Trajectory 0: rows 0..4, trajectory 1: row 4, trajectory 2: rows 5..7.
