@@ -1,3 +1,8 @@
 //! llpm-learner: PPO on faer (GAE, clipped objective), batch assembly and weight publishing.
 //! It also hosts the GAIfO discriminator update and writes checkpoints.
 //! Never steps an environment; actors do.
+#![warn(missing_docs)]
+
+pub mod gae;
+
+pub use gae::{gae_into, GaeInput};
