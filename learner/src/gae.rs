@@ -41,7 +41,7 @@ pub fn gae_into(
     let e = input.envs;
     let n = input.reward.len();
     assert!(
-        e > 0 && n % e == 0,
+        e > 0 && n.is_multiple_of(e),
         "reward length {n} is not T·E with E={e}"
     );
     assert_eq!(input.value.len(), n + e, "value must be [T+1][E]");
