@@ -1,0 +1,331 @@
+//! [`Car`]: kinematic bicycle (PythonRobotics) tracking a cubic-spline path.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use super::config::{CarConfig, CarParams, MAX_DELAY_STEPS};
+use super::spline::{wrap_angle, Projection, SampledPath};
+use crate::env::{check_state, Env};
+use crate::error::{ActionError, ConfigError, StateError};
+use crate::rng::{env_rng, standard_normal};
+use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+
+/// Car path tracking with the kinematic bicycle model of PythonRobotics' path-tracking
+/// examples.
+///
+/// - State: rear-axle position `(x, y)` (m), heading `yaw` (rad), speed `v` (m/s). Per
+///   sub-step of `Δt / substeps` (PythonRobotics' `State.update`, explicit Euler):
+///   `x += v cos(yaw) dt; y += v sin(yaw) dt; yaw += v / L tan(δ) dt; v += a dt`, then
+///   `v` is kept in `[0, v_max]`.
+/// - Action `(a, δ)` normalised to `[−1, 1]` (values outside are **clipped**), scaled by
+///   `max_accel_mps2` and `max_steer_rad`; then the configured bias is added, the actuation
+///   delay applied, and the physical limits clip again.
+/// - Observation `(V_t − v, θ_e, d_e, v)`: `θ_e = wrap(path_yaw − yaw)`, `d_e` the signed
+///   lateral distance of the rear axle to the path (positive left of it), both at the
+///   rear axle's projection onto the path; plus optional Gaussian sensor noise.
+/// - Goal `s* = (0, 0, 0, V_t)`.
+/// - Reward `exp(−cost) ∈ (0, 1]` with
+///   `cost = (d_e/d_ref)² + (θ_e/θ_ref)² + ((V_t − v)/V_t)² + w (a² + δ²)`
+///   (noise-free errors, clipped normalised action). Non-negative per step, so
+///   leaving the track early only forfeits reward.
+/// - Termination (= **failure**): `|d_e| > track_half_width_m`. Truncation: the rear axle
+///   reaches the end of the path, or `max_episode_steps = ⌈1.5 L_path / (V_t Δt)⌉ + 20`.
+/// - Reset: at the path start with lateral offset `U(±reset_lateral_m)`, heading error
+///   `U(±reset_heading_rad)`, speed `U(0, V_t)`.
+/// - Full state: `x, y, yaw, v, step, path_index` then the delayed actions `(a, δ)` oldest
+///   first (`2 × delay_steps` entries).
+#[derive(Debug, Clone)]
+pub struct Car {
+    spec: EnvSpec,
+    params: CarParams,
+    config: CarConfig,
+    path: SampledPath,
+    window: usize,
+    pose: [f64; 4],
+    steps: usize,
+    hint: usize,
+    proj: Projection,
+    delay: [[f64; 2]; MAX_DELAY_STEPS],
+    rng: ChaCha8Rng,
+}
+
+impl Car {
+    /// Builds the env a [`CarConfig`] describes.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for an invalid config.
+    pub fn from_config(config: &CarConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let params = CarParams::from_config(config);
+        let path = SampledPath::new(&config.path.spline()?, params.path_ds_m);
+        let max_episode_steps =
+            (1.5 * path.length() / (params.target_speed_mps * params.dt_s)).ceil() as usize + 20;
+        let window = ((params.max_speed_mps * params.dt_s + params.wheelbase_m) * 1.5
+            / params.path_ds_m)
+            .ceil() as usize
+            + 5;
+        let mut state_names = names(&["x", "y", "yaw", "v", "step", "path_index"]);
+        for k in 0..config.delay_steps {
+            state_names.push(format!("delayed_accel_{k}"));
+            state_names.push(format!("delayed_steer_{k}"));
+        }
+        let spec = EnvSpec {
+            name: "car".into(),
+            obs_names: names(&["speed_error", "heading_error", "lateral_error", "speed"]),
+            state_names,
+            action_names: names(&["accel", "steer"]),
+            action_space: ActionSpace::Continuous {
+                low: vec![-1.0; 2],
+                high: vec![1.0; 2],
+            },
+            dt_s: params.dt_s,
+            max_episode_steps,
+            goal_obs: vec![0.0, 0.0, 0.0, params.target_speed_mps as f32],
+            termination: TerminationMeaning::Failure,
+        };
+        let (x0, y0, yaw0) = path.pose(0);
+        let mut car = Self {
+            spec,
+            params,
+            config: config.clone(),
+            path,
+            window,
+            pose: [x0, y0, yaw0, 0.0],
+            steps: 0,
+            hint: 0,
+            proj: Projection {
+                index: 0,
+                s: 0.0,
+                lateral: 0.0,
+                yaw: yaw0,
+                curvature: 0.0,
+            },
+            delay: [[0.0; 2]; MAX_DELAY_STEPS],
+            rng: env_rng(0),
+        };
+        car.update_projection();
+        Ok(car)
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &CarParams {
+        &self.params
+    }
+
+    /// The config the env was built from.
+    pub fn config(&self) -> &CarConfig {
+        &self.config
+    }
+
+    /// The sampled target path.
+    pub fn path(&self) -> &SampledPath {
+        &self.path
+    }
+
+    /// Steps taken in the current episode.
+    pub fn steps_taken(&self) -> usize {
+        self.steps
+    }
+
+    /// Rear-axle pose and speed `[x, y, yaw, v]`.
+    pub fn pose(&self) -> [f64; 4] {
+        self.pose
+    }
+
+    /// Noise-free tracking errors at the rear axle: `(θ_e, d_e)`.
+    pub fn errors(&self) -> (f64, f64) {
+        (wrap_angle(self.proj.yaw - self.pose[2]), self.proj.lateral)
+    }
+
+    /// Projection of the **front** axle onto the path (what a Stanley controller uses).
+    pub fn front_axle_projection(&self) -> Projection {
+        self.front_axle_projection_of(&self.pose)
+    }
+
+    /// Projection of the front axle of a car at rear-axle pose `pose = [x, y, yaw, v]`, searched
+    /// near the current path progress.
+    pub fn front_axle_projection_of(&self, pose: &[f64; 4]) -> Projection {
+        let [x, y, yaw, _] = *pose;
+        let l = self.params.wheelbase_m;
+        let rear = self.path.project(x, y, self.hint, self.window);
+        let ahead = (l / self.params.path_ds_m).round() as usize;
+        self.path.project(
+            x + l * yaw.cos(),
+            y + l * yaw.sin(),
+            rear.index + ahead,
+            self.window,
+        )
+    }
+
+    /// The pose `[x, y, yaw, v]` once the actions already queued by the actuation delay have
+    /// been applied (the current pose without delay): what a delay-compensating controller
+    /// steers from. Allocation free.
+    pub fn pose_after_delay(&self) -> [f64; 4] {
+        let mut pose = self.pose;
+        for applied in &self.delay[..self.config.delay_steps] {
+            self.integrate(&mut pose, *applied);
+        }
+        pose
+    }
+
+    /// One control period of the bicycle model from `pose` with actuator commands
+    /// `[a, δ]` (physical units, before the limits).
+    fn integrate(&self, pose: &mut [f64; 4], applied: [f64; 2]) {
+        let p = &self.params;
+        let accel = applied[0].clamp(-p.max_accel_mps2, p.max_accel_mps2);
+        let steer = applied[1].clamp(-p.max_steer_rad, p.max_steer_rad);
+        let h = p.dt_s / p.substeps as f64;
+        let [mut x, mut y, mut yaw, mut v] = *pose;
+        for _ in 0..p.substeps {
+            x += v * yaw.cos() * h;
+            y += v * yaw.sin() * h;
+            yaw += v / p.wheelbase_m * steer.tan() * h;
+            yaw = wrap_angle(yaw);
+            v = (v + accel * h).clamp(0.0, p.max_speed_mps);
+        }
+        *pose = [x, y, yaw, v];
+    }
+
+    fn update_projection(&mut self) {
+        self.proj = self
+            .path
+            .project(self.pose[0], self.pose[1], self.hint, self.window);
+        self.hint = self.proj.index;
+    }
+
+    fn write_obs(&mut self, obs_out: &mut [f32], noisy: bool) {
+        let o: &mut [f32; 4] = obs_out.try_into().expect("Car obs_out must have 4 entries");
+        let (theta_e, d_e) = self.errors();
+        let v = self.pose[3];
+        let mut clean = [self.params.target_speed_mps - v, theta_e, d_e, v];
+        if noisy {
+            for (c, &std) in clean.iter_mut().zip(&self.config.obs_noise_std) {
+                if std > 0.0 {
+                    *c += std * standard_normal(&mut self.rng);
+                }
+            }
+        }
+        *o = clean.map(|c| c as f32);
+    }
+
+    fn reward(&self, action: [f64; 2]) -> f64 {
+        let p = &self.params;
+        let (theta_e, d_e) = self.errors();
+        let speed = (p.target_speed_mps - self.pose[3]) / p.target_speed_mps;
+        let cost = (d_e / p.reward_lateral_m).powi(2)
+            + (theta_e / p.reward_heading_rad).powi(2)
+            + speed * speed
+            + p.reward_action_weight * (action[0] * action[0] + action[1] * action[1]);
+        (-cost).exp()
+    }
+}
+
+impl Env for Car {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
+        if let Some(seed) = seed {
+            self.rng = env_rng(seed);
+        }
+        let p = &self.params;
+        let lateral = p.reset_lateral_m * (2.0 * self.rng.random::<f64>() - 1.0);
+        let heading = p.reset_heading_rad * (2.0 * self.rng.random::<f64>() - 1.0);
+        let v = p.target_speed_mps * self.rng.random::<f64>();
+        let (x0, y0, yaw0) = self.path.pose(0);
+        self.pose = [
+            x0 - lateral * yaw0.sin(),
+            y0 + lateral * yaw0.cos(),
+            wrap_angle(yaw0 + heading),
+            v,
+        ];
+        self.steps = 0;
+        self.hint = 0;
+        self.delay = [[0.0; 2]; MAX_DELAY_STEPS];
+        self.update_projection();
+        self.write_obs(obs_out, true);
+    }
+
+    fn step(&mut self, action: &[f32], obs_out: &mut [f32]) -> Result<StepInfo, ActionError> {
+        self.spec.action_space.check(action)?;
+        let u = [
+            f64::from(action[0]).clamp(-1.0, 1.0),
+            f64::from(action[1]).clamp(-1.0, 1.0),
+        ];
+        let p = &self.params;
+        let commanded = [
+            u[0] * p.max_accel_mps2 + self.config.accel_bias_mps2,
+            u[1] * p.max_steer_rad + self.config.steer_bias_rad,
+        ];
+        let k = self.config.delay_steps;
+        let applied = if k == 0 {
+            commanded
+        } else {
+            let oldest = self.delay[0];
+            self.delay.copy_within(1..k, 0);
+            self.delay[k - 1] = commanded;
+            oldest
+        };
+        let mut pose = self.pose;
+        self.integrate(&mut pose, applied);
+        self.pose = pose;
+        self.steps += 1;
+        self.update_projection();
+        let terminated = self.proj.lateral.abs() > self.params.track_half_width_m;
+        let at_end = self.proj.s >= self.path.length() - self.params.path_ds_m;
+        let truncated = at_end || self.steps >= self.spec.max_episode_steps;
+        let task_reward = self.reward(u) as f32;
+        self.write_obs(obs_out, true);
+        Ok(StepInfo {
+            task_reward,
+            terminated,
+            truncated,
+        })
+    }
+
+    fn observe_into(&self, obs_out: &mut [f32]) {
+        let o: &mut [f32; 4] = obs_out.try_into().expect("Car obs_out must have 4 entries");
+        let (theta_e, d_e) = self.errors();
+        let v = self.pose[3];
+        *o = [
+            (self.params.target_speed_mps - v) as f32,
+            theta_e as f32,
+            d_e as f32,
+            v as f32,
+        ];
+    }
+
+    fn state_into(&self, out: &mut [f64]) {
+        assert_eq!(out.len(), self.spec.state_dim(), "Car state length");
+        out[..4].copy_from_slice(&self.pose);
+        out[4] = self.steps as f64;
+        out[5] = self.hint as f64;
+        for k in 0..self.config.delay_steps {
+            out[6 + 2 * k] = self.delay[k][0];
+            out[7 + 2 * k] = self.delay[k][1];
+        }
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
+        check_state(&self.spec, state)?;
+        for (i, max) in [(4, f64::INFINITY), (5, (self.path.len() - 1) as f64)] {
+            let v = state[i];
+            if v < 0.0 || v.fract() != 0.0 || v > max {
+                return Err(StateError::Value {
+                    name: self.spec.state_names[i].clone(),
+                    value: v,
+                    expected: "a non-negative integer (path_index below the path's sample count)",
+                });
+            }
+        }
+        self.pose.copy_from_slice(&state[..4]);
+        self.steps = state[4] as usize;
+        self.hint = state[5] as usize;
+        for k in 0..self.config.delay_steps {
+            self.delay[k] = [state[6 + 2 * k], state[7 + 2 * k]];
+        }
+        self.update_projection();
+        Ok(())
+    }
+}

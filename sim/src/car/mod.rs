@@ -1,0 +1,13 @@
+//! Car path tracking: kinematic bicycle, cubic-spline target paths, Stanley expert.
+
+mod config;
+mod env;
+mod expert;
+mod paths;
+mod spline;
+
+pub use config::{CarConfig, CarParamSet, CarParams, MAX_DELAY_STEPS};
+pub use env::Car;
+pub use expert::StanleyExpert;
+pub use paths::PathName;
+pub use spline::{wrap_angle, CubicSpline1D, CubicSpline2D, Projection, SampledPath};

@@ -1,0 +1,59 @@
+//! Shared helpers of the llpm-sim integration tests.
+#![allow(dead_code)]
+
+use llpm_sim::{ActionSpace, AnyEnv, CarConfig, CarParamSet, EnvConfig, EnvName, PathName};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// One config per env and car setting, including the car's noise, delay and bias options.
+pub fn all_configs() -> Vec<(&'static str, EnvConfig)> {
+    let car = |params, path, noisy: bool| EnvConfig {
+        name: EnvName::Car,
+        car: CarConfig {
+            params,
+            path,
+            obs_noise_std: if noisy {
+                [0.01, 0.01, 0.01, 0.01]
+            } else {
+                [0.0; 4]
+            },
+            delay_steps: usize::from(noisy) * 2,
+            accel_bias_mps2: if noisy { 0.05 } else { 0.0 },
+            steer_bias_rad: if noisy { 0.01 } else { 0.0 },
+            target_speed_mps: None,
+        },
+        ..EnvConfig::default()
+    };
+    vec![
+        ("acrobot", EnvConfig::named("acrobot").unwrap()),
+        (
+            "car-sim-pythonrobotics",
+            car(CarParamSet::Sim, PathName::Pythonrobotics, false),
+        ),
+        (
+            "car-hardware-path-i",
+            car(CarParamSet::Hardware, PathName::PathI, false),
+        ),
+        (
+            "car-hardware-path-ii-noisy",
+            car(CarParamSet::Hardware, PathName::PathIi, true),
+        ),
+        ("quadrotor", EnvConfig::named("quadrotor").unwrap()),
+    ]
+}
+
+pub fn build(config: &EnvConfig) -> AnyEnv {
+    AnyEnv::from_config(config).unwrap()
+}
+
+/// A uniformly random valid action.
+pub fn random_action(space: &ActionSpace, rng: &mut ChaCha8Rng, out: &mut [f32]) {
+    match space {
+        ActionSpace::Discrete { n } => out[0] = rng.random_range(0..*n) as f32,
+        ActionSpace::Continuous { low, high } => {
+            for ((o, l), h) in out.iter_mut().zip(low).zip(high) {
+                *o = rng.random_range(*l..=*h);
+            }
+        }
+    }
+}

@@ -1,0 +1,43 @@
+//! Physics steps per second on Hopper and Walker2d (ignored by default: a measurement, not a
+//! test). Same scenario as `python3 tools/mujoco_reference.py --bench` (MuJoCo's C loop):
+//! zero-control collapse from qpos0, contacts and limits on, 20 000 steps, best of 5.
+//!
+//! `cargo test --release -p llpm-sim --test physics_perf -- --ignored --nocapture`
+
+use std::time::Instant;
+
+use llpm_sim::physics::{step, Data, Model};
+
+const STEPS: usize = 20_000;
+const REPEATS: usize = 5;
+
+#[test]
+#[ignore = "measurement"]
+fn physics_steps_per_second() {
+    for m in [Model::hopper(), Model::walker2d()] {
+        let mut d = Data::new(&m);
+        let mut best = f64::INFINITY;
+        let mut rows = 0;
+        let mut sweeps = 0;
+        for _ in 0..REPEATS {
+            d.reset(&m);
+            rows = 0;
+            sweeps = 0;
+            let t0 = Instant::now();
+            for _ in 0..STEPS {
+                step(&m, &mut d);
+                rows += d.n_constraint_rows();
+                sweeps += d.solver_iterations();
+            }
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        eprintln!(
+            "{}: llpm {:.0} physics steps/s (zero-control collapse, {STEPS} steps, best of \
+             {REPEATS}; mean constraint rows {:.1}, solver sweeps {:.1})",
+            m.name,
+            STEPS as f64 / best,
+            rows as f64 / STEPS as f64,
+            sweeps as f64 / STEPS as f64
+        );
+    }
+}
