@@ -1,3 +1,41 @@
 //! llpm-nn: small, fast multilayer perceptrons on faer, in f32.
 //! Forward, backward, Adam, initialisation, running normaliser, policy heads, safetensors I/O.
 //! A leaf: knows no reinforcement learning.
+//!
+//! Batches are flat row-major `[batch][features]` slices throughout (one sample after the
+//! other, as rollouts lay them out); parameters, gradients and optimizer moments are one flat
+//! `Vec<f32>` each, in PyTorch `nn.Linear` order (see [`Mlp`]).
+#![warn(missing_docs)]
+
+mod activation;
+mod adam;
+mod backward;
+mod categorical;
+mod clip;
+mod error;
+mod gaussian;
+mod init;
+mod mlp;
+mod mlp_file;
+mod policy;
+mod running_norm;
+mod sampling;
+mod schedule;
+mod scratch;
+mod tensor_file;
+
+pub use activation::Activation;
+pub use adam::{Adam, AdamConfig};
+pub use categorical::Categorical;
+pub use clip::{clip_grad_norm, grad_norm};
+pub use error::TensorFileError;
+pub use faer::Par;
+pub use gaussian::DiagGaussian;
+pub use init::Init;
+pub use mlp::{Linear, Mlp};
+pub use mlp_file::{load_mlp, save_mlp};
+pub use policy::{Policy, PolicyAction, PolicyScratch};
+pub use running_norm::RunningNorm;
+pub use schedule::LrSchedule;
+pub use scratch::MlpScratch;
+pub use tensor_file::{Tensor, TensorFile};

@@ -76,3 +76,50 @@ pub enum DatasetError {
         path: PathBuf,
     },
 }
+
+/// A proxy model could not be fitted, stored or loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ProxyError {
+    /// Reading or writing the tensors failed.
+    #[error(transparent)]
+    File(#[from] llpm_nn::TensorFileError),
+    /// A metadata entry is missing or malformed.
+    #[error("{source_name}: metadata `{key}`: {reason}")]
+    Metadata {
+        /// The file or message.
+        source_name: String,
+        /// The metadata key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The dataset does not fit the environment.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// A configuration value is out of range.
+    #[error("[proxy] {field} = {value}: {expected}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// Its value, as text.
+        value: String,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// The fitted landscape is degenerate (for example constant), so it cannot guide PPO.
+    #[error("the {method} fit is degenerate: {reason} (V(s*) = {v_goal:.4}, V on expert states in [{v_min:.4}, {v_max:.4}], V decreases on {descending:.1}% of the moving expert transitions); try other `proxy.beta1`, `proxy.c` or more updates")]
+    Degenerate {
+        /// The method.
+        method: &'static str,
+        /// Which check failed.
+        reason: String,
+        /// V at the goal.
+        v_goal: f32,
+        /// Minimum V over expert states.
+        v_min: f32,
+        /// Maximum V over expert states.
+        v_max: f32,
+        /// Percentage of moving expert transitions along which V decreases.
+        descending: f32,
+    },
+}

@@ -4,8 +4,18 @@
 #![warn(missing_docs)]
 
 mod atomic;
+mod config;
 pub mod dataset;
 mod error;
+mod fit;
+mod loss;
+mod model;
+mod reward;
 
-pub use dataset::ExpertDataset;
-pub use error::DatasetError;
+pub use config::{ProxyConfig, ProxyMethod, QuadraticScale, RewardShape};
+pub use dataset::{DatasetFormat, ExpertDataset};
+pub use error::{DatasetError, ProxyError};
+pub use fit::{fit_proxy, FitReport, FitTask};
+pub use loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
+pub use model::{ProxyModel, ProxyScratch};
+pub use reward::{ProxyReward, ProxyRewardScratch, RewardTransform};

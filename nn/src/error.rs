@@ -1,0 +1,85 @@
+//! Errors of llpm-nn: only file and byte I/O can fail; shape mismatches in the maths panic.
+
+use std::path::PathBuf;
+
+/// A safetensors file (or an in-memory safetensors buffer) could not be written, read or
+/// interpreted as the expected tensors.
+///
+/// `source_name` is the file path, or the name the caller gave an in-memory buffer (for
+/// example `"weights message v12"`), so that every message says which data was wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum TensorFileError {
+    /// The file could not be created, written, synced, renamed or read.
+    #[error("{path:?}: {action}: {source}")]
+    Io {
+        /// The file the operation was about.
+        path: PathBuf,
+        /// What was being done (`"reading"`, `"writing temporary file"`, ...).
+        action: &'static str,
+        /// The underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The bytes are not a valid safetensors buffer (truncated, bad header, bad offsets).
+    #[error("{source_name}: not a valid safetensors buffer ({len} bytes): {reason}")]
+    Format {
+        /// File path or buffer name.
+        source_name: String,
+        /// Length of the buffer that was parsed, in bytes.
+        len: usize,
+        /// What the safetensors parser reported.
+        reason: String,
+    },
+    /// A tensor that was asked for is not in the file.
+    #[error("{source_name}: tensor `{name}` is missing (the file holds: {available})")]
+    MissingTensor {
+        /// File path or buffer name.
+        source_name: String,
+        /// The tensor that was expected.
+        name: String,
+        /// Comma-separated names the file does hold.
+        available: String,
+    },
+    /// A tensor has a data type other than the expected one.
+    #[error("{source_name}: tensor `{name}` has dtype {got}, expected {expected}")]
+    Dtype {
+        /// File path or buffer name.
+        source_name: String,
+        /// The tensor.
+        name: String,
+        /// The dtype found in the file.
+        got: String,
+        /// The dtype expected.
+        expected: &'static str,
+    },
+    /// A tensor has a shape other than the expected one.
+    #[error("{source_name}: tensor `{name}` has shape {got:?}, expected {expected:?}")]
+    Shape {
+        /// File path or buffer name.
+        source_name: String,
+        /// The tensor.
+        name: String,
+        /// The shape found in the file.
+        got: Vec<usize>,
+        /// The shape expected.
+        expected: Vec<usize>,
+    },
+    /// A metadata entry is missing or cannot be parsed.
+    #[error("{source_name}: metadata `{key}`: {reason}")]
+    Metadata {
+        /// File path or buffer name.
+        source_name: String,
+        /// The metadata key.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Two tensors (or two metadata entries) would get the same name in one file.
+    #[error("{source_name}: `{name}` is given twice")]
+    Duplicate {
+        /// File path or buffer name.
+        source_name: String,
+        /// The name given twice.
+        name: String,
+    },
+}

@@ -1,0 +1,437 @@
+//! Fitting a proxy model to expert transitions: minibatch Adam on the LLPM or Lyapunov-risk
+//! loss, then a report of the landscape and a loud failure when it is degenerate.
+
+use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale};
+use crate::dataset::ExpertDataset;
+use crate::error::ProxyError;
+use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
+use crate::model::ProxyModel;
+
+/// What a fit learns from: the expert data and the env facts the loss needs.
+#[derive(Debug, Clone, Copy)]
+pub struct FitTask<'a> {
+    /// Expert trajectories.
+    pub dataset: &'a ExpertDataset,
+    /// The equilibrium observation `s*`.
+    pub goal: &'a [f32],
+    /// The env's control period `Δt` in seconds.
+    pub dt_s: f64,
+}
+
+/// How a fit went, printed by `llpm fit` and stored beside the model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FitReport {
+    /// Method name.
+    pub method: &'static str,
+    /// The descent rate used (V units per second, before `scale`).
+    pub c: f32,
+    /// The factor that puts V ≈ 1 at the trajectories' first states.
+    pub scale: f32,
+    /// Minibatch updates run.
+    pub updates: usize,
+    /// Loss terms averaged over the last tenth of the updates.
+    pub final_loss: LossTermsReport,
+    /// Expert transitions used.
+    pub transitions: usize,
+    /// Fraction of transitions counted as settled (anchored to 0 instead of descending).
+    pub settled_fraction: f32,
+    /// V at the goal.
+    pub v_goal: f32,
+    /// Minimum V over expert states.
+    pub v_min: f32,
+    /// Maximum V over expert states.
+    pub v_max: f32,
+    /// Median V over the trajectories' first states.
+    pub v_start_median: f32,
+    /// Fraction of moving expert transitions along which V decreases.
+    pub descending_fraction: f32,
+}
+
+/// [`LossTerms`] as a serialisable record.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LossTermsReport {
+    /// `V(s*)²`.
+    pub goal: f32,
+    /// Positivity term.
+    pub positivity: f32,
+    /// Rate / descent term.
+    pub rate: f32,
+    /// Settled-anchor term.
+    pub anchor: f32,
+    /// Total.
+    pub total: f32,
+}
+
+impl From<LossTerms> for LossTermsReport {
+    fn from(t: LossTerms) -> Self {
+        Self {
+            goal: t.goal,
+            positivity: t.positivity,
+            rate: t.rate,
+            anchor: t.anchor,
+            total: t.total,
+        }
+    }
+}
+
+/// Per-feature mean and `1/std` of the expert states (std floored at 1e-3).
+fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>) {
+    let d = dataset.obs_dim();
+    let n = dataset.num_states() as f64;
+    let mut mean = vec![0.0f64; d];
+    for s in dataset.observations().chunks_exact(d) {
+        for i in 0..d {
+            mean[i] += s[i] as f64 / n;
+        }
+    }
+    let mut var = vec![0.0f64; d];
+    for s in dataset.observations().chunks_exact(d) {
+        for i in 0..d {
+            var[i] += (s[i] as f64 - mean[i]).powi(2) / n;
+        }
+    }
+    let inv_std = var
+        .iter()
+        .map(|v| 1.0 / v.sqrt().max(1e-3) as f32)
+        .collect();
+    (mean.iter().map(|&m| m as f32).collect(), inv_std)
+}
+
+fn median(values: &mut [f32]) -> f32 {
+    values.sort_by(f32::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Fits (or, for `quadratic`, builds) the proxy model `config.method` on the task.
+///
+/// Every random choice (initialisation, minibatches) comes from `seed`.
+///
+/// # Errors
+/// [`ProxyError::Config`] for out-of-range settings or a goal of the wrong width;
+/// [`ProxyError::Degenerate`] when the fitted V is constant on expert states, not larger
+/// at the trajectories' starts than at the goal, or does not decrease along most expert
+/// transitions.
+pub fn fit_proxy(
+    task: FitTask<'_>,
+    config: &ProxyConfig,
+    seed: u64,
+) -> Result<(ProxyModel, FitReport), ProxyError> {
+    let data = task.dataset;
+    let d = data.obs_dim();
+    if task.goal.len() != d {
+        return Err(ProxyError::Config {
+            field: "goal",
+            value: format!("{} entries", task.goal.len()),
+            expected: "one entry per observation feature",
+        });
+    }
+    if config.batch_size == 0 || (config.method != ProxyMethod::Quadratic && config.updates == 0) {
+        return Err(ProxyError::Config {
+            field: "batch_size/updates",
+            value: format!("{}/{}", config.batch_size, config.updates),
+            expected: "both at least 1",
+        });
+    }
+    let dt = task.dt_s as f32;
+    let (mean, inv_std) = expert_normalizer(data);
+    let (s_all, next_all) = data.transitions();
+    let n = data.num_transitions();
+
+    // Settled transitions: both ends within `settle_radius` × (median start distance) of s*.
+    let dist = |s: &[f32]| -> f32 {
+        s.iter()
+            .zip(task.goal)
+            .zip(&inv_std)
+            .map(|((&x, &g), &w)| ((x - g) * w).powi(2))
+            .sum::<f32>()
+            .sqrt()
+    };
+    let mut start_dist: Vec<f32> = (0..data.num_trajectories())
+        .map(|k| dist(&data.trajectory(k)[..d]))
+        .collect();
+    let start_ref = median(&mut start_dist);
+    let radius = if config.method == ProxyMethod::Llpm {
+        config.settle_radius * start_ref
+    } else {
+        0.0
+    };
+    let settled: Vec<bool> = (0..n)
+        .map(|i| {
+            radius > 0.0
+                && dist(&s_all[i * d..][..d]) < radius
+                && dist(&next_all[i * d..][..d]) < radius
+        })
+        .collect();
+    let moving = settled.iter().filter(|&&s| !s).count();
+    if moving == 0 {
+        return Err(ProxyError::Config {
+            field: "settle_radius",
+            value: config.settle_radius.to_string(),
+            expected: "a radius that leaves some expert transitions moving",
+        });
+    }
+    let steps_per_traj = moving as f32 / data.num_trajectories() as f32;
+    let c = if config.c > 0.0 {
+        config.c
+    } else if config.method == ProxyMethod::LlpmPaper {
+        1.0
+    } else {
+        1.0 / (steps_per_traj * dt)
+    };
+
+    let mut report_terms = LossTerms::default();
+    let mut model = match config.method {
+        ProxyMethod::Quadratic => {
+            let weights = match config.quadratic_scale {
+                QuadraticScale::Identity => vec![1.0; d],
+                QuadraticScale::InverseStd => inv_std.clone(),
+            };
+            ProxyModel::quadratic(task.goal.to_vec(), weights, 1.0)
+        }
+        method => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut sizes = vec![d];
+            sizes.extend(&config.hidden);
+            sizes.push(1);
+            let mut acts = vec![Activation::Tanh; config.hidden.len()];
+            acts.push(Activation::Identity);
+            let mut net =
+                Mlp::with_init(&sizes, &acts, Init::XavierUniform { gain: 1.0 }, &mut rng);
+            let b = config.batch_size;
+            let rows = 2 * b + 1;
+            let mut scratch = net.scratch(rows);
+            let mut x = vec![0.0f32; rows * d];
+            let mut raw = vec![0.0f32; rows * d];
+            let mut d_y = vec![0.0f32; rows];
+            let mut grad = vec![0.0f32; net.num_params()];
+            let mut mask = vec![false; b];
+            let mut adam = Adam::new(
+                AdamConfig {
+                    lr: config.lr,
+                    ..AdamConfig::default()
+                },
+                net.num_params(),
+            );
+            let params = LlpmLossParams {
+                c,
+                beta1: config.beta1,
+                dt_s: dt,
+                per_step: method == ProxyMethod::Llpm,
+            };
+            let shell = ProxyModel::mlp(
+                method,
+                task.goal.to_vec(),
+                mean.clone(),
+                inv_std.clone(),
+                net.clone(),
+            );
+            let tail_start = config.updates - (config.updates / 10).max(1);
+            for update in 0..config.updates {
+                for j in 0..b {
+                    let i = rng.random_range(0..n);
+                    raw[j * d..][..d].copy_from_slice(&s_all[i * d..][..d]);
+                    raw[(b + j) * d..][..d].copy_from_slice(&next_all[i * d..][..d]);
+                    mask[j] = settled[i];
+                }
+                raw[2 * b * d..].copy_from_slice(task.goal);
+                shell.normalize_into(&raw, &mut x);
+                let y = net.forward(&x, rows, &mut scratch);
+                let (v_s, rest) = y.split_at(b);
+                let (v_next, v_goal) = rest.split_at(b);
+                let (d_s, d_rest) = d_y.split_at_mut(b);
+                let (d_next, d_goal) = d_rest.split_at_mut(b);
+                let (terms, dg) = if method == ProxyMethod::LyapRisk {
+                    lyap_risk_loss(v_s, v_next, v_goal[0], dt, c, d_s, d_next)
+                } else {
+                    d_next.fill(0.0); // gradient stopped through V(s')
+                    llpm_loss(v_s, v_next, &mask, v_goal[0], &params, d_s)
+                };
+                d_goal[0] = dg;
+                grad.fill(0.0);
+                net.backward(&x, &d_y, &mut scratch, &mut grad, None);
+                clip_grad_norm(&mut [&mut grad[..]], 10.0);
+                adam.step(net.params_mut(), &grad);
+                if update >= tail_start {
+                    report_terms.add_scaled(&terms, 1.0 / (config.updates - tail_start) as f32);
+                }
+            }
+            ProxyModel::mlp(method, task.goal.to_vec(), mean, inv_std, net)
+        }
+    };
+
+    // The landscape on expert states.
+    let states = data.num_states();
+    let mut v = vec![0.0f32; states];
+    model.values_into(data.observations(), &mut model.scratch(states), &mut v);
+    let mut starts: Vec<f32> = (0..data.num_trajectories())
+        .map(|k| {
+            let offset: usize = data.traj_lengths()[..k].iter().sum();
+            v[offset]
+        })
+        .collect();
+    let v_start = median(&mut starts);
+    let v_goal_raw = model.value(task.goal);
+    let scale = if v_start > v_goal_raw && v_start > 0.0 {
+        1.0 / v_start
+    } else {
+        1.0
+    };
+    model.scale = scale;
+    let mut v_next = vec![0.0f32; n];
+    let mut v_s = vec![0.0f32; n];
+    model.values_into(&s_all, &mut model.scratch(n), &mut v_s);
+    model.values_into(&next_all, &mut model.scratch(n), &mut v_next);
+    let descending = (0..n)
+        .filter(|&i| !settled[i] && v_next[i] < v_s[i])
+        .count() as f32
+        / moving as f32;
+    let (v_min, v_max) = v
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x * scale), hi.max(x * scale))
+        });
+    let report = FitReport {
+        method: model.method().name(),
+        c,
+        scale,
+        updates: if config.method == ProxyMethod::Quadratic {
+            0
+        } else {
+            config.updates
+        },
+        final_loss: report_terms.into(),
+        transitions: n,
+        settled_fraction: 1.0 - moving as f32 / n as f32,
+        v_goal: v_goal_raw * scale,
+        v_min,
+        v_max,
+        v_start_median: v_start * scale,
+        descending_fraction: descending,
+    };
+    check_degenerate(&report)?;
+    Ok((model, report))
+}
+
+fn check_degenerate(r: &FitReport) -> Result<(), ProxyError> {
+    // Written as positive checks so that a NaN fails them.
+    let varies = r.v_max - r.v_min > 1e-3 * r.v_max.abs().max(1e-3);
+    let starts_above_goal = r.v_start_median > r.v_goal + 0.1;
+    let reason = if !varies {
+        Some("V is constant on the expert states".to_string())
+    } else if !starts_above_goal {
+        Some("V is not larger at the trajectories' starts than at the goal".to_string())
+    } else if r.descending_fraction < 0.6 {
+        Some(format!(
+            "V decreases along only {:.0}% of the moving expert transitions (at least 60% expected)",
+            r.descending_fraction * 100.0
+        ))
+    } else {
+        None
+    };
+    match reason {
+        None => Ok(()),
+        Some(reason) => Err(ProxyError::Degenerate {
+            method: r.method,
+            reason,
+            v_goal: r.v_goal,
+            v_min: r.v_min,
+            v_max: r.v_max,
+            descending: r.descending_fraction * 100.0,
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2-D system that contracts to the origin: s' = 0.9 s, from several starts.
+    fn contracting_dataset() -> ExpertDataset {
+        let starts = [
+            [1.0f32, 0.0],
+            [0.0, -1.0],
+            [-0.7, 0.7],
+            [0.5, 0.9],
+            [-1.0, -0.3],
+        ];
+        let mut obs = Vec::new();
+        for s0 in starts {
+            let mut s = s0;
+            for _ in 0..30 {
+                obs.extend_from_slice(&s);
+                s = [0.9 * s[0], 0.9 * s[1]];
+            }
+        }
+        ExpertDataset::new(obs, 2, vec![30; 5]).unwrap()
+    }
+
+    fn task(data: &ExpertDataset) -> FitTask<'_> {
+        FitTask {
+            dataset: data,
+            goal: &[0.0, 0.0],
+            dt_s: 0.1,
+        }
+    }
+
+    #[test]
+    fn llpm_fit_descends_along_expert_trajectories_and_is_zero_at_the_goal() {
+        let data = contracting_dataset();
+        let config = ProxyConfig {
+            updates: 1500,
+            ..ProxyConfig::default()
+        };
+        let (model, report) = fit_proxy(task(&data), &config, 7).unwrap();
+        assert!(report.descending_fraction > 0.9, "{report:?}");
+        assert!(report.v_goal.abs() < 0.1, "{report:?}");
+        assert!((report.v_start_median - 1.0).abs() < 1e-4);
+        assert!(model.value(&[0.8, 0.0]) > model.value(&[0.2, 0.0]));
+    }
+
+    #[test]
+    fn same_seed_gives_the_same_bits() {
+        let data = contracting_dataset();
+        let config = ProxyConfig {
+            updates: 200,
+            ..ProxyConfig::default()
+        };
+        let (a, _) = fit_proxy(task(&data), &config, 3).unwrap_or_else(|e| panic!("{e}"));
+        let (b, _) = fit_proxy(task(&data), &config, 3).unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn quadratic_is_scaled_to_one_at_the_starts() {
+        let data = contracting_dataset();
+        let config = ProxyConfig {
+            method: ProxyMethod::Quadratic,
+            ..ProxyConfig::default()
+        };
+        let (_, report) = fit_proxy(task(&data), &config, 0).unwrap();
+        assert!((report.v_start_median - 1.0).abs() < 1e-5);
+        assert_eq!(report.descending_fraction, 1.0);
+    }
+
+    #[test]
+    fn a_constant_landscape_is_reported_as_degenerate() {
+        let report = FitReport {
+            method: "llpm-paper",
+            c: 1.0,
+            scale: 1.0,
+            updates: 10,
+            final_loss: LossTermsReport::default(),
+            transitions: 10,
+            settled_fraction: 0.0,
+            v_goal: 99.0,
+            v_min: 99.0,
+            v_max: 99.00001,
+            v_start_median: 99.0,
+            descending_fraction: 0.5,
+        };
+        let err = check_degenerate(&report).unwrap_err().to_string();
+        assert!(err.contains("constant on the expert states"), "{err}");
+    }
+}

@@ -1,0 +1,243 @@
+//! The proxy-fitting losses on a minibatch of V values, with their gradients with respect to
+//! those values (the caller backpropagates them through the network).
+
+/// Parameters of the LLPM loss.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LlpmLossParams {
+    /// Descent rate `c` (V units per second).
+    pub c: f32,
+    /// Weight `β1` of the rate term.
+    pub beta1: f32,
+    /// Control period `Δt` in seconds.
+    pub dt_s: f32,
+    /// `true` (llpm): the rate residual in V units per expert step, `ΔV + c·Δt`;
+    /// `false` (llpm-paper): per second, `c + ΔV/Δt`, as the paper writes it.
+    pub per_step: bool,
+}
+
+/// The loss and its terms, each already weighted, for a fit report.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LossTerms {
+    /// `V(s*)²`.
+    pub goal: f32,
+    /// `mean max(0, −V(s))`.
+    pub positivity: f32,
+    /// The rate (LLPM) or descent (Lyapunov risk) term.
+    pub rate: f32,
+    /// `mean V(s)²` over settled transitions (LLPM only).
+    pub anchor: f32,
+    /// Sum of the terms.
+    pub total: f32,
+}
+
+impl LossTerms {
+    /// Adds `other` scaled by `w` (for running averages).
+    pub fn add_scaled(&mut self, other: &LossTerms, w: f32) {
+        self.goal += w * other.goal;
+        self.positivity += w * other.positivity;
+        self.rate += w * other.rate;
+        self.anchor += w * other.anchor;
+        self.total += w * other.total;
+    }
+}
+
+/// LLPM loss over `B` transitions:
+/// `V(s*)² + mean max(0, −V(s)) + β1·(1/B)·Σ_moving r² + (1/B)·Σ_settled V(s)²`, where the
+/// rate residual `r` is `c + (V(s') − V(s))/Δt` (paper) or `V(s') − V(s) + c·Δt` (per step).
+/// `V(s')` is a constant (stopped gradient). `settled[b]` replaces transition `b`'s rate term
+/// with the anchor `V(s)²`; pass all `false` for the paper's loss.
+///
+/// Writes `∂L/∂V(s_b)` into `d_v_s` and returns the terms and `∂L/∂V(s*)`.
+///
+/// # Panics
+/// If the slices have different lengths or are empty.
+pub fn llpm_loss(
+    v_s: &[f32],
+    v_next: &[f32],
+    settled: &[bool],
+    v_goal: f32,
+    p: &LlpmLossParams,
+    d_v_s: &mut [f32],
+) -> (LossTerms, f32) {
+    let b = v_s.len();
+    assert!(b > 0, "empty minibatch");
+    assert!(v_next.len() == b && settled.len() == b && d_v_s.len() == b);
+    let inv_b = 1.0 / b as f32;
+    let mut terms = LossTerms {
+        goal: v_goal * v_goal,
+        ..LossTerms::default()
+    };
+    for i in 0..b {
+        let mut d = 0.0;
+        if v_s[i] < 0.0 {
+            terms.positivity -= v_s[i] * inv_b;
+            d -= inv_b;
+        }
+        if settled[i] {
+            terms.anchor += v_s[i] * v_s[i] * inv_b;
+            d += 2.0 * v_s[i] * inv_b;
+        } else {
+            let delta = v_next[i] - v_s[i];
+            let (r, dr_dv) = if p.per_step {
+                (delta + p.c * p.dt_s, -1.0)
+            } else {
+                (p.c + delta / p.dt_s, -1.0 / p.dt_s)
+            };
+            terms.rate += p.beta1 * r * r * inv_b;
+            d += p.beta1 * 2.0 * r * dr_dv * inv_b;
+        }
+        d_v_s[i] = d;
+    }
+    terms.total = terms.goal + terms.positivity + terms.rate + terms.anchor;
+    (terms, 2.0 * v_goal)
+}
+
+/// Lyapunov risk (Neural Lyapunov Control) over `B` transitions:
+/// `mean(max(0, −V(s)) + max(0, L_fV(s) + margin)) + V(s*)²` with
+/// `L_fV = (V(s') − V(s))/Δt`; gradients flow through both `V(s)` and `V(s')`. `margin = 0`
+/// is the formula as published; NLC's code uses a positive margin so that V = 0 is not a
+/// minimiser.
+///
+/// Writes `∂L/∂V(s_b)` and `∂L/∂V(s'_b)`; returns the terms and `∂L/∂V(s*)`.
+///
+/// # Panics
+/// If the slices have different lengths or are empty.
+pub fn lyap_risk_loss(
+    v_s: &[f32],
+    v_next: &[f32],
+    v_goal: f32,
+    dt_s: f32,
+    margin: f32,
+    d_v_s: &mut [f32],
+    d_v_next: &mut [f32],
+) -> (LossTerms, f32) {
+    let b = v_s.len();
+    assert!(b > 0, "empty minibatch");
+    assert!(v_next.len() == b && d_v_s.len() == b && d_v_next.len() == b);
+    let inv_b = 1.0 / b as f32;
+    let mut terms = LossTerms {
+        goal: v_goal * v_goal,
+        ..LossTerms::default()
+    };
+    for i in 0..b {
+        let (mut ds, mut dn) = (0.0, 0.0);
+        if v_s[i] < 0.0 {
+            terms.positivity -= v_s[i] * inv_b;
+            ds -= inv_b;
+        }
+        let lie = (v_next[i] - v_s[i]) / dt_s + margin;
+        if lie > 0.0 {
+            terms.rate += lie * inv_b;
+            ds -= inv_b / dt_s;
+            dn += inv_b / dt_s;
+        }
+        d_v_s[i] = ds;
+        d_v_next[i] = dn;
+    }
+    terms.total = terms.goal + terms.positivity + terms.rate;
+    (terms, 2.0 * v_goal)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn llpm_paper_loss_matches_hand_computed_values() {
+        // Two transitions, Δt = 0.5, c = 2, β1 = 0.1, V(s*) = 0.3.
+        let p = LlpmLossParams {
+            c: 2.0,
+            beta1: 0.1,
+            dt_s: 0.5,
+            per_step: false,
+        };
+        let v_s = [1.0, -0.5];
+        let v_next = [0.5, -0.25];
+        let mut d = [0.0; 2];
+        let (t, d_goal) = llpm_loss(&v_s, &v_next, &[false, false], 0.3, &p, &mut d);
+        // r0 = 2 + (0.5 − 1)/0.5 = 1; r1 = 2 + 0.25/0.5 = 2.5
+        // rate = 0.1·(1 + 6.25)/2 = 0.3625; positivity = 0.5/2 = 0.25; goal = 0.09
+        assert!((t.rate - 0.3625).abs() < 1e-6, "{t:?}");
+        assert!((t.positivity - 0.25).abs() < 1e-6);
+        assert!((t.goal - 0.09).abs() < 1e-6);
+        assert!((t.total - 0.7025).abs() < 1e-6);
+        // ∂/∂v0 = 0.1·2·1·(−2)/2 = −0.2; ∂/∂v1 = −1/2 + 0.1·2·2.5·(−2)/2 = −1
+        assert!(
+            (d[0] + 0.2).abs() < 1e-6 && (d[1] + 1.0).abs() < 1e-6,
+            "{d:?}"
+        );
+        assert!((d_goal - 0.6).abs() < 1e-6);
+    }
+
+    #[test]
+    fn llpm_per_step_loss_anchors_settled_transitions() {
+        let p = LlpmLossParams {
+            c: 0.5,
+            beta1: 2.0,
+            dt_s: 0.2,
+            per_step: true,
+        };
+        let v_s = [0.4, 0.1];
+        let v_next = [0.2, 0.1];
+        let mut d = [0.0; 2];
+        let (t, _) = llpm_loss(&v_s, &v_next, &[false, true], 0.0, &p, &mut d);
+        // r0 = −0.2 + 0.1 = −0.1: rate = 2·0.01/2 = 0.01; anchor = 0.01/2 = 0.005
+        assert!(
+            (t.rate - 0.01).abs() < 1e-7 && (t.anchor - 0.005).abs() < 1e-7,
+            "{t:?}"
+        );
+        // ∂/∂v0 = 2·2·(−0.1)·(−1)/2 = 0.2; ∂/∂v1 = 2·0.1/2 = 0.1
+        assert!(
+            (d[0] - 0.2).abs() < 1e-6 && (d[1] - 0.1).abs() < 1e-6,
+            "{d:?}"
+        );
+    }
+
+    #[test]
+    fn lyap_risk_matches_hand_computed_values_and_flows_into_both_states() {
+        let v_s = [1.0, 0.5];
+        let v_next = [1.2, 0.3];
+        let (mut ds, mut dn) = ([0.0; 2], [0.0; 2]);
+        let (t, _) = lyap_risk_loss(&v_s, &v_next, 0.1, 0.1, 0.0, &mut ds, &mut dn);
+        // L_fV = 2 (ascends) and −2 (descends): rate = 2/2 = 1
+        assert!((t.rate - 1.0).abs() < 1e-5 && t.positivity == 0.0);
+        assert!((t.total - 1.01).abs() < 1e-5);
+        assert!((ds[0] + 5.0).abs() < 1e-5 && (dn[0] - 5.0).abs() < 1e-5);
+        assert_eq!((ds[1], dn[1]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        let p = LlpmLossParams {
+            c: 1.5,
+            beta1: 0.7,
+            dt_s: 0.1,
+            per_step: false,
+        };
+        let v_s = [0.3f32, -0.2, 0.9];
+        let v_next = [0.1f32, 0.0, 1.0];
+        let settled = [false, true, false];
+        let mut d = [0.0; 3];
+        llpm_loss(&v_s, &v_next, &settled, 0.2, &p, &mut d);
+        let h = 1e-3;
+        for i in 0..3 {
+            let mut plus = v_s;
+            let mut minus = v_s;
+            plus[i] += h;
+            minus[i] -= h;
+            let mut scratch = [0.0; 3];
+            let lp = llpm_loss(&plus, &v_next, &settled, 0.2, &p, &mut scratch)
+                .0
+                .total;
+            let lm = llpm_loss(&minus, &v_next, &settled, 0.2, &p, &mut scratch)
+                .0
+                .total;
+            let fd = (lp - lm) / (2.0 * h);
+            assert!(
+                (fd - d[i]).abs() < 2e-2 * (1.0 + d[i].abs()),
+                "{i}: {fd} vs {}",
+                d[i]
+            );
+        }
+    }
+}
