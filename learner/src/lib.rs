@@ -3,6 +3,10 @@
 //! Never steps an environment; actors do.
 #![warn(missing_docs)]
 
+mod config;
 pub mod gae;
+pub mod ppo;
 
+pub use config::PpoConfig;
 pub use gae::{gae_into, GaeInput};
+pub use ppo::{Ppo, UpdateStats};
