@@ -79,7 +79,7 @@ impl From<LossTerms> for LossTermsReport {
 }
 
 /// Per-feature mean and `1/std` of the expert states (std floored at 1e-3).
-fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>) {
+pub(crate) fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>) {
     let d = dataset.obs_dim();
     let n = dataset.num_states() as f64;
     let mut mean = vec![0.0f64; d];

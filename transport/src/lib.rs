@@ -7,4 +7,6 @@ mod error;
 pub mod rollout;
 
 pub use error::WireError;
-pub use rollout::{RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout};
+pub use rollout::{
+    RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout, EPISODE_RECORD,
+};

@@ -13,6 +13,9 @@ pub const ROLLOUT_FORMAT_VERSION: u32 = 1;
 
 const MESSAGE: &str = "RolloutBatch";
 
+/// Floats per finished-episode record: task return, length, return of the optimised reward.
+pub const EPISODE_RECORD: usize = 3;
+
 /// The fixed-size header in front of a rollout body.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -77,8 +80,8 @@ impl RolloutHeader {
 /// `task_reward[T][E]`, `terminated[T][E]`, `truncated[T][E]` (flags as 0.0/1.0),
 /// `final_obs[T][E][obs_dim]` (the observation an episode ended in, at the steps where
 /// `terminated` or `truncated` is set, since `obs[t+1]` then already holds the reset
-/// observation; zero elsewhere), `episodes[T·E][2]` (task return, length; the first
-/// `episode_count` records are used).
+/// observation; zero elsewhere), `episodes[T·E][3]` (task return, length, return of the
+/// optimised `reward`; the first `episode_count` records are used).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RolloutLayout {
     /// `T`: steps per env.
@@ -104,7 +107,7 @@ impl RolloutLayout {
             te,
             te,
             te * self.obs_dim,
-            te * 2,
+            te * EPISODE_RECORD,
         ]
     }
 
@@ -311,9 +314,10 @@ impl<'a> RolloutBatch<'a> {
     pub fn final_obs(&self) -> &'a [f32] {
         self.array(7)
     }
-    /// The used finished-episode records, `[episode_count][2]` (task return, length).
+    /// The used finished-episode records, `[episode_count][3]` (task return, length,
+    /// reward return).
     pub fn episodes(&self) -> &'a [f32] {
-        &self.array(8)[..self.header.episode_count as usize * 2]
+        &self.array(8)[..self.header.episode_count as usize * EPISODE_RECORD]
     }
 }
 
@@ -336,7 +340,7 @@ pub struct RolloutBatchMut<'a> {
     pub truncated: &'a mut [f32],
     /// `final_obs[T][E][obs_dim]`.
     pub final_obs: &'a mut [f32],
-    /// `episodes[T·E][2]`.
+    /// `episodes[T·E][3]`.
     pub episodes: &'a mut [f32],
 }
 
@@ -387,7 +391,7 @@ mod tests {
             *v = i as f32;
         }
         arrays.terminated[5] = 1.0;
-        arrays.episodes[..2].copy_from_slice(&[-7.5, 4.0]);
+        arrays.episodes[..3].copy_from_slice(&[-7.5, 4.0, 1.5]);
         let mut header = RolloutHeader::new(9, 1, 3, *layout);
         header.episode_count = 1;
         (header, body)
@@ -401,8 +405,8 @@ mod tests {
 
     #[test]
     fn body_length_adds_every_array() {
-        // obs 4·2·4 + act 3·2 + five T·E arrays + final_obs 3·2·4 + episodes 3·2·2
-        assert_eq!(layout().body_len(), 32 + 6 + 5 * 6 + 24 + 12);
+        // obs 4·2·4 + act 3·2 + five T·E arrays + final_obs 3·2·4 + episodes 3·2·3
+        assert_eq!(layout().body_len(), 32 + 6 + 5 * 6 + 24 + 18);
     }
 
     #[test]
@@ -413,7 +417,7 @@ mod tests {
         assert_eq!(batch.obs()[31], 31.0);
         assert_eq!(batch.terminated()[5], 1.0);
         assert_eq!(batch.truncated(), &[0.0; 6]);
-        assert_eq!(batch.episodes(), &[-7.5, 4.0]);
+        assert_eq!(batch.episodes(), &[-7.5, 4.0, 1.5]);
         assert_eq!(batch.final_obs().len(), 24);
     }
 

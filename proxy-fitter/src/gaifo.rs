@@ -1,0 +1,322 @@
+//! GAIfO: a discriminator `D(s, s') = σ(z(s, s'))` trained to tell expert transitions (label
+//! 1) from the learner's (label 0), and the reward `−log(1 − D) = softplus(z)`.
+
+use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp, MlpScratch, TensorFile};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::ExpertDataset;
+use crate::error::ProxyError;
+
+/// Logits are clamped to `±LOGIT_CLIP`, so the reward lies in `[softplus(−c), softplus(c)]`.
+pub const LOGIT_CLIP: f32 = 10.0;
+
+/// GAIfO hyperparameters: the `[gaifo]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaifoConfig {
+    /// Hidden widths of the discriminator.
+    pub hidden: Vec<usize>,
+    /// Adam learning rate.
+    pub lr: f32,
+    /// Discriminator updates per PPO iteration.
+    pub updates_per_iteration: usize,
+    /// Expert and learner transitions per discriminator update (each).
+    pub batch_size: usize,
+}
+
+impl Default for GaifoConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![64, 64],
+            lr: 3e-4,
+            updates_per_iteration: 10,
+            batch_size: 256,
+        }
+    }
+}
+
+fn softplus(z: f32) -> f32 {
+    if z > 0.0 {
+        z + (-z).exp().ln_1p()
+    } else {
+        z.exp().ln_1p()
+    }
+}
+
+fn sigmoid(z: f32) -> f32 {
+    1.0 / (1.0 + (-z).exp())
+}
+
+/// The discriminator's inference half: what an actor needs to compute the GAIfO reward.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaifoReward {
+    net: Mlp,
+    mean: Vec<f32>,
+    inv_std: Vec<f32>,
+}
+
+/// Reused buffers for [`GaifoReward::rewards_into`].
+#[derive(Debug, Clone)]
+pub struct GaifoScratch {
+    x: Vec<f32>,
+    mlp: MlpScratch,
+}
+
+impl GaifoReward {
+    fn obs_dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Buffers for batches of up to `max_batch` transitions.
+    pub fn scratch(&self, max_batch: usize) -> GaifoScratch {
+        GaifoScratch {
+            x: vec![0.0; max_batch * 2 * self.obs_dim()],
+            mlp: self.net.scratch(max_batch),
+        }
+    }
+
+    /// Writes `[norm(s), norm(s')]` rows for `obs`/`next` into `x`.
+    fn inputs_into(&self, obs: &[f32], next: &[f32], x: &mut [f32]) {
+        let d = self.obs_dim();
+        for ((s, n), row) in obs
+            .chunks_exact(d)
+            .zip(next.chunks_exact(d))
+            .zip(x.chunks_exact_mut(2 * d))
+        {
+            for i in 0..d {
+                row[i] = (s[i] - self.mean[i]) * self.inv_std[i];
+                row[d + i] = (n[i] - self.mean[i]) * self.inv_std[i];
+            }
+        }
+    }
+
+    /// Writes `softplus(clamp(z(s, s')))` for each transition into `out`. No allocation.
+    ///
+    /// # Panics
+    /// If the lengths disagree or the batch exceeds the scratch's.
+    pub fn rewards_into(
+        &self,
+        obs: &[f32],
+        next: &[f32],
+        scratch: &mut GaifoScratch,
+        out: &mut [f32],
+    ) {
+        let b = out.len();
+        let x = &mut scratch.x[..b * 2 * self.obs_dim()];
+        self.inputs_into(obs, next, x);
+        let z = self.net.forward(x, b, &mut scratch.mlp);
+        for (r, &z) in out.iter_mut().zip(z) {
+            *r = softplus(z.clamp(-LOGIT_CLIP, LOGIT_CLIP));
+        }
+    }
+
+    /// The reward's range.
+    pub fn bounds(&self) -> (f32, f32) {
+        (softplus(-LOGIT_CLIP), softplus(LOGIT_CLIP))
+    }
+
+    /// Stores the discriminator as `d.{2l}.weight`…, `d.obs_mean`, `d.obs_inv_std`.
+    ///
+    /// # Errors
+    /// [`ProxyError::File`] if a name is taken.
+    pub fn write_to(&self, file: &mut TensorFile) -> Result<(), ProxyError> {
+        let d = self.obs_dim();
+        file.insert_mlp("d.", &self.net)?;
+        file.insert("d.obs_mean", vec![d], self.mean.clone())?;
+        file.insert("d.obs_inv_std", vec![d], self.inv_std.clone())?;
+        Ok(())
+    }
+
+    /// Reads a discriminator written by [`GaifoReward::write_to`].
+    ///
+    /// # Errors
+    /// [`ProxyError::File`] for missing or misshapen tensors.
+    pub fn read_from(file: &TensorFile) -> Result<Self, ProxyError> {
+        let net = file.mlp("d.")?;
+        let d = net.input_dim() / 2;
+        Ok(Self {
+            mean: file.tensor_with_shape("d.obs_mean", &[d])?.to_vec(),
+            inv_std: file.tensor_with_shape("d.obs_inv_std", &[d])?.to_vec(),
+            net,
+        })
+    }
+}
+
+/// Figures of one round of discriminator updates.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct GaifoStats {
+    /// Mean binary cross-entropy.
+    pub loss: f32,
+    /// Mean `D` on expert transitions.
+    pub d_expert: f32,
+    /// Mean `D` on learner transitions.
+    pub d_learner: f32,
+}
+
+/// The trainable discriminator: the reward network, its optimizer and the expert data.
+#[derive(Debug, Clone)]
+pub struct Discriminator {
+    reward: GaifoReward,
+    adam: Adam,
+    config: GaifoConfig,
+    expert_s: Vec<f32>,
+    expert_next: Vec<f32>,
+    rng: ChaCha8Rng,
+    batch_s: Vec<f32>,
+    batch_next: Vec<f32>,
+    x: Vec<f32>,
+    d_z: Vec<f32>,
+    grad: Vec<f32>,
+    scratch: MlpScratch,
+}
+
+impl Discriminator {
+    /// A fresh discriminator on the expert transitions of `dataset`, initialised from `seed`.
+    pub fn new(dataset: &ExpertDataset, config: GaifoConfig, seed: u64) -> Self {
+        let d = dataset.obs_dim();
+        let (mean, inv_std) = crate::fit::expert_normalizer(dataset);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut sizes = vec![2 * d];
+        sizes.extend(&config.hidden);
+        sizes.push(1);
+        let mut acts = vec![Activation::Tanh; config.hidden.len()];
+        acts.push(Activation::Identity);
+        let net = Mlp::with_init(&sizes, &acts, Init::XavierUniform { gain: 1.0 }, &mut rng);
+        let (expert_s, expert_next) = dataset.transitions();
+        let b = config.batch_size;
+        Self {
+            adam: Adam::new(
+                AdamConfig {
+                    lr: config.lr,
+                    ..AdamConfig::default()
+                },
+                net.num_params(),
+            ),
+            grad: vec![0.0; net.num_params()],
+            scratch: net.scratch(2 * b),
+            reward: GaifoReward { net, mean, inv_std },
+            expert_s,
+            expert_next,
+            rng,
+            batch_s: vec![0.0; 2 * b * d],
+            batch_next: vec![0.0; 2 * b * d],
+            x: vec![0.0; 2 * b * 2 * d],
+            d_z: vec![0.0; 2 * b],
+            config,
+        }
+    }
+
+    /// The current reward network.
+    pub fn reward(&self) -> &GaifoReward {
+        &self.reward
+    }
+
+    /// Runs `updates_per_iteration` minibatch updates: half the batch expert transitions,
+    /// half the learner's (`learner_s`, `learner_next`: `[n][obs_dim]`, `n ≥ 1`).
+    ///
+    /// # Panics
+    /// If the learner arrays are empty or of different lengths.
+    pub fn update(&mut self, learner_s: &[f32], learner_next: &[f32]) -> GaifoStats {
+        let d = self.reward.obs_dim();
+        let b = self.config.batch_size;
+        let n_learner = learner_s.len() / d;
+        let n_expert = self.expert_s.len() / d;
+        assert!(n_learner > 0 && learner_next.len() == learner_s.len());
+        let mut stats = GaifoStats::default();
+        let rounds = self.config.updates_per_iteration.max(1);
+        for _ in 0..rounds {
+            for j in 0..2 * b {
+                let (src_s, src_n, i): (&[f32], &[f32], usize) = if j < b {
+                    let i = self.rng.random_range(0..n_expert);
+                    (&self.expert_s, &self.expert_next, i)
+                } else {
+                    (learner_s, learner_next, self.rng.random_range(0..n_learner))
+                };
+                self.batch_s[j * d..(j + 1) * d].copy_from_slice(&src_s[i * d..(i + 1) * d]);
+                self.batch_next[j * d..(j + 1) * d].copy_from_slice(&src_n[i * d..(i + 1) * d]);
+            }
+            self.reward
+                .inputs_into(&self.batch_s, &self.batch_next, &mut self.x);
+            let z = self.reward.net.forward(&self.x, 2 * b, &mut self.scratch);
+            let inv = 1.0 / b as f32;
+            for (j, (&zj, dz)) in z.iter().zip(self.d_z.iter_mut()).enumerate() {
+                if j < b {
+                    // expert: −log σ(z) = softplus(−z)
+                    stats.loss += softplus(-zj) * inv / rounds as f32;
+                    stats.d_expert += sigmoid(zj) * inv / rounds as f32;
+                    *dz = -sigmoid(-zj) * inv;
+                } else {
+                    // learner: −log(1 − σ(z)) = softplus(z)
+                    stats.loss += softplus(zj) * inv / rounds as f32;
+                    stats.d_learner += sigmoid(zj) * inv / rounds as f32;
+                    *dz = sigmoid(zj) * inv;
+                }
+            }
+            self.grad.fill(0.0);
+            self.reward
+                .net
+                .backward(&self.x, &self.d_z, &mut self.scratch, &mut self.grad, None);
+            clip_grad_norm(&mut [&mut self.grad[..]], 10.0);
+            self.adam.step(self.reward.net.params_mut(), &self.grad);
+        }
+        stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discriminator_learns_to_separate_expert_from_learner_transitions() {
+        // Expert contracts towards 0; the "learner" drifts away.
+        let mut obs = Vec::new();
+        for k in 0..10 {
+            let mut s = [1.0 - 0.2 * k as f32, 0.5];
+            for _ in 0..20 {
+                obs.extend_from_slice(&s);
+                s = [0.8 * s[0], 0.8 * s[1]];
+            }
+        }
+        let data = ExpertDataset::new(obs, 2, vec![20; 10]).unwrap();
+        let config = GaifoConfig {
+            updates_per_iteration: 300,
+            batch_size: 64,
+            ..GaifoConfig::default()
+        };
+        let mut disc = Discriminator::new(&data, config, 1);
+        let learner_s: Vec<f32> = (0..200).map(|i| (i as f32 * 0.37).sin()).collect();
+        let learner_next: Vec<f32> = learner_s.iter().map(|x| x * 1.2 + 0.1).collect();
+        let stats = disc.update(&learner_s, &learner_next);
+        assert!(stats.loss.is_finite());
+        let (es, en) = data.transitions();
+        let reward = disc.reward();
+        let mut r_e = vec![0.0; es.len() / 2];
+        let mut r_l = vec![0.0; 100];
+        reward.rewards_into(&es, &en, &mut reward.scratch(200), &mut r_e);
+        reward.rewards_into(
+            &learner_s,
+            &learner_next,
+            &mut reward.scratch(200),
+            &mut r_l,
+        );
+        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+        assert!(
+            mean(&r_e) > mean(&r_l) + 1.0,
+            "expert {} learner {}",
+            mean(&r_e),
+            mean(&r_l)
+        );
+        let (lo, hi) = reward.bounds();
+        assert!(r_e.iter().chain(&r_l).all(|&r| r >= lo && r <= hi));
+    }
+
+    #[test]
+    fn softplus_is_stable_at_both_ends() {
+        assert!((softplus(0.0) - 2f32.ln()).abs() < 1e-6);
+        assert!((softplus(50.0) - 50.0).abs() < 1e-4);
+        assert!(softplus(-50.0) > 0.0 && softplus(-50.0) < 1e-20);
+    }
+}
