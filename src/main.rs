@@ -3,6 +3,7 @@
 //! subcommand and prints errors with their full context.
 
 mod cli;
+mod config;
 mod progress;
 
 use std::process::ExitCode;

@@ -1,5 +1,12 @@
 //! The subcommands of `llpm`, a file each.
 
+mod env_args;
+mod episode;
+mod eval;
+mod expert;
+mod files;
+mod sim;
+
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
@@ -20,9 +27,20 @@ pub struct Cli {
 
 /// A subcommand.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Run an env's built-in expert and write a state-only dataset (NPZ or CSV) and a summary.
+    Expert(expert::ExpertArgs),
+    /// Evaluate a policy (random or expert): mean/std task return and episode length.
+    Eval(eval::EvalArgs),
+    /// Simulator tools: `replay` an action CSV, `bench` the step rate.
+    Sim(sim::SimArgs),
+}
 
 /// Runs one subcommand.
 pub fn run(command: Command) -> Result<()> {
-    match command {}
+    match command {
+        Command::Expert(args) => expert::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Sim(args) => sim::run(args),
+    }
 }

@@ -1,0 +1,162 @@
+//! `llpm expert`: run the built-in expert and write a state-only dataset plus a summary.
+//!
+//! `DIR/observations.npz` (or `.csv`) holds `K` trajectories of `length + 1` observations
+//! each (the reset observation, then one per step, the last being the terminal or truncated
+//! one); `DIR/summary.json` says how they scored and how they were made. Both are written
+//! atomically (temp file beside the target, then rename).
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use llpm_proxy::{DatasetFormat, ExpertDataset};
+use llpm_sim::{Env, EnvConfig};
+use serde::Serialize;
+
+use super::env_args::EnvArgs;
+use super::episode::{run_episodes, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM};
+use super::files::write_atomic;
+use crate::progress;
+
+/// Run the built-in expert for K episodes and write its observations (NPZ or CSV) and a
+/// summary.json.
+#[derive(Debug, Args)]
+pub struct ExpertArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Number of trajectories (episodes) K.
+    #[arg(long, short = 'k', value_name = "K")]
+    trajectories: usize,
+    /// Run seed S: trajectory k resets its env with derive_seed(S, 1, k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Observation file format: npz (observations.npz) or csv (observations.csv).
+    #[arg(long, value_enum, default_value_t = Format::Npz)]
+    format: Format,
+}
+
+/// `--format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Format {
+    /// `numpy.load`-able archive: `observations` f32 `[N, obs_dim]`, `traj_lengths` i64 `[K]`.
+    Npz,
+    /// A `traj` column, then one column per observation name.
+    Csv,
+}
+
+/// The contents of `summary.json`.
+#[derive(Debug, Serialize)]
+struct Summary<'a> {
+    env: String,
+    env_config: &'a EnvConfig,
+    seed: u64,
+    seed_scheme: String,
+    trajectories: usize,
+    file: &'a str,
+    obs_names: &'a [String],
+    dt_s: f64,
+    states: usize,
+    #[serde(flatten)]
+    scores: EpisodeSummary,
+    obs_mean_abs: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Runs `llpm expert`.
+pub fn run(args: ExpertArgs) -> Result<()> {
+    if args.trajectories == 0 {
+        bail!("--trajectories must be at least 1");
+    }
+    let (file, env) = args.env.build()?;
+    let spec = env.spec().clone();
+    let bar = progress::bar(args.trajectories as u64, "expert");
+    let episodes = run_episodes(
+        &env,
+        PolicyKind::Expert,
+        args.seed,
+        args.trajectories,
+        true,
+        || bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+
+    let lengths: Vec<usize> = episodes.iter().map(|e| e.length + 1).collect();
+    let observations: Vec<f32> = episodes
+        .iter()
+        .flat_map(|e| e.observations.iter().copied())
+        .collect();
+    let data = ExpertDataset::new(observations, spec.obs_dim(), lengths)
+        .context("assembling the expert dataset")?;
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating output directory {:?}", args.out))?;
+    let (name, format) = match args.format {
+        Format::Npz => ("observations.npz", DatasetFormat::Npz),
+        Format::Csv => ("observations.csv", DatasetFormat::Csv),
+    };
+    let obs_path = args.out.join(name);
+    data.write(&obs_path, format, &spec.obs_names)
+        .with_context(|| format!("writing {obs_path:?}"))?;
+
+    let summary = Summary {
+        env: spec.name.clone(),
+        env_config: &file.env,
+        seed: args.seed,
+        seed_scheme: format!(
+            "trajectory k resets its env with derive_seed(seed, {}, k) \
+             (random policies use stream {RANDOM_POLICY_STREAM})",
+            llpm_sim::ENV_STREAM
+        ),
+        trajectories: args.trajectories,
+        file: name,
+        obs_names: &spec.obs_names,
+        dt_s: spec.dt_s,
+        states: data.num_states(),
+        scores: EpisodeSummary::of(&spec, &episodes),
+        obs_mean_abs: mean_abs(&data, &spec.obs_names),
+    };
+    let summary_path = args.out.join("summary.json");
+    write_atomic(&summary_path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary)?;
+        writeln!(w)?;
+        Ok(())
+    })?;
+    let s = &summary.scores;
+    println!(
+        "{} expert: {} trajectories, {} states -> {:?}; return {:.4} ± {:.4}, length {:.1} ± {:.1}, \
+         {} terminated ({}), {} successes",
+        spec.name,
+        args.trajectories,
+        data.num_states(),
+        obs_path,
+        s.task_return.mean,
+        s.task_return.std,
+        s.length.mean,
+        s.length.std,
+        s.terminated,
+        s.termination_meaning,
+        s.successes,
+    );
+    Ok(())
+}
+
+/// Mean absolute value of each observation entry over all states (e.g. the car's mean
+/// `|lateral_error|` and `|heading_error|`), keyed by name in spec order.
+fn mean_abs(data: &ExpertDataset, names: &[String]) -> serde_json::Map<String, serde_json::Value> {
+    let d = data.obs_dim();
+    let mut sums = vec![0.0f64; d];
+    for row in data.observations().chunks(d) {
+        for (s, &v) in sums.iter_mut().zip(row) {
+            *s += f64::from(v).abs();
+        }
+    }
+    let n = data.num_states() as f64;
+    names
+        .iter()
+        .zip(sums)
+        .map(|(name, s)| (name.clone(), serde_json::Value::from(s / n)))
+        .collect()
+}
