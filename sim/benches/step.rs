@@ -13,7 +13,14 @@ use rand_chacha::ChaCha8Rng;
 #[global_allocator]
 static ALLOC: AllocProfiler = AllocProfiler::system();
 
-const ENVS: &[&str] = &["acrobot", "car-sim", "car-hardware", "quadrotor"];
+const ENVS: &[&str] = &[
+    "acrobot",
+    "car-sim",
+    "car-hardware",
+    "quadrotor",
+    "hopper-standing",
+    "walker-standing",
+];
 const STEPS: usize = 1000;
 
 fn config(name: &str) -> EnvConfig {
@@ -22,6 +29,8 @@ fn config(name: &str) -> EnvConfig {
         "car-sim" => "name = \"car\"",
         "car-hardware" => "name = \"car\"\n[car]\nparams = \"hardware\"\npath = \"path-ii\"",
         "quadrotor" => "name = \"quadrotor\"",
+        "hopper-standing" => "name = \"hopper-standing\"",
+        "walker-standing" => "name = \"walker-standing\"",
         _ => unreachable!(),
     };
     toml::from_str(toml).unwrap()

@@ -8,6 +8,7 @@ use crate::env::{Env, Expert};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::quadrotor::{Quadrotor, QuadrotorLqr};
 use crate::spec::{EnvSpec, StepInfo};
+use crate::standing::{Standing, StandingExpert};
 use crate::vec_env::VecEnv;
 
 /// Any llpm env. `VecEnv<AnyEnv>` steps with one `match` per env step.
@@ -34,6 +35,8 @@ pub enum AnyEnv {
     Car(Car),
     /// [`Quadrotor`].
     Quadrotor(Quadrotor),
+    /// [`Standing`]: `hopper-standing` or `walker-standing` (see [`Standing::robot`]).
+    Standing(Standing),
 }
 
 macro_rules! dispatch {
@@ -42,6 +45,7 @@ macro_rules! dispatch {
             AnyEnv::Acrobot($e) => $body,
             AnyEnv::Car($e) => $body,
             AnyEnv::Quadrotor($e) => $body,
+            AnyEnv::Standing($e) => $body,
         }
     };
 }
@@ -57,6 +61,8 @@ impl AnyEnv {
             EnvName::Acrobot => AnyEnv::Acrobot(Acrobot::new()),
             EnvName::Car => AnyEnv::Car(Car::from_config(&config.car)?),
             EnvName::Quadrotor => AnyEnv::Quadrotor(Quadrotor::from_config(&config.quadrotor)?),
+            EnvName::HopperStanding => AnyEnv::Standing(Standing::hopper(&config.hopper)?),
+            EnvName::WalkerStanding => AnyEnv::Standing(Standing::walker(&config.walker)?),
         })
     }
 
@@ -66,6 +72,7 @@ impl AnyEnv {
             AnyEnv::Acrobot(_) => EnvName::Acrobot,
             AnyEnv::Car(_) => EnvName::Car,
             AnyEnv::Quadrotor(_) => EnvName::Quadrotor,
+            AnyEnv::Standing(s) => s.robot().env_name(),
         }
     }
 }
@@ -91,7 +98,8 @@ impl Env for AnyEnv {
     }
 }
 
-/// The expert of each env: [`AcrobotExpert`], [`StanleyExpert`], [`QuadrotorLqr`].
+/// The expert of each env: [`AcrobotExpert`], [`StanleyExpert`], [`QuadrotorLqr`],
+/// [`StandingExpert`].
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 pub enum AnyExpert {
@@ -101,6 +109,8 @@ pub enum AnyExpert {
     Car(StanleyExpert),
     /// LQR about hover for the quadrotor.
     Quadrotor(QuadrotorLqr),
+    /// PD posture control with torso-pitch feedback for Hopper and Walker standing.
+    Standing(StandingExpert),
 }
 
 impl AnyExpert {
@@ -110,6 +120,7 @@ impl AnyExpert {
             AnyEnv::Acrobot(_) => AnyExpert::Acrobot(AcrobotExpert::default()),
             AnyEnv::Car(c) => AnyExpert::Car(StanleyExpert::for_env(c)),
             AnyEnv::Quadrotor(q) => AnyExpert::Quadrotor(QuadrotorLqr::new(q)),
+            AnyEnv::Standing(s) => AnyExpert::Standing(StandingExpert::for_env(s)),
         }
     }
 }
@@ -123,6 +134,9 @@ impl Expert<AnyEnv> for AnyExpert {
             (AnyExpert::Acrobot(x), AnyEnv::Acrobot(e)) => x.act(e, obs, action_out),
             (AnyExpert::Car(x), AnyEnv::Car(e)) => x.act(e, obs, action_out),
             (AnyExpert::Quadrotor(x), AnyEnv::Quadrotor(e)) => x.act(e, obs, action_out),
+            (AnyExpert::Standing(x), AnyEnv::Standing(e)) if x.robot() == e.robot() => {
+                x.act(e, obs, action_out)
+            }
             (_, e) => panic!("AnyExpert used on a {} env it was not made for", e.name()),
         }
     }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::car::CarConfig;
 use crate::error::ConfigError;
 use crate::quadrotor::QuadrotorConfig;
+use crate::standing::{HopperConfig, WalkerConfig};
 
 /// Which simulator to build.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -20,11 +21,21 @@ pub enum EnvName {
     Car,
     /// Quadrotor hover ([`crate::Quadrotor`]), options in `[env.quadrotor]`.
     Quadrotor,
+    /// Hopper-v5 standing ([`crate::Standing`]), options in `[env.hopper]`.
+    HopperStanding,
+    /// Walker2d-v5 standing ([`crate::Standing`]), options in `[env.walker]`.
+    WalkerStanding,
 }
 
 impl EnvName {
     /// Every name, in order.
-    pub const ALL: [EnvName; 3] = [EnvName::Acrobot, EnvName::Car, EnvName::Quadrotor];
+    pub const ALL: [EnvName; 5] = [
+        EnvName::Acrobot,
+        EnvName::Car,
+        EnvName::Quadrotor,
+        EnvName::HopperStanding,
+        EnvName::WalkerStanding,
+    ];
 
     /// The name as written in configs and on the command line.
     pub fn as_str(self) -> &'static str {
@@ -32,6 +43,8 @@ impl EnvName {
             EnvName::Acrobot => "acrobot",
             EnvName::Car => "car",
             EnvName::Quadrotor => "quadrotor",
+            EnvName::HopperStanding => "hopper-standing",
+            EnvName::WalkerStanding => "walker-standing",
         }
     }
 }
@@ -77,12 +90,16 @@ impl FromStr for EnvName {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvConfig {
-    /// Env name: `acrobot`, `car` or `quadrotor`.
+    /// Env name: `acrobot`, `car`, `quadrotor`, `hopper-standing` or `walker-standing`.
     pub name: EnvName,
     /// Car options, used when `name = "car"`.
     pub car: CarConfig,
     /// Quadrotor options, used when `name = "quadrotor"`.
     pub quadrotor: QuadrotorConfig,
+    /// Hopper options, used when `name = "hopper-standing"`.
+    pub hopper: HopperConfig,
+    /// Walker options, used when `name = "walker-standing"`.
+    pub walker: WalkerConfig,
 }
 
 impl EnvConfig {
@@ -106,6 +123,8 @@ impl EnvConfig {
             EnvName::Acrobot => Ok(()),
             EnvName::Car => self.car.validate(),
             EnvName::Quadrotor => self.quadrotor.validate(),
+            EnvName::HopperStanding => self.hopper.validate(),
+            EnvName::WalkerStanding => self.walker.validate(),
         }
     }
 }
@@ -121,6 +140,16 @@ mod tests {
         assert!(toml::from_str::<EnvConfig>("[car]\ndelay = 2").is_err());
         assert!("cat".parse::<EnvName>().is_err());
         assert_eq!("quadrotor".parse::<EnvName>().unwrap(), EnvName::Quadrotor);
+        assert_eq!(
+            "walker-standing".parse::<EnvName>().unwrap(),
+            EnvName::WalkerStanding
+        );
+        assert!(toml::from_str::<EnvConfig>("[hopper]\nnoise = 0.1").is_err());
+        let c: EnvConfig =
+            toml::from_str("name = \"hopper-standing\"\n[hopper]\nreset_noise = 0.05").unwrap();
+        assert_eq!(c.name, EnvName::HopperStanding);
+        assert_eq!(c.hopper.reset_noise, 0.05);
+        assert_eq!(c.hopper.max_episode_steps, 1000);
     }
 
     #[test]

@@ -85,7 +85,7 @@ pub enum ConfigError {
         message: String,
     },
     /// An env name that is not known.
-    #[error("unknown env `{0}`, expected one of: acrobot, car, quadrotor")]
+    #[error("unknown env `{0}`, expected one of: acrobot, car, quadrotor, hopper-standing, walker-standing")]
     UnknownEnv(String),
 }
 

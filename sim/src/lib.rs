@@ -12,6 +12,7 @@ pub mod acrobot;
 pub mod car;
 pub mod physics;
 pub mod quadrotor;
+pub mod standing;
 
 mod any_env;
 mod config;
@@ -30,4 +31,5 @@ pub use error::{ActionError, ConfigError, StateError, VecEnvError};
 pub use quadrotor::{Quadrotor, QuadrotorConfig, QuadrotorLqr};
 pub use rng::{derive_seed, env_rng, ENV_STREAM};
 pub use spec::{ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+pub use standing::{BalanceGains, HopperConfig, Robot, Standing, StandingExpert, WalkerConfig};
 pub use vec_env::{EpisodeStats, VecEnv, VecStepOut};

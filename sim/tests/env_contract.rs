@@ -4,7 +4,7 @@
 mod common;
 
 use common::{all_configs, build, random_action};
-use llpm_sim::{ActionError, AnyEnv, AnyExpert, Env, Expert, TerminationMeaning};
+use llpm_sim::{ActionError, AnyEnv, AnyExpert, Env, EnvName, Expert, TerminationMeaning};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -159,13 +159,12 @@ fn ending_early_never_beats_random_and_expert_beats_both() {
         let (expert_ret, expert_len) = mean_return(&mut env, 20, |e, o, a| expert.act(e, o, a));
         match env.spec().termination {
             TerminationMeaning::Failure => {
-                // Full throttle and full steering / full roll: leaves the track or crashes fast.
-                let crash = |_: &AnyEnv, _: &[f32], a: &mut [f32]| {
-                    let d = a.len();
-                    a.fill(1.0);
-                    if d == 4 {
-                        a.copy_from_slice(&[1.0, -1.0, 1.0, 1.0]);
-                    }
+                // Full throttle and full steering / full roll / full joint torque: leaves the
+                // track, crashes or falls fast.
+                let crash = |e: &AnyEnv, _: &[f32], a: &mut [f32]| match e.name() {
+                    EnvName::Quadrotor => a.copy_from_slice(&[1.0, -1.0, 1.0, 1.0]),
+                    EnvName::WalkerStanding => a.fill(-1.0),
+                    _ => a.fill(1.0),
                 };
                 let (early, early_len) = mean_return(&mut env, 20, crash);
                 eprintln!("{name}: crash-at-once {early:.2} ({early_len:.1} steps) random {random:.2} ({random_len:.1}) expert {expert_ret:.2} ({expert_len:.1})");

@@ -39,6 +39,14 @@ pub fn all_configs() -> Vec<(&'static str, EnvConfig)> {
             car(CarParamSet::Hardware, PathName::PathIi, true),
         ),
         ("quadrotor", EnvConfig::named("quadrotor").unwrap()),
+        (
+            "hopper-standing",
+            EnvConfig::named("hopper-standing").unwrap(),
+        ),
+        (
+            "walker-standing",
+            EnvConfig::named("walker-standing").unwrap(),
+        ),
     ]
 }
 
