@@ -31,6 +31,20 @@ pub fn load<T: DeserializeOwned>(file: Option<&Path>, sets: &[String]) -> Result
         .with_context(|| format!("invalid configuration (from {origin} and --set)"))
 }
 
+/// As [`load`], from TOML `text` named `origin` in messages (e.g. a config shipped in the
+/// binary).
+pub fn load_str<T: DeserializeOwned>(text: &str, origin: &str, sets: &[String]) -> Result<T> {
+    let mut table = text
+        .parse::<Table>()
+        .with_context(|| format!("{origin} is not valid TOML"))?;
+    for set in sets {
+        apply_set(&mut table, set)?;
+    }
+    Value::Table(table)
+        .try_into()
+        .with_context(|| format!("invalid configuration (from {origin} and --set)"))
+}
+
 /// Applies one `a.b.c=value` override to `table`, creating tables on the way.
 fn apply_set(table: &mut Table, set: &str) -> Result<()> {
     let Some((key, raw)) = set.split_once('=') else {

@@ -181,12 +181,12 @@ fn expert_scores_above_random_on_every_env() {
         table.contains("return") && table.contains("length"),
         "{table}"
     );
-    // Only the built-in policies are accepted for now.
+    // Anything else is a policy file, and a missing one is named.
     let err = sb.llpm(&["eval", "--env", "acrobot", "--policy", "p.safetensors"]);
+    let msg = err.failed();
     assert!(
-        err.failed().contains("possible values: random, expert"),
-        "{}",
-        err.stderr
+        msg.contains("p.safetensors") && msg.contains("No such file"),
+        "{msg}"
     );
 }
 

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum TensorFileError {
     /// The file could not be created, written, synced, renamed or read.
-    #[error("{path:?}: {action}: {source}")]
+    #[error("{path:?}: {action}")]
     Io {
         /// The file the operation was about.
         path: PathBuf,

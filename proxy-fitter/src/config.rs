@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ProxyMethod {
-    /// LSO-LLPM with llpm's conditioning: the rate term in units of one expert step, the
-    /// rate `c` chosen so that V spans about [0, 1] on expert states, and settled
+    /// LSO-LLPM with llpm's conditioning: V in a sum-of-squares form with a quadratic prior
+    /// (zero at `s*`, positive, growing off the data), the rate term in units of one expert
+    /// step with `c` chosen so that V spans about [0, 1] on expert states, and settled
     /// transitions anchored to 0 instead of forced to descend (see `docs/method.md`).
     Llpm,
     /// The paper's loss exactly as written, with `c` and `β1` as configured.
@@ -88,6 +89,11 @@ pub struct ProxyConfig {
     /// `llpm`: transitions that start within this normalised distance of `s*` count as
     /// settled and are anchored to V = 0 instead of the rate term. 0 disables it.
     pub settle_radius: f32,
+    /// `llpm`: outputs `m` of the network `h` in `V = ‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d`.
+    pub sos_dim: usize,
+    /// `llpm`: weight of the quadratic prior in that form (V ≥ prior·‖x − x*‖²/d, x the
+    /// observation normalised by the expert statistics).
+    pub quadratic_prior: f32,
     /// Adam learning rate of the fit.
     pub lr: f32,
     /// Minibatch size of the fit.
@@ -111,6 +117,8 @@ impl Default for ProxyConfig {
             epsilon: 1e-2,
             v_clip: 2.0,
             settle_radius: 0.3,
+            sos_dim: 16,
+            quadratic_prior: 0.1,
             lr: 1e-3,
             batch_size: 256,
             updates: 3000,

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     /// The file could not be opened, read or written.
-    #[error("{path:?}: {source}")]
+    #[error("{path:?}")]
     Io {
         /// The file.
         path: PathBuf,

@@ -9,7 +9,7 @@ use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale};
 use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
 use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
-use crate::model::ProxyModel;
+use crate::model::{sos_raw, ProxyModel};
 
 /// What a fit learns from: the expert data and the env facts the loss needs.
 #[derive(Debug, Clone, Copy)]
@@ -154,11 +154,9 @@ pub fn fit_proxy(
         .map(|k| dist(&data.trajectory(k)[..d]))
         .collect();
     let start_ref = median(&mut start_dist);
-    let radius = if config.method == ProxyMethod::Llpm {
-        config.settle_radius * start_ref
-    } else {
-        0.0
-    };
+    // Every method's report counts descents on the same moving transitions; only llpm's
+    // loss anchors the settled ones.
+    let radius = config.settle_radius * start_ref;
     let settled: Vec<bool> = (0..n)
         .map(|i| {
             radius > 0.0
@@ -194,9 +192,16 @@ pub fn fit_proxy(
         }
         method => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            // llpm: the sum-of-squares form with m outputs; the others: one scalar output.
+            let m = if method == ProxyMethod::Llpm {
+                config.sos_dim.max(2)
+            } else {
+                1
+            };
+            let prior = config.quadratic_prior;
             let mut sizes = vec![d];
             sizes.extend(&config.hidden);
-            sizes.push(1);
+            sizes.push(m);
             let mut acts = vec![Activation::Tanh; config.hidden.len()];
             acts.push(Activation::Identity);
             let mut net =
@@ -206,7 +211,9 @@ pub fn fit_proxy(
             let mut scratch = net.scratch(rows);
             let mut x = vec![0.0f32; rows * d];
             let mut raw = vec![0.0f32; rows * d];
-            let mut d_y = vec![0.0f32; rows];
+            let mut v = vec![0.0f32; rows];
+            let mut d_v = vec![0.0f32; rows];
+            let mut d_y = vec![0.0f32; rows * m];
             let mut grad = vec![0.0f32; net.num_params()];
             let mut mask = vec![false; b];
             let mut adam = Adam::new(
@@ -228,6 +235,7 @@ pub fn fit_proxy(
                 mean.clone(),
                 inv_std.clone(),
                 net.clone(),
+                prior,
             );
             let tail_start = config.updates - (config.updates / 10).max(1);
             for update in 0..config.updates {
@@ -235,14 +243,22 @@ pub fn fit_proxy(
                     let i = rng.random_range(0..n);
                     raw[j * d..][..d].copy_from_slice(&s_all[i * d..][..d]);
                     raw[(b + j) * d..][..d].copy_from_slice(&next_all[i * d..][..d]);
-                    mask[j] = settled[i];
+                    mask[j] = settled[i] && method == ProxyMethod::Llpm;
                 }
                 raw[2 * b * d..].copy_from_slice(task.goal);
                 shell.normalize_into(&raw, &mut x);
                 let y = net.forward(&x, rows, &mut scratch);
-                let (v_s, rest) = y.split_at(b);
+                let (h_goal, x_goal) = (&y[2 * b * m..], &x[2 * b * d..]);
+                for (r, vr) in v.iter_mut().enumerate() {
+                    *vr = if m == 1 {
+                        y[r]
+                    } else {
+                        sos_raw(&y[r * m..][..m], h_goal, &x[r * d..][..d], x_goal, prior)
+                    };
+                }
+                let (v_s, rest) = v.split_at(b);
                 let (v_next, v_goal) = rest.split_at(b);
-                let (d_s, d_rest) = d_y.split_at_mut(b);
+                let (d_s, d_rest) = d_v.split_at_mut(b);
                 let (d_next, d_goal) = d_rest.split_at_mut(b);
                 let (terms, dg) = if method == ProxyMethod::LyapRisk {
                     lyap_risk_loss(v_s, v_next, v_goal[0], dt, c, d_s, d_next)
@@ -251,6 +267,22 @@ pub fn fit_proxy(
                     llpm_loss(v_s, v_next, &mask, v_goal[0], &params, d_s)
                 };
                 d_goal[0] = dg;
+                if m == 1 {
+                    d_y.copy_from_slice(&d_v);
+                } else {
+                    // V_r = ‖h_r − h*‖²/m + prior term: ∂V_r/∂h_r = 2(h_r − h*)/m and the
+                    // goal row collects −Σ_r of the same.
+                    d_y.fill(0.0);
+                    let (rows_dy, goal_dy) = d_y.split_at_mut(2 * b * m);
+                    for r in 0..2 * b {
+                        let k = 2.0 * d_v[r] / m as f32;
+                        for j in 0..m {
+                            let g = k * (y[r * m + j] - h_goal[j]);
+                            rows_dy[r * m + j] = g;
+                            goal_dy[j] -= g;
+                        }
+                    }
+                }
                 grad.fill(0.0);
                 net.backward(&x, &d_y, &mut scratch, &mut grad, None);
                 clip_grad_norm(&mut [&mut grad[..]], 10.0);
@@ -259,7 +291,7 @@ pub fn fit_proxy(
                     report_terms.add_scaled(&terms, 1.0 / (config.updates - tail_start) as f32);
                 }
             }
-            ProxyModel::mlp(method, task.goal.to_vec(), mean, inv_std, net)
+            ProxyModel::mlp(method, task.goal.to_vec(), mean, inv_std, net, prior)
         }
     };
 
@@ -312,7 +344,9 @@ pub fn fit_proxy(
         v_start_median: v_start * scale,
         descending_fraction: descending,
     };
-    check_degenerate(&report)?;
+    if config.method != ProxyMethod::Quadratic {
+        check_degenerate(&report)?;
+    }
     Ok((model, report))
 }
 

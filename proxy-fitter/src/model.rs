@@ -6,8 +6,12 @@ use llpm_nn::{Mlp, MlpScratch, TensorFile};
 use crate::config::ProxyMethod;
 use crate::error::ProxyError;
 
-/// A Lyapunov-like proxy `V(s) = scale · raw(s)`, where `raw` is an MLP on
-/// `(s − mean) · inv_std` (fitted methods) or `Σ (w_i (s_i − s*_i))²` (quadratic).
+/// A Lyapunov-like proxy `V(s) = scale · raw(s)`, where `raw` is one of
+/// - an MLP with one output on `x = (s − mean) · inv_std` (llpm-paper, lyap-risk);
+/// - a sum of squares `‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d` of an MLP `h` with `m`
+///   outputs (llpm): zero at `s*`, positive elsewhere, and growing away from the expert data
+///   at least like the quadratic prior, so that PPO cannot find low V where no expert went;
+/// - `Σ (w_i (s_i − s*_i))²` (quadratic).
 ///
 /// `scale` is set after fitting so that V is about 1 on the first states of the expert
 /// trajectories, which puts expert states where the reward transform is positive, for
@@ -21,12 +25,24 @@ pub struct ProxyModel {
     pub(crate) net: Option<Mlp>,
     pub(crate) quad_weights: Vec<f32>,
     pub(crate) scale: f32,
+    /// The sum-of-squares form, when `net` has more than one output.
+    pub(crate) sos: Option<SosHead>,
+}
+
+/// The sum-of-squares form's constants.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct SosHead {
+    /// Weight of the quadratic prior `‖x − x*‖²/d`.
+    pub prior: f32,
+    /// `h(x*)`, refreshed whenever the network changes.
+    pub h_goal: Vec<f32>,
 }
 
 /// Reused buffers for evaluating a [`ProxyModel`] on batches of up to `max_batch` states.
 #[derive(Debug, Clone)]
 pub struct ProxyScratch {
     pub(crate) normalized: Vec<f32>,
+    pub(crate) goal_normalized: Vec<f32>,
     pub(crate) mlp: Option<MlpScratch>,
     max_batch: usize,
 }
@@ -51,26 +67,31 @@ impl ProxyModel {
             net: None,
             quad_weights: weights,
             scale,
+            sos: None,
         }
     }
 
-    /// An MLP proxy on normalised inputs.
+    /// An MLP proxy on normalised inputs: scalar when the network has one output, else the
+    /// sum-of-squares form with quadratic prior weight `prior`.
     ///
     /// # Panics
-    /// If the widths disagree: `mean`, `inv_std` and `goal` must have the MLP's input width,
-    /// and its output must be 1.
+    /// If the widths disagree: `mean`, `inv_std` and `goal` must have the MLP's input width.
     pub fn mlp(
         method: ProxyMethod,
         goal: Vec<f32>,
         mean: Vec<f32>,
         inv_std: Vec<f32>,
         net: Mlp,
+        prior: f32,
     ) -> Self {
-        assert_eq!(net.output_dim(), 1, "V has one output");
         assert_eq!(net.input_dim(), goal.len(), "V input is the observation");
         assert_eq!(mean.len(), goal.len());
         assert_eq!(inv_std.len(), goal.len());
-        Self {
+        let sos = (net.output_dim() > 1).then(|| SosHead {
+            prior,
+            h_goal: vec![0.0; net.output_dim()],
+        });
+        let mut model = Self {
             method,
             goal,
             mean,
@@ -78,7 +99,25 @@ impl ProxyModel {
             net: Some(net),
             quad_weights: Vec::new(),
             scale: 1.0,
-        }
+            sos,
+        };
+        model.refresh_goal();
+        model
+    }
+
+    /// Recomputes `h(x*)` of the sum-of-squares form after the network changed.
+    pub(crate) fn refresh_goal(&mut self) {
+        let (Some(net), Some(_)) = (&self.net, &self.sos) else {
+            return;
+        };
+        let mut x = vec![0.0; self.obs_dim()];
+        self.normalize_into(&self.goal, &mut x);
+        let h = net.forward(&x, 1, &mut net.scratch(1)).to_vec();
+        self.sos.as_mut().expect("checked above").h_goal = h;
+    }
+
+    fn sos_value(sos: &SosHead, h: &[f32], x: &[f32], x_goal: &[f32]) -> f32 {
+        sos_raw(h, &sos.h_goal, x, x_goal, sos.prior)
     }
 
     /// Which method made this model.
@@ -105,6 +144,7 @@ impl ProxyModel {
     pub fn scratch(&self, max_batch: usize) -> ProxyScratch {
         ProxyScratch {
             normalized: vec![0.0; max_batch * self.obs_dim()],
+            goal_normalized: vec![0.0; self.obs_dim()],
             mlp: self.net.as_ref().map(|n| n.scratch(max_batch)),
             max_batch,
         }
@@ -136,8 +176,26 @@ impl ProxyModel {
                 self.normalize_into(obs, x);
                 let mlp = scratch.mlp.as_mut().expect("scratch of an MLP proxy");
                 let y = net.forward(x, batch, mlp);
-                for (v, &raw) in out.iter_mut().zip(y) {
-                    *v = self.scale * raw;
+                match &self.sos {
+                    None => {
+                        for (v, &raw) in out.iter_mut().zip(y) {
+                            *v = self.scale * raw;
+                        }
+                    }
+                    Some(sos) => {
+                        let m = net.output_dim();
+                        let x_goal = &mut scratch.goal_normalized;
+                        self.normalize_into(&self.goal, x_goal);
+                        for (b, v) in out.iter_mut().enumerate() {
+                            let raw = Self::sos_value(
+                                sos,
+                                &y[b * m..(b + 1) * m],
+                                &x[b * d..(b + 1) * d],
+                                x_goal,
+                            );
+                            *v = self.scale * raw;
+                        }
+                    }
                 }
             }
         }
@@ -177,6 +235,9 @@ impl ProxyModel {
             file.insert("v.quad_weights", vec![d], self.quad_weights.clone())?;
         }
         file.set_metadata("v.method", self.method.name());
+        if let Some(sos) = &self.sos {
+            file.set_metadata("v.sos_prior", &format!("{:e}", sos.prior));
+        }
         file.set_metadata("v.scale", &format!("{:e}", self.scale));
         Ok(())
     }
@@ -214,12 +275,21 @@ impl ProxyModel {
             ProxyModel::quadratic(goal, vec_of("v.quad_weights")?, scale)
         } else {
             let net = file.mlp("v.")?;
-            if net.input_dim() != d || net.output_dim() != 1 {
+            let prior = match file.metadata("v.sos_prior") {
+                None => 0.0,
+                Some(text) => text.parse().map_err(|_| ProxyError::Metadata {
+                    source_name: file.source_name().to_string(),
+                    key: "v.sos_prior".into(),
+                    reason: "not a number".into(),
+                })?,
+            };
+            let sos = file.metadata("v.sos_prior").is_some();
+            if net.input_dim() != d || (net.output_dim() == 1) == sos {
                 return Err(ProxyError::Metadata {
                     source_name: file.source_name().to_string(),
                     key: "v.mlp".into(),
                     reason: format!(
-                        "network maps {} → {}, expected {d} → 1",
+                        "network maps {} → {}, expected {d} → 1 (scalar) or {d} → m > 1 (with v.sos_prior)",
                         net.input_dim(),
                         net.output_dim()
                     ),
@@ -231,11 +301,22 @@ impl ProxyModel {
                 vec_of("v.obs_mean")?,
                 vec_of("v.obs_inv_std")?,
                 net,
+                prior,
             )
         };
         model.scale = scale;
         Ok(model)
     }
+}
+
+/// `‖h − h*‖²/m + prior·‖x − x*‖²/d`: the sum-of-squares landscape of one normalised input
+/// `x` whose network output is `h`.
+pub(crate) fn sos_raw(h: &[f32], h_goal: &[f32], x: &[f32], x_goal: &[f32], prior: f32) -> f32 {
+    let m = h.len() as f32;
+    let d = x.len() as f32;
+    let learned: f32 = h.iter().zip(h_goal).map(|(a, b)| (a - b) * (a - b)).sum();
+    let quad: f32 = x.iter().zip(x_goal).map(|(a, b)| (a - b) * (a - b)).sum();
+    learned / m + prior * quad / d
 }
 
 #[cfg(test)]
@@ -258,9 +339,40 @@ mod tests {
             vec![0.5, 0.5, 0.5],
             vec![2.0, 1.0, 0.5],
             net,
+            0.0,
         );
         m.scale = 0.75;
         m
+    }
+
+    fn sos_model() -> ProxyModel {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let net = Mlp::with_init(
+            &[3, 8, 4],
+            &[Activation::Tanh, Activation::Identity],
+            Init::Orthogonal { gain: 1.0 },
+            &mut rng,
+        );
+        ProxyModel::mlp(
+            ProxyMethod::Llpm,
+            vec![0.5, 1.0, 0.0],
+            vec![0.5, 0.5, 0.5],
+            vec![2.0, 1.0, 0.5],
+            net,
+            0.1,
+        )
+    }
+
+    #[test]
+    fn sum_of_squares_form_is_zero_at_the_goal_and_positive_elsewhere() {
+        let m = sos_model();
+        assert!(m.value(&[0.5, 1.0, 0.0]).abs() < 1e-6);
+        for i in 0..20 {
+            let s = [(i as f32 * 0.3).sin(), (i as f32).cos(), i as f32 * 0.1];
+            assert!(m.value(&s) > 0.0);
+        }
+        // Far from the data the quadratic prior dominates: V grows without bound.
+        assert!(m.value(&[50.0, 1.0, 0.0]) > 10.0 * m.value(&[5.0, 1.0, 0.0]));
     }
 
     #[test]
@@ -291,6 +403,7 @@ mod tests {
     fn write_then_read_gives_the_same_model() {
         for model in [
             mlp_model(),
+            sos_model(),
             ProxyModel::quadratic(vec![0.0, 2.0], vec![1.0, 3.0], 0.5),
         ] {
             let mut file = TensorFile::new();

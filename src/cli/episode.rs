@@ -9,6 +9,7 @@
 
 use anyhow::{Context, Result};
 use clap::ValueEnum;
+use llpm_nn::{Policy, PolicyScratch};
 use llpm_sim::{
     derive_seed, ActionSpace, AnyEnv, AnyExpert, Env, EnvSpec, Expert, TerminationMeaning,
     ENV_STREAM,
@@ -26,10 +27,7 @@ pub fn episode_seed(seed: u64, k: usize) -> u64 {
     derive_seed(seed, ENV_STREAM, k as u64)
 }
 
-/// A built-in policy, as `--policy` names it.
-///
-/// Extension point: trained policies (a safetensors file, next issue) become a third variant
-/// here, parsed from `--policy FILE` by a value parser that accepts these names or a path.
+/// A built-in policy, as `--policy` names it (a trained policy is a [`EpisodePolicy::Trained`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
@@ -40,13 +38,18 @@ pub enum PolicyKind {
     Expert,
 }
 
-impl PolicyKind {
-    /// The name as `--policy` takes it.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PolicyKind::Random => "random",
-            PolicyKind::Expert => "expert",
-        }
+/// The policy episodes run with.
+#[derive(Debug, Clone, Copy)]
+pub enum EpisodePolicy<'a> {
+    /// A built-in policy.
+    Builtin(PolicyKind),
+    /// A trained policy, acting deterministically (its mean or arg-max action).
+    Trained(&'a Policy),
+}
+
+impl From<PolicyKind> for EpisodePolicy<'_> {
+    fn from(kind: PolicyKind) -> Self {
+        EpisodePolicy::Builtin(kind)
     }
 }
 
@@ -68,23 +71,24 @@ pub struct Episode {
 /// observations. Calls `on_done` once per finished episode (for a progress bar).
 pub fn run_episodes(
     env: &AnyEnv,
-    policy: PolicyKind,
+    policy: EpisodePolicy<'_>,
     seed: u64,
     episodes: usize,
     record: bool,
     on_done: impl Fn() + Sync,
 ) -> Result<Vec<Episode>> {
     let expert = match policy {
-        PolicyKind::Expert => Some(AnyExpert::for_env(env)),
-        PolicyKind::Random => None,
+        EpisodePolicy::Builtin(PolicyKind::Expert) => Some(AnyExpert::for_env(env)),
+        _ => None,
     };
     (0..episodes)
         .into_par_iter()
         .map(|k| {
             let mut env = env.clone();
-            let mut actor = match &expert {
-                Some(x) => Actor::Expert(x.clone()),
-                None => Actor::Random(ChaCha8Rng::seed_from_u64(derive_seed(
+            let mut actor = match (policy, &expert) {
+                (EpisodePolicy::Trained(p), _) => Actor::Trained(p, p.scratch(1), [0.0]),
+                (_, Some(x)) => Actor::Expert(x.clone()),
+                (_, None) => Actor::Random(ChaCha8Rng::seed_from_u64(derive_seed(
                     seed,
                     RANDOM_POLICY_STREAM,
                     k as u64,
@@ -99,16 +103,23 @@ pub fn run_episodes(
 }
 
 /// The policy of one episode, with its own state.
-enum Actor {
+enum Actor<'a> {
     Random(ChaCha8Rng),
     Expert(AnyExpert),
+    /// The policy, its buffers and a log-probability slot.
+    Trained(&'a Policy, PolicyScratch, [f32; 1]),
 }
 
-impl Actor {
+impl Actor<'_> {
     fn act(&mut self, env: &AnyEnv, obs: &[f32], action: &mut [f32]) {
         match self {
             Actor::Expert(x) => x.act(env, obs, action),
             Actor::Random(rng) => random_action(&env.spec().action_space, rng, action),
+            Actor::Trained(policy, scratch, logp) => {
+                let mode: Option<&mut ChaCha8Rng> = None;
+                // The env clips a continuous action to its box.
+                policy.act_into(obs, scratch, mode, action, logp);
+            }
         }
     }
 }
@@ -125,7 +136,12 @@ pub fn random_action(space: &ActionSpace, rng: &mut ChaCha8Rng, action: &mut [f3
     }
 }
 
-fn run_episode(env: &mut AnyEnv, actor: &mut Actor, seed: u64, record: bool) -> Result<Episode> {
+fn run_episode(
+    env: &mut AnyEnv,
+    actor: &mut Actor<'_>,
+    seed: u64,
+    record: bool,
+) -> Result<Episode> {
     let spec = env.spec();
     let mut obs = vec![0.0f32; spec.obs_dim()];
     let mut action = vec![0.0f32; spec.action_dim()];
@@ -255,11 +271,11 @@ mod tests {
     #[test]
     fn episodes_are_reproducible_and_expert_beats_random_on_acrobot() {
         let env = AnyEnv::from_config(&EnvConfig::named("acrobot").unwrap()).unwrap();
-        let a = run_episodes(&env, PolicyKind::Random, 3, 4, true, || {}).unwrap();
-        let b = run_episodes(&env, PolicyKind::Random, 3, 4, true, || {}).unwrap();
+        let a = run_episodes(&env, PolicyKind::Random.into(), 3, 4, true, || {}).unwrap();
+        let b = run_episodes(&env, PolicyKind::Random.into(), 3, 4, true, || {}).unwrap();
         assert_eq!(a[2].observations, b[2].observations);
         assert_eq!(a[0].observations.len(), (a[0].length + 1) * 6);
-        let x = run_episodes(&env, PolicyKind::Expert, 3, 4, false, || {}).unwrap();
+        let x = run_episodes(&env, PolicyKind::Expert.into(), 3, 4, false, || {}).unwrap();
         let spec = env.spec();
         let (ra, rx) = (EpisodeSummary::of(spec, &a), EpisodeSummary::of(spec, &x));
         assert!(rx.task_return.mean > ra.task_return.mean);

@@ -7,11 +7,15 @@
 
 use anyhow::{bail, Result};
 use clap::Args;
-use llpm_sim::Env;
+use std::path::Path;
+
+use anyhow::Context;
+use llpm_nn::Policy;
+use llpm_sim::{Env, EnvSpec};
 use serde::Serialize;
 
 use super::env_args::EnvArgs;
-use super::episode::{run_episodes, EpisodeSummary, PolicyKind};
+use super::episode::{run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind};
 use crate::progress;
 
 /// Evaluate a policy: mean/std task return and episode length over N seeded episodes.
@@ -19,10 +23,10 @@ use crate::progress;
 pub struct EvalArgs {
     #[command(flatten)]
     env: EnvArgs,
-    /// The policy: `random` (uniform actions) or `expert` (the built-in controller).
-    /// Trained policy files come with the training pipeline.
-    #[arg(long, value_enum)]
-    policy: PolicyKind,
+    /// The policy: `random` (uniform actions), `expert` (the built-in controller), or a
+    /// trained policy file (`policy.safetensors` of a run), which acts deterministically.
+    #[arg(long, value_name = "random|expert|FILE")]
+    policy: String,
     /// Number of episodes N.
     #[arg(long, short = 'n', default_value_t = 100)]
     episodes: usize,
@@ -38,10 +42,31 @@ pub struct EvalArgs {
 #[derive(Debug, Serialize)]
 struct Report {
     env: String,
-    policy: PolicyKind,
+    policy: String,
     seed: u64,
+    /// `(R − random) / (expert − random)` when the config has `[scores]`.
+    normalized_score: Option<f64>,
     #[serde(flatten)]
     scores: EpisodeSummary,
+}
+
+/// Loads a trained policy file and checks it fits the env.
+pub fn load_policy(path: &Path, spec: &EnvSpec) -> Result<Policy> {
+    let (policy, file) =
+        Policy::load(path).with_context(|| format!("loading policy file {path:?}"))?;
+    if policy.obs_dim() != spec.obs_dim() || policy.action.wire_dim() != spec.action_dim() {
+        bail!(
+            "{path:?}: the policy maps {} observations to {} action entries, env `{}` has {} and {}{}",
+            policy.obs_dim(),
+            policy.action.wire_dim(),
+            spec.name,
+            spec.obs_dim(),
+            spec.action_dim(),
+            file.metadata("llpm.env")
+                .map_or_else(String::new, |e| format!(" (the policy was trained on `{e}`)"))
+        );
+    }
+    Ok(policy)
 }
 
 /// Runs `llpm eval`.
@@ -49,17 +74,29 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let (_, env) = args.env.build()?;
+    let (file, env) = args.env.build()?;
+    let trained = match args.policy.as_str() {
+        "random" | "expert" => None,
+        path => Some(load_policy(Path::new(path), env.spec())?),
+    };
+    let policy = match (&trained, args.policy.as_str()) {
+        (Some(p), _) => EpisodePolicy::Trained(p),
+        (None, "random") => PolicyKind::Random.into(),
+        (None, _) => PolicyKind::Expert.into(),
+    };
     let bar = progress::bar(args.episodes as u64, "eval");
-    let episodes = run_episodes(&env, args.policy, args.seed, args.episodes, false, || {
-        bar.inc(1)
-    })?;
+    let episodes = run_episodes(&env, policy, args.seed, args.episodes, false, || bar.inc(1))?;
     bar.finish_and_clear();
+    let summary = EpisodeSummary::of(env.spec(), &episodes);
+    let normalized = file.scores.as_ref().map(|s| {
+        (summary.task_return.mean - s.random_return) / (s.expert_return - s.random_return)
+    });
     let report = Report {
         env: env.spec().name.clone(),
         policy: args.policy,
         seed: args.seed,
-        scores: EpisodeSummary::of(env.spec(), &episodes),
+        normalized_score: normalized,
+        scores: summary,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -73,15 +110,7 @@ fn table(r: &Report) -> String {
     let s = &r.scores;
     let mut out = format!(
         "env {}, policy {}, {} episodes, seed {}\n{:<8} {:>12} {:>12} {:>12} {:>12}\n",
-        r.env,
-        r.policy.as_str(),
-        s.episodes,
-        r.seed,
-        "",
-        "mean",
-        "std",
-        "min",
-        "max"
+        r.env, r.policy, s.episodes, r.seed, "", "mean", "std", "min", "max"
     );
     for (name, m) in [("return", s.task_return), ("length", s.length)] {
         out += &format!(
@@ -93,5 +122,8 @@ fn table(r: &Report) -> String {
         "terminated {} ({}), truncated {}, successes {}/{}\n",
         s.terminated, s.termination_meaning, s.truncated, s.successes, s.episodes
     );
+    if let Some(n) = r.normalized_score {
+        out += &format!("normalized score {n:.4}\n");
+    }
     out
 }

@@ -11,11 +11,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use llpm_proxy::{DatasetFormat, ExpertDataset};
-use llpm_sim::{Env, EnvConfig};
+use llpm_sim::{AnyEnv, Env, EnvConfig};
 use serde::Serialize;
 
 use super::env_args::EnvArgs;
-use super::episode::{run_episodes, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM};
+use super::episode::{run_episodes, Episode, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM};
 use super::files::write_atomic;
 use crate::progress;
 
@@ -65,6 +65,25 @@ struct Summary<'a> {
     obs_mean_abs: serde_json::Map<String, serde_json::Value>,
 }
 
+/// Runs the built-in expert for `k` episodes seeded from `seed` and returns their
+/// observations (the reset state, then one per step) as a dataset, with the episodes.
+pub fn demonstrations(
+    env: &AnyEnv,
+    seed: u64,
+    k: usize,
+    on_done: impl Fn() + Sync,
+) -> Result<(ExpertDataset, Vec<Episode>)> {
+    let episodes = run_episodes(env, PolicyKind::Expert.into(), seed, k, true, on_done)?;
+    let lengths: Vec<usize> = episodes.iter().map(|e| e.length + 1).collect();
+    let observations: Vec<f32> = episodes
+        .iter()
+        .flat_map(|e| e.observations.iter().copied())
+        .collect();
+    let data = ExpertDataset::new(observations, env.spec().obs_dim(), lengths)
+        .context("assembling the expert dataset")?;
+    Ok((data, episodes))
+}
+
 /// Runs `llpm expert`.
 pub fn run(args: ExpertArgs) -> Result<()> {
     if args.trajectories == 0 {
@@ -73,23 +92,8 @@ pub fn run(args: ExpertArgs) -> Result<()> {
     let (file, env) = args.env.build()?;
     let spec = env.spec().clone();
     let bar = progress::bar(args.trajectories as u64, "expert");
-    let episodes = run_episodes(
-        &env,
-        PolicyKind::Expert,
-        args.seed,
-        args.trajectories,
-        true,
-        || bar.inc(1),
-    )?;
+    let (data, episodes) = demonstrations(&env, args.seed, args.trajectories, || bar.inc(1))?;
     bar.finish_and_clear();
-
-    let lengths: Vec<usize> = episodes.iter().map(|e| e.length + 1).collect();
-    let observations: Vec<f32> = episodes
-        .iter()
-        .flat_map(|e| e.observations.iter().copied())
-        .collect();
-    let data = ExpertDataset::new(observations, spec.obs_dim(), lengths)
-        .context("assembling the expert dataset")?;
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating output directory {:?}", args.out))?;

@@ -4,8 +4,15 @@ mod env_args;
 mod episode;
 mod eval;
 mod expert;
-mod files;
+pub mod files;
+mod fit;
+mod run_config;
 mod sim;
+mod train;
+
+pub use env_args::Scores;
+pub use episode::{run_episodes, Episode, EpisodePolicy, EpisodeSummary, PolicyKind};
+pub use expert::demonstrations;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -30,8 +37,12 @@ pub struct Cli {
 pub enum Command {
     /// Run an env's built-in expert and write a state-only dataset (NPZ or CSV) and a summary.
     Expert(expert::ExpertArgs),
-    /// Evaluate a policy (random or expert): mean/std task return and episode length.
+    /// Evaluate a policy (random, expert or a trained file): task return and episode length.
     Eval(eval::EvalArgs),
+    /// Fit a proxy model (llpm, llpm-paper, lyap-risk, quadratic) to expert observations.
+    Fit(fit::FitArgs),
+    /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
+    Train(train::TrainArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
 }
@@ -41,6 +52,8 @@ pub fn run(command: Command) -> Result<()> {
     match command {
         Command::Expert(args) => expert::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Fit(args) => fit::run(args),
+        Command::Train(args) => train::run(args),
         Command::Sim(args) => sim::run(args),
     }
 }

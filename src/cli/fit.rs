@@ -1,0 +1,105 @@
+//! `llpm fit`: fit a proxy model to expert observations and report the landscape.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use llpm_nn::TensorFile;
+use llpm_proxy::{ExpertDataset, ProxyReward, RewardModel, RewardTransform};
+use llpm_sim::{AnyEnv, Env};
+
+use super::files::write_atomic;
+use super::run_config::load_run_config;
+use crate::train::{build_reward, Method};
+
+/// Fit a proxy model V(s) to expert observations; print a report and save it.
+///
+/// The file holds the landscape and its reward transform (the `[proxy]` table), in the
+/// format `llpm train` ships to actors; `OUT.json` beside it holds the report.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Env name (its shipped config is the base unless --config is given).
+    #[arg(long, value_name = "ENV", required_unless_present = "config")]
+    pub env: Option<String>,
+    /// Expert dataset written by `llpm expert` (directory, .npz or .csv).
+    #[arg(long, value_name = "DIR")]
+    pub expert: PathBuf,
+    /// Proxy method: llpm, llpm-paper, lyap-risk or quadratic.
+    #[arg(long, value_enum, default_value_t = Method::Llpm)]
+    pub method: Method,
+    /// Output file.
+    #[arg(long, default_value = "proxy.safetensors")]
+    pub out: PathBuf,
+    /// Seed of the fit.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// TOML run config (its [env] and [proxy] tables are used).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set proxy.beta1=0.1`; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// Runs `llpm fit`.
+pub fn run(args: FitArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.method.proxy_method().is_some(),
+        "--method {} fits no proxy model (use llpm, llpm-paper, lyap-risk or quadratic)",
+        args.method.as_str()
+    );
+    let mut sets = vec![format!("train.method={}", args.method.as_str())];
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    sets.extend(args.sets.iter().cloned());
+    let config = load_run_config(args.env.as_deref(), args.config.as_deref(), &sets)?;
+    let env = AnyEnv::from_config(&config.env).context("building the env")?;
+    let spec = env.spec();
+    let data = ExpertDataset::read(&args.expert)
+        .with_context(|| format!("reading expert data {:?}", args.expert))?;
+    data.expect_obs_dim(spec.obs_dim(), &args.expert)?;
+    let (reward, _, report) = build_reward(&config, spec, &data)?;
+    let report = report.expect("proxy methods report their fit");
+    if let RewardModel::Proxy(ProxyReward { transform, .. }) = &reward {
+        print_report(&report, transform);
+    }
+    let mut file = TensorFile::new();
+    reward.write_to(&mut file)?;
+    file.set_metadata("llpm.env", &spec.name);
+    file.save(&args.out)
+        .with_context(|| format!("writing {:?}", args.out))?;
+    let json_path = args.out.with_extension("json");
+    let json = serde_json::to_string_pretty(&report)?;
+    write_atomic(&json_path, |w| Ok(writeln!(w, "{json}")?))?;
+    println!("wrote {:?} and {:?}", args.out, json_path);
+    Ok(())
+}
+
+use std::io::Write;
+
+fn print_report(r: &llpm_proxy::FitReport, t: &RewardTransform) {
+    println!(
+        "{} fit on {} transitions ({:.1}% settled), {} updates, c = {:.4}, scale = {:.4}",
+        r.method,
+        r.transitions,
+        r.settled_fraction * 100.0,
+        r.updates,
+        r.c,
+        r.scale
+    );
+    let l = &r.final_loss;
+    println!(
+        "  loss {:.6} = goal {:.6} + positivity {:.6} + rate {:.6} + anchor {:.6}",
+        l.total, l.goal, l.positivity, l.rate, l.anchor
+    );
+    println!(
+        "  V(s*) = {:.4}; V on expert states in [{:.4}, {:.4}], median at starts {:.4}; V decreases on {:.1}% of moving expert transitions",
+        r.v_goal,
+        r.v_min,
+        r.v_max,
+        r.v_start_median,
+        r.descending_fraction * 100.0
+    );
+    println!("  reward in [{:.4}, {:.4}]", t.min_reward(), t.max_reward());
+}

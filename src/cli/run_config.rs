@@ -1,0 +1,44 @@
+//! Loading a [`RunConfig`]: the shipped per-env config (embedded in the binary), or a file,
+//! then `--set` overrides.
+
+use std::path::Path;
+
+use anyhow::{bail, Result};
+
+use crate::config;
+use crate::train::RunConfig;
+
+/// The per-env configs shipped in `configs/`, compiled in so that the binary runs anywhere.
+const SHIPPED: [(&str, &str); 3] = [
+    ("acrobot", include_str!("../../configs/acrobot.toml")),
+    ("car", include_str!("../../configs/car.toml")),
+    ("quadrotor", include_str!("../../configs/quadrotor.toml")),
+];
+
+/// The shipped config text of env `name`, if llpm ships one.
+pub fn shipped_config(name: &str) -> Option<&'static str> {
+    SHIPPED.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+}
+
+/// Loads the run config: `file` if given, else the shipped config of `env`, else defaults;
+/// then `env.name = env` and the `sets`.
+pub fn load_run_config(
+    env: Option<&str>,
+    file: Option<&Path>,
+    sets: &[String],
+) -> Result<RunConfig> {
+    let mut all = Vec::new();
+    if let Some(name) = env {
+        all.push(format!("env.name={name}"));
+    }
+    all.extend(sets.iter().cloned());
+    let config: RunConfig = match (file, env.and_then(shipped_config)) {
+        (Some(path), _) => config::load(Some(path), &all)?,
+        (None, Some(text)) => config::load_str(text, "the shipped config", &all)?,
+        (None, None) => match env {
+            Some(_) => config::load(None, &all)?,
+            None => bail!("give --env or --config"),
+        },
+    };
+    Ok(config)
+}

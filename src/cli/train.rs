@@ -1,0 +1,98 @@
+//! `llpm train`: learn a policy from expert observations with one of the methods, end to end.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use super::run_config::load_run_config;
+use crate::train::{train, ExpertSource, Method};
+
+/// Train a policy with PPO on a reward learned from expert state-only observations.
+///
+/// Without `--expert`, the env's built-in expert first generates the trajectories. The run
+/// directory receives config.toml (resolved), expert/observations.npz, proxy.safetensors,
+/// metrics.csv, policy.safetensors and summary.json.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Env name; its shipped config (configs/ENV.toml) is the base unless --config is given.
+    #[arg(long, value_name = "ENV", required_unless_present = "config")]
+    pub env: Option<String>,
+    /// Reward method.
+    #[arg(long, value_enum, default_value_t = Method::Llpm)]
+    pub method: Method,
+    /// Expert dataset written by `llpm expert` (directory, .npz or .csv).
+    #[arg(long, value_name = "DIR")]
+    pub expert: Option<PathBuf>,
+    /// Number of expert trajectories to learn from.
+    #[arg(long, short = 'k')]
+    pub trajectories: Option<usize>,
+    /// Env steps to train for.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Run seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Actor threads (0: one per core).
+    #[arg(long)]
+    pub actors: Option<usize>,
+    /// Where the run's files go [default: runs/ENV-METHOD-seedS].
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: Option<PathBuf>,
+    /// TOML run config (tables [env] [scores] [train] [proxy] [gaifo] [ppo] [actors]).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// Runs `llpm train`.
+pub fn run(args: TrainArgs) -> Result<()> {
+    let mut sets = vec![format!("train.method={}", args.method.as_str())];
+    if let Some(k) = args.trajectories {
+        sets.push(format!("train.trajectories={k}"));
+    }
+    if let Some(n) = args.steps {
+        sets.push(format!("train.total_steps={n}"));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    if let Some(a) = args.actors {
+        sets.push(format!("actors.actors={a}"));
+    }
+    sets.extend(args.sets.iter().cloned());
+    let config = load_run_config(args.env.as_deref(), args.config.as_deref(), &sets)?;
+    let run_dir = args.run_dir.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/{}-{}-seed{}",
+            config.env.name.as_str(),
+            config.train.method.as_str(),
+            config.seed
+        ))
+    });
+    let expert = match &args.expert {
+        Some(p) => ExpertSource::Path(p.clone()),
+        None => ExpertSource::BuiltIn,
+    };
+    let summary =
+        train(&config, &expert, &run_dir).with_context(|| format!("training run {run_dir:?}"))?;
+    let e = &summary.eval;
+    println!(
+        "{} {} seed {}: normalized score {:.3} (task return {:.3} ± {:.3}, episode length {:.1}, {} of {} episodes successful) after {} env steps in {:.1} s -> {}",
+        summary.env,
+        summary.method,
+        summary.seed,
+        summary.normalized_score,
+        e.task_return.mean,
+        e.task_return.std,
+        e.length.mean,
+        e.successes,
+        e.episodes,
+        summary.env_steps,
+        summary.train_seconds,
+        run_dir.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,62 @@
+//! `metrics.csv`: one row per PPO iteration, flushed as it is written.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+/// The columns of `metrics.csv`, in order. Every column but `wall_s` and `fps` is the same
+/// for the same seed, config and actor count.
+pub const COLUMNS: [&str; 19] = [
+    "iteration",
+    "env_steps",
+    "wall_s",
+    "fps",
+    "episodes",
+    "reward_return",
+    "task_return",
+    "normalized_score",
+    "episode_length",
+    "pg_loss",
+    "v_loss",
+    "entropy",
+    "approx_kl",
+    "clip_frac",
+    "explained_var",
+    "lr",
+    "disc_loss",
+    "disc_d_expert",
+    "disc_d_learner",
+];
+
+/// An open metrics file.
+pub struct MetricsCsv {
+    out: BufWriter<File>,
+}
+
+impl MetricsCsv {
+    /// Creates `path` and writes the header.
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = File::create(path).with_context(|| format!("creating {path:?}"))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "{}", COLUMNS.join(","))?;
+        Ok(Self { out })
+    }
+
+    /// Writes one row (`COLUMNS.len()` values; NaN for a value an iteration lacks).
+    pub fn row(&mut self, values: &[f64]) -> Result<()> {
+        assert_eq!(values.len(), COLUMNS.len(), "one value per metrics column");
+        let line: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
+        writeln!(self.out, "{}", line.join(","))?;
+        self.out.flush()?;
+        Ok(())
+    }
+
+    /// Flushes and fsyncs the file.
+    pub fn finish(mut self) -> Result<()> {
+        self.out.flush()?;
+        self.out.get_ref().sync_all()?;
+        Ok(())
+    }
+}

@@ -1,0 +1,313 @@
+//! The training run, top to bottom: expert data, reward model, PPO iterations over
+//! in-process actor threads, final evaluation, files.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use llpm_actors::Actor;
+use llpm_learner::Ppo;
+use llpm_nn::{PolicyAction, TensorFile};
+use llpm_proxy::{ExpertDataset, FitReport, RewardModel};
+use llpm_sim::{derive_seed, ActionSpace, AnyEnv, Env};
+use llpm_transport::{RolloutBatch, RolloutExpect, EPISODE_RECORD};
+use serde::Serialize;
+
+use super::config::{Method, RunConfig};
+use super::evaluate::{evaluate_policy, normalized_score, reference_scores};
+use super::metrics::MetricsCsv;
+use super::reward_setup::{build_reward, terminal_value, ExpertSource};
+use crate::cli::files::write_atomic;
+use crate::cli::{demonstrations, EpisodeSummary, Scores};
+use crate::progress;
+
+/// RNG streams of the run (env and actor streams are derived inside their crates).
+const LEARNER_STREAM: u64 = 10;
+const EVAL_STREAM: u64 = 11;
+const RUN_ID_STREAM: u64 = 12;
+
+/// What a finished run reports (also `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    /// Env name.
+    pub env: String,
+    /// Method name.
+    pub method: &'static str,
+    /// Run seed.
+    pub seed: u64,
+    /// Expert trajectories used.
+    pub trajectories: usize,
+    /// Env steps trained.
+    pub env_steps: usize,
+    /// PPO iterations.
+    pub iterations: usize,
+    /// Wall-clock seconds of the training loop.
+    pub train_seconds: f64,
+    /// The reference returns of the normalized score.
+    pub scores: Scores,
+    /// Final deterministic evaluation of the policy on the task reward.
+    pub eval: EpisodeSummary,
+    /// Normalized score of the evaluation's mean task return.
+    pub normalized_score: f64,
+    /// The proxy fit, for fitted methods.
+    pub fit: Option<FitReport>,
+}
+
+/// Runs a whole training run into `run_dir` (created if needed).
+///
+/// # Errors
+/// Bad configuration, unreadable expert data, a degenerate proxy fit, or I/O failures, each
+/// with the file or table named.
+pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Result<TrainSummary> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {run_dir:?}"))?;
+    config.env.validate().context("invalid [env] table")?;
+    let resolved = toml::to_string(config).context("serialising the resolved config")?;
+    write_atomic(&run_dir.join("config.toml"), |w| {
+        Ok(w.write_all(resolved.as_bytes())?)
+    })?;
+
+    let env = AnyEnv::from_config(&config.env).context("building the env")?;
+    let spec = env.spec().clone();
+    let method = config.train.method;
+    let k = config.train.trajectories;
+
+    // 1. Expert demonstrations (state only).
+    let dataset = match expert {
+        ExpertSource::BuiltIn => demonstrations(&env, config.seed, k, || {})?.0,
+        ExpertSource::Path(path) => {
+            let all = ExpertDataset::read(path)
+                .with_context(|| format!("reading expert data {path:?}"))?;
+            all.expect_obs_dim(spec.obs_dim(), path)?;
+            all.take_trajectories(k)
+                .with_context(|| format!("taking {k} trajectories of {path:?}"))?
+        }
+    };
+    std::fs::create_dir_all(run_dir.join("expert"))?;
+    dataset.write(
+        run_dir.join("expert/observations.npz"),
+        llpm_proxy::DatasetFormat::Npz,
+        &spec.obs_names,
+    )?;
+
+    // 2. The reward model.
+    let (mut reward, mut discriminator, fit) = build_reward(config, &spec, &dataset)?;
+    if let Some(report) = &fit {
+        tracing::info!(
+            "{} fit: V(s*) = {:.4}, V on expert states in [{:.4}, {:.4}], V decreases on {:.1}% of moving transitions ({:.1}% settled), c = {:.4}",
+            method.as_str(),
+            report.v_goal,
+            report.v_min,
+            report.v_max,
+            report.descending_fraction * 100.0,
+            report.settled_fraction * 100.0,
+            report.c
+        );
+    }
+    if !matches!(reward, RewardModel::Task) {
+        let mut file = TensorFile::new();
+        reward.write_to(&mut file)?;
+        file.save(run_dir.join("proxy.safetensors"))?;
+    }
+    let scores = match &config.scores {
+        Some(s) => s.clone(),
+        None => reference_scores(&env, config.train.eval_episodes, config.seed)?,
+    };
+
+    // 3. PPO over actor threads.
+    let action = match &spec.action_space {
+        ActionSpace::Discrete { n } => PolicyAction::Discrete { n: *n },
+        ActionSpace::Continuous { low, .. } => PolicyAction::Continuous { act_dim: low.len() },
+    };
+    let mut ppo_config = config.ppo.clone();
+    if method == Method::Gaifo {
+        ppo_config.ent_coef = 0.0; // GAIfO trains without entropy bonus, as the paper does.
+    }
+    let gamma = ppo_config.gamma;
+    let mut ppo = Ppo::new(
+        spec.obs_dim(),
+        action,
+        ppo_config,
+        derive_seed(config.seed, LEARNER_STREAM, 0),
+    );
+    let n_actors = match config.actors.actors {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    let (e, t) = (config.actors.envs_per_actor, config.actors.steps_per_env);
+    if e == 0 || t == 0 {
+        bail!("[actors] envs_per_actor and steps_per_env must be at least 1");
+    }
+    let mut actors = (0..n_actors)
+        .map(|i| {
+            Actor::new(
+                i as u32,
+                &config.env,
+                e,
+                t,
+                config.seed,
+                ppo.policy.clone(),
+                reward.clone(),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let layout = actors[0].layout();
+    let mut bodies = vec![vec![0.0f32; layout.body_len()]; n_actors];
+    let steps_per_iter = n_actors * e * t;
+    let iterations = config.train.total_steps.div_ceil(steps_per_iter).max(1);
+    let terminal = terminal_value(&reward, spec.termination, gamma);
+    let run_id = derive_seed(config.seed, RUN_ID_STREAM, 0);
+    let expect = RolloutExpect {
+        run_id,
+        obs_dim: spec.obs_dim(),
+        act_dim: spec.action_dim(),
+    };
+    tracing::info!(
+        "training {} on {} with {n_actors} actors × {e} envs × {t} steps = {steps_per_iter} steps per iteration, {iterations} iterations; terminal value {terminal:.3}",
+        method.as_str(),
+        spec.name
+    );
+    let mut metrics = MetricsCsv::create(&run_dir.join("metrics.csv"))?;
+    let bar = progress::bar(iterations as u64, "train");
+    let start = Instant::now();
+    let (mut learner_s, mut learner_next) = (Vec::new(), Vec::new());
+    for it in 0..iterations {
+        let version = it as u64;
+        let headers = std::thread::scope(|scope| {
+            let handles: Vec<_> = actors
+                .iter_mut()
+                .zip(bodies.iter_mut())
+                .map(|(actor, body)| scope.spawn(move || actor.collect(run_id, version, body)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("actor thread panicked"))
+                .collect::<Result<Vec<_>, _>>()
+        })?;
+        let batches = headers
+            .into_iter()
+            .zip(&bodies)
+            .map(|(h, body)| RolloutBatch::parse(h, body, &expect))
+            .collect::<Result<Vec<_>, _>>()
+            .context("a rollout batch failed validation")?;
+
+        let disc_stats = match &mut discriminator {
+            Some(disc) => {
+                learner_transitions(&batches, &mut learner_s, &mut learner_next);
+                Some(disc.update(&learner_s, &learner_next))
+            }
+            None => None,
+        };
+        let stats = ppo.update(&batches, terminal, it as f32 / iterations as f32);
+
+        // Episodes that ended in this iteration.
+        let (mut n_ep, mut task_ret, mut rew_ret, mut len) = (0usize, 0.0, 0.0, 0.0);
+        for batch in &batches {
+            for rec in batch.episodes().chunks_exact(EPISODE_RECORD) {
+                n_ep += 1;
+                task_ret += f64::from(rec[0]);
+                len += f64::from(rec[1]);
+                rew_ret += f64::from(rec[2]);
+            }
+        }
+        let mean = |x: f64| if n_ep > 0 { x / n_ep as f64 } else { f64::NAN };
+        let wall = start.elapsed().as_secs_f64();
+        let env_steps = (it + 1) * steps_per_iter;
+        let d = disc_stats.unwrap_or_default();
+        let nan_if = |v: f32| {
+            if discriminator.is_some() {
+                f64::from(v)
+            } else {
+                f64::NAN
+            }
+        };
+        metrics.row(&[
+            it as f64,
+            env_steps as f64,
+            wall,
+            env_steps as f64 / wall,
+            n_ep as f64,
+            mean(rew_ret),
+            mean(task_ret),
+            normalized_score(mean(task_ret), &scores),
+            mean(len),
+            f64::from(stats.pg_loss),
+            f64::from(stats.v_loss),
+            f64::from(stats.entropy),
+            f64::from(stats.approx_kl),
+            f64::from(stats.clip_frac),
+            f64::from(stats.explained_var),
+            f64::from(stats.lr),
+            nan_if(d.loss),
+            nan_if(d.d_expert),
+            nan_if(d.d_learner),
+        ])?;
+        bar.inc(1);
+        if n_ep > 0 {
+            bar.set_message(format!("R {:.1}", mean(task_ret)));
+        }
+
+        // The next weights version.
+        if let Some(disc) = &discriminator {
+            reward = RewardModel::Gaifo(disc.reward().clone());
+        }
+        for actor in &mut actors {
+            actor.set_weights(ppo.policy.clone(), reward.clone())?;
+        }
+    }
+    bar.finish_and_clear();
+    metrics.finish()?;
+    let train_seconds = start.elapsed().as_secs_f64();
+
+    // 4. The policy and its evaluation on the task reward.
+    ppo.policy.save(
+        run_dir.join("policy.safetensors"),
+        &[("llpm.env", &spec.name), ("llpm.method", method.as_str())],
+    )?;
+    let episodes = evaluate_policy(
+        &env,
+        &ppo.policy,
+        config.train.eval_episodes,
+        derive_seed(config.seed, EVAL_STREAM, 0),
+    )?;
+    let eval = EpisodeSummary::of(&spec, &episodes);
+    let summary = TrainSummary {
+        env: spec.name.clone(),
+        method: method.as_str(),
+        seed: config.seed,
+        trajectories: dataset.num_trajectories(),
+        env_steps: iterations * steps_per_iter,
+        iterations,
+        train_seconds,
+        normalized_score: normalized_score(eval.task_return.mean, &scores),
+        scores,
+        eval,
+        fit,
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomic(&run_dir.join("summary.json"), |w| {
+        w.write_all(json.as_bytes())?;
+        Ok(w.write_all(b"\n")?)
+    })?;
+    Ok(summary)
+}
+
+/// The learner's transitions `(s, s')` of the iteration, `s'` being the final observation
+/// where an episode ended, for the GAIfO discriminator.
+fn learner_transitions(batches: &[RolloutBatch<'_>], s: &mut Vec<f32>, next: &mut Vec<f32>) {
+    s.clear();
+    next.clear();
+    for batch in batches {
+        let l = batch.layout();
+        let (te, d) = (l.steps * l.envs, l.obs_dim);
+        s.extend_from_slice(&batch.obs()[..te * d]);
+        next.extend_from_slice(&batch.obs()[l.envs * d..]);
+        let base = next.len() - te * d;
+        for i in 0..te {
+            if batch.terminated()[i] != 0.0 || batch.truncated()[i] != 0.0 {
+                next[base + i * d..base + (i + 1) * d]
+                    .copy_from_slice(&batch.final_obs()[i * d..(i + 1) * d]);
+            }
+        }
+    }
+}
