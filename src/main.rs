@@ -4,6 +4,7 @@
 
 mod cli;
 mod config;
+mod plots;
 mod progress;
 mod train;
 

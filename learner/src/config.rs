@@ -27,9 +27,11 @@ pub struct PpoConfig {
     pub ent_coef: f32,
     /// Value-loss coefficient.
     pub vf_coef: f32,
-    /// Global gradient-norm clip.
+    /// Gradient-norm clip, applied to the policy (with its log-std) and to the critic
+    /// separately.
     pub max_grad_norm: f32,
-    /// Clip the value loss around the old values with the same ε.
+    /// Clip the value loss around the old values with the same ε (cleanrl does; it needs
+    /// returns of order 1, so it is off by default, as in stable-baselines3).
     pub clip_value_loss: bool,
     /// Normalise advantages per minibatch.
     pub norm_adv: bool,
@@ -55,7 +57,7 @@ impl Default for PpoConfig {
             ent_coef: 0.0,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
-            clip_value_loss: true,
+            clip_value_loss: false,
             norm_adv: true,
             target_kl: 0.0,
             hidden: vec![64, 64],

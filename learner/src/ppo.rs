@@ -394,10 +394,13 @@ impl Ppo {
                 *s += v;
             }
         }
+        // Policy and critic share no parameters, so each is clipped on its own: a large value
+        // error must not scale the policy gradient down.
         clip_grad_norm(
-            &mut [&mut self.g_actor, &mut self.g_log_std, &mut self.g_critic],
+            &mut [&mut self.g_actor, &mut self.g_log_std],
             self.config.max_grad_norm,
         );
+        clip_grad_norm(&mut [&mut self.g_critic], self.config.max_grad_norm);
         self.adam_actor
             .step(self.policy.net.params_mut(), &self.g_actor);
         self.adam_log_std

@@ -201,7 +201,13 @@ impl TensorFile {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         });
-        safetensors::serialize(views, metadata).map_err(format_error)
+        let mut bytes = safetensors::serialize(views, metadata).map_err(format_error)?;
+        canonical_header(&mut bytes).map_err(|reason| TensorFileError::Format {
+            source_name: self.source_name.clone(),
+            len: bytes.len(),
+            reason,
+        })?;
+        Ok(bytes)
     }
 
     /// Parses safetensors `bytes`; `source_name` names them in errors (a path, or e.g.
@@ -328,6 +334,26 @@ pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TensorFi
     Ok(())
 }
 
+/// Rewrites the JSON header of serialised safetensors with its keys sorted, in place.
+///
+/// `safetensors::serialize` takes the metadata as a `HashMap`, whose order differs from one
+/// process to the next; sorting makes the same tensors give the same bytes (and the same
+/// SHA-256 in a weights message) everywhere. The sorted header has the same length, and is
+/// padded with spaces to the original length as the format allows.
+fn canonical_header(bytes: &mut [u8]) -> Result<(), String> {
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header = &bytes[8..8 + n];
+    let value: serde_json::Value =
+        serde_json::from_slice(header).map_err(|e| format!("header: {e}"))?;
+    let sorted = serde_json::to_vec(&value).map_err(|e| format!("header: {e}"))?;
+    if sorted.len() > n {
+        return Err("sorted header is longer than the original".into());
+    }
+    bytes[8..8 + sorted.len()].copy_from_slice(&sorted);
+    bytes[8 + sorted.len()..8 + n].fill(b' ');
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -340,6 +366,32 @@ mod tests {
         file.insert("b", vec![], vec![-1.0]).unwrap();
         file.set_metadata("env", "acrobot");
         file
+    }
+
+    #[test]
+    fn the_same_contents_give_the_same_bytes_whatever_the_insertion_order() {
+        let build = |keys: &[&str]| {
+            let mut f = TensorFile::new();
+            for (i, k) in keys.iter().enumerate() {
+                f.set_metadata(k, &format!("value {k}"));
+                f.insert(&format!("t{k}"), vec![1], vec![i as f32 * 0.0 + 1.0])
+                    .unwrap();
+            }
+            f.to_bytes().unwrap()
+        };
+        let keys = [
+            "alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta",
+        ];
+        let mut reversed = keys;
+        reversed.reverse();
+        let a = build(&keys);
+        assert_eq!(a, build(&reversed));
+        // Several builds in one process hash with different seeds: same bytes each time.
+        for _ in 0..5 {
+            assert_eq!(a, build(&keys));
+        }
+        let back = TensorFile::from_bytes(&a, "test").unwrap();
+        assert_eq!(back.metadata("gamma"), Some("value gamma"));
     }
 
     #[test]

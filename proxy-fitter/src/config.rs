@@ -76,7 +76,7 @@ pub struct ProxyConfig {
     pub c: f32,
     /// Weight `β1` of the rate term.
     pub beta1: f32,
-    /// Weight `β2` of the reward's ascent penalty.
+    /// Weight `β2` of the reward's ascent penalty (capped at `β2` per step).
     pub beta2: f32,
     /// Reward transform `g`: `log` or `exp`.
     pub shape: RewardShape,
@@ -84,7 +84,8 @@ pub struct ProxyConfig {
     pub k: f32,
     /// `ε` keeping `g` finite.
     pub epsilon: f32,
-    /// V is clamped to `[0, v_clip]` before `g`; the reward's range follows from it.
+    /// V is clamped to `[0, v_clip]` before `g`; the reward's range follows from it. Large, so
+    /// that the reward still slopes towards the goal far from the expert data.
     pub v_clip: f32,
     /// `llpm`: transitions that start within this normalised distance of `s*` count as
     /// settled and are anchored to V = 0 instead of the rate term. 0 disables it.
@@ -94,6 +95,9 @@ pub struct ProxyConfig {
     /// `llpm`: weight of the quadratic prior in that form (V ≥ prior·‖x − x*‖²/d, x the
     /// observation normalised by the expert statistics).
     pub quadratic_prior: f32,
+    /// `llpm`: how many expert steps ahead the rate term may pair a state with (0: up to the
+    /// next settled state or the trajectory's end; 1: the paper's one-step transitions).
+    pub rate_horizon: usize,
     /// Adam learning rate of the fit.
     pub lr: f32,
     /// Minibatch size of the fit.
@@ -115,10 +119,11 @@ impl Default for ProxyConfig {
             shape: RewardShape::Log,
             k: 1.0,
             epsilon: 1e-2,
-            v_clip: 2.0,
+            v_clip: 100.0,
             settle_radius: 0.3,
             sos_dim: 16,
             quadratic_prior: 0.1,
+            rate_horizon: 0,
             lr: 1e-3,
             batch_size: 256,
             updates: 3000,

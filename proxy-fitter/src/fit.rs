@@ -2,7 +2,7 @@
 //! loss, then a report of the landscape and a loud failure when it is degenerate.
 
 use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale};
@@ -10,6 +10,7 @@ use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
 use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
 use crate::model::{sos_raw, ProxyModel};
+use crate::spans::Spans;
 
 /// What a fit learns from: the expert data and the env facts the loss needs.
 #[derive(Debug, Clone, Copy)]
@@ -20,6 +21,9 @@ pub struct FitTask<'a> {
     pub goal: &'a [f32],
     /// The env's control period `Δt` in seconds.
     pub dt_s: f64,
+    /// The expert's trajectories end in the goal set (termination means success), so their
+    /// last states are anchored to V = 0 by `llpm`.
+    pub final_is_goal: bool,
 }
 
 /// How a fit went, printed by `llpm fit` and stored beside the model.
@@ -138,10 +142,11 @@ pub fn fit_proxy(
     }
     let dt = task.dt_s as f32;
     let (mean, inv_std) = expert_normalizer(data);
-    let (s_all, next_all) = data.transitions();
-    let n = data.num_transitions();
+    let obs = data.observations();
+    let row = |r: usize| &obs[r * d..(r + 1) * d];
 
-    // Settled transitions: both ends within `settle_radius` × (median start distance) of s*.
+    // Settled states: within `settle_radius` × (median start distance) of s*, in units of
+    // the expert's per-feature spread.
     let dist = |s: &[f32]| -> f32 {
         s.iter()
             .zip(task.goal)
@@ -154,17 +159,17 @@ pub fn fit_proxy(
         .map(|k| dist(&data.trajectory(k)[..d]))
         .collect();
     let start_ref = median(&mut start_dist);
-    // Every method's report counts descents on the same moving transitions; only llpm's
-    // loss anchors the settled ones.
     let radius = config.settle_radius * start_ref;
-    let settled: Vec<bool> = (0..n)
-        .map(|i| {
-            radius > 0.0
-                && dist(&s_all[i * d..][..d]) < radius
-                && dist(&next_all[i * d..][..d]) < radius
-        })
-        .collect();
-    let moving = settled.iter().filter(|&&s| !s).count();
+    let near_goal = |r: usize| radius > 0.0 && dist(row(r)) < radius;
+    // Every method's report counts descents on the same moving transitions; only llpm's
+    // loss anchors settled states and looks further than one step.
+    let report_spans = Spans::new(data, near_goal, task.final_is_goal);
+    let (fit_spans, horizon) = if config.method == ProxyMethod::Llpm {
+        (report_spans.clone(), config.rate_horizon)
+    } else {
+        (Spans::new(data, |_| false, false), 1)
+    };
+    let moving = report_spans.moving();
     if moving == 0 {
         return Err(ProxyError::Config {
             field: "settle_radius",
@@ -216,6 +221,7 @@ pub fn fit_proxy(
             let mut d_y = vec![0.0f32; rows * m];
             let mut grad = vec![0.0f32; net.num_params()];
             let mut mask = vec![false; b];
+            let mut steps = vec![1.0f32; b];
             let mut adam = Adam::new(
                 AdamConfig {
                     lr: config.lr,
@@ -240,10 +246,11 @@ pub fn fit_proxy(
             let tail_start = config.updates - (config.updates / 10).max(1);
             for update in 0..config.updates {
                 for j in 0..b {
-                    let i = rng.random_range(0..n);
-                    raw[j * d..][..d].copy_from_slice(&s_all[i * d..][..d]);
-                    raw[(b + j) * d..][..d].copy_from_slice(&next_all[i * d..][..d]);
-                    mask[j] = settled[i] && method == ProxyMethod::Llpm;
+                    let (now, later, k, settled) = fit_spans.sample(&mut rng, horizon);
+                    raw[j * d..][..d].copy_from_slice(row(now));
+                    raw[(b + j) * d..][..d].copy_from_slice(row(later));
+                    mask[j] = settled;
+                    steps[j] = k as f32;
                 }
                 raw[2 * b * d..].copy_from_slice(task.goal);
                 shell.normalize_into(&raw, &mut x);
@@ -264,7 +271,7 @@ pub fn fit_proxy(
                     lyap_risk_loss(v_s, v_next, v_goal[0], dt, c, d_s, d_next)
                 } else {
                     d_next.fill(0.0); // gradient stopped through V(s')
-                    llpm_loss(v_s, v_next, &mask, v_goal[0], &params, d_s)
+                    llpm_loss(v_s, v_next, &steps, &mask, v_goal[0], &params, d_s)
                 };
                 d_goal[0] = dg;
                 if m == 1 {
@@ -298,7 +305,7 @@ pub fn fit_proxy(
     // The landscape on expert states.
     let states = data.num_states();
     let mut v = vec![0.0f32; states];
-    model.values_into(data.observations(), &mut model.scratch(states), &mut v);
+    model.values_into(obs, &mut model.scratch(states), &mut v);
     let mut starts: Vec<f32> = (0..data.num_trajectories())
         .map(|k| {
             let offset: usize = data.traj_lengths()[..k].iter().sum();
@@ -313,12 +320,13 @@ pub fn fit_proxy(
         1.0
     };
     model.scale = scale;
-    let mut v_next = vec![0.0f32; n];
-    let mut v_s = vec![0.0f32; n];
-    model.values_into(&s_all, &mut model.scratch(n), &mut v_s);
-    model.values_into(&next_all, &mut model.scratch(n), &mut v_next);
-    let descending = (0..n)
-        .filter(|&i| !settled[i] && v_next[i] < v_s[i])
+    // One-step descents of the moving states.
+    let descending = (0..report_spans.len())
+        .filter(|&i| !report_spans.settled[i])
+        .filter(|&i| {
+            let r = report_spans.start[i];
+            v[r + 1] < v[r]
+        })
         .count() as f32
         / moving as f32;
     let (v_min, v_max) = v
@@ -336,8 +344,8 @@ pub fn fit_proxy(
             config.updates
         },
         final_loss: report_terms.into(),
-        transitions: n,
-        settled_fraction: 1.0 - moving as f32 / n as f32,
+        transitions: data.num_transitions(),
+        settled_fraction: 1.0 - moving as f32 / report_spans.len() as f32,
         v_goal: v_goal_raw * scale,
         v_min,
         v_max,
@@ -408,6 +416,7 @@ mod tests {
             dataset: data,
             goal: &[0.0, 0.0],
             dt_s: 0.1,
+            final_is_goal: false,
         }
     }
 

@@ -13,6 +13,7 @@ mod loss;
 mod model;
 mod reward;
 mod reward_model;
+mod spans;
 
 pub use config::{ProxyConfig, ProxyMethod, QuadraticScale, RewardShape};
 pub use dataset::{DatasetFormat, ExpertDataset};

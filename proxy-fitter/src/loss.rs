@@ -41,11 +41,12 @@ impl LossTerms {
     }
 }
 
-/// LLPM loss over `B` transitions:
+/// LLPM loss over `B` samples `(s, s')`, `s'` being `k_b` expert steps after `s`:
 /// `V(s*)² + mean max(0, −V(s)) + β1·(1/B)·Σ_moving r² + (1/B)·Σ_settled V(s)²`, where the
-/// rate residual `r` is `c + (V(s') − V(s))/Δt` (paper) or `V(s') − V(s) + c·Δt` (per step).
-/// `V(s')` is a constant (stopped gradient). `settled[b]` replaces transition `b`'s rate term
-/// with the anchor `V(s)²`; pass all `false` for the paper's loss.
+/// rate residual `r` is `c + (V(s') − V(s))/(k·Δt)` (paper, with `k = 1`) or
+/// `V(s') − V(s) + c·k·Δt` (per step). `V(s')` is a constant (stopped gradient).
+/// `settled[b]` replaces sample `b`'s rate term with the anchor `V(s)²`; pass all `false`
+/// (and all `k = 1`) for the paper's loss.
 ///
 /// Writes `∂L/∂V(s_b)` into `d_v_s` and returns the terms and `∂L/∂V(s*)`.
 ///
@@ -54,6 +55,7 @@ impl LossTerms {
 pub fn llpm_loss(
     v_s: &[f32],
     v_next: &[f32],
+    steps: &[f32],
     settled: &[bool],
     v_goal: f32,
     p: &LlpmLossParams,
@@ -61,7 +63,7 @@ pub fn llpm_loss(
 ) -> (LossTerms, f32) {
     let b = v_s.len();
     assert!(b > 0, "empty minibatch");
-    assert!(v_next.len() == b && settled.len() == b && d_v_s.len() == b);
+    assert!(v_next.len() == b && steps.len() == b && settled.len() == b && d_v_s.len() == b);
     let inv_b = 1.0 / b as f32;
     let mut terms = LossTerms {
         goal: v_goal * v_goal,
@@ -78,10 +80,11 @@ pub fn llpm_loss(
             d += 2.0 * v_s[i] * inv_b;
         } else {
             let delta = v_next[i] - v_s[i];
+            let span_s = steps[i] * p.dt_s;
             let (r, dr_dv) = if p.per_step {
-                (delta + p.c * p.dt_s, -1.0)
+                (delta + p.c * span_s, -1.0)
             } else {
-                (p.c + delta / p.dt_s, -1.0 / p.dt_s)
+                (p.c + delta / span_s, -1.0 / span_s)
             };
             terms.rate += p.beta1 * r * r * inv_b;
             d += p.beta1 * 2.0 * r * dr_dv * inv_b;
@@ -154,7 +157,7 @@ mod tests {
         let v_s = [1.0, -0.5];
         let v_next = [0.5, -0.25];
         let mut d = [0.0; 2];
-        let (t, d_goal) = llpm_loss(&v_s, &v_next, &[false, false], 0.3, &p, &mut d);
+        let (t, d_goal) = llpm_loss(&v_s, &v_next, &[1.0; 2], &[false, false], 0.3, &p, &mut d);
         // r0 = 2 + (0.5 − 1)/0.5 = 1; r1 = 2 + 0.25/0.5 = 2.5
         // rate = 0.1·(1 + 6.25)/2 = 0.3625; positivity = 0.5/2 = 0.25; goal = 0.09
         assert!((t.rate - 0.3625).abs() < 1e-6, "{t:?}");
@@ -180,7 +183,7 @@ mod tests {
         let v_s = [0.4, 0.1];
         let v_next = [0.2, 0.1];
         let mut d = [0.0; 2];
-        let (t, _) = llpm_loss(&v_s, &v_next, &[false, true], 0.0, &p, &mut d);
+        let (t, _) = llpm_loss(&v_s, &v_next, &[1.0, 0.0], &[false, true], 0.0, &p, &mut d);
         // r0 = −0.2 + 0.1 = −0.1: rate = 2·0.01/2 = 0.01; anchor = 0.01/2 = 0.005
         assert!(
             (t.rate - 0.01).abs() < 1e-7 && (t.anchor - 0.005).abs() < 1e-7,
@@ -191,6 +194,23 @@ mod tests {
             (d[0] - 0.2).abs() < 1e-6 && (d[1] - 0.1).abs() < 1e-6,
             "{d:?}"
         );
+    }
+
+    #[test]
+    fn a_k_step_span_descends_k_times_as_far() {
+        let p = LlpmLossParams {
+            c: 1.0,
+            beta1: 1.0,
+            dt_s: 0.1,
+            per_step: true,
+        };
+        let mut d = [0.0];
+        // V falls by 0.3 over 3 steps of 0.1 s at rate 1: no residual.
+        let (t, _) = llpm_loss(&[1.0], &[0.7], &[3.0], &[false], 0.0, &p, &mut d);
+        assert!(t.rate.abs() < 1e-10 && d[0].abs() < 1e-6, "{t:?}");
+        // Falling by only 0.1 over those 3 steps leaves r = 0.2.
+        let (t, _) = llpm_loss(&[1.0], &[0.9], &[3.0], &[false], 0.0, &p, &mut d);
+        assert!((t.rate - 0.04).abs() < 1e-6, "{t:?}");
     }
 
     #[test]
@@ -218,7 +238,8 @@ mod tests {
         let v_next = [0.1f32, 0.0, 1.0];
         let settled = [false, true, false];
         let mut d = [0.0; 3];
-        llpm_loss(&v_s, &v_next, &settled, 0.2, &p, &mut d);
+        let steps = [1.0, 1.0, 3.0];
+        llpm_loss(&v_s, &v_next, &steps, &settled, 0.2, &p, &mut d);
         let h = 1e-3;
         for i in 0..3 {
             let mut plus = v_s;
@@ -226,10 +247,10 @@ mod tests {
             plus[i] += h;
             minus[i] -= h;
             let mut scratch = [0.0; 3];
-            let lp = llpm_loss(&plus, &v_next, &settled, 0.2, &p, &mut scratch)
+            let lp = llpm_loss(&plus, &v_next, &steps, &settled, 0.2, &p, &mut scratch)
                 .0
                 .total;
-            let lm = llpm_loss(&minus, &v_next, &settled, 0.2, &p, &mut scratch)
+            let lm = llpm_loss(&minus, &v_next, &steps, &settled, 0.2, &p, &mut scratch)
                 .0
                 .total;
             let fd = (lp - lm) / (2.0 * h);

@@ -1,5 +1,7 @@
-//! Turning a landscape into a reward: `r(s, s') = g(V(s)) + β2·min(0, (V(s) − V(s'))/Δt)`,
-//! with V clamped to `[0, v_clip]` so that every reward lies in a known range.
+//! Turning a landscape into a reward:
+//! `r(s, s') = g(V(s)) + β2·max(−1, min(0, (V(s) − V(s'))/Δt))`, with V clamped to
+//! `[0, v_clip]` and the ascent penalty capped at `β2` per step, so that every reward lies in
+//! a known range (terminal states get a value from that range; see `docs/method.md`).
 
 use crate::config::{ProxyConfig, RewardShape};
 use crate::model::{ProxyModel, ProxyScratch};
@@ -46,12 +48,12 @@ impl RewardTransform {
     /// The reward of a transition whose landscape values are `v_s` and `v_next`.
     pub fn reward(&self, v_s: f32, v_next: f32) -> f32 {
         let (a, b) = (v_s.clamp(0.0, self.v_clip), v_next.clamp(0.0, self.v_clip));
-        self.g(a) + self.beta2 * ((a - b) / self.dt_s).min(0.0)
+        self.g(a) + self.beta2 * ((a - b) / self.dt_s).clamp(-1.0, 0.0)
     }
 
-    /// The least reward any transition can get: `g(v_clip) − β2·v_clip/Δt`.
+    /// The least reward any transition can get: `g(v_clip) − β2`.
     pub fn min_reward(&self) -> f32 {
-        self.g(self.v_clip) - self.beta2 * self.v_clip / self.dt_s
+        self.g(self.v_clip) - self.beta2
     }
 
     /// The greatest reward: `g(0)`, at the goal, not moving away.
@@ -130,8 +132,10 @@ mod tests {
         let t = transform(RewardShape::Log);
         // g(0.5) = −ln(0.51); descending: no penalty.
         assert!((t.reward(0.5, 0.4) + 0.51f32.ln()).abs() < 1e-6);
-        // ascending by 0.1 in 0.1 s: penalty 0.5·(−1).
-        assert!((t.reward(0.5, 0.6) - (-(0.51f32.ln()) - 0.5)).abs() < 1e-6);
+        // ascending by 0.05 in 0.1 s: penalty 0.5·(−0.5).
+        assert!((t.reward(0.5, 0.55) - (-(0.51f32.ln()) - 0.25)).abs() < 1e-6);
+        // ascending faster is capped at 0.5·(−1).
+        assert!((t.reward(0.5, 0.9) - (-(0.51f32.ln()) - 0.5)).abs() < 1e-6);
         let e = transform(RewardShape::Exp);
         let want = -(1.0 - (-2.0f32 * 0.25).exp() + 0.01).ln();
         assert!((e.reward(0.5, 0.5) - want).abs() < 1e-6);
@@ -150,7 +154,8 @@ mod tests {
             }
             // The bounds are reached.
             assert!((t.reward(0.0, 0.0) - hi).abs() < 1e-6);
-            assert!((t.reward(0.0, 2.0) - (t.g(0.0) - 10.0)).abs() < 1e-5);
+            assert!((t.reward(0.0, 2.0) - (t.g(0.0) - 0.5)).abs() < 1e-5);
+            assert!((t.reward(2.0, 2.0) - 0.5 - (t.min_reward())).abs() < 1e-5);
             assert!((t.reward(2.0, 2.0) - t.g(2.0)).abs() < 1e-6);
         }
     }

@@ -10,12 +10,14 @@ use llpm_sim::{AnyEnv, Env};
 
 use super::files::write_atomic;
 use super::run_config::load_run_config;
+use crate::plots;
 use crate::train::{build_reward, Method};
 
 /// Fit a proxy model V(s) to expert observations; print a report and save it.
 ///
 /// The file holds the landscape and its reward transform (the `[proxy]` table), in the
-/// format `llpm train` ships to actors; `OUT.json` beside it holds the report.
+/// format `llpm train` ships to actors; `OUT.json` beside it holds the report and `OUT.png`
+/// a plot of V over two observation entries with the expert trajectories on it.
 #[derive(Debug, Args)]
 pub struct FitArgs {
     /// Env name (its shipped config is the base unless --config is given).
@@ -69,6 +71,13 @@ pub fn run(args: FitArgs) -> Result<()> {
     file.set_metadata("llpm.env", &spec.name);
     file.save(&args.out)
         .with_context(|| format!("writing {:?}", args.out))?;
+    if let RewardModel::Proxy(p) = &reward {
+        let png = args.out.with_extension("png");
+        match plots::landscape_of_env(&p.model, &data, spec, &png) {
+            Ok(()) => println!("landscape: {png:?}"),
+            Err(err) => tracing::warn!("no landscape plot: {err:#}"),
+        }
+    }
     let json_path = args.out.with_extension("json");
     let json = serde_json::to_string_pretty(&report)?;
     write_atomic(&json_path, |w| Ok(writeln!(w, "{json}")?))?;

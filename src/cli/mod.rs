@@ -1,5 +1,6 @@
 //! The subcommands of `llpm`, a file each.
 
+mod bench;
 mod env_args;
 mod episode;
 mod eval;
@@ -45,6 +46,8 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
+    /// Benchmarks: `ppo` (PPO update samples/s and whole-iteration env steps/s per env).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs one subcommand.
@@ -55,5 +58,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Fit(args) => fit::run(args),
         Command::Train(args) => train::run(args),
         Command::Sim(args) => sim::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }

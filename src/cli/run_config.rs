@@ -9,10 +9,18 @@ use crate::config;
 use crate::train::RunConfig;
 
 /// The per-env configs shipped in `configs/`, compiled in so that the binary runs anywhere.
-const SHIPPED: [(&str, &str); 3] = [
+const SHIPPED: [(&str, &str); 5] = [
     ("acrobot", include_str!("../../configs/acrobot.toml")),
     ("car", include_str!("../../configs/car.toml")),
     ("quadrotor", include_str!("../../configs/quadrotor.toml")),
+    (
+        "hopper-standing",
+        include_str!("../../configs/hopper-standing.toml"),
+    ),
+    (
+        "walker-standing",
+        include_str!("../../configs/walker-standing.toml"),
+    ),
 ];
 
 /// The shipped config text of env `name`, if llpm ships one.

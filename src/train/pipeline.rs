@@ -20,7 +20,7 @@ use super::metrics::MetricsCsv;
 use super::reward_setup::{build_reward, terminal_value, ExpertSource};
 use crate::cli::files::write_atomic;
 use crate::cli::{demonstrations, EpisodeSummary, Scores};
-use crate::progress;
+use crate::{plots, progress};
 
 /// RNG streams of the run (env and actor streams are derived inside their crates).
 const LEARNER_STREAM: u64 = 10;
@@ -284,6 +284,17 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
         eval,
         fit,
     };
+    let curve = run_dir.join("plots/learning_curve.png");
+    let title = format!("{} on {}, seed {}", method.as_str(), spec.name, config.seed);
+    if let Err(err) = plots::learning_curve(&run_dir.join("metrics.csv"), &curve, &title) {
+        tracing::warn!("no learning-curve plot: {err:#}");
+    }
+    if let RewardModel::Proxy(p) = &reward {
+        let out = run_dir.join("plots/landscape.png");
+        if let Err(err) = plots::landscape_of_env(&p.model, &dataset, &spec, &out) {
+            tracing::warn!("no landscape plot: {err:#}");
+        }
+    }
     let json = serde_json::to_string_pretty(&summary)?;
     write_atomic(&run_dir.join("summary.json"), |w| {
         w.write_all(json.as_bytes())?;

@@ -46,6 +46,7 @@ pub fn build_reward(
                 dataset,
                 goal: &spec.goal_obs,
                 dt_s: spec.dt_s,
+                final_is_goal: spec.termination == TerminationMeaning::Success,
             };
             let (model, report) = fit_proxy(task, &proxy, config.seed)
                 .with_context(|| format!("fitting the {} proxy", method.as_str()))?;

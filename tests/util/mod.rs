@@ -96,11 +96,21 @@ impl Sandbox {
     /// Runs `llpm args...` in the dir (with `CI=1`, so no progress bars), waiting at most
     /// [`TIMEOUT`].
     pub fn llpm<S: AsRef<std::ffi::OsStr>>(&self, args: &[S]) -> Run {
+        self.llpm_with_env(&[], args)
+    }
+
+    /// As [`Sandbox::llpm`], with extra environment variables (e.g. `RAYON_NUM_THREADS`).
+    pub fn llpm_with_env<S: AsRef<std::ffi::OsStr>>(
+        &self,
+        vars: &[(&str, &str)],
+        args: &[S],
+    ) -> Run {
         let child = Command::new(env!("CARGO_BIN_EXE_llpm"))
             .args(args)
             .current_dir(self.path())
             .env("CI", "1")
             .env_remove("RUST_LOG")
+            .envs(vars.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -180,9 +190,18 @@ pub fn columns_f32(header: &[String], rows: &[Vec<String>], prefix: &str) -> Vec
 /// Runs `python3 -c script args...` and returns its stdout; panics with a clear message if
 /// python3 or numpy is missing (the tests require them, as CI installs them).
 pub fn python(script: &str, args: &[&Path]) -> String {
+    python_args(&["-c".as_ref(), script.as_ref()], args)
+}
+
+/// Runs the python3 script file `path` (e.g. `tools/run_policy_numpy.py`) with `args`, as
+/// [`python`].
+pub fn python_file(path: &Path, args: &[&Path]) -> String {
+    python_args(&[path.as_os_str()], args)
+}
+
+fn python_args(first: &[&std::ffi::OsStr], args: &[&Path]) -> String {
     let out = Command::new("python3")
-        .arg("-c")
-        .arg(script)
+        .args(first)
         .args(args)
         .output()
         .unwrap_or_else(|e| {

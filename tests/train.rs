@@ -1,0 +1,324 @@
+//! End-to-end tests of `llpm train`: every method on a tiny budget, the run directory's files,
+//! `--expert`, config errors, reproducibility across rayon thread counts, and the numpy
+//! policy runner `tools/run_policy_numpy.py` against llpm's own forward pass.
+//!
+//! The numpy check: the script (stdlib + numpy, its own safetensors parser and f64 forward)
+//! computes the deterministic actions of a trained policy for the run's expert observations;
+//! the test loads the same file with `llpm_nn::Policy` in-process and requires the same
+//! actions from `Policy::act_into` (to 1e-4 after clipping to [−1, 1]; the same index for
+//! Acrobot), and the same script output on a second run.
+
+mod util;
+
+use std::path::Path;
+
+use llpm_nn::Policy;
+use llpm_proxy::ExpertDataset;
+use rand_chacha::ChaCha8Rng;
+use util::{json, python_file, read_csv, repo_root, Run, Sandbox};
+
+/// The tiny budget of the smoke tests: 2 actors × 4 envs × 64 steps = 512 steps per
+/// iteration, 8 iterations.
+const SMOKE: [&str; 10] = [
+    "--steps",
+    "4096",
+    "--actors",
+    "2",
+    "--set",
+    "actors.steps_per_env=64",
+    "--set",
+    "train.eval_episodes=3",
+    "--set",
+    "proxy.updates=200",
+];
+const SMOKE_ITERATIONS: usize = 8;
+
+/// `llpm train --env ENV --method METHOD --seed SEED --run-dir DIR` plus `extra`.
+fn train(sb: &Sandbox, env: &str, method: &str, seed: u64, dir: &str, extra: &[&str]) -> Run {
+    train_with_env(sb, &[], env, method, seed, dir, extra)
+}
+
+fn train_with_env(
+    sb: &Sandbox,
+    vars: &[(&str, &str)],
+    env: &str,
+    method: &str,
+    seed: u64,
+    dir: &str,
+    extra: &[&str],
+) -> Run {
+    let seed = seed.to_string();
+    let mut args = vec![
+        "train",
+        "--env",
+        env,
+        "--method",
+        method,
+        "--seed",
+        &seed,
+        "--run-dir",
+        dir,
+    ];
+    args.extend_from_slice(extra);
+    sb.llpm_with_env(vars, &args)
+}
+
+/// Checks the files a finished run leaves behind; returns its summary.json.
+fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
+    for file in [
+        "config.toml",
+        "metrics.csv",
+        "policy.safetensors",
+        "summary.json",
+    ] {
+        assert!(dir.join(file).is_file(), "{dir:?} lacks {file}");
+    }
+    let (header, rows) = read_csv(&dir.join("metrics.csv"));
+    assert_eq!(header[..4], ["iteration", "env_steps", "wall_s", "fps"]);
+    assert!(
+        header.contains(&"normalized_score".to_string()),
+        "{header:?}"
+    );
+    assert_eq!(rows.len(), iterations, "one metrics row per iteration");
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(row.len(), header.len(), "row {i} of {dir:?}");
+        assert_eq!(row[0], i.to_string());
+    }
+    let summary = json(&std::fs::read_to_string(dir.join("summary.json")).unwrap());
+    assert_eq!(summary["iterations"].as_u64(), Some(iterations as u64));
+    let last_steps: f64 = rows[iterations - 1][1].parse().unwrap();
+    assert_eq!(summary["env_steps"].as_f64(), Some(last_steps));
+    let score = summary["normalized_score"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("normalized_score is not a number: {summary}"));
+    assert!(score.is_finite(), "normalized_score {score}");
+    summary
+}
+
+/// `llpm eval --env ENV --policy DIR/policy.safetensors -n 3 --json` loads the policy.
+fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
+    let policy = format!("{dir}/policy.safetensors");
+    let out = sb
+        .llpm(&[
+            "eval", "--env", env, "--policy", &policy, "-n", "3", "--json",
+        ])
+        .ok()
+        .to_string();
+    let report = json(&out);
+    assert_eq!(report["env"], env);
+    assert_eq!(report["episodes"], 3, "{report}");
+    assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
+}
+
+#[test]
+fn every_method_trains_end_to_end_on_car_and_its_policy_evaluates() {
+    let sb = Sandbox::new();
+    for method in ["llpm", "gaifo", "quadratic", "lyap-risk", "true-reward"] {
+        let dir = format!("car-{method}");
+        let out = train(&sb, "car", method, 1, &dir, &SMOKE).ok().to_string();
+        assert!(out.contains("normalized score"), "{out}");
+        let summary = check_run_dir(&sb.join(&dir), SMOKE_ITERATIONS);
+        assert_eq!(summary["method"], method);
+        assert_eq!(summary["env"], "car");
+        let proxy = sb.join(&dir).join("proxy.safetensors");
+        assert_eq!(
+            proxy.is_file(),
+            method != "true-reward",
+            "{method}: proxy.safetensors exists only for methods with a reward model"
+        );
+        check_eval(&sb, "car", &dir);
+    }
+}
+
+#[test]
+fn the_paper_loss_trains_or_reports_a_degenerate_fit() {
+    // The paper-exact LLPM loss can collapse (see issue 5): llpm must then fail loudly
+    // rather than train on a constant V. Either outcome is accepted; a silent bad run is not.
+    let sb = Sandbox::new();
+    let run = train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE);
+    if run.code == Some(0) {
+        check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
+        check_eval(&sb, "car", "paper");
+    } else {
+        let err = run.failed();
+        assert!(
+            err.contains("llpm-paper") && err.contains("degenerate"),
+            "llpm-paper failed for another reason:\n{err}"
+        );
+    }
+}
+
+#[test]
+fn training_reads_an_expert_dataset_written_by_llpm_expert() {
+    let sb = Sandbox::new();
+    sb.llpm(&[
+        "expert", "--env", "car", "-k", "4", "--seed", "5", "--out", "experts",
+    ])
+    .ok();
+    let mut args = SMOKE.to_vec();
+    args.extend(["--expert", "experts", "--trajectories", "3"]);
+    train(&sb, "car", "llpm", 1, "from-dir", &args).ok();
+    let summary = check_run_dir(&sb.join("from-dir"), SMOKE_ITERATIONS);
+    assert_eq!(summary["trajectories"], 3);
+    // The run keeps the 3 trajectories it learned from.
+    let used = ExpertDataset::read(sb.join("from-dir/expert/observations.npz")).unwrap();
+    let all = ExpertDataset::read(sb.join("experts")).unwrap();
+    assert_eq!(used, all.take_trajectories(3).unwrap());
+}
+
+#[test]
+fn a_misspelt_config_key_fails_naming_it() {
+    let sb = Sandbox::new();
+    let err = train(&sb, "car", "llpm", 1, "bad", &["--set", "ppo.lrr=1"])
+        .failed()
+        .to_string();
+    assert!(err.contains("lrr") && err.contains("ppo"), "{err}");
+    assert!(!sb.join("bad/metrics.csv").exists(), "no training started");
+}
+
+#[test]
+fn acrobot_trains_a_discrete_policy_with_the_true_reward() {
+    let sb = Sandbox::new();
+    train(&sb, "acrobot", "true-reward", 1, "acrobot", &SMOKE).ok();
+    check_run_dir(&sb.join("acrobot"), SMOKE_ITERATIONS);
+    check_eval(&sb, "acrobot", "acrobot");
+    check_numpy_runner(&sb.join("acrobot"));
+}
+
+/// metrics.csv without the wall-clock columns.
+fn learning_metrics(dir: &Path) -> Vec<Vec<String>> {
+    let (header, rows) = read_csv(&dir.join("metrics.csv"));
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i] != "wall_s" && header[i] != "fps")
+        .collect();
+    assert_eq!(keep.len() + 2, header.len(), "wall_s and fps are columns");
+    rows.iter()
+        .map(|r| keep.iter().map(|&i| r[i].clone()).collect())
+        .collect()
+}
+
+#[test]
+fn same_seed_gives_the_same_metrics_and_policy_bits_for_any_thread_count() {
+    let sb = Sandbox::new();
+    // Gradient chunks of 16 make 4 parallel chunks per minibatch of 64, so that the rayon
+    // thread count has work to reorder.
+    let args = [
+        "--steps",
+        "8192",
+        "--actors",
+        "2",
+        "--set",
+        "ppo.chunk_size=16",
+        "--set",
+        "train.eval_episodes=3",
+    ];
+    let run = |threads: &str, seed: u64, dir: &str| {
+        let vars = [("RAYON_NUM_THREADS", threads)];
+        train_with_env(&sb, &vars, "car", "llpm", seed, dir, &args).ok();
+    };
+    run("1", 3, "one");
+    run("2", 3, "two");
+    run("2", 4, "other");
+    let (one, two, other) = (
+        learning_metrics(&sb.join("one")),
+        learning_metrics(&sb.join("two")),
+        learning_metrics(&sb.join("other")),
+    );
+    assert_eq!(one.len(), 4, "8192 steps of 2 × 4 × 256");
+    assert_eq!(
+        one, two,
+        "metrics.csv differs between 1 and 2 rayon threads"
+    );
+    assert_ne!(one, other, "another seed should train differently");
+
+    let policy = |dir: &str| std::fs::read(sb.join(dir).join("policy.safetensors")).unwrap();
+    let (p_one, p_two, p_other) = (policy("one"), policy("two"), policy("other"));
+    let (loaded_one, loaded_two) = (
+        Policy::load(sb.join("one/policy.safetensors")).unwrap(),
+        Policy::load(sb.join("two/policy.safetensors")).unwrap(),
+    );
+    assert_eq!(
+        loaded_one.0, loaded_two.0,
+        "the trained weights differ between 1 and 2 rayon threads"
+    );
+    let (f_one, f_two) = (&loaded_one.1, &loaded_two.1);
+    assert_eq!(
+        f_one.metadata_map(),
+        f_two.metadata_map(),
+        "metadata differs"
+    );
+    for name in f_one.names() {
+        assert_eq!(
+            f_one.tensor(name).unwrap(),
+            f_two.tensor(name).unwrap(),
+            "{name}"
+        );
+    }
+    assert_ne!(p_one, p_other, "another seed should give other weights");
+    assert!(
+        p_one == p_two,
+        "policy.safetensors is not bit-identical although its tensors and metadata are: \
+         the safetensors header's metadata order differs (a HashMap reaches the bytes)"
+    );
+}
+
+/// Runs tools/run_policy_numpy.py on the run's expert observations and compares its actions
+/// with llpm's deterministic `Policy::act_into` on the same observations.
+fn check_numpy_runner(run_dir: &Path) {
+    let script = repo_root().join("tools/run_policy_numpy.py");
+    let policy_path = run_dir.join("policy.safetensors");
+    let obs_path = run_dir.join("expert/observations.npz");
+    let text = python_file(&script, &[&policy_path, &obs_path]);
+    let again = python_file(&script, &[&policy_path, &obs_path]);
+    assert_eq!(text, again, "the numpy runner is deterministic");
+
+    let dataset = ExpertDataset::read(&obs_path).unwrap();
+    let (policy, _) = Policy::load(&policy_path).unwrap();
+    let (d, w) = (policy.obs_dim(), policy.action.wire_dim());
+    let n = dataset.num_states();
+    let mut scratch = policy.scratch(n);
+    let (mut actions, mut logp) = (vec![0.0f32; n * w], vec![0.0f32; n]);
+    policy.act_into(
+        dataset.observations(),
+        &mut scratch,
+        None::<&mut ChaCha8Rng>,
+        &mut actions,
+        &mut logp,
+    );
+    assert_eq!(dataset.obs_dim(), d);
+
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header line");
+    assert_eq!(header.split(',').count(), w, "{header}");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().expect("a number")).collect())
+        .collect();
+    assert_eq!(rows.len(), n, "one action per observation");
+    let discrete = matches!(policy.action, llpm_nn::PolicyAction::Discrete { .. });
+    for (i, row) in rows.iter().enumerate() {
+        for (k, &numpy) in row.iter().enumerate() {
+            let rust = f64::from(actions[i * w + k]);
+            assert!(numpy.is_finite(), "observation {i}: {numpy}");
+            if discrete {
+                assert_eq!(
+                    numpy, rust,
+                    "observation {i}: numpy and llpm choose differently"
+                );
+            } else {
+                assert!((-1.0..=1.0).contains(&numpy), "observation {i}: {numpy}");
+                let rust = rust.clamp(-1.0, 1.0);
+                assert!(
+                    (numpy - rust).abs() < 1e-4,
+                    "observation {i}, action {k}: numpy {numpy} vs llpm {rust}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn numpy_alone_runs_a_trained_continuous_policy_as_llpm_does() {
+    let sb = Sandbox::new();
+    train(&sb, "car", "quadratic", 2, "car", &SMOKE).ok();
+    check_numpy_runner(&sb.join("car"));
+}
