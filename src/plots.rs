@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 
 use anyhow::{bail, ensure, Context, Result};
 use llpm_proxy::{ExpertDataset, ProxyModel};
-use llpm_sim::{Env, EnvSpec};
+use llpm_sim::EnvSpec;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
@@ -722,6 +722,7 @@ disc_loss,disc_d_expert,disc_d_learner";
 
     #[test]
     fn landscape_dims_pick_named_entries_per_env() {
+        use llpm_sim::Env;
         let spec = |name: &str| {
             llpm_sim::AnyEnv::from_config(&llpm_sim::EnvConfig::named(name).unwrap())
                 .unwrap()
