@@ -10,18 +10,17 @@ mod train;
 
 use std::process::ExitCode;
 
-use clap::{CommandFactory, Parser};
+use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
     init_logging(args.verbose);
-    let Some(command) = args.command else {
-        // Until the end-to-end pipeline lands, a bare `llpm` explains itself.
-        let _ = cli::Cli::command().print_help();
-        println!();
-        return ExitCode::SUCCESS;
+    // A bare `llpm` runs the main job on the built-in default.
+    let result = match args.command {
+        Some(command) => cli::run(command),
+        None => cli::run_default(),
     };
-    match cli::run(command) {
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");
@@ -42,6 +41,7 @@ fn init_logging(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .init();
 }

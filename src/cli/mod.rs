@@ -14,6 +14,7 @@ mod train;
 pub use env_args::Scores;
 pub use episode::{run_episodes, Episode, EpisodePolicy, EpisodeSummary, PolicyKind};
 pub use expert::demonstrations;
+pub use train::run_default;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -28,7 +29,8 @@ pub struct Cli {
     /// More log output (-v debug, -vv trace); `RUST_LOG` overrides it.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     pub verbose: u8,
-    /// What to do; without one, llpm prints this help.
+    /// What to do; without one, llpm runs its main job: LLPM on car path tracking from 10
+    /// built-in expert trajectories, into runs/<time>-car-llpm.
     #[command(subcommand)]
     pub command: Option<Command>,
 }

@@ -47,6 +47,52 @@ pub struct TrainArgs {
     pub sets: Vec<String>,
 }
 
+/// The main job, `llpm` without a command: LLPM on car path tracking from 10 built-in expert
+/// trajectories, seed 0, into `runs/<UTC time>-car-llpm`.
+pub fn run_default() -> Result<()> {
+    let stamp = utc_stamp();
+    println!(
+        "llpm: learning car path tracking from 10 expert trajectories (LLPM proxy + PPO); \
+         `llpm --help` lists the commands"
+    );
+    run(TrainArgs {
+        env: Some("car".into()),
+        method: Method::Llpm,
+        expert: None,
+        trajectories: None,
+        steps: None,
+        seed: None,
+        actors: None,
+        run_dir: Some(PathBuf::from(format!("runs/{stamp}-car-llpm"))),
+        config: None,
+        sets: Vec::new(),
+    })
+}
+
+/// `YYYYMMDD-HHMMSS` of the current UTC time.
+fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 /// Runs `llpm train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     let mut sets = vec![format!("train.method={}", args.method.as_str())];
