@@ -136,6 +136,37 @@ fn expert_csv_holds_the_same_data_as_the_npz_and_runs_are_reproducible() {
 }
 
 #[test]
+fn expert_datasets_skip_episodes_where_the_expert_failed_unless_asked_to_keep_them() {
+    // With seed 0, the walker expert falls in episode 5 of the first 6.
+    let sb = Sandbox::new();
+    let summary = |dir: &str, extra: &[&str]| {
+        let mut args = vec![
+            "expert",
+            "--env",
+            "walker-standing",
+            "-k",
+            "6",
+            "--seed",
+            "0",
+        ];
+        args.extend(["--out", dir]);
+        args.extend(extra);
+        sb.llpm(&args).ok();
+        let text = std::fs::read_to_string(sb.join(dir).join("summary.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()
+    };
+    let kept = summary("kept", &[]);
+    assert_eq!(kept["skipped_failures"], 1, "{kept}");
+    assert_eq!(kept["terminated"], 0, "{kept}");
+    assert_eq!(kept["successes"], 6, "{kept}");
+    let all = summary("all", &["--keep-failures"]);
+    assert_eq!(all["skipped_failures"], 0, "{all}");
+    assert_eq!(all["terminated"], 1, "{all}");
+    let lengths = ExpertDataset::read(sb.join("kept/observations.npz")).unwrap();
+    assert!(lengths.traj_lengths().iter().all(|&l| l == 1001));
+}
+
+#[test]
 fn expert_scores_above_random_on_every_env() {
     let sb = Sandbox::new();
     let mean = |args: &[&str], policy: &str| {

@@ -87,8 +87,10 @@ pub struct ProxyConfig {
     /// V is clamped to `[0, v_clip]` before `g`; the reward's range follows from it. Large, so
     /// that the reward still slopes towards the goal far from the expert data.
     pub v_clip: f32,
-    /// `llpm`: transitions that start within this normalised distance of `s*` count as
-    /// settled and are anchored to V = 0 instead of the rate term. 0 disables it.
+    /// `llpm`: states within this factor × the median distance of the trajectories' first
+    /// states from `s*` (in expert-std units) count as settled and are anchored to V = 0
+    /// instead of the rate term; 0 disables it. Unused where trajectories end in the goal set
+    /// (termination means success).
     pub settle_radius: f32,
     /// `llpm`: outputs `m` of the network `h` in `V = ‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d`.
     pub sos_dim: usize,

@@ -33,7 +33,7 @@ pub struct FitReport {
     pub method: &'static str,
     /// The descent rate used (V units per second, before `scale`).
     pub c: f32,
-    /// The factor that puts V ≈ 1 at the trajectories' first states.
+    /// The factor that puts V at 1 at the farthest point of a typical expert trajectory.
     pub scale: f32,
     /// Minibatch updates run.
     pub updates: usize,
@@ -49,8 +49,8 @@ pub struct FitReport {
     pub v_min: f32,
     /// Maximum V over expert states.
     pub v_max: f32,
-    /// Median V over the trajectories' first states.
-    pub v_start_median: f32,
+    /// Median over trajectories of the largest V along each (1 after scaling).
+    pub v_peak_median: f32,
     /// Fraction of moving expert transitions along which V decreases.
     pub descending_fraction: f32,
 }
@@ -117,7 +117,7 @@ fn median(values: &mut [f32]) -> f32 {
 /// # Errors
 /// [`ProxyError::Config`] for out-of-range settings or a goal of the wrong width;
 /// [`ProxyError::Degenerate`] when the fitted V is constant on expert states, not larger
-/// at the trajectories' starts than at the goal, or does not decrease along most expert
+/// anywhere along the trajectories than at the goal, or does not decrease along most expert
 /// transitions.
 pub fn fit_proxy(
     task: FitTask<'_>,
@@ -155,11 +155,17 @@ pub fn fit_proxy(
             .sum::<f32>()
             .sqrt()
     };
-    let mut start_dist: Vec<f32> = (0..data.num_trajectories())
-        .map(|k| dist(&data.trajectory(k)[..d]))
-        .collect();
-    let start_ref = median(&mut start_dist);
-    let radius = config.settle_radius * start_ref;
+    // Settled: within `settle_radius` × the median distance of the trajectories' first states
+    // from s*. Where trajectories end in the goal set (success), nothing settles before the
+    // end.
+    let radius = if task.final_is_goal {
+        0.0
+    } else {
+        let mut start_dist: Vec<f32> = (0..data.num_trajectories())
+            .map(|k| dist(&data.trajectory(k)[..d]))
+            .collect();
+        config.settle_radius * median(&mut start_dist)
+    };
     let near_goal = |r: usize| radius > 0.0 && dist(row(r)) < radius;
     // Every method's report counts descents on the same moving transitions; only llpm's
     // loss anchors settled states and looks further than one step.
@@ -306,16 +312,20 @@ pub fn fit_proxy(
     let states = data.num_states();
     let mut v = vec![0.0f32; states];
     model.values_into(obs, &mut model.scratch(states), &mut v);
-    let mut starts: Vec<f32> = (0..data.num_trajectories())
+    // Scale so that V is 1 at the farthest point of a typical expert trajectory.
+    let mut peaks: Vec<f32> = (0..data.num_trajectories())
         .map(|k| {
             let offset: usize = data.traj_lengths()[..k].iter().sum();
-            v[offset]
+            let len = data.traj_lengths()[k];
+            v[offset..offset + len]
+                .iter()
+                .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
         })
         .collect();
-    let v_start = median(&mut starts);
+    let v_peak = median(&mut peaks);
     let v_goal_raw = model.value(task.goal);
-    let scale = if v_start > v_goal_raw && v_start > 0.0 {
-        1.0 / v_start
+    let scale = if v_peak > v_goal_raw && v_peak > 0.0 {
+        1.0 / v_peak
     } else {
         1.0
     };
@@ -349,7 +359,7 @@ pub fn fit_proxy(
         v_goal: v_goal_raw * scale,
         v_min,
         v_max,
-        v_start_median: v_start * scale,
+        v_peak_median: v_peak * scale,
         descending_fraction: descending,
     };
     if config.method != ProxyMethod::Quadratic {
@@ -361,11 +371,11 @@ pub fn fit_proxy(
 fn check_degenerate(r: &FitReport) -> Result<(), ProxyError> {
     // Written as positive checks so that a NaN fails them.
     let varies = r.v_max - r.v_min > 1e-3 * r.v_max.abs().max(1e-3);
-    let starts_above_goal = r.v_start_median > r.v_goal + 0.1;
+    let peaks_above_goal = r.v_peak_median > r.v_goal + 0.1;
     let reason = if !varies {
         Some("V is constant on the expert states".to_string())
-    } else if !starts_above_goal {
-        Some("V is not larger at the trajectories' starts than at the goal".to_string())
+    } else if !peaks_above_goal {
+        Some("V along the expert trajectories is nowhere larger than at the goal".to_string())
     } else if r.descending_fraction < 0.6 {
         Some(format!(
             "V decreases along only {:.0}% of the moving expert transitions (at least 60% expected)",
@@ -430,7 +440,7 @@ mod tests {
         let (model, report) = fit_proxy(task(&data), &config, 7).unwrap();
         assert!(report.descending_fraction > 0.9, "{report:?}");
         assert!(report.v_goal.abs() < 0.1, "{report:?}");
-        assert!((report.v_start_median - 1.0).abs() < 1e-4);
+        assert!((report.v_peak_median - 1.0).abs() < 1e-4);
         assert!(model.value(&[0.8, 0.0]) > model.value(&[0.2, 0.0]));
     }
 
@@ -454,7 +464,7 @@ mod tests {
             ..ProxyConfig::default()
         };
         let (_, report) = fit_proxy(task(&data), &config, 0).unwrap();
-        assert!((report.v_start_median - 1.0).abs() < 1e-5);
+        assert!((report.v_peak_median - 1.0).abs() < 1e-5);
         assert_eq!(report.descending_fraction, 1.0);
     }
 
@@ -471,7 +481,7 @@ mod tests {
             v_goal: 99.0,
             v_min: 99.0,
             v_max: 99.00001,
-            v_start_median: 99.0,
+            v_peak_median: 99.0,
             descending_fraction: 0.5,
         };
         let err = check_degenerate(&report).unwrap_err().to_string();

@@ -13,9 +13,9 @@ use crate::error::ProxyError;
 ///   at least like the quadratic prior, so that PPO cannot find low V where no expert went;
 /// - `Σ (w_i (s_i − s*_i))²` (quadratic).
 ///
-/// `scale` is set after fitting so that V is about 1 on the first states of the expert
-/// trajectories, which puts expert states where the reward transform is positive, for
-/// every method alike.
+/// `scale` is set after fitting so that the largest V along a typical expert trajectory is
+/// 1, which puts expert states where the reward transform is positive, for every method
+/// alike.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProxyModel {
     pub(crate) method: ProxyMethod,

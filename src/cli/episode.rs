@@ -66,6 +66,17 @@ pub struct Episode {
     pub observations: Vec<f32>,
 }
 
+impl Episode {
+    /// Whether the episode succeeded: it reached the goal where termination means success,
+    /// it never failed where termination means failure.
+    pub fn succeeded(&self, meaning: TerminationMeaning) -> bool {
+        match meaning {
+            TerminationMeaning::Success => self.terminated,
+            TerminationMeaning::Failure => !self.terminated,
+        }
+    }
+}
+
 /// Runs `episodes` episodes of `env` (a freshly built prototype, cloned per episode) with
 /// `policy`, seeded from `seed` as the module docs say. With `record`, each episode keeps its
 /// observations. Calls `on_done` once per finished episode (for a progress bar).
@@ -77,11 +88,23 @@ pub fn run_episodes(
     record: bool,
     on_done: impl Fn() + Sync,
 ) -> Result<Vec<Episode>> {
+    run_episode_range(env, policy, seed, 0..episodes, record, on_done)
+}
+
+/// As [`run_episodes`] for the episodes numbered `range` (episode `k` seeded as above).
+pub fn run_episode_range(
+    env: &AnyEnv,
+    policy: EpisodePolicy<'_>,
+    seed: u64,
+    range: std::ops::Range<usize>,
+    record: bool,
+    on_done: impl Fn() + Sync,
+) -> Result<Vec<Episode>> {
     let expert = match policy {
         EpisodePolicy::Builtin(PolicyKind::Expert) => Some(AnyExpert::for_env(env)),
         _ => None,
     };
-    (0..episodes)
+    range
         .into_par_iter()
         .map(|k| {
             let mut env = env.clone();

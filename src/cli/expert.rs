@@ -15,7 +15,9 @@ use llpm_sim::{AnyEnv, Env, EnvConfig};
 use serde::Serialize;
 
 use super::env_args::EnvArgs;
-use super::episode::{run_episodes, Episode, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM};
+use super::episode::{
+    run_episode_range, Episode, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM,
+};
 use super::files::write_atomic;
 use crate::progress;
 
@@ -37,6 +39,10 @@ pub struct ExpertArgs {
     /// Observation file format: npz (observations.npz) or csv (observations.csv).
     #[arg(long, value_enum, default_value_t = Format::Npz)]
     format: Format,
+    /// Keep the first K episodes even where the expert failed (by default failed episodes
+    /// are skipped and later ones run instead).
+    #[arg(long)]
+    keep_failures: bool,
 }
 
 /// `--format`.
@@ -56,6 +62,8 @@ struct Summary<'a> {
     seed: u64,
     seed_scheme: String,
     trajectories: usize,
+    /// Episodes run but not kept because the expert failed in them.
+    skipped_failures: usize,
     file: &'a str,
     obs_names: &'a [String],
     dt_s: f64,
@@ -65,23 +73,49 @@ struct Summary<'a> {
     obs_mean_abs: serde_json::Map<String, serde_json::Value>,
 }
 
-/// Runs the built-in expert for `k` episodes seeded from `seed` and returns their
-/// observations (the reset state, then one per step) as a dataset, with the episodes.
+/// Runs the built-in expert until it has `k` successful episodes (episode `j` seeded from
+/// `seed` as `llpm eval` seeds it; failed episodes are skipped, at most `4k` are tried) and
+/// returns their observations (the reset state, then one per step) as a dataset, with the
+/// kept episodes and the number skipped. A demonstration of stabilisation is one where the
+/// expert stabilised; `keep_failures` keeps the first `k` episodes whatever their outcome.
 pub fn demonstrations(
     env: &AnyEnv,
     seed: u64,
     k: usize,
+    keep_failures: bool,
     on_done: impl Fn() + Sync,
-) -> Result<(ExpertDataset, Vec<Episode>)> {
-    let episodes = run_episodes(env, PolicyKind::Expert.into(), seed, k, true, on_done)?;
-    let lengths: Vec<usize> = episodes.iter().map(|e| e.length + 1).collect();
-    let observations: Vec<f32> = episodes
+) -> Result<(ExpertDataset, Vec<Episode>, usize)> {
+    let meaning = env.spec().termination;
+    let (mut kept, mut tried) = (Vec::with_capacity(k), 0);
+    while kept.len() < k {
+        if tried >= 4 * k {
+            bail!(
+                "the {} expert succeeded in only {} of {tried} episodes; {k} successful \
+                 trajectories were asked for",
+                env.spec().name,
+                kept.len()
+            );
+        }
+        let batch = (k - kept.len()).max(1);
+        let range = tried..tried + batch;
+        tried += batch;
+        let episodes =
+            run_episode_range(env, PolicyKind::Expert.into(), seed, range, true, &on_done)?;
+        kept.extend(
+            episodes
+                .into_iter()
+                .filter(|e| keep_failures || e.succeeded(meaning)),
+        );
+    }
+    kept.truncate(k);
+    let lengths: Vec<usize> = kept.iter().map(|e| e.length + 1).collect();
+    let observations: Vec<f32> = kept
         .iter()
         .flat_map(|e| e.observations.iter().copied())
         .collect();
     let data = ExpertDataset::new(observations, env.spec().obs_dim(), lengths)
         .context("assembling the expert dataset")?;
-    Ok((data, episodes))
+    Ok((data, kept, tried - k))
 }
 
 /// Runs `llpm expert`.
@@ -92,7 +126,13 @@ pub fn run(args: ExpertArgs) -> Result<()> {
     let (file, env) = args.env.build()?;
     let spec = env.spec().clone();
     let bar = progress::bar(args.trajectories as u64, "expert");
-    let (data, episodes) = demonstrations(&env, args.seed, args.trajectories, || bar.inc(1))?;
+    let (data, episodes, skipped) = demonstrations(
+        &env,
+        args.seed,
+        args.trajectories,
+        args.keep_failures,
+        || bar.inc(1),
+    )?;
     bar.finish_and_clear();
 
     std::fs::create_dir_all(&args.out)
@@ -110,11 +150,13 @@ pub fn run(args: ExpertArgs) -> Result<()> {
         env_config: &file.env,
         seed: args.seed,
         seed_scheme: format!(
-            "trajectory k resets its env with derive_seed(seed, {}, k) \
-             (random policies use stream {RANDOM_POLICY_STREAM})",
+            "episode j resets its env with derive_seed(seed, {}, j); the kept trajectories are \
+             the first successful episodes in order (random policies use stream \
+             {RANDOM_POLICY_STREAM})",
             llpm_sim::ENV_STREAM
         ),
         trajectories: args.trajectories,
+        skipped_failures: skipped,
         file: name,
         obs_names: &spec.obs_names,
         dt_s: spec.dt_s,

@@ -103,11 +103,11 @@ fn print_report(r: &llpm_proxy::FitReport, t: &RewardTransform) {
         l.total, l.goal, l.positivity, l.rate, l.anchor
     );
     println!(
-        "  V(s*) = {:.4}; V on expert states in [{:.4}, {:.4}], median at starts {:.4}; V decreases on {:.1}% of moving expert transitions",
+        "  V(s*) = {:.4}; V on expert states in [{:.4}, {:.4}], median trajectory peak {:.4}; V decreases on {:.1}% of moving expert transitions",
         r.v_goal,
         r.v_min,
         r.v_max,
-        r.v_start_median,
+        r.v_peak_median,
         r.descending_fraction * 100.0
     );
     println!("  reward in [{:.4}, {:.4}]", t.min_reward(), t.max_reward());

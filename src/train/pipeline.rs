@@ -74,7 +74,7 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
 
     // 1. Expert demonstrations (state only).
     let dataset = match expert {
-        ExpertSource::BuiltIn => demonstrations(&env, config.seed, k, || {})?.0,
+        ExpertSource::BuiltIn => demonstrations(&env, config.seed, k, false, || {})?.0,
         ExpertSource::Path(path) => {
             let all = ExpertDataset::read(path)
                 .with_context(|| format!("reading expert data {path:?}"))?;
