@@ -28,4 +28,4 @@ for env in "${envs[@]}"; do
     done
   done
 done
-python3 tools/results_table.py "$out" > docs/results-table.md
+python3 tools/results_table.py "$out"
