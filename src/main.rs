@@ -6,6 +6,7 @@ mod cli;
 mod config;
 mod plots;
 mod progress;
+mod runtime;
 mod train;
 
 use std::process::ExitCode;

@@ -3,10 +3,14 @@
 //! Never steps an environment; actors do.
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 mod config;
 pub mod gae;
 pub mod ppo;
 
+pub use checkpoint::{
+    load_checkpoint, save_checkpoint, Checkpoint, CheckpointError, DiscriminatorSpec,
+};
 pub use config::PpoConfig;
 pub use gae::{gae_into, GaeInput};
-pub use ppo::{Ppo, UpdateStats};
+pub use ppo::{Ppo, PpoState, UpdateStats};

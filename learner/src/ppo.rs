@@ -120,6 +120,28 @@ pub struct Ppo {
     index: Vec<usize>,
 }
 
+/// Everything of a [`Ppo`] that its future updates depend on, besides its [`PpoConfig`]:
+/// the networks (with the log-std and the observation statistics), the three Adam states,
+/// the minibatch-shuffling RNG and the update counter. A checkpoint stores exactly this;
+/// the learner's buffers are not part of it, as every update overwrites them before use.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpoState {
+    /// The policy: actor network, log-std, observation normaliser and clip.
+    pub policy: Policy,
+    /// The value network.
+    pub critic: Mlp,
+    /// Adam state of the actor network's parameters.
+    pub adam_actor: Adam,
+    /// Adam state of the log-std.
+    pub adam_log_std: Adam,
+    /// Adam state of the critic's parameters.
+    pub adam_critic: Adam,
+    /// The RNG that shuffles minibatches.
+    pub rng: ChaCha8Rng,
+    /// Number of updates done.
+    pub updates: u64,
+}
+
 const VALUE_BATCH: usize = 1024;
 
 impl Ppo {
@@ -199,6 +221,61 @@ impl Ppo {
     /// Number of updates done.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// A copy of the training state (for a checkpoint).
+    pub fn state(&self) -> PpoState {
+        PpoState {
+            policy: self.policy.clone(),
+            critic: self.critic.clone(),
+            adam_actor: self.adam_actor.clone(),
+            adam_log_std: self.adam_log_std.clone(),
+            adam_critic: self.adam_critic.clone(),
+            rng: self.rng.clone(),
+            updates: self.updates,
+        }
+    }
+
+    /// Replaces the training state (restoring a checkpoint); the configuration and buffers
+    /// stay. A learner built with [`Ppo::new`] for the same shapes and config, given the
+    /// [`state`](Ppo::state) of another, then updates exactly as that other would.
+    ///
+    /// # Panics
+    /// If the action space, a network's sizes or activations, or an optimiser's length
+    /// differ from this learner's.
+    pub fn set_state(&mut self, state: PpoState) {
+        assert_eq!(state.policy.action, self.policy.action, "action space");
+        for (name, new, old) in [
+            ("policy", &state.policy.net, &self.policy.net),
+            ("critic", &state.critic, &self.critic),
+        ] {
+            assert_eq!(new.sizes(), old.sizes(), "{name} sizes");
+            assert_eq!(new.activations(), old.activations(), "{name} activations");
+        }
+        assert_eq!(
+            state.policy.log_std.len(),
+            self.policy.log_std.len(),
+            "log-std"
+        );
+        assert_eq!(
+            state.policy.obs_norm.dim(),
+            self.policy.obs_dim(),
+            "normaliser"
+        );
+        for (name, adam, n) in [
+            ("actor", &state.adam_actor, self.policy.net.num_params()),
+            ("log-std", &state.adam_log_std, self.policy.log_std.len()),
+            ("critic", &state.adam_critic, self.critic.num_params()),
+        ] {
+            assert_eq!(adam.first_moment().len(), n, "{name} optimiser length");
+        }
+        self.policy = state.policy;
+        self.critic = state.critic;
+        self.adam_actor = state.adam_actor;
+        self.adam_log_std = state.adam_log_std;
+        self.adam_critic = state.adam_critic;
+        self.rng = state.rng;
+        self.updates = state.updates;
     }
 
     /// Critic values of raw observations `obs` (`[n][obs_dim]`) into `out` (`[n]`).

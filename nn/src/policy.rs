@@ -217,6 +217,10 @@ impl Policy {
         file.set_metadata("llpm.obs_clip", &format!("{:e}", self.obs_clip));
         file.set_metadata("llpm.obs_eps", &format!("{OBS_EPS:e}"));
         file.set_metadata("llpm.obs_count", &self.obs_norm.count().to_string());
+        // The exact f64 statistics, so that a policy read back (by an actor process, or
+        // from a checkpoint) normalises bit for bit as the learner's does.
+        file.set_metadata("llpm.obs_mean_f64", &join_f64(self.obs_norm.mean()));
+        file.set_metadata("llpm.obs_m2_f64", &join_f64(self.obs_norm.m2()));
         Ok(())
     }
 
@@ -273,11 +277,29 @@ impl Policy {
         };
         let mean = file.tensor_with_shape("obs_mean", &[d])?;
         let var = file.tensor_with_shape("obs_var", &[d])?;
+        let exact = |key: &str| -> Result<Option<Vec<f64>>, TensorFileError> {
+            let Some(text) = file.metadata(key) else {
+                return Ok(None);
+            };
+            let values = text
+                .split(',')
+                .map(str::parse::<f64>)
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|_| bad(key, "expected comma-separated numbers".into()))?;
+            if values.len() != d {
+                return Err(bad(key, format!("{} values, expected {d}", values.len())));
+            }
+            Ok(Some(values))
+        };
+        let obs_norm = match (exact("llpm.obs_mean_f64")?, exact("llpm.obs_m2_f64")?) {
+            (Some(mean), Some(m2)) => RunningNorm::from_parts(count, mean, m2),
+            _ => RunningNorm::from_mean_var(count, mean, var),
+        };
         Ok(Self {
             net,
             log_std,
             action,
-            obs_norm: RunningNorm::from_mean_var(count, mean, var).with_epsilon(obs_eps),
+            obs_norm: obs_norm.with_epsilon(obs_eps),
             obs_clip,
         })
     }
@@ -308,6 +330,15 @@ impl Policy {
         let policy = Self::read_from(&file)?;
         Ok((policy, file))
     }
+}
+
+/// Numbers joined by commas, each printed so that it parses back to the same `f64`.
+fn join_f64(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|v| format!("{v:?}"))
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 #[cfg(test)]
@@ -358,11 +389,41 @@ mod tests {
             let none: Option<&mut ChaCha8Rng> = None;
             back.act_into(&obs, &mut back.scratch(3), none, &mut a2, &mut l2);
             assert_eq!(a1, a2);
-            assert!(
-                l1.iter().zip(&l2).all(|(a, b)| (a - b).abs() < 1e-5),
-                "{l1:?} {l2:?}"
-            );
+            // The normaliser travels exactly (f64 metadata), so the log-probabilities match
+            // bit for bit, not just closely.
+            assert_eq!(back.obs_norm.count(), policy.obs_norm.count());
+            assert_eq!(back.obs_norm.mean(), policy.obs_norm.mean());
+            assert_eq!(back.obs_norm.m2(), policy.obs_norm.m2());
+            assert_eq!(l1, l2);
         }
+    }
+
+    #[test]
+    fn a_file_without_the_exact_statistics_falls_back_to_the_f32_tensors() {
+        let policy = &policies()[0];
+        let mut file = TensorFile::new();
+        policy.write_to(&mut file).unwrap();
+        let mut plain = TensorFile::new();
+        for name in file.names() {
+            let t = file.tensor(name).unwrap();
+            plain.insert(name, t.shape.clone(), t.data.clone()).unwrap();
+        }
+        for (k, v) in file.metadata_map() {
+            if !k.ends_with("_f64") {
+                plain.set_metadata(k, v);
+            }
+        }
+        let back = Policy::read_from(&plain).unwrap();
+        assert_eq!(back.obs_norm.count(), policy.obs_norm.count());
+        for (a, b) in back.obs_norm.mean().iter().zip(policy.obs_norm.mean()) {
+            assert!((a - b).abs() < 1e-6, "{a} {b}");
+        }
+        file.set_metadata("llpm.obs_m2_f64", "1,2");
+        let err = Policy::read_from(&file).unwrap_err().to_string();
+        assert!(
+            err.contains("llpm.obs_m2_f64") && err.contains("expected 4"),
+            "{err}"
+        );
     }
 
     #[test]

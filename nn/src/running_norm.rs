@@ -83,6 +83,11 @@ impl RunningNorm {
         self
     }
 
+    /// The variance floor added when normalising (see [`RunningNorm::with_epsilon`]).
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
     /// Number of features.
     pub fn dim(&self) -> usize {
         self.mean.len()

@@ -213,6 +213,124 @@ impl Discriminator {
         &self.reward
     }
 
+    /// The hyperparameters.
+    pub fn config(&self) -> &GaifoConfig {
+        &self.config
+    }
+
+    /// Observation width (the network sees `2 · obs_dim` inputs).
+    pub fn obs_dim(&self) -> usize {
+        self.reward.obs_dim()
+    }
+
+    /// Stores the training state, all but the expert data, under names starting with
+    /// `prefix`: tensors `{prefix}params` (the network, layout of [`Mlp::params`]),
+    /// `{prefix}obs_mean`, `{prefix}obs_inv_std`, `{prefix}adam.m`, `{prefix}adam.v`, and
+    /// metadata `{prefix}obs_dim`, `{prefix}hidden`, `{prefix}adam.t` and `{prefix}rng.seed`
+    /// (hex), `{prefix}rng.stream`, `{prefix}rng.word_pos` (the sampler's exact position).
+    ///
+    /// # Errors
+    /// [`ProxyError::File`] if a name is taken.
+    pub fn write_state(&self, file: &mut TensorFile, prefix: &str) -> Result<(), ProxyError> {
+        let d = self.obs_dim();
+        let n = self.reward.net.num_params();
+        let t = |name: &str| format!("{prefix}{name}");
+        file.insert(&t("params"), vec![n], self.reward.net.params().to_vec())?;
+        file.insert(&t("obs_mean"), vec![d], self.reward.mean.clone())?;
+        file.insert(&t("obs_inv_std"), vec![d], self.reward.inv_std.clone())?;
+        file.insert(&t("adam.m"), vec![n], self.adam.first_moment().to_vec())?;
+        file.insert(&t("adam.v"), vec![n], self.adam.second_moment().to_vec())?;
+        file.set_metadata(&t("obs_dim"), &d.to_string());
+        file.set_metadata(&t("hidden"), &format!("{:?}", self.config.hidden));
+        file.set_metadata(&t("adam.t"), &self.adam.steps().to_string());
+        let seed: String = self
+            .rng
+            .get_seed()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        file.set_metadata(&t("rng.seed"), &seed);
+        file.set_metadata(&t("rng.stream"), &self.rng.get_stream().to_string());
+        file.set_metadata(&t("rng.word_pos"), &self.rng.get_word_pos().to_string());
+        Ok(())
+    }
+
+    /// Restores a training state stored by [`Discriminator::write_state`] under `prefix`,
+    /// into a discriminator built with [`Discriminator::new`] on the same expert data and
+    /// config: it then updates exactly as the one saved would have. The configuration and
+    /// expert data stay this discriminator's; nothing changes on error.
+    ///
+    /// # Errors
+    /// [`ProxyError::Metadata`] for a missing or malformed entry or a network of other
+    /// sizes than this discriminator's (observation width, hidden widths),
+    /// [`ProxyError::File`] for a missing or misshapen tensor; both name the file.
+    pub fn read_state(&mut self, file: &TensorFile, prefix: &str) -> Result<(), ProxyError> {
+        let d = self.obs_dim();
+        let n = self.reward.net.num_params();
+        let t = |name: &str| format!("{prefix}{name}");
+        let bad = |key: &str, reason: String| ProxyError::Metadata {
+            source_name: file.source_name().to_string(),
+            key: key.to_string(),
+            reason,
+        };
+        let text = |key: &str| file.metadata(key).ok_or_else(|| bad(key, "missing".into()));
+        let expect = |name: &str, expected: String| -> Result<(), ProxyError> {
+            let key = t(name);
+            let found = text(&key)?;
+            if found == expected {
+                Ok(())
+            } else {
+                Err(bad(
+                    &key,
+                    format!("the state is for {found}, this discriminator has {expected}"),
+                ))
+            }
+        };
+        expect("obs_dim", d.to_string())?;
+        expect("hidden", format!("{:?}", self.config.hidden))?;
+        fn number<T: std::str::FromStr>(
+            text: &str,
+            key: &str,
+            bad: impl Fn(&str, String) -> ProxyError,
+        ) -> Result<T, ProxyError> {
+            text.parse()
+                .map_err(|_| bad(key, format!("`{text}` is not a valid number")))
+        }
+        let steps: u64 = number(text(&t("adam.t"))?, &t("adam.t"), bad)?;
+        let stream: u64 = number(text(&t("rng.stream"))?, &t("rng.stream"), bad)?;
+        let word_pos: u128 = number(text(&t("rng.word_pos"))?, &t("rng.word_pos"), bad)?;
+        let seed_key = t("rng.seed");
+        let seed_text = text(&seed_key)?;
+        let mut seed = [0u8; 32];
+        let hex_ok = seed_text.len() == 64
+            && seed_text.is_ascii()
+            && seed.iter_mut().enumerate().all(|(i, b)| {
+                u8::from_str_radix(&seed_text[2 * i..2 * i + 2], 16)
+                    .map(|v| *b = v)
+                    .is_ok()
+            });
+        if !hex_ok {
+            return Err(bad(&seed_key, "expected 64 hexadecimal digits".into()));
+        }
+        let tensor = |name: &str, len: usize| -> Result<Vec<f32>, ProxyError> {
+            Ok(file.tensor_with_shape(&t(name), &[len])?.to_vec())
+        };
+        let params = tensor("params", n)?;
+        let mean = tensor("obs_mean", d)?;
+        let inv_std = tensor("obs_inv_std", d)?;
+        let m = tensor("adam.m", n)?;
+        let v = tensor("adam.v", n)?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(stream);
+        rng.set_word_pos(word_pos);
+        self.reward.net.set_params(&params);
+        self.reward.mean = mean;
+        self.reward.inv_std = inv_std;
+        self.adam = Adam::from_state(self.adam.config().clone(), steps, m, v);
+        self.rng = rng;
+        Ok(())
+    }
+
     /// Runs `updates_per_iteration` minibatch updates: half the batch expert transitions,
     /// half the learner's (`learner_s`, `learner_next`: `[n][obs_dim]`, `n ≥ 1`).
     ///
@@ -311,6 +429,53 @@ mod tests {
         );
         let (lo, hi) = reward.bounds();
         assert!(r_e.iter().chain(&r_l).all(|&r| r >= lo && r <= hi));
+    }
+
+    #[test]
+    fn a_restored_state_continues_bit_identically() {
+        let obs: Vec<f32> = (0..60).map(|i| (i as f32 * 0.61).sin()).collect();
+        let data = ExpertDataset::new(obs, 2, vec![10, 10, 10]).unwrap();
+        let config = GaifoConfig {
+            hidden: vec![8],
+            updates_per_iteration: 3,
+            batch_size: 16,
+            ..GaifoConfig::default()
+        };
+        let learner = |k: usize| -> (Vec<f32>, Vec<f32>) {
+            let s: Vec<f32> = (0..40).map(|i| ((i + k) as f32 * 0.37).cos()).collect();
+            let n = s.iter().map(|x| x * 1.1 + 0.05).collect();
+            (s, n)
+        };
+        let mut a = Discriminator::new(&data, config.clone(), 3);
+        for k in 0..2 {
+            let (s, n) = learner(k);
+            a.update(&s, &n);
+        }
+        let mut file = TensorFile::new();
+        a.write_state(&mut file, "disc.").unwrap();
+        let mut b = Discriminator::new(&data, config.clone(), 99);
+        b.read_state(&file, "disc.").unwrap();
+        for k in 2..4 {
+            let (s, n) = learner(k);
+            assert_eq!(a.update(&s, &n), b.update(&s, &n));
+        }
+        assert_eq!(a.reward(), b.reward());
+        assert_eq!(a.adam, b.adam);
+        assert_eq!(a.rng, b.rng);
+
+        // Other hidden widths: a named error, and the discriminator is left as it was.
+        let mut other = Discriminator::new(
+            &data,
+            GaifoConfig {
+                hidden: vec![9],
+                ..config
+            },
+            1,
+        );
+        let before = other.reward().clone();
+        let err = other.read_state(&file, "disc.").unwrap_err().to_string();
+        assert!(err.contains("disc.hidden") && err.contains("[8]"), "{err}");
+        assert_eq!(other.reward(), &before);
     }
 
     #[test]

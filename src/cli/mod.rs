@@ -1,5 +1,6 @@
 //! The subcommands of `llpm`, a file each.
 
+mod actor;
 mod bench;
 mod env_args;
 mod episode;
@@ -46,6 +47,8 @@ pub enum Command {
     Fit(fit::FitArgs),
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
+    /// Join a running training as an actor process (local or remote over Zenoh).
+    Actor(actor::ActorArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO update samples/s and whole-iteration env steps/s per env).
@@ -60,6 +63,7 @@ pub fn run(command: Command) -> Result<()> {
         Command::Fit(args) => fit::run(args),
         Command::Train(args) => train::run(args),
         Command::Sim(args) => sim::run(args),
+        Command::Actor(args) => actor::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

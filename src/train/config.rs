@@ -5,6 +5,7 @@ use llpm_actors::ActorsConfig;
 use llpm_learner::PpoConfig;
 use llpm_proxy::{GaifoConfig, ProxyConfig, ProxyMethod};
 use llpm_sim::EnvConfig;
+use llpm_transport::net::ZenohConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::cli::Scores;
@@ -64,6 +65,9 @@ pub struct TrainConfig {
     pub trajectories: usize,
     /// Episodes of the final deterministic evaluation.
     pub eval_episodes: usize,
+    /// Write `checkpoints/latest.safetensors` every this many iterations (0: only at the end
+    /// and on SIGINT/SIGTERM).
+    pub checkpoint_every: usize,
 }
 
 impl Default for TrainConfig {
@@ -73,6 +77,7 @@ impl Default for TrainConfig {
             total_steps: 200_000,
             trajectories: 10,
             eval_episodes: 50,
+            checkpoint_every: 1,
         }
     }
 }
@@ -98,4 +103,30 @@ pub struct RunConfig {
     pub ppo: PpoConfig,
     /// `[actors]`.
     pub actors: ActorsConfig,
+    /// `[transport]`.
+    pub transport: TransportConfig,
+}
+
+/// The `[transport]` table: how the learner reaches actors beyond its own processes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransportConfig {
+    /// `[transport.zenoh]`: the learner's Zenoh session for remote actors; absent, the run
+    /// uses iceoryx2 on this host only.
+    pub zenoh: Option<ZenohConfig>,
+    /// Seconds without an accepted batch after which the learner asks every actor for one
+    /// more batch of the current version (a remote actor may have left mid-batch).
+    pub stall_timeout_s: f64,
+    /// Seconds an actor process may take to deliver its first batch before the run fails.
+    pub start_timeout_s: f64,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        Self {
+            zenoh: None,
+            stall_timeout_s: 30.0,
+            start_timeout_s: 120.0,
+        }
+    }
 }

@@ -7,8 +7,8 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 /// The columns of `metrics.csv`, in order. Every column but `wall_s` and `fps` is the same
-/// for the same seed, config and actor count.
-pub const COLUMNS: [&str; 19] = [
+/// for the same seed, config and actor count (the `batches_*` counts are cumulative).
+pub const COLUMNS: [&str; 24] = [
     "iteration",
     "env_steps",
     "wall_s",
@@ -28,6 +28,11 @@ pub const COLUMNS: [&str; 19] = [
     "disc_loss",
     "disc_d_expert",
     "disc_d_learner",
+    "batches_accepted",
+    "batches_remote",
+    "batches_rejected",
+    "batches_stale",
+    "actor_restarts",
 ];
 
 /// An open metrics file.

@@ -5,6 +5,7 @@ mod config;
 mod evaluate;
 mod metrics;
 mod pipeline;
+mod record;
 mod reward_setup;
 
 pub use config::{Method, RunConfig};

@@ -3,7 +3,7 @@
 
 use std::io::Write;
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use llpm_actors::Actor;
@@ -12,6 +12,7 @@ use llpm_nn::{PolicyAction, TensorFile};
 use llpm_proxy::{ExpertDataset, FitReport, RewardModel};
 use llpm_sim::{derive_seed, ActionSpace, AnyEnv, Env};
 use llpm_transport::{RolloutBatch, RolloutExpect, EPISODE_RECORD};
+
 use serde::Serialize;
 
 use super::config::{Method, RunConfig};
@@ -20,12 +21,14 @@ use super::metrics::MetricsCsv;
 use super::reward_setup::{build_reward, terminal_value, ExpertSource};
 use crate::cli::files::write_atomic;
 use crate::cli::{demonstrations, EpisodeSummary, Scores};
+use crate::runtime::collect::Interrupted;
+use crate::runtime::{run_key, Collector, WeightsParts};
+use crate::train::record::TrainRecorder;
 use crate::{plots, progress};
 
 /// RNG streams of the run (env and actor streams are derived inside their crates).
 const LEARNER_STREAM: u64 = 10;
 const EVAL_STREAM: u64 = 11;
-const RUN_ID_STREAM: u64 = 12;
 
 /// What a finished run reports (also `summary.json`).
 #[derive(Debug, Clone, Serialize)]
@@ -134,62 +137,69 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
     };
-    let (e, t) = (config.actors.envs_per_actor, config.actors.steps_per_env);
-    if e == 0 || t == 0 {
+    if config.actors.envs_per_actor == 0 || config.actors.steps_per_env == 0 {
         bail!("[actors] envs_per_actor and steps_per_env must be at least 1");
     }
-    let mut actors = (0..n_actors)
-        .map(|i| {
-            Actor::new(
-                i as u32,
-                &config.env,
-                e,
-                t,
-                config.seed,
-                ppo.policy.clone(),
-                reward.clone(),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let layout = actors[0].layout();
-    let mut bodies = vec![vec![0.0f32; layout.body_len()]; n_actors];
+    let (e, t) = (config.actors.envs_per_actor, config.actors.steps_per_env);
     let steps_per_iter = n_actors * e * t;
     let iterations = config.train.total_steps.div_ceil(steps_per_iter).max(1);
     let terminal = terminal_value(&reward, spec.termination, gamma);
-    let run_id = derive_seed(config.seed, RUN_ID_STREAM, 0);
+    let run_id = new_run_id();
     let expect = RolloutExpect {
         run_id,
         obs_dim: spec.obs_dim(),
         act_dim: spec.action_dim(),
     };
+    let local = match config.actors.local {
+        0 => n_actors,
+        n => n,
+    };
+    let mut collector = if config.actors.processes {
+        let parts = WeightsParts::new(config, &ppo.policy, &reward)?;
+        Collector::processes(config, run_id, local, run_dir.to_path_buf(), 0, parts)
+            .context("starting the actor processes")?
+    } else {
+        let actors = (0..n_actors)
+            .map(|i| {
+                Actor::new(
+                    i as u32,
+                    &config.env,
+                    e,
+                    t,
+                    config.seed,
+                    ppo.policy.clone(),
+                    reward.clone(),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Collector::threads(actors, run_id)
+    };
+    let how = if config.actors.processes {
+        format!("{local} actor processes (run {})", run_key(run_id))
+    } else {
+        format!("{n_actors} actor threads")
+    };
     tracing::info!(
-        "training {} on {} with {n_actors} actors × {e} envs × {t} steps = {steps_per_iter} steps per iteration, {iterations} iterations; terminal value {terminal:.3}",
+        "training {} on {} with {how}: {n_actors} batches × {e} envs × {t} steps = {steps_per_iter} steps per iteration, {iterations} iterations; terminal value {terminal:.3}",
         method.as_str(),
         spec.name
     );
+    let mut recorder = TrainRecorder::create(&run_dir.join("train.mcap"))?;
     let mut metrics = MetricsCsv::create(&run_dir.join("metrics.csv"))?;
     let bar = progress::bar(iterations as u64, "train");
     let start = Instant::now();
     let (mut learner_s, mut learner_next) = (Vec::new(), Vec::new());
+    let mut reward_changed = true;
     for it in 0..iterations {
         let version = it as u64;
-        let headers = std::thread::scope(|scope| {
-            let handles: Vec<_> = actors
-                .iter_mut()
-                .zip(bodies.iter_mut())
-                .map(|(actor, body)| scope.spawn(move || actor.collect(run_id, version, body)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("actor thread panicked"))
-                .collect::<Result<Vec<_>, _>>()
-        })?;
-        let batches = headers
-            .into_iter()
-            .zip(&bodies)
-            .map(|(h, body)| RolloutBatch::parse(h, body, &expect))
-            .collect::<Result<Vec<_>, _>>()
-            .context("a rollout batch failed validation")?;
+        collector.publish(version, &ppo.policy, &reward, reward_changed)?;
+        recorder.weights(version, collector.counters())?;
+        let batches = collector.gather(n_actors, &expect)?;
+        let env_steps_batch: usize = batches
+            .iter()
+            .map(|b| b.layout().steps * b.layout().envs)
+            .sum();
+        debug_assert_eq!(env_steps_batch, steps_per_iter);
 
         let disc_stats = match &mut discriminator {
             Some(disc) => {
@@ -210,6 +220,8 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
                 rew_ret += f64::from(rec[2]);
             }
         }
+        drop(batches);
+        let counters = collector.counters();
         let mean = |x: f64| if n_ep > 0 { x / n_ep as f64 } else { f64::NAN };
         let wall = start.elapsed().as_secs_f64();
         let env_steps = (it + 1) * steps_per_iter;
@@ -221,7 +233,7 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
                 f64::NAN
             }
         };
-        metrics.row(&[
+        let row = [
             it as f64,
             env_steps as f64,
             wall,
@@ -241,20 +253,31 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
             nan_if(d.loss),
             nan_if(d.d_expert),
             nan_if(d.d_learner),
-        ])?;
+            counters.accepted as f64,
+            counters.accepted_remote as f64,
+            counters.rejected as f64,
+            counters.stale as f64,
+            counters.restarts as f64,
+        ];
+        metrics.row(&row)?;
+        recorder.metrics(&row)?;
         bar.inc(1);
         if n_ep > 0 {
             bar.set_message(format!("R {:.1}", mean(task_ret)));
         }
 
         // The next weights version.
+        reward_changed = false;
         if let Some(disc) = &discriminator {
             reward = RewardModel::Gaifo(disc.reward().clone());
+            reward_changed = true;
         }
-        for actor in &mut actors {
-            actor.set_weights(ppo.policy.clone(), reward.clone())?;
+        if collector.termination_requested() {
+            bail!(Interrupted);
         }
     }
+    let counters = collector.shutdown(Duration::from_secs(10));
+    recorder.finish(counters)?;
     bar.finish_and_clear();
     metrics.finish()?;
     let train_seconds = start.elapsed().as_secs_f64();
@@ -321,4 +344,16 @@ fn learner_transitions(batches: &[RolloutBatch<'_>], s: &mut Vec<f32>, next: &mu
             }
         }
     }
+}
+
+/// A run id unique on this host and across hosts with high probability: time, process id
+/// and a counter, mixed. It names the run's services and keys; it never affects numbers.
+fn new_run_id() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    derive_seed(nanos, u64::from(std::process::id()), n)
 }

@@ -69,4 +69,18 @@ pub enum WireError {
         /// The value.
         value: f32,
     },
+    /// The SHA-256 of the body does not match the header's.
+    #[error("{message}: SHA-256 of the body does not match the header")]
+    Checksum {
+        /// Message kind.
+        message: &'static str,
+    },
+    /// A text part is not UTF-8.
+    #[error("{message}: `{field}` is not UTF-8")]
+    Utf8 {
+        /// Message kind.
+        message: &'static str,
+        /// The part at fault.
+        field: &'static str,
+    },
 }

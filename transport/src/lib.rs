@@ -4,9 +4,15 @@
 #![warn(missing_docs)]
 
 mod error;
+pub mod net;
+pub mod record;
 pub mod rollout;
+pub mod shm;
+pub mod weights;
 
 pub use error::WireError;
 pub use rollout::{
-    RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout, EPISODE_RECORD,
+    decode_rollout, encode_rollout, RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader,
+    RolloutLayout, EPISODE_RECORD,
 };
+pub use weights::{WeightsHeader, WeightsKind, WeightsMsg};

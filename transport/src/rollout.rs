@@ -4,12 +4,15 @@
 //! The same layout travels over iceoryx2 (header as the user header, body as the loaned
 //! `[f32]` slice) and over Zenoh (header bytes, then body bytes, little-endian).
 
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::weights::{Reader, Writer};
 use crate::WireError;
 
 /// Magic number of a rollout header: `"LLRB"` read as a little-endian `u32`.
 pub const ROLLOUT_MAGIC: u32 = u32::from_le_bytes(*b"LLRB");
 /// Format version of the rollout layout; bump it whenever the layout changes.
-pub const ROLLOUT_FORMAT_VERSION: u32 = 1;
+pub const ROLLOUT_FORMAT_VERSION: u32 = 2;
 
 const MESSAGE: &str = "RolloutBatch";
 
@@ -18,7 +21,8 @@ pub const EPISODE_RECORD: usize = 3;
 
 /// The fixed-size header in front of a rollout body.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("llpm::RolloutHeader")]
 pub struct RolloutHeader {
     /// [`ROLLOUT_MAGIC`].
     pub magic: u32,
@@ -42,7 +46,14 @@ pub struct RolloutHeader {
     pub act_dim: u32,
     /// Number of finished-episode records used in the body (at most `T·E`).
     pub episode_count: u32,
+    /// How many times the actor's slot was restarted before this process (0 at first).
+    pub incarnation: u32,
+    /// Zero.
+    pub reserved: u32,
 }
+
+/// Bytes of an encoded [`RolloutHeader`].
+pub const ROLLOUT_HEADER_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 * 8;
 
 impl RolloutHeader {
     /// A header for a batch of `layout`'s shape, with no finished episodes yet.
@@ -59,7 +70,64 @@ impl RolloutHeader {
             obs_dim: layout.obs_dim as u32,
             act_dim: layout.act_dim as u32,
             episode_count: 0,
+            incarnation: 0,
+            reserved: 0,
         }
+    }
+
+    /// Little-endian encoding, for Zenoh.
+    pub fn to_bytes(&self) -> [u8; ROLLOUT_HEADER_BYTES] {
+        let mut out = [0u8; ROLLOUT_HEADER_BYTES];
+        let mut w = Writer(&mut out, 0);
+        w.u32(self.magic);
+        w.u32(self.format_version);
+        w.u64(self.run_id);
+        w.u64(self.policy_version);
+        w.u64(self.batch_seq);
+        for v in [
+            self.actor_id,
+            self.steps,
+            self.envs,
+            self.obs_dim,
+            self.act_dim,
+            self.episode_count,
+            self.incarnation,
+            self.reserved,
+        ] {
+            w.u32(v);
+        }
+        out
+    }
+
+    /// Decodes [`Self::to_bytes`].
+    ///
+    /// # Errors
+    /// [`WireError::Size`] if `bytes` is shorter than a header.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, WireError> {
+        if bytes.len() < ROLLOUT_HEADER_BYTES {
+            return Err(WireError::Size {
+                message: MESSAGE,
+                field: "message length",
+                got: bytes.len(),
+                expected: ROLLOUT_HEADER_BYTES,
+            });
+        }
+        let mut r = Reader(bytes, 0);
+        Ok(Self {
+            magic: r.u32(),
+            format_version: r.u32(),
+            run_id: r.u64(),
+            policy_version: r.u64(),
+            batch_seq: r.u64(),
+            actor_id: r.u32(),
+            steps: r.u32(),
+            envs: r.u32(),
+            obs_dim: r.u32(),
+            act_dim: r.u32(),
+            episode_count: r.u32(),
+            incarnation: r.u32(),
+            reserved: r.u32(),
+        })
     }
 
     /// The body layout the header describes.
@@ -71,6 +139,41 @@ impl RolloutHeader {
             act_dim: self.act_dim as usize,
         }
     }
+}
+
+/// Encodes a rollout as one byte string for Zenoh: header, then the body's `f32`s, all
+/// little-endian.
+pub fn encode_rollout(header: &RolloutHeader, body: &[f32], out: &mut Vec<u8>) {
+    out.clear();
+    out.reserve(ROLLOUT_HEADER_BYTES + body.len() * 4);
+    out.extend_from_slice(&header.to_bytes());
+    for v in body {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// Decodes [`encode_rollout`]'s bytes into a header and `body` (resized); the result still
+/// has to pass [`RolloutBatch::parse`].
+///
+/// # Errors
+/// [`WireError::Size`] for a message shorter than a header or a body that is not whole `f32`s.
+pub fn decode_rollout(bytes: &[u8], body: &mut Vec<f32>) -> Result<RolloutHeader, WireError> {
+    let header = RolloutHeader::from_bytes(bytes)?;
+    let rest = &bytes[ROLLOUT_HEADER_BYTES..];
+    if rest.len() % 4 != 0 {
+        return Err(WireError::Size {
+            message: MESSAGE,
+            field: "body bytes (a multiple of 4)",
+            got: rest.len(),
+            expected: rest.len() / 4 * 4,
+        });
+    }
+    body.clear();
+    body.extend(
+        rest.chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+    );
+    Ok(header)
 }
 
 /// The shape of a rollout body; every array's place in it derives from these four sizes.
@@ -402,6 +505,32 @@ mod tests {
         obs_dim: 4,
         act_dim: 1,
     };
+
+    #[test]
+    fn zenoh_encoding_round_trips_and_truncation_is_refused() {
+        let layout = layout();
+        let (mut header, body) = filled(&layout);
+        header.incarnation = 2;
+        header.batch_seq = 11;
+        let mut bytes = Vec::new();
+        encode_rollout(&header, &body, &mut bytes);
+        assert_eq!(bytes.len(), ROLLOUT_HEADER_BYTES + 4 * body.len());
+        let mut back = Vec::new();
+        assert_eq!(decode_rollout(&bytes, &mut back).unwrap(), header);
+        assert_eq!(back, body);
+        assert!(RolloutBatch::parse(header, &back, &EXPECT).is_ok());
+        // A cut inside the header or mid-float is a size error; a cut at a float boundary
+        // decodes but fails the body length check.
+        for cut in [0, ROLLOUT_HEADER_BYTES - 1, bytes.len() - 2] {
+            assert!(matches!(
+                decode_rollout(&bytes[..cut], &mut back),
+                Err(WireError::Size { .. })
+            ));
+        }
+        let h = decode_rollout(&bytes[..bytes.len() - 4], &mut back).unwrap();
+        let err = RolloutBatch::parse(h, &back, &EXPECT).unwrap_err();
+        assert!(err.to_string().contains("body length"), "{err}");
+    }
 
     #[test]
     fn body_length_adds_every_array() {

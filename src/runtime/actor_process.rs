@@ -1,0 +1,402 @@
+//! `llpm actor`: one actor process. It gets the run config and the weights from the learner
+//! (iceoryx2 on this host, or Zenoh from another machine), steps its envs, computes the
+//! reward locally and sends one rollout batch per weights version (or continuously when the
+//! run accepts lagged batches), recording its finished episodes to MCAP.
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use llpm_actors::Actor;
+use llpm_sim::derive_seed;
+use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::record::{now_ns, ChannelId, Recorder};
+use llpm_transport::shm::{RolloutSender, ShmNode, WeightsReceiver};
+use llpm_transport::{encode_rollout, WeightsHeader, WeightsKind, WeightsMsg, EPISODE_RECORD};
+use serde_json::json;
+
+use super::parse_run_key;
+use super::weights_codec::{read_config, read_models};
+
+/// RNG stream of a restarted actor's seed (incarnation 0 uses the run seed itself, so that
+/// a run with processes matches one with threads).
+const RESTART_STREAM: u64 = 0x5245_5354; // "REST"
+
+/// Where an actor process gets its weights from and sends its batches to.
+#[derive(Debug, Clone)]
+pub enum Link {
+    /// iceoryx2 services of the run on this host.
+    Shm,
+    /// A Zenoh session connecting to the learner (or a router).
+    Zenoh(ZenohConfig),
+}
+
+/// The options of one actor process.
+#[derive(Debug, Clone)]
+pub struct ActorOptions {
+    /// Run key (hex run id).
+    pub run: String,
+    /// Actor id.
+    pub id: u32,
+    /// Restart count of this slot.
+    pub incarnation: u32,
+    /// Exit when this process is no longer the parent (the learner died).
+    pub parent_pid: Option<u32>,
+    /// Where `actor-<id>.mcap` goes.
+    pub log_dir: PathBuf,
+    /// How to reach the learner.
+    pub link: Link,
+    /// How long to wait for the learner's first weights.
+    pub wait: Duration,
+    /// Stop after this many batches (0: until the run ends).
+    pub max_batches: u64,
+}
+
+enum Source {
+    Shm(WeightsReceiver),
+    Zenoh {
+        inbox: mpsc::Receiver<Vec<u8>>,
+        _sub: llpm_transport::net::Subscription,
+    },
+}
+
+enum Sink {
+    Shm(RolloutSender),
+    Zenoh(llpm_transport::net::BytesPublisher, Vec<f32>, Vec<u8>),
+}
+
+/// Runs an actor until the learner shuts the run down, the learner dies, or a signal.
+///
+/// # Errors
+/// If the learner's services cannot be reached or a message cannot be used.
+pub fn run(opts: ActorOptions) -> Result<()> {
+    let run_id = parse_run_key(&opts.run)?;
+    let id = opts.id;
+    // The node also installs the SIGINT/SIGTERM handling that `termination_requested` reads.
+    let (node, _) = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
+    let mut session = None;
+    let source = match &opts.link {
+        Link::Shm => Source::Shm(
+            WeightsReceiver::open(&node, &opts.run, opts.wait)
+                .with_context(|| format!("actor {id}: joining run {}", opts.run))?,
+        ),
+        Link::Zenoh(zc) => {
+            let s = NetSession::open(zc, &opts.run)
+                .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
+            let (tx, inbox) = mpsc::channel();
+            let sub = s.subscribe_weights(move |payload| {
+                let mut bytes = Vec::new();
+                payload.copy_into(&mut bytes);
+                let _ = tx.send(bytes);
+            })?;
+            session = Some(s);
+            Source::Zenoh { inbox, _sub: sub }
+        }
+    };
+    let mut state = State {
+        node,
+        session,
+        lagged: false,
+        opts: opts.clone(),
+        run_id,
+        actor: None,
+        sink: None,
+        recorder: None,
+        episodes: None,
+        last: None,
+        policy_version: None,
+        sent: 0,
+        rejected: 0,
+        bytes: Vec::new(),
+    };
+    let start = Instant::now();
+    if let Some(session) = &state.session {
+        // A late joiner asks for the current weights instead of waiting for the next version.
+        let deadline = start + opts.wait;
+        while Instant::now() < deadline && state.last.is_none() {
+            if let Some(bytes) = session.fetch_weights(Duration::from_secs(2))? {
+                state.bytes = bytes;
+                if state.handle_encoded()? == Step::Stop {
+                    return state.finish();
+                }
+                break;
+            }
+        }
+    }
+    loop {
+        if state.node.termination_requested() {
+            tracing::info!("actor {id}: termination signal, exiting");
+            break;
+        }
+        if let Some(parent) = opts.parent_pid {
+            if std::os::unix::process::parent_id() != parent {
+                tracing::warn!("actor {id}: the learner (pid {parent}) is gone, exiting");
+                break;
+            }
+        }
+        if state.last.is_none() && start.elapsed() > opts.wait {
+            bail!(
+                "actor {id}: no weights from the learner of run {} within {:?}",
+                opts.run,
+                opts.wait
+            );
+        }
+        // The newest message, if any.
+        let step = match &source {
+            Source::Shm(rx) => {
+                let mut body = std::mem::take(&mut state.bytes);
+                let header = rx.latest(&mut body)?;
+                state.bytes = body;
+                match header {
+                    Some(h) => state.handle(h)?,
+                    None => Step::Idle,
+                }
+            }
+            Source::Zenoh { inbox, .. } => {
+                let mut newest = None;
+                while let Ok(bytes) = inbox.try_recv() {
+                    newest = Some(bytes);
+                }
+                match newest {
+                    Some(bytes) => {
+                        state.bytes = bytes;
+                        state.handle_encoded()?
+                    }
+                    None => Step::Idle,
+                }
+            }
+        };
+        match step {
+            Step::Stop => break,
+            Step::Collect => state.collect()?,
+            Step::Idle if state.lagged_mode() && state.actor.is_some() => state.collect()?,
+            Step::Idle => {
+                let timeout = Duration::from_millis(200);
+                match &source {
+                    Source::Shm(rx) => {
+                        rx.wait(timeout)?;
+                    }
+                    Source::Zenoh { inbox, .. } => {
+                        if let Ok(bytes) = inbox.recv_timeout(timeout) {
+                            state.bytes = bytes;
+                            match state.handle_encoded()? {
+                                Step::Stop => break,
+                                Step::Collect => state.collect()?,
+                                Step::Idle => {}
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if opts.max_batches > 0 && state.sent >= opts.max_batches {
+            tracing::info!("actor {id}: sent {} batches, leaving", state.sent);
+            break;
+        }
+    }
+    state.finish()
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    Collect,
+    Idle,
+    Stop,
+}
+
+struct State {
+    node: ShmNode,
+    session: Option<NetSession>,
+    opts: ActorOptions,
+    run_id: u64,
+    actor: Option<Actor>,
+    sink: Option<Sink>,
+    recorder: Option<Recorder>,
+    episodes: Option<ChannelId>,
+    /// (version, request) of the last weights collected with.
+    last: Option<(u64, u64)>,
+    policy_version: Option<u64>,
+    sent: u64,
+    rejected: u64,
+    bytes: Vec<u8>,
+    lagged: bool,
+}
+
+impl State {
+    fn lagged_mode(&self) -> bool {
+        self.lagged
+    }
+
+    fn handle_encoded(&mut self) -> Result<Step> {
+        let bytes = std::mem::take(&mut self.bytes);
+        let step = match WeightsMsg::decode(&bytes, Some(self.run_id)) {
+            Ok(msg) => self.apply(&msg),
+            Err(err) => {
+                self.rejected += 1;
+                tracing::warn!("actor {}: dropped a weights message: {err}", self.opts.id);
+                Ok(Step::Idle)
+            }
+        };
+        self.bytes = bytes;
+        step
+    }
+
+    fn handle(&mut self, header: WeightsHeader) -> Result<Step> {
+        let bytes = std::mem::take(&mut self.bytes);
+        let step = match WeightsMsg::parse(header, &bytes, Some(self.run_id)) {
+            Ok(msg) => self.apply(&msg),
+            Err(err) => {
+                self.rejected += 1;
+                tracing::warn!("actor {}: dropped a weights message: {err}", self.opts.id);
+                Ok(Step::Idle)
+            }
+        };
+        self.bytes = bytes;
+        step
+    }
+
+    fn apply(&mut self, msg: &WeightsMsg<'_>) -> Result<Step> {
+        if msg.kind == WeightsKind::Shutdown {
+            return Ok(Step::Stop);
+        }
+        let key = (msg.header.version, msg.header.request);
+        if self.last == Some(key) {
+            return Ok(Step::Idle);
+        }
+        if self.policy_version != Some(msg.header.version) || self.actor.is_none() {
+            let (policy, reward) = read_models(msg)?;
+            match &mut self.actor {
+                Some(actor) => actor.set_weights(policy, reward)?,
+                None => self.build(msg, policy, reward)?,
+            }
+            self.policy_version = Some(msg.header.version);
+        }
+        self.last = Some(key);
+        Ok(Step::Collect)
+    }
+
+    fn build(
+        &mut self,
+        msg: &WeightsMsg<'_>,
+        policy: llpm_nn::Policy,
+        reward: llpm_proxy::RewardModel,
+    ) -> Result<()> {
+        let config = read_config(msg)?;
+        let id = self.opts.id;
+        let seed = match self.opts.incarnation {
+            0 => config.seed,
+            r => derive_seed(config.seed, RESTART_STREAM, u64::from(r)),
+        };
+        let actor = Actor::new(
+            id,
+            &config.env,
+            config.actors.envs_per_actor,
+            config.actors.steps_per_env,
+            seed,
+            policy,
+            reward,
+        )
+        .with_context(|| format!("actor {id}: building from the run config"))?;
+        let layout = actor.layout();
+        self.sink = Some(match &self.opts.link {
+            Link::Shm => Sink::Shm(RolloutSender::open(&self.node, &self.opts.run, layout)?),
+            Link::Zenoh(_) => {
+                let session = self.session.as_ref().context("no Zenoh session")?;
+                let publisher = session.rollout_publisher(id)?;
+                Sink::Zenoh(publisher, vec![0.0; layout.body_len()], Vec::new())
+            }
+        });
+        self.lagged = config.actors.max_lag > 0;
+        std::fs::create_dir_all(&self.opts.log_dir)
+            .with_context(|| format!("creating the log directory {:?}", self.opts.log_dir))?;
+        let path = self.opts.log_dir.join(format!("actor-{id}.mcap"));
+        let mut recorder = Recorder::create(&path, "llpm")?;
+        self.episodes = Some(recorder.channel(
+            &format!("/actor/{id}/episodes"),
+            "llpm.Episode",
+            &json!({
+                "type": "object",
+                "properties": {
+                    "policy_version": {"type": "integer"},
+                    "incarnation": {"type": "integer"},
+                    "task_return": {"type": "number"},
+                    "length": {"type": "number"},
+                    "reward_return": {"type": "number"}
+                }
+            }),
+        )?);
+        self.recorder = Some(recorder);
+        tracing::debug!(
+            "actor {id} (incarnation {}) collecting {} × {} steps of {}",
+            self.opts.incarnation,
+            layout.envs,
+            layout.steps,
+            config.env.name.as_str()
+        );
+        self.actor = Some(actor);
+        Ok(())
+    }
+
+    fn collect(&mut self) -> Result<()> {
+        let (Some(actor), Some(sink), Some((version, _))) =
+            (self.actor.as_mut(), self.sink.as_mut(), self.last)
+        else {
+            return Ok(());
+        };
+        let version = self.policy_version.unwrap_or(version);
+        let (run_id, incarnation) = (self.run_id, self.opts.incarnation);
+        let mut episodes = Vec::new();
+        let mut write = |body: &mut [f32]| {
+            let mut header = actor.collect(run_id, version, body)?;
+            header.incarnation = incarnation;
+            let layout = header.layout();
+            let start = layout.body_len() - layout.episode_capacity() * EPISODE_RECORD;
+            episodes.extend_from_slice(
+                &body[start..start + header.episode_count as usize * EPISODE_RECORD],
+            );
+            Ok::<_, llpm_actors::ActorError>(header)
+        };
+        match sink {
+            Sink::Shm(tx) => tx
+                .send_with(&mut write)
+                .map_err(|e| anyhow::anyhow!("{e}"))?,
+            Sink::Zenoh(publisher, body, bytes) => {
+                let header = write(body)?;
+                encode_rollout(&header, body, bytes);
+                publisher.put(bytes)?;
+            }
+        }
+        self.sent += 1;
+        if let (Some(rec), Some(ch)) = (self.recorder.as_mut(), self.episodes) {
+            let t = now_ns();
+            for e in episodes.chunks_exact(EPISODE_RECORD) {
+                rec.write(
+                    ch,
+                    t,
+                    &json!({
+                        "policy_version": version,
+                        "incarnation": incarnation,
+                        "task_return": e[0],
+                        "length": e[1],
+                        "reward_return": e[2],
+                    }),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<()> {
+        if let Some(rec) = self.recorder.take() {
+            rec.finish()?;
+        }
+        tracing::debug!(
+            "actor {}: sent {} batches, dropped {} bad weights messages",
+            self.opts.id,
+            self.sent,
+            self.rejected
+        );
+        Ok(())
+    }
+}

@@ -1,0 +1,511 @@
+//! [`Collector`]: how the learner gets its rollout batches — from actor threads in its own
+//! process, or from `llpm actor` processes over iceoryx2 and remote actors over Zenoh.
+//!
+//! Every batch from a process is validated on receipt ([`RolloutBatch::parse`], version
+//! window, duplicate check); a bad one is counted, logged with its reason and dropped.
+
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use llpm_actors::Actor;
+use llpm_nn::Policy;
+use llpm_proxy::RewardModel;
+use llpm_transport::net::{NetSession, Subscription, WeightsPublisher};
+use llpm_transport::shm::{RolloutReceiver, RolloutSample, ServiceSizes, ShmNode, WeightsSender};
+use llpm_transport::{
+    decode_rollout, weights, RolloutBatch, RolloutExpect, RolloutHeader, WeightsKind,
+};
+
+use super::supervisor::Supervisor;
+use super::{run_key, WeightsParts};
+use crate::train::RunConfig;
+
+/// Counts of the transport, for metrics and logs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Batches received (local and remote).
+    pub received: u64,
+    /// Batches that went into a PPO update.
+    pub accepted: u64,
+    /// Of those, from remote actors.
+    pub accepted_remote: u64,
+    /// Batches that failed validation (malformed, another run, duplicate, future version).
+    pub rejected: u64,
+    /// Batches older than the accepted version window (surplus of a previous version).
+    pub stale: u64,
+    /// Extra collection requests (after an actor died or batches stopped coming).
+    pub requests: u64,
+    /// Actor processes restarted.
+    pub restarts: u64,
+}
+
+/// The learner was asked to stop (SIGINT/SIGTERM).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted by a termination signal")]
+pub struct Interrupted;
+
+/// A batch the learner holds for the current update.
+pub enum Held {
+    /// In shared memory, read in place; released when dropped.
+    Shm(RolloutSample),
+    /// Copied out of a Zenoh message.
+    Owned(RolloutHeader, Vec<f32>),
+}
+
+impl Held {
+    fn header(&self) -> RolloutHeader {
+        match self {
+            Held::Shm(s) => *s.user_header(),
+            Held::Owned(h, _) => *h,
+        }
+    }
+    fn body(&self) -> &[f32] {
+        match self {
+            Held::Shm(s) => s.payload(),
+            Held::Owned(_, b) => b,
+        }
+    }
+}
+
+struct Remote {
+    session: NetSession,
+    weights: WeightsPublisher,
+    _rollouts: Subscription,
+    inbox: mpsc::Receiver<Vec<u8>>,
+    encoded: Vec<u8>,
+}
+
+struct Processes {
+    node: ShmNode,
+    receiver: RolloutReceiver,
+    weights: WeightsSender,
+    remote: Option<Remote>,
+    supervisor: Supervisor,
+    run_id: u64,
+    version: u64,
+    request: u64,
+    parts: WeightsParts,
+    seen: HashSet<(bool, u32, u32, u64)>,
+    stall_timeout: Duration,
+    start_timeout: Duration,
+    started: Instant,
+    any_accepted: bool,
+}
+
+enum Kind {
+    Threads {
+        actors: Vec<Actor>,
+        bodies: Vec<Vec<f32>>,
+        headers: Vec<RolloutHeader>,
+    },
+    Processes(Box<Processes>),
+}
+
+/// The learner's source of rollout batches.
+pub struct Collector {
+    kind: Kind,
+    held: Vec<Held>,
+    counters: Counters,
+    run_id: u64,
+    version: u64,
+    max_lag: u64,
+}
+
+impl Collector {
+    /// Actors as threads of this process.
+    pub fn threads(actors: Vec<Actor>, run_id: u64) -> Self {
+        let bodies = actors
+            .iter()
+            .map(|a| vec![0.0; a.layout().body_len()])
+            .collect();
+        Self {
+            kind: Kind::Threads {
+                actors,
+                bodies,
+                headers: Vec::new(),
+            },
+            held: Vec::new(),
+            counters: Counters::default(),
+            run_id,
+            version: 0,
+            max_lag: 0,
+        }
+    }
+
+    /// Creates the run's iceoryx2 services (and its Zenoh session if configured), then
+    /// spawns `local` actor processes that log into `log_dir`.
+    ///
+    /// # Errors
+    /// If a service, the Zenoh session or a process cannot be created.
+    pub fn processes(
+        config: &RunConfig,
+        run_id: u64,
+        local: usize,
+        log_dir: PathBuf,
+        first_incarnation: u32,
+        parts: WeightsParts,
+    ) -> Result<Self> {
+        let run = run_key(run_id);
+        let (node, _) = ShmNode::create(&format!("llpm-learner-{run}"))?;
+        let sizes = ServiceSizes::for_actors(local.max(config.actors.actors));
+        let receiver = RolloutReceiver::create(&node, &run, sizes)?;
+        let bytes: usize = parts.slices().iter().map(|p| p.len()).sum();
+        let weights = WeightsSender::create(&node, &run, sizes, bytes.next_power_of_two())?;
+        let remote = match &config.transport.zenoh {
+            Some(zc) => {
+                let session = NetSession::open(zc, &run)
+                    .with_context(|| format!("opening the learner's Zenoh session ({zc:?})"))?;
+                let weights = session.weights_publisher()?;
+                let (tx, inbox) = mpsc::channel();
+                let rollouts = session.subscribe_rollouts(move |_actor, payload| {
+                    let mut bytes = Vec::new();
+                    payload.copy_into(&mut bytes);
+                    let _ = tx.send(bytes);
+                })?;
+                tracing::info!(
+                    "remote actors can join with `llpm actor --run {run} --zenoh <endpoint> --id <n>` (learner listens on {:?})",
+                    zc.listen
+                );
+                Some(Remote {
+                    session,
+                    weights,
+                    _rollouts: rollouts,
+                    inbox,
+                    encoded: Vec::new(),
+                })
+            }
+            None => None,
+        };
+        let supervisor = Supervisor::spawn(local, &run, log_dir, first_incarnation)?;
+        let t = &config.transport;
+        Ok(Self {
+            kind: Kind::Processes(Box::new(Processes {
+                node,
+                receiver,
+                weights,
+                remote,
+                supervisor,
+                run_id,
+                version: 0,
+                request: 0,
+                parts,
+                seen: HashSet::new(),
+                stall_timeout: Duration::from_secs_f64(t.stall_timeout_s.max(0.1)),
+                start_timeout: Duration::from_secs_f64(t.start_timeout_s.max(1.0)),
+                started: Instant::now(),
+                any_accepted: false,
+            })),
+            held: Vec::new(),
+            counters: Counters::default(),
+            run_id,
+            version: 0,
+            max_lag: config.actors.max_lag,
+        })
+    }
+
+    /// The transport's counts so far.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Process ids of the local actor processes (empty for threads).
+    pub fn actor_pids(&self) -> Vec<(u32, u32)> {
+        match &self.kind {
+            Kind::Processes(p) => p.supervisor.pids(),
+            Kind::Threads { .. } => Vec::new(),
+        }
+    }
+
+    /// The highest actor incarnation used so far.
+    pub fn max_incarnation(&self) -> u32 {
+        match &self.kind {
+            Kind::Processes(p) => p.supervisor.max_incarnation(),
+            Kind::Threads { .. } => 0,
+        }
+    }
+
+    /// True once SIGINT or SIGTERM reached the process.
+    pub fn termination_requested(&self) -> bool {
+        match &self.kind {
+            Kind::Processes(p) => p.node.termination_requested(),
+            Kind::Threads { .. } => false,
+        }
+    }
+
+    /// Hands weights version `version` to every actor.
+    ///
+    /// # Errors
+    /// If the weights cannot be published or do not fit the actors.
+    pub fn publish(
+        &mut self,
+        version: u64,
+        policy: &Policy,
+        reward: &RewardModel,
+        reward_changed: bool,
+    ) -> Result<()> {
+        self.held.clear();
+        self.version = version;
+        match &mut self.kind {
+            Kind::Threads { actors, .. } => {
+                if version > 0 {
+                    for actor in actors {
+                        actor.set_weights(policy.clone(), reward.clone())?;
+                    }
+                }
+                Ok(())
+            }
+            Kind::Processes(p) => {
+                p.parts.set_policy(policy)?;
+                if reward_changed {
+                    p.parts.set_reward(reward)?;
+                }
+                p.version = version;
+                p.request = 0;
+                p.send(WeightsKind::Weights)
+            }
+        }
+    }
+
+    /// Collects `need` validated batches for the current version (or up to `max_lag`
+    /// versions older) and returns them, ordered by actor, incarnation and sequence number
+    /// so that a run is reproducible.
+    ///
+    /// # Errors
+    /// [`Interrupted`] on SIGINT/SIGTERM; a timeout if no actor delivers; transport failures.
+    pub fn gather(&mut self, need: usize, expect: &RolloutExpect) -> Result<Vec<RolloutBatch<'_>>> {
+        match &mut self.kind {
+            Kind::Threads {
+                actors,
+                bodies,
+                headers,
+            } => {
+                let (run_id, version) = (self.run_id, self.version);
+                *headers = std::thread::scope(|scope| {
+                    let handles: Vec<_> = actors
+                        .iter_mut()
+                        .zip(bodies.iter_mut())
+                        .map(|(actor, body)| {
+                            scope.spawn(move || actor.collect(run_id, version, body))
+                        })
+                        .collect();
+                    handles
+                        .into_iter()
+                        .map(|h| h.join().expect("actor thread panicked"))
+                        .collect::<Result<Vec<_>, _>>()
+                })?;
+                self.counters.received += headers.len() as u64;
+                self.counters.accepted += headers.len() as u64;
+                let (headers, bodies) = (&*headers, &*bodies);
+                headers
+                    .iter()
+                    .zip(bodies)
+                    .map(|(h, b)| RolloutBatch::parse(*h, b, expect))
+                    .collect::<Result<Vec<_>, _>>()
+                    .context("a rollout batch failed validation")
+            }
+            Kind::Processes(p) => {
+                p.fill(
+                    need,
+                    expect,
+                    self.max_lag,
+                    &mut self.held,
+                    &mut self.counters,
+                )?;
+                self.held.sort_by_key(|h| {
+                    let hd = h.header();
+                    (hd.actor_id, hd.incarnation, hd.batch_seq)
+                });
+                self.held
+                    .iter()
+                    .map(|h| RolloutBatch::parse(h.header(), h.body(), expect))
+                    .collect::<Result<Vec<_>, _>>()
+                    .context("a held rollout batch failed validation")
+            }
+        }
+    }
+
+    /// Tells every actor to finish, waits for the local processes (killing any that do not
+    /// exit within `timeout`) and returns the final counts.
+    pub fn shutdown(mut self, timeout: Duration) -> Counters {
+        self.held.clear();
+        if let Kind::Processes(p) = &mut self.kind {
+            if let Err(err) = p.send(WeightsKind::Shutdown) {
+                tracing::warn!("sending the shutdown message: {err:#}");
+            }
+            let killed = p.supervisor.shutdown(timeout);
+            if killed > 0 {
+                tracing::warn!("{killed} actor(s) did not exit within {timeout:?} and were killed");
+            }
+        }
+        self.counters
+    }
+}
+
+impl Processes {
+    fn send(&mut self, kind: WeightsKind) -> Result<()> {
+        let header = self
+            .parts
+            .header(self.run_id, self.version, self.request, kind);
+        self.weights.publish(&header, self.parts.slices())?;
+        if let Some(remote) = &mut self.remote {
+            weights::encode(&header, self.parts.slices(), &mut remote.encoded);
+            remote.weights.put(&remote.encoded)?;
+        }
+        Ok(())
+    }
+
+    /// Asks every actor for one more batch of the current version.
+    fn request_more(&mut self, counters: &mut Counters, why: &str) -> Result<()> {
+        self.request += 1;
+        counters.requests += 1;
+        tracing::warn!(
+            "{why}: asking the actors for more batches of version {} (request {})",
+            self.version,
+            self.request
+        );
+        self.send(WeightsKind::Weights)
+    }
+
+    /// Accepts `batch` if it is valid, of an accepted version and new; counts it either way.
+    fn admit(
+        &mut self,
+        held: Held,
+        remote: bool,
+        expect: &RolloutExpect,
+        max_lag: u64,
+        out: &mut Vec<Held>,
+        counters: &mut Counters,
+    ) {
+        counters.received += 1;
+        let h = held.header();
+        let source = if remote { "remote" } else { "local" };
+        if let Err(err) = RolloutBatch::parse(h, held.body(), expect) {
+            counters.rejected += 1;
+            tracing::warn!("dropped a {source} rollout: {err}");
+            return;
+        }
+        if h.policy_version > self.version {
+            counters.rejected += 1;
+            tracing::warn!(
+                "dropped a {source} rollout of actor {}: policy version {} is ahead of the learner's {}",
+                h.actor_id, h.policy_version, self.version
+            );
+            return;
+        }
+        if self.version - h.policy_version > max_lag {
+            counters.stale += 1;
+            tracing::debug!(
+                "stale rollout of actor {} (version {}, learner at {})",
+                h.actor_id,
+                h.policy_version,
+                self.version
+            );
+            return;
+        }
+        if !self
+            .seen
+            .insert((remote, h.actor_id, h.incarnation, h.batch_seq))
+        {
+            counters.rejected += 1;
+            tracing::warn!(
+                "dropped a duplicate {source} rollout: actor {} incarnation {} batch {}",
+                h.actor_id,
+                h.incarnation,
+                h.batch_seq
+            );
+            return;
+        }
+        counters.accepted += 1;
+        counters.accepted_remote += u64::from(remote);
+        self.any_accepted = true;
+        out.push(held);
+    }
+
+    fn fill(
+        &mut self,
+        need: usize,
+        expect: &RolloutExpect,
+        max_lag: u64,
+        held: &mut Vec<Held>,
+        counters: &mut Counters,
+    ) -> Result<()> {
+        let mut last_progress = Instant::now();
+        let wait = if self.remote.is_some() {
+            Duration::from_millis(20)
+        } else {
+            Duration::from_millis(200)
+        };
+        while held.len() < need {
+            let before = held.len();
+            while held.len() < need {
+                let Some(sample) = self.receiver.receive()? else {
+                    break;
+                };
+                self.admit(Held::Shm(sample), false, expect, max_lag, held, counters);
+            }
+            while held.len() < need {
+                let Some(bytes) = self.remote.as_ref().and_then(|r| r.inbox.try_recv().ok()) else {
+                    break;
+                };
+                let mut body = Vec::new();
+                match decode_rollout(&bytes, &mut body) {
+                    Ok(header) => self.admit(
+                        Held::Owned(header, body),
+                        true,
+                        expect,
+                        max_lag,
+                        held,
+                        counters,
+                    ),
+                    Err(err) => {
+                        counters.received += 1;
+                        counters.rejected += 1;
+                        tracing::warn!("dropped a remote rollout: {err}");
+                    }
+                }
+            }
+            if held.len() >= need {
+                break;
+            }
+            if held.len() > before {
+                last_progress = Instant::now();
+            }
+            if self.node.termination_requested() {
+                return Err(Interrupted.into());
+            }
+            let restarts = self.supervisor.poll()?;
+            if !restarts.is_empty() {
+                counters.restarts += restarts.len() as u64;
+                let ids: Vec<_> = restarts.iter().map(|r| r.id).collect();
+                self.request_more(counters, &format!("actor(s) {ids:?} died"))?;
+                last_progress = Instant::now();
+            }
+            if !self.any_accepted && self.started.elapsed() > self.start_timeout {
+                bail!(
+                    "no actor delivered a rollout within {:?} of the start (transport.start_timeout_s); see the actors' log lines above",
+                    self.start_timeout
+                );
+            }
+            if self.any_accepted && last_progress.elapsed() > self.stall_timeout {
+                self.request_more(counters, "no rollout arrived for transport.stall_timeout_s")?;
+                last_progress = Instant::now();
+            }
+            self.weights.update_connections();
+            self.receiver.wait(wait)?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Processes {
+    fn drop(&mut self) {
+        // Tell surviving actors (and remote ones) that the run is over.
+        let _ = self.send(WeightsKind::Shutdown);
+        if let Some(r) = &self.remote {
+            tracing::debug!("closing Zenoh session {}", r.session.zid());
+        }
+    }
+}

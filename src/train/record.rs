@@ -1,0 +1,97 @@
+//! `train.mcap`: the learner's MCAP log — `/train/metrics` (one message per iteration, the
+//! columns of metrics.csv) and `/train/weights` (one per published weights version).
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use llpm_transport::record::{now_ns, ChannelId, Recorder};
+use serde_json::{json, Map, Value};
+
+use super::metrics::COLUMNS;
+use crate::runtime::Counters;
+
+/// The learner's recorder.
+pub struct TrainRecorder {
+    recorder: Recorder,
+    metrics: ChannelId,
+    weights: ChannelId,
+}
+
+impl TrainRecorder {
+    /// Creates `path` with the learner's channels.
+    ///
+    /// # Errors
+    /// If the file cannot be created.
+    pub fn create(path: &Path) -> Result<Self> {
+        let mut recorder =
+            Recorder::create(path, "llpm").with_context(|| format!("creating {path:?}"))?;
+        let properties: Map<String, Value> = COLUMNS
+            .iter()
+            .map(|c| (c.to_string(), json!({"type": ["number", "null"]})))
+            .collect();
+        let metrics = recorder.channel(
+            "/train/metrics",
+            "llpm.TrainMetrics",
+            &json!({"type": "object", "properties": properties}),
+        )?;
+        let weights = recorder.channel(
+            "/train/weights",
+            "llpm.WeightsVersion",
+            &json!({"type": "object", "properties": {
+                "version": {"type": "integer"},
+                "batches_accepted": {"type": "integer"},
+                "batches_rejected": {"type": "integer"},
+                "actor_restarts": {"type": "integer"}
+            }}),
+        )?;
+        Ok(Self {
+            recorder,
+            metrics,
+            weights,
+        })
+    }
+
+    /// Records one metrics row (NaN becomes null).
+    ///
+    /// # Errors
+    /// If the write fails.
+    pub fn metrics(&mut self, row: &[f64]) -> Result<()> {
+        let map: Map<String, Value> = COLUMNS
+            .iter()
+            .zip(row)
+            .map(|(c, v)| {
+                (
+                    c.to_string(),
+                    json!(if v.is_finite() { Some(*v) } else { None }),
+                )
+            })
+            .collect();
+        Ok(self.recorder.write(self.metrics, now_ns(), &map)?)
+    }
+
+    /// Records that weights `version` was published.
+    ///
+    /// # Errors
+    /// If the write fails.
+    pub fn weights(&mut self, version: u64, counters: Counters) -> Result<()> {
+        Ok(self.recorder.write(
+            self.weights,
+            now_ns(),
+            &json!({
+                "version": version,
+                "batches_accepted": counters.accepted,
+                "batches_rejected": counters.rejected,
+                "actor_restarts": counters.restarts,
+            }),
+        )?)
+    }
+
+    /// Finalises the file, logging the transport's final counts.
+    ///
+    /// # Errors
+    /// If the summary cannot be written.
+    pub fn finish(self, counters: Counters) -> Result<()> {
+        tracing::debug!("transport: {counters:?}");
+        Ok(self.recorder.finish()?)
+    }
+}
