@@ -88,7 +88,7 @@ pub enum CheckpointError {
         reason: String,
     },
     /// The file's contents do not match the checksum stored in it.
-    #[error("checkpoint {}: the contents do not match the stored checksum `{CHECKSUM_KEY}` (the file is corrupted)", path.display())]
+    #[error("checkpoint {}: corrupted: the contents do not match the stored checksum", path.display())]
     Checksum {
         /// The checkpoint.
         path: PathBuf,
@@ -102,7 +102,7 @@ pub enum CheckpointError {
         name: String,
     },
     /// A tensor has the wrong shape for the learner being restored.
-    #[error("checkpoint {}: tensor `{name}` has shape {got:?} ({} values), expected {expected:?} ({} values)", path.display(), got.iter().product::<usize>(), expected.iter().product::<usize>())]
+    #[error("checkpoint {}: tensor `{name}` has shape {got:?}, expected {expected:?}", path.display())]
     TensorShape {
         /// The checkpoint.
         path: PathBuf,
@@ -124,7 +124,10 @@ pub enum CheckpointError {
         reason: String,
     },
     /// The checkpoint was written for another shape of learner than the one asked for.
-    #[error("checkpoint {}: `{key}` is {found} in the checkpoint, but {expected} was asked for", path.display())]
+    #[error(
+        "checkpoint {}: `{key}` is {found} in the checkpoint, but {expected} was asked for",
+        path.display()
+    )]
     Mismatch {
         /// The checkpoint.
         path: PathBuf,
@@ -952,8 +955,7 @@ mod tests {
         let err = check(
             load(None).unwrap_err(),
             &format!(
-                "tensor `ppo.critic.params` has shape [{}] ({} values), expected [{n}] ({n} values)",
-                n - 1,
+                "tensor `ppo.critic.params` has shape [{}], expected [{n}]",
                 n - 1
             ),
         );

@@ -8,6 +8,7 @@ mod eval;
 mod expert;
 pub mod files;
 mod fit;
+mod router;
 mod run_config;
 mod sim;
 mod train;
@@ -49,6 +50,8 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Join a running training as an actor process (local or remote over Zenoh).
     Actor(actor::ActorArgs),
+    /// Run a Zenoh router that learners and remote actors connect to.
+    Router(router::RouterArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO update samples/s and whole-iteration env steps/s per env).
@@ -64,6 +67,7 @@ pub fn run(command: Command) -> Result<()> {
         Command::Train(args) => train::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Actor(args) => actor::run(args),
+        Command::Router(args) => router::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

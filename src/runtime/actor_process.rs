@@ -98,6 +98,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         node,
         session,
         lagged: false,
+        last_message: Instant::now(),
         opts: opts.clone(),
         run_id,
         actor: None,
@@ -145,10 +146,28 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         // The newest message, if any.
         let step = match &source {
             Source::Shm(rx) => {
+                // Keep the newest valid message; a bad one is counted and skipped.
+                let mut newest: Option<WeightsHeader> = None;
                 let mut body = std::mem::take(&mut state.bytes);
-                let header = rx.latest(&mut body)?;
+                let (run_id, id) = (state.run_id, opts.id);
+                let mut rejected = 0;
+                rx.drain(|header, payload| {
+                    match WeightsMsg::parse(*header, payload, Some(run_id)) {
+                        Ok(_) if newest.is_none_or(|n| n.kind != WeightsKind::Shutdown as u32) => {
+                            newest = Some(*header);
+                            body.clear();
+                            body.extend_from_slice(payload);
+                        }
+                        Ok(_) => {}
+                        Err(err) => {
+                            rejected += 1;
+                            tracing::warn!("actor {id}: dropped a weights message: {err}");
+                        }
+                    }
+                })?;
+                state.rejected += rejected;
                 state.bytes = body;
-                match header {
+                match newest {
                     Some(h) => state.handle(h)?,
                     None => Step::Idle,
                 }
@@ -157,6 +176,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                 let mut newest = None;
                 while let Ok(bytes) = inbox.try_recv() {
                     newest = Some(bytes);
+                    state.last_message = Instant::now();
                 }
                 match newest {
                     Some(bytes) => {
@@ -178,7 +198,25 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                         rx.wait(timeout)?;
                     }
                     Source::Zenoh { inbox, .. } => {
+                        // A put that races the subscriber's announcement is lost: when idle
+                        // for a while, ask the learner's queryable for the latest weights.
+                        if state.last_message.elapsed() > Duration::from_secs(1) {
+                            state.last_message = Instant::now();
+                            if let Some(session) = &state.session {
+                                if let Some(bytes) =
+                                    session.fetch_weights(Duration::from_millis(500))?
+                                {
+                                    state.bytes = bytes;
+                                    match state.handle_encoded()? {
+                                        Step::Stop => break,
+                                        Step::Collect => state.collect()?,
+                                        Step::Idle => {}
+                                    }
+                                }
+                            }
+                        }
                         if let Ok(bytes) = inbox.recv_timeout(timeout) {
+                            state.last_message = Instant::now();
                             state.bytes = bytes;
                             match state.handle_encoded()? {
                                 Step::Stop => break,
@@ -221,6 +259,7 @@ struct State {
     rejected: u64,
     bytes: Vec<u8>,
     lagged: bool,
+    last_message: Instant,
 }
 
 impl State {
@@ -304,6 +343,14 @@ impl State {
             Link::Zenoh(_) => {
                 let session = self.session.as_ref().context("no Zenoh session")?;
                 let publisher = session.rollout_publisher(id)?;
+                // A put before the learner's subscriber is known would be lost.
+                if !publisher.wait_for_subscribers(self.opts.wait) {
+                    bail!(
+                        "actor {id}: no learner subscribed to {} within {:?}",
+                        publisher.key(),
+                        self.opts.wait
+                    );
+                }
                 Sink::Zenoh(publisher, vec![0.0; layout.body_len()], Vec::new())
             }
         });

@@ -219,3 +219,226 @@ fn python_args(first: &[&std::ffi::OsStr], args: &[&Path]) -> String {
 pub fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text).unwrap_or_else(|e| panic!("not JSON ({e}):\n{text}"))
 }
+
+/// An `llpm` process running in the background: its output is collected as it comes, it can
+/// be waited for with a bound, and it is killed (with its actor children) if the test ends
+/// first.
+pub struct Background {
+    child: Option<Child>,
+    name: String,
+    stdout: std::sync::Arc<std::sync::Mutex<String>>,
+    stderr: std::sync::Arc<std::sync::Mutex<String>>,
+    readers: Vec<std::thread::JoinHandle<()>>,
+}
+
+fn drain_into<R: Read + Send + 'static>(
+    mut pipe: R,
+    into: std::sync::Arc<std::sync::Mutex<String>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = pipe.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            into.lock()
+                .unwrap()
+                .push_str(&String::from_utf8_lossy(&buf[..n]));
+        }
+    })
+}
+
+impl Sandbox {
+    /// Starts `llpm args...` in the dir without waiting for it.
+    pub fn spawn_llpm<S: AsRef<std::ffi::OsStr>>(&self, args: &[S]) -> Background {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_llpm"))
+            .args(args)
+            .current_dir(self.path())
+            .env("CI", "1")
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawning llpm");
+        let stdout = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let stderr = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let readers = vec![
+            drain_into(child.stdout.take().expect("piped"), stdout.clone()),
+            drain_into(child.stderr.take().expect("piped"), stderr.clone()),
+        ];
+        Background {
+            child: Some(child),
+            name: args
+                .iter()
+                .map(|a| a.as_ref().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join(" "),
+            stdout,
+            stderr,
+            readers,
+        }
+    }
+}
+
+impl Background {
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().expect("running").id()
+    }
+
+    /// Everything printed to stderr so far.
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().unwrap().clone()
+    }
+
+    /// Waits until `find` returns `Some` on the stderr printed so far; panics after `timeout`.
+    pub fn wait_for<T>(
+        &mut self,
+        what: &str,
+        timeout: Duration,
+        find: impl Fn(&str) -> Option<T>,
+    ) -> T {
+        let start = Instant::now();
+        loop {
+            if let Some(found) = find(&self.stderr()) {
+                return found;
+            }
+            if let Some(status) = self
+                .child
+                .as_mut()
+                .and_then(|c| c.try_wait().ok().flatten())
+            {
+                panic!(
+                    "`llpm {}` exited ({status}) before {what}:\n{}",
+                    self.name,
+                    self.stderr()
+                );
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "`llpm {}`: no {what} within {timeout:?}:\n{}",
+                self.name,
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The run id that `llpm train` logs when its actor processes start.
+    pub fn run_id(&mut self) -> String {
+        self.wait_for("run id in the log", TIMEOUT, |err| {
+            let at = err.find("(run ")? + 5;
+            let id = err.get(at..at + 16)?;
+            id.chars()
+                .all(|c| c.is_ascii_hexdigit())
+                .then(|| id.to_string())
+        })
+    }
+
+    /// Process ids of the direct children (the actor processes of a learner).
+    pub fn children(&self) -> Vec<u32> {
+        let pid = self.pid();
+        let path = format!("/proc/{pid}/task/{pid}/children");
+        std::fs::read_to_string(&path)
+            .unwrap_or_default()
+            .split_whitespace()
+            .filter_map(|p| p.parse().ok())
+            .collect()
+    }
+
+    /// Sends `signal` (e.g. "KILL", "INT") to the process.
+    pub fn signal(&self, signal: &str) {
+        kill(self.pid(), signal);
+    }
+
+    /// Waits for the process to exit within `timeout` and returns its output.
+    pub fn finish(mut self, timeout: Duration) -> Run {
+        let mut child = self.child.take().expect("running");
+        let start = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("waiting for llpm") {
+                break status;
+            }
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!(
+                    "`llpm {}` did not exit within {timeout:?}:\n{}",
+                    self.name,
+                    self.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        for r in self.readers.drain(..) {
+            let _ = r.join();
+        }
+        Run {
+            code: status.code(),
+            stdout: self.stdout.lock().unwrap().clone(),
+            stderr: self.stderr(),
+        }
+    }
+}
+
+impl Drop for Background {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let pid = child.id();
+            let path = format!("/proc/{pid}/task/{pid}/children");
+            let kids = std::fs::read_to_string(path).unwrap_or_default();
+            let _ = child.kill();
+            let _ = child.wait();
+            for kid in kids.split_whitespace() {
+                if let Ok(kid) = kid.parse() {
+                    kill(kid, "KILL");
+                }
+            }
+        }
+    }
+}
+
+/// `kill -SIGNAL pid`.
+pub fn kill(pid: u32, signal: &str) {
+    let status = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(pid.to_string())
+        .status()
+        .expect("running kill");
+    assert!(status.success(), "kill -{signal} {pid} failed");
+}
+
+/// A TCP port on 127.0.0.1 that was free a moment ago (for a Zenoh endpoint of one test).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("finding a free port")
+}
+
+/// Runs tools/mcap_check.py on `file` with `--expect TOPIC=COUNT` for each of `expect` and
+/// returns its JSON summary ({topic: count}).
+pub fn mcap_check(file: &Path, expect: &[(&str, usize)]) -> serde_json::Value {
+    let script = repo_root().join("tools/mcap_check.py");
+    let mut cmd = Command::new("python3");
+    cmd.arg(&script).arg(file);
+    for (topic, n) in expect {
+        cmd.arg("--expect").arg(format!("{topic}={n}"));
+    }
+    let out = cmd.output().expect(
+        "running python3 tools/mcap_check.py (install the reader with `python3 -m pip install mcap`)",
+    );
+    assert!(
+        out.status.success(),
+        "tools/mcap_check.py {file:?} failed (needs `python3 -m pip install mcap`):\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "tools/mcap_check.py printed no JSON ({e}):\n{}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}

@@ -160,7 +160,7 @@ pub fn encode_rollout(header: &RolloutHeader, body: &[f32], out: &mut Vec<u8>) {
 pub fn decode_rollout(bytes: &[u8], body: &mut Vec<f32>) -> Result<RolloutHeader, WireError> {
     let header = RolloutHeader::from_bytes(bytes)?;
     let rest = &bytes[ROLLOUT_HEADER_BYTES..];
-    if rest.len() % 4 != 0 {
+    if !rest.len().is_multiple_of(4) {
         return Err(WireError::Size {
             message: MESSAGE,
             field: "body bytes (a multiple of 4)",

@@ -20,7 +20,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 
 use crate::rollout::{RolloutHeader, RolloutLayout};
-use crate::weights::{WeightsHeader, WeightsKind};
+use crate::weights::WeightsHeader;
 
 /// Why an iceoryx2 service or port could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -479,6 +479,33 @@ impl WeightsSender {
         })
     }
 
+    /// Opens run `run`'s existing weights services as a second publisher (the service has
+    /// one spare slot, e.g. for tools and tests).
+    ///
+    /// # Errors
+    /// [`ShmError`] if the services do not exist or no publisher slot is free.
+    pub fn open(node: &ShmNode, run: &str, initial_bytes: usize) -> Result<Self, ShmError> {
+        let names = RunServices::new(run);
+        let service = node.pubsub_weights(&names.weights, None)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(initial_bytes.max(1))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| fail(&names.weights, "creating the publisher")(&e))?;
+        let event = node.event(&names.weights_ready, None)?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| fail(&names.weights_ready, "creating the notifier")(&e))?;
+        Ok(Self {
+            publisher,
+            notifier,
+            names,
+            _services: (service, event),
+        })
+    }
+
     /// Publishes one message (`header` from [`WeightsHeader::new`] over `parts`) and wakes
     /// the actors.
     ///
@@ -577,26 +604,22 @@ impl WeightsReceiver {
         })
     }
 
-    /// Takes every waiting message and keeps the last: its header, with its body copied into
-    /// `body`. `None` if nothing was waiting.
+    /// Hands every waiting message, oldest first, to `visit` (header and body in place);
+    /// returns how many there were.
     ///
     /// # Errors
     /// [`ShmError::Service`] if receiving fails.
-    pub fn latest(&self, body: &mut Vec<u8>) -> Result<Option<WeightsHeader>, ShmError> {
-        let mut last = None;
+    pub fn drain(&self, mut visit: impl FnMut(&WeightsHeader, &[u8])) -> Result<usize, ShmError> {
+        let mut n = 0;
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| fail(&self.names.weights, "receiving")(&e))?
         {
-            body.clear();
-            body.extend_from_slice(sample.payload());
-            last = Some(*sample.user_header());
-            if sample.user_header().kind == WeightsKind::Shutdown as u32 {
-                break;
-            }
+            visit(sample.user_header(), sample.payload());
+            n += 1;
         }
-        Ok(last)
+        Ok(n)
     }
 
     /// Sleeps until the learner announces weights or `timeout` passes.

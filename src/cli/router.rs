@@ -1,0 +1,46 @@
+//! `llpm router`: a Zenoh router for runs whose learner and actors cannot reach each other
+//! directly (e.g. across subnets, or to keep the learner's port closed).
+
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use llpm_transport::net::{NetSession, ZenohConfig};
+
+/// Run a Zenoh router: learners and actors then connect to it (`[transport.zenoh] mode =
+/// "client"`, `llpm actor --zenoh-client --zenoh ENDPOINT`). Stop it with Ctrl-C.
+#[derive(Debug, Args)]
+pub struct RouterArgs {
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447. Repeatable.
+    #[arg(long, value_name = "ENDPOINT", required = true)]
+    pub listen: Vec<String>,
+    /// Other routers to connect to. Repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+}
+
+/// Runs `llpm router` until the process is stopped.
+pub fn run(args: RouterArgs) -> Result<()> {
+    let config = ZenohConfig {
+        mode: "router".into(),
+        listen: args.listen.clone(),
+        connect: args.connect,
+        ..ZenohConfig::default()
+    };
+    let session = NetSession::open(&config, "router")
+        .with_context(|| format!("starting the Zenoh router on {:?}", args.listen))?;
+    println!(
+        "llpm router {} listening on {:?}",
+        session.zid(),
+        args.listen
+    );
+    let mut peers = usize::MAX;
+    loop {
+        std::thread::sleep(Duration::from_secs(1));
+        let now = session.connected_peers();
+        if now != peers {
+            tracing::info!("router: {now} session(s) connected");
+            peers = now;
+        }
+    }
+}

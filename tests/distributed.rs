@@ -1,0 +1,383 @@
+//! The distributed runtime with real processes: `llpm train` as the learner with `llpm actor`
+//! children over iceoryx2, remote actors over Zenoh on loopback (peer to peer and through
+//! `llpm router`), supervision after `kill -9`, corrupted messages, and the MCAP logs read by
+//! the official Python reader. Every test has its own run id (hence its own iceoryx2
+//! services) and its own ports, so the tests can run side by side on 2 cores.
+
+mod util;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use llpm_sim::{AnyEnv, Env, EnvConfig};
+use llpm_transport::shm::{RolloutSender, ShmNode, WeightsSender};
+use llpm_transport::{RolloutHeader, RolloutLayout, WeightsHeader, WeightsKind};
+use util::{free_port, mcap_check, read_csv, Sandbox, TIMEOUT};
+
+/// Keeps runs short: a small proxy fit, a short evaluation.
+const QUICK: [&str; 4] = [
+    "--set",
+    "train.eval_episodes=3",
+    "--set",
+    "proxy.updates=200",
+];
+
+/// Steps per iteration of the car config: 2 batches × 4 envs × 256 steps.
+const STEPS_PER_ITER: usize = 2048;
+
+fn train_args<'a>(dir: &'a str, steps: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "train",
+        "--env",
+        "car",
+        "--seed",
+        "5",
+        "--run-dir",
+        dir,
+        "--steps",
+        steps,
+    ];
+    args.extend_from_slice(&QUICK);
+    args.extend_from_slice(extra);
+    args
+}
+
+/// metrics.csv as (header, rows of numbers).
+fn metrics(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let (header, rows) = read_csv(&dir.join("metrics.csv"));
+    let rows = rows
+        .iter()
+        .map(|r| r.iter().map(|c| c.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
+    let i = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    rows.iter().map(|r| r[i]).collect()
+}
+
+/// The JSON messages of `topic` in an MCAP file, read with the mcap crate.
+fn mcap_messages(path: &Path, topic: &str) -> Vec<serde_json::Value> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("reading {path:?}: {e}"));
+    mcap::MessageStream::new(&bytes)
+        .unwrap_or_else(|e| panic!("{path:?} is not MCAP: {e}"))
+        .map(|m| m.unwrap_or_else(|e| panic!("{path:?}: {e}")))
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| serde_json::from_slice(&m.data).expect("a JSON message"))
+        .collect()
+}
+
+/// Iterations, env steps, batch counts: what a finished run of `iterations` must show.
+fn check_counts(
+    dir: &Path,
+    iterations: usize,
+    batches_per_iter: usize,
+) -> (Vec<String>, Vec<Vec<f64>>) {
+    let (header, rows) = metrics(dir);
+    assert_eq!(rows.len(), iterations, "one metrics row per iteration");
+    let it = column(&header, &rows, "iteration");
+    let steps = column(&header, &rows, "env_steps");
+    let accepted = column(&header, &rows, "batches_accepted");
+    for i in 0..iterations {
+        assert_eq!(it[i], i as f64, "iterations are contiguous");
+        assert_eq!(
+            steps[i],
+            ((i + 1) * STEPS_PER_ITER) as f64,
+            "env steps add up"
+        );
+        assert_eq!(
+            accepted[i],
+            ((i + 1) * batches_per_iter) as f64,
+            "exactly {batches_per_iter} batches per iteration, none counted twice"
+        );
+    }
+    (header, rows)
+}
+
+#[test]
+fn learner_and_two_actor_processes_train_as_threads_do_and_log_mcap() {
+    let sb = Sandbox::new();
+    let iterations = 10;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    sb.llpm(&train_args("procs", &steps, &["--actors", "2"]))
+        .ok();
+    sb.llpm(&train_args(
+        "threads",
+        &steps,
+        &["--actors", "2", "--set", "actors.processes=false"],
+    ))
+    .ok();
+    let dir = sb.join("procs");
+    let (header, rows) = check_counts(&dir, iterations, 2);
+    for name in ["batches_rejected", "batches_stale", "actor_restarts"] {
+        assert_eq!(column(&header, &rows, name)[iterations - 1], 0.0, "{name}");
+    }
+    // The transport carries everything exactly: processes and threads train the same bits.
+    assert_eq!(
+        std::fs::read(dir.join("policy.safetensors")).unwrap(),
+        std::fs::read(sb.join("threads/policy.safetensors")).unwrap(),
+        "actor processes and actor threads trained different policies"
+    );
+
+    // MCAP: the learner's channels, one weights version per iteration counting up by one.
+    let train = dir.join("train.mcap");
+    mcap_check(
+        &train,
+        &[
+            ("/train/metrics", iterations),
+            ("/train/weights", iterations),
+        ],
+    );
+    let versions: Vec<u64> = mcap_messages(&train, "/train/weights")
+        .iter()
+        .map(|m| m["version"].as_u64().expect("version"))
+        .collect();
+    assert_eq!(versions, (0..iterations as u64).collect::<Vec<_>>());
+    let logged_steps: Vec<f64> = mcap_messages(&train, "/train/metrics")
+        .iter()
+        .map(|m| m["env_steps"].as_f64().expect("env_steps"))
+        .collect();
+    assert_eq!(logged_steps, column(&header, &rows, "env_steps"));
+    // Each actor logged exactly the episodes the learner counted.
+    let episodes: f64 = column(&header, &rows, "episodes").iter().sum();
+    let mut logged = 0;
+    for id in 0..2 {
+        let file = dir.join(format!("actor-{id}.mcap"));
+        let topic = format!("/actor/{id}/episodes");
+        let counts = mcap_check(&file, &[]);
+        logged += counts[&topic].as_u64().unwrap_or(0);
+    }
+    assert_eq!(
+        logged as f64, episodes,
+        "episodes in the actors' MCAP vs metrics.csv"
+    );
+    assert!(episodes > 0.0);
+}
+
+/// Waits until metrics.csv of `dir` has at least `rows` rows.
+fn wait_rows(dir: &Path, rows: usize, run: &mut util::Background) {
+    run.wait_for(&format!("{rows} metrics rows"), TIMEOUT, |_| {
+        let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
+        (text.lines().count() > rows).then_some(())
+    });
+}
+
+#[test]
+fn a_killed_actor_is_restarted_and_the_run_finishes_with_exact_counts() {
+    let sb = Sandbox::new();
+    let iterations = 150;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("run");
+    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    wait_rows(&dir, 5, &mut run);
+    let children = run.children();
+    assert_eq!(children.len(), 2, "two actor processes: {children:?}");
+    util::kill(children[0], "KILL");
+    let out = run.finish(TIMEOUT);
+    out.ok();
+    assert!(
+        out.stderr.contains("died (killed by signal 9)"),
+        "the supervisor reports the death:\n{}",
+        out.stderr
+    );
+    let (header, rows) = check_counts(&dir, iterations, 2);
+    assert!(column(&header, &rows, "actor_restarts")[iterations - 1] >= 1.0);
+    assert_eq!(
+        column(&header, &rows, "batches_rejected")[iterations - 1],
+        0.0
+    );
+}
+
+#[test]
+fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
+    let iterations = 8;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    // Two batches per iteration, one local actor: the remote actor brings the other.
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &["--set", "actors.local=1", "--set", &listen],
+    ));
+    let run_id = learner.run_id();
+    let actor = sb.spawn_llpm(&[
+        "actor",
+        "--run",
+        &run_id,
+        "--zenoh",
+        &endpoint,
+        "--id",
+        "7",
+        "--log-dir",
+        "remote",
+    ]);
+    learner.finish(TIMEOUT).ok();
+    let actor_out = actor.finish(Duration::from_secs(30));
+    actor_out.ok();
+    let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    let remote = column(&header, &rows, "batches_remote")[iterations - 1];
+    assert!(remote >= 1.0, "the remote actor contributed no batch");
+    let counts = mcap_check(&sb.join("remote/actor-7.mcap"), &[]);
+    assert!(
+        counts["/actor/7/episodes"].as_u64().unwrap_or(0) > 0,
+        "{counts}"
+    );
+}
+
+#[test]
+fn a_remote_actor_reaches_the_learner_through_an_llpm_router() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut router = sb.spawn_llpm(&["router", "--listen", &endpoint]);
+    router.wait_for("the router to start", TIMEOUT, |_| {
+        std::net::TcpStream::connect(("127.0.0.1", port))
+            .ok()
+            .map(|_| ())
+    });
+    let client = format!("transport.zenoh={{mode=\"client\", connect=[\"{endpoint}\"]}}");
+    let iterations = 6;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &["--set", "actors.local=1", "--set", &client],
+    ));
+    let run_id = learner.run_id();
+    let actor = sb.spawn_llpm(&[
+        "actor",
+        "--run",
+        &run_id,
+        "--zenoh-client",
+        "--zenoh",
+        &endpoint,
+        "--id",
+        "3",
+        "--log-dir",
+        "remote",
+    ]);
+    learner.finish(TIMEOUT).ok();
+    actor.finish(Duration::from_secs(30)).ok();
+    let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    assert!(column(&header, &rows, "batches_remote")[iterations - 1] >= 1.0);
+    drop(router);
+}
+
+/// Opens `run`'s services from this test process, retrying while the learner creates them.
+fn open_until<T>(what: &str, mut open: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(x) = open() {
+            return x;
+        }
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "could not open {what} within {TIMEOUT:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
+    let sb = Sandbox::new();
+    let iterations = 40;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    let run = learner.run_id();
+    let run_id = u64::from_str_radix(&run, 16).unwrap();
+    let spec = AnyEnv::from_config(&EnvConfig::named("car").unwrap())
+        .unwrap()
+        .spec()
+        .clone();
+    let layout = RolloutLayout {
+        steps: 256,
+        envs: 4,
+        obs_dim: spec.obs_dim(),
+        act_dim: spec.action_dim(),
+    };
+    let short = RolloutLayout {
+        steps: 100,
+        ..layout
+    };
+    let (node, _) = ShmNode::create(&format!("llpm-test-injector-{run}")).unwrap();
+    let full = open_until("the rollout service", || {
+        RolloutSender::open(&node, &run, layout).ok()
+    });
+    let truncated = RolloutSender::open(&node, &run, short).unwrap();
+    let good = RolloutHeader::new(run_id, 99, 0, layout);
+    type Corrupt = (&'static str, fn(&mut RolloutHeader, &mut [f32]));
+    let corruptions: [Corrupt; 5] = [
+        ("bad magic", |h, _| h.magic = 0xdead_beef),
+        ("run id", |h, _| h.run_id ^= 1),
+        ("expected a finite value", |_, b| b[3] = f32::NAN),
+        ("expected 0 or 1", |_, b| {
+            // terminated[0]: after obs[T+1][E][d], act[T][E][a], logp, reward, task_reward.
+            let te = 256 * 4;
+            let at = 257 * 4 * 5 + te * 2 + 3 * te;
+            b[at] = 0.5;
+        }),
+        ("is ahead of the learner", |h, _| {
+            h.policy_version = 1_000_000
+        }),
+    ];
+    for (seq, (_, corrupt)) in corruptions.iter().enumerate() {
+        full.send_with(|body| {
+            let mut h = good;
+            h.batch_seq = seq as u64;
+            corrupt(&mut h, body);
+            Ok::<_, std::convert::Infallible>(h)
+        })
+        .unwrap();
+    }
+    // A body shorter than its header says (a truncated message).
+    truncated
+        .send_with(|_| {
+            Ok::<_, std::convert::Infallible>(RolloutHeader {
+                batch_seq: 50,
+                ..good
+            })
+        })
+        .unwrap();
+    // A weights message whose body does not match its SHA-256.
+    let weights = WeightsSender::open(&node, &run, 1024).unwrap();
+    let parts: [&[u8]; 3] = [b"seed = 1\n", b"not a policy", b""];
+    let mut header = WeightsHeader::new(run_id, 10_000, 0, WeightsKind::Weights, parts);
+    header.sha256[0] ^= 1;
+    weights.publish(&header, parts).unwrap();
+
+    let out = learner.finish(TIMEOUT);
+    out.ok();
+    let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    assert_eq!(
+        column(&header, &rows, "batches_rejected")[iterations - 1],
+        6.0,
+        "five corrupted and one truncated rollout:\n{}",
+        out.stderr
+    );
+    for (reason, _) in corruptions {
+        assert!(
+            out.stderr.contains(reason),
+            "no {reason:?} in the log:\n{}",
+            out.stderr
+        );
+    }
+    assert!(
+        out.stderr.contains("body length"),
+        "truncation:\n{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr
+            .contains("dropped a weights message: WeightsMsg: SHA-256"),
+        "the actors name the bad weights:\n{}",
+        out.stderr
+    );
+}
