@@ -23,6 +23,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(err) if err.chain().any(|e| e.is::<runtime::collect::Interrupted>()) => {
+            eprintln!("llpm: interrupted; the run's checkpoint was written ({err:#})");
+            ExitCode::from(130)
+        }
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE

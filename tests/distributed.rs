@@ -381,3 +381,75 @@ fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
         out.stderr
     );
 }
+
+#[test]
+fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
+    let sb = Sandbox::new();
+    let iterations = 120;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("run");
+    // 1. SIGINT: the learner writes its checkpoint, stops its actors and exits with 130.
+    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    wait_rows(&dir, 10, &mut run);
+    run.signal("INT");
+    let out = run.finish(TIMEOUT);
+    assert_eq!(
+        out.code,
+        Some(130),
+        "exit code after SIGINT:\n{}",
+        out.stderr
+    );
+    assert!(out.stderr.contains("--resume"), "{}", out.stderr);
+    let (_, rows) = metrics(&dir);
+    let first_stop = rows.len();
+    assert!(
+        first_stop < iterations,
+        "SIGINT came too late to test anything"
+    );
+
+    // 2. Resume, then kill -9 the learner: its actors notice and exit by themselves.
+    let mut run = sb.spawn_llpm(&["train", "--resume", "run"]);
+    wait_rows(&dir, first_stop + 10, &mut run);
+    let children = run.children();
+    run.signal("KILL");
+    let out = run.finish(TIMEOUT);
+    assert_eq!(out.code, None, "killed by a signal");
+    assert!(
+        out.stderr
+            .contains(&format!("resuming \"run\" after iteration {first_stop}")),
+        "{}",
+        out.stderr
+    );
+    let start = Instant::now();
+    while children
+        .iter()
+        .any(|pid| Path::new(&format!("/proc/{pid}")).exists())
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "actors {children:?} outlived their learner"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // 3. Resume again: the run ends with every count exact, as if never stopped.
+    let out = sb.llpm(&["train", "--resume", "run"]);
+    out.ok();
+    check_counts(&dir, iterations, 2);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["env_steps"], iterations * STEPS_PER_ITER);
+    // The first learner's MCAP was finished cleanly on SIGINT; the killed one's is readable
+    // up to its last flushed chunk.
+    let counts = mcap_check(&dir.join("train.mcap"), &[("/train/metrics", first_stop)]);
+    let weights = counts["/train/weights"].as_u64().unwrap() as usize;
+    assert!(
+        weights == first_stop || weights == first_stop + 1,
+        "{weights} weights versions for {first_stop} iterations (one more if SIGINT came mid-iteration)"
+    );
+    assert!(std::fs::read_dir(&dir).unwrap().any(|e| e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with("train-resumed-")));
+}

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::run_config::load_run_config;
-use crate::train::{train, ExpertSource, Method};
+use crate::train::{checkpoint_path, train, ExpertSource, Method, Start};
 
 /// Train a policy with PPO on a reward learned from expert state-only observations.
 ///
@@ -16,7 +16,7 @@ use crate::train::{train, ExpertSource, Method};
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Env name; its shipped config (configs/ENV.toml) is the base unless --config is given.
-    #[arg(long, value_name = "ENV", required_unless_present = "config")]
+    #[arg(long, value_name = "ENV", required_unless_present_any = ["config", "resume"])]
     pub env: Option<String>,
     /// Reward method.
     #[arg(long, value_enum, default_value_t = Method::Llpm)]
@@ -33,9 +33,18 @@ pub struct TrainArgs {
     /// Run seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Actor threads (0: one per core).
+    /// Actors: rollout batches per iteration, each from one `llpm actor` process (0: one per
+    /// core; `--set actors.processes=false` runs them as threads instead).
     #[arg(long)]
     pub actors: Option<usize>,
+    /// Let remote actors join over Zenoh: listen on this endpoint (e.g. tcp/0.0.0.0:7447).
+    /// Repeatable; the same as `--set transport.zenoh.listen=[...]`.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Continue the run in this directory from its last checkpoint (its config.toml,
+    /// expert data and proxy are used; `--set` may still override, e.g. train.total_steps).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["env", "config", "expert", "run_dir"])]
+    pub resume: Option<PathBuf>,
     /// Where the run's files go [default: runs/ENV-METHOD-seedS].
     #[arg(long, value_name = "DIR")]
     pub run_dir: Option<PathBuf>,
@@ -63,6 +72,8 @@ pub fn run_default() -> Result<()> {
         steps: None,
         seed: None,
         actors: None,
+        listen: Vec::new(),
+        resume: None,
         run_dir: Some(PathBuf::from(format!("runs/{stamp}-car-llpm"))),
         config: None,
         sets: Vec::new(),
@@ -95,6 +106,18 @@ fn utc_stamp() -> String {
 
 /// Runs `llpm train`.
 pub fn run(args: TrainArgs) -> Result<()> {
+    if let Some(dir) = &args.resume {
+        let ck = checkpoint_path(dir);
+        if !ck.exists() {
+            anyhow::bail!("--resume {dir:?}: no checkpoint at {ck:?}");
+        }
+        let config = dir.join("config.toml");
+        let config =
+            crate::config::load(Some(&config), &args.sets).context("reading the run's config")?;
+        let summary = train(&config, &Start::Resume, dir)
+            .with_context(|| format!("resuming training run {dir:?}"))?;
+        return report(&summary, dir);
+    }
     let mut sets = vec![format!("train.method={}", args.method.as_str())];
     if let Some(k) = args.trajectories {
         sets.push(format!("train.trajectories={k}"));
@@ -107,6 +130,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     }
     if let Some(a) = args.actors {
         sets.push(format!("actors.actors={a}"));
+    }
+    if !args.listen.is_empty() {
+        let quoted: Vec<String> = args.listen.iter().map(|e| format!("{e:?}")).collect();
+        sets.push(format!("transport.zenoh.listen=[{}]", quoted.join(",")));
     }
     sets.extend(args.sets.iter().cloned());
     let config = load_run_config(args.env.as_deref(), args.config.as_deref(), &sets)?;
@@ -122,8 +149,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         Some(p) => ExpertSource::Path(p.clone()),
         None => ExpertSource::BuiltIn,
     };
-    let summary =
-        train(&config, &expert, &run_dir).with_context(|| format!("training run {run_dir:?}"))?;
+    let summary = train(&config, &Start::New(expert), &run_dir)
+        .with_context(|| format!("training run {run_dir:?}"))?;
+    report(&summary, &run_dir)
+}
+
+/// Prints the one-line result of a run.
+fn report(summary: &crate::train::TrainSummary, run_dir: &std::path::Path) -> Result<()> {
     let e = &summary.eval;
     println!(
         "{} {} seed {}: normalized score {:.3} (task return {:.3} ± {:.3}, episode length {:.1}, {} of {} episodes successful) after {} env steps in {:.1} s -> {}",

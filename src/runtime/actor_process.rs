@@ -357,7 +357,12 @@ impl State {
         self.lagged = config.actors.max_lag > 0;
         std::fs::create_dir_all(&self.opts.log_dir)
             .with_context(|| format!("creating the log directory {:?}", self.opts.log_dir))?;
-        let path = self.opts.log_dir.join(format!("actor-{id}.mcap"));
+        // A restarted actor keeps its predecessor's log: one file per incarnation.
+        let name = match self.opts.incarnation {
+            0 => format!("actor-{id}.mcap"),
+            r => format!("actor-{id}-{r}.mcap"),
+        };
+        let path = self.opts.log_dir.join(name);
         let mut recorder = Recorder::create(&path, "llpm")?;
         self.episodes = Some(recorder.channel(
             &format!("/actor/{id}/episodes"),

@@ -23,8 +23,8 @@ use super::supervisor::Supervisor;
 use super::{run_key, WeightsParts};
 use crate::train::RunConfig;
 
-/// Counts of the transport, for metrics and logs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// Counts of the transport, for metrics and logs (cumulative over a run, across resumes).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     /// Batches received (local and remote).
     pub received: u64,
@@ -211,12 +211,9 @@ impl Collector {
         self.counters
     }
 
-    /// Process ids of the local actor processes (empty for threads).
-    pub fn actor_pids(&self) -> Vec<(u32, u32)> {
-        match &self.kind {
-            Kind::Processes(p) => p.supervisor.pids(),
-            Kind::Threads { .. } => Vec::new(),
-        }
+    /// Continues counting from `counters` (those of a checkpoint).
+    pub fn continue_counters(&mut self, counters: Counters) {
+        self.counters = counters;
     }
 
     /// The highest actor incarnation used so far.
@@ -479,8 +476,7 @@ impl Processes {
             let restarts = self.supervisor.poll()?;
             if !restarts.is_empty() {
                 counters.restarts += restarts.len() as u64;
-                let ids: Vec<_> = restarts.iter().map(|r| r.id).collect();
-                self.request_more(counters, &format!("actor(s) {ids:?} died"))?;
+                self.request_more(counters, &format!("actor(s) {restarts:?} died"))?;
                 last_progress = Instant::now();
             }
             if !self.any_accepted && self.started.elapsed() > self.start_timeout {

@@ -22,18 +22,6 @@ pub struct Supervisor {
     run: String,
     log_dir: PathBuf,
     slots: Vec<Slot>,
-    restarts: u64,
-}
-
-/// A child that died and was restarted.
-#[derive(Debug, Clone)]
-pub struct Restart {
-    /// Actor id.
-    pub id: u32,
-    /// How it ended.
-    pub status: String,
-    /// The new process's incarnation.
-    pub incarnation: u32,
 }
 
 impl Supervisor {
@@ -49,7 +37,6 @@ impl Supervisor {
             run: run.to_string(),
             log_dir,
             slots: Vec::new(),
-            restarts: 0,
         };
         for id in 0..n as u32 {
             let child = sup.start(id, first_incarnation)?;
@@ -76,19 +63,11 @@ impl Supervisor {
             .with_context(|| format!("spawning actor {id} ({:?} actor)", self.exe))
     }
 
-    /// Process ids of the running actors, by actor id.
-    pub fn pids(&self) -> Vec<(u32, u32)> {
-        self.slots
-            .iter()
-            .filter_map(|s| s.child.as_ref().map(|c| (s.id, c.id())))
-            .collect()
-    }
-
-    /// Restarts every actor that exited since the last call and reports it.
+    /// Restarts every actor that exited since the last call; returns their ids.
     ///
     /// # Errors
     /// If a replacement cannot be spawned.
-    pub fn poll(&mut self) -> Result<Vec<Restart>> {
+    pub fn poll(&mut self) -> Result<Vec<u32>> {
         let mut restarted = Vec::new();
         for i in 0..self.slots.len() {
             let status = match self.slots[i].child.as_mut().map(Child::try_wait) {
@@ -102,19 +81,9 @@ impl Supervisor {
             let child = self.start(id, incarnation)?;
             self.slots[i].child = Some(child);
             self.slots[i].incarnation = incarnation;
-            self.restarts += 1;
-            restarted.push(Restart {
-                id,
-                status,
-                incarnation,
-            });
+            restarted.push(id);
         }
         Ok(restarted)
-    }
-
-    /// Restarts so far.
-    pub fn restarts(&self) -> u64 {
-        self.restarts
     }
 
     /// The highest incarnation in use.

@@ -49,6 +49,42 @@ impl MetricsCsv {
         Ok(Self { out })
     }
 
+    /// Reopens the metrics of a resumed run: keeps the header and the first `rows` rows
+    /// (those up to the checkpoint), rewritten atomically, and appends after them.
+    ///
+    /// # Errors
+    /// If the file is missing, has another header or fewer rows than the checkpoint.
+    pub fn resume(path: &Path, rows: usize) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {path:?} to resume"))?;
+        let mut lines = text.lines();
+        let header = COLUMNS.join(",");
+        if lines.next() != Some(header.as_str()) {
+            anyhow::bail!("{path:?}: the header is not the one of this llpm version ({header})");
+        }
+        let kept: Vec<&str> = lines.take(rows).collect();
+        if kept.len() < rows {
+            anyhow::bail!(
+                "{path:?} has {} rows, the checkpoint is after {rows} iterations",
+                kept.len()
+            );
+        }
+        crate::cli::files::write_atomic(path, |w| {
+            writeln!(w, "{header}")?;
+            for line in &kept {
+                writeln!(w, "{line}")?;
+            }
+            Ok(())
+        })?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .with_context(|| format!("opening {path:?}"))?;
+        Ok(Self {
+            out: BufWriter::new(file),
+        })
+    }
+
     /// Writes one row (`COLUMNS.len()` values; NaN for a value an iteration lacks).
     pub fn row(&mut self, values: &[f64]) -> Result<()> {
         assert_eq!(values.len(), COLUMNS.len(), "one value per metrics column");

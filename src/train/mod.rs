@@ -9,5 +9,5 @@ mod record;
 mod reward_setup;
 
 pub use config::{Method, RunConfig};
-pub use pipeline::train;
+pub use pipeline::{checkpoint_path, train, Start, TrainSummary};
 pub use reward_setup::{build_reward, ExpertSource};

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use llpm_actors::Actor;
-use llpm_learner::Ppo;
+use llpm_learner::{load_checkpoint, save_checkpoint, DiscriminatorSpec, Ppo};
 use llpm_nn::{PolicyAction, TensorFile};
 use llpm_proxy::{ExpertDataset, FitReport, RewardModel};
 use llpm_sim::{derive_seed, ActionSpace, AnyEnv, Env};
@@ -22,7 +22,7 @@ use super::reward_setup::{build_reward, terminal_value, ExpertSource};
 use crate::cli::files::write_atomic;
 use crate::cli::{demonstrations, EpisodeSummary, Scores};
 use crate::runtime::collect::Interrupted;
-use crate::runtime::{run_key, Collector, WeightsParts};
+use crate::runtime::{run_key, Collector, Counters, WeightsParts};
 use crate::train::record::TrainRecorder;
 use crate::{plots, progress};
 
@@ -57,18 +57,50 @@ pub struct TrainSummary {
     pub fit: Option<FitReport>,
 }
 
-/// Runs a whole training run into `run_dir` (created if needed).
+/// What a checkpoint's metadata records besides the learner's state.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+struct CheckpointMeta {
+    /// PPO iterations completed.
+    iterations_done: usize,
+    /// Env steps trained so far.
+    env_steps: usize,
+    /// The highest actor incarnation used (a resumed run starts above it).
+    max_incarnation: u32,
+    /// The transport's counts.
+    counters: Counters,
+}
+
+/// Where a run starts from.
+#[derive(Debug, Clone)]
+pub enum Start {
+    /// A new run with expert data from this source.
+    New(ExpertSource),
+    /// Continue the run in `run_dir` from `checkpoints/latest.safetensors` (its config,
+    /// expert data and proxy are read from the run directory).
+    Resume,
+}
+
+/// The checkpoint of a run directory.
+pub fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
+    run_dir.join("checkpoints/latest.safetensors")
+}
+
+/// Runs a whole training run into `run_dir` (created if needed), or resumes it.
 ///
 /// # Errors
 /// Bad configuration, unreadable expert data, a degenerate proxy fit, or I/O failures, each
-/// with the file or table named.
-pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Result<TrainSummary> {
+/// with the file or table named; [`Interrupted`] after SIGINT/SIGTERM (a checkpoint was
+/// written first).
+pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainSummary> {
     std::fs::create_dir_all(run_dir).with_context(|| format!("creating {run_dir:?}"))?;
     config.env.validate().context("invalid [env] table")?;
-    let resolved = toml::to_string(config).context("serialising the resolved config")?;
-    write_atomic(&run_dir.join("config.toml"), |w| {
-        Ok(w.write_all(resolved.as_bytes())?)
-    })?;
+    let resume = matches!(start, Start::Resume);
+    if !resume {
+        let resolved = toml::to_string(config).context("serialising the resolved config")?;
+        write_atomic(&run_dir.join("config.toml"), |w| {
+            Ok(w.write_all(resolved.as_bytes())?)
+        })?;
+    }
 
     let env = AnyEnv::from_config(&config.env).context("building the env")?;
     let spec = env.spec().clone();
@@ -76,9 +108,12 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
     let k = config.train.trajectories;
 
     // 1. Expert demonstrations (state only).
-    let dataset = match expert {
-        ExpertSource::BuiltIn => demonstrations(&env, config.seed, k, false, || {})?.0,
-        ExpertSource::Path(path) => {
+    let saved_expert = run_dir.join("expert/observations.npz");
+    let dataset = match start {
+        Start::Resume => ExpertDataset::read(&saved_expert)
+            .with_context(|| format!("reading the run's expert data {saved_expert:?}"))?,
+        Start::New(ExpertSource::BuiltIn) => demonstrations(&env, config.seed, k, false, || {})?.0,
+        Start::New(ExpertSource::Path(path)) => {
             let all = ExpertDataset::read(path)
                 .with_context(|| format!("reading expert data {path:?}"))?;
             all.expect_obs_dim(spec.obs_dim(), path)?;
@@ -86,15 +121,24 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
                 .with_context(|| format!("taking {k} trajectories of {path:?}"))?
         }
     };
-    std::fs::create_dir_all(run_dir.join("expert"))?;
-    dataset.write(
-        run_dir.join("expert/observations.npz"),
-        llpm_proxy::DatasetFormat::Npz,
-        &spec.obs_names,
-    )?;
+    if !resume {
+        std::fs::create_dir_all(run_dir.join("expert"))?;
+        dataset.write(
+            &saved_expert,
+            llpm_proxy::DatasetFormat::Npz,
+            &spec.obs_names,
+        )?;
+    }
 
-    // 2. The reward model.
-    let (mut reward, mut discriminator, fit) = build_reward(config, &spec, &dataset)?;
+    // 2. The reward model (a resumed run reads its fitted proxy back).
+    let proxy_path = run_dir.join("proxy.safetensors");
+    let (mut reward, mut discriminator, fit) = if resume && method.proxy_method().is_some() {
+        let file = TensorFile::open(&proxy_path)
+            .with_context(|| format!("reading the run's proxy {proxy_path:?}"))?;
+        (RewardModel::read_from(&file)?, None, None)
+    } else {
+        build_reward(config, &spec, &dataset)?
+    };
     if let Some(report) = &fit {
         tracing::info!(
             "{} fit: V(s*) = {:.4}, V on expert states in [{:.4}, {:.4}], V decreases on {:.1}% of moving transitions ({:.1}% settled), c = {:.4}",
@@ -107,10 +151,10 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
             report.c
         );
     }
-    if !matches!(reward, RewardModel::Task) {
+    if !matches!(reward, RewardModel::Task) && !resume {
         let mut file = TensorFile::new();
         reward.write_to(&mut file)?;
-        file.save(run_dir.join("proxy.safetensors"))?;
+        file.save(&proxy_path)?;
     }
     let scores = match &config.scores {
         Some(s) => s.clone(),
@@ -127,12 +171,37 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
         ppo_config.ent_coef = 0.0; // GAIfO trains without entropy bonus, as the paper does.
     }
     let gamma = ppo_config.gamma;
-    let mut ppo = Ppo::new(
-        spec.obs_dim(),
-        action,
-        ppo_config,
-        derive_seed(config.seed, LEARNER_STREAM, 0),
-    );
+    let checkpoint = checkpoint_path(run_dir);
+    std::fs::create_dir_all(run_dir.join("checkpoints"))?;
+    let (mut ppo, done) = if resume {
+        let spec_disc = discriminator.as_ref().map(|_| DiscriminatorSpec {
+            dataset: &dataset,
+            config: config.gaifo.clone(),
+        });
+        let ck = load_checkpoint(&checkpoint, spec.obs_dim(), action, ppo_config, spec_disc)?;
+        let meta: CheckpointMeta = serde_json::from_str(&ck.meta_json)
+            .with_context(|| format!("{checkpoint:?}: bad llpm.checkpoint.meta"))?;
+        if let Some(disc) = ck.disc {
+            reward = RewardModel::Gaifo(disc.reward().clone());
+            discriminator = Some(disc);
+        }
+        tracing::info!(
+            "resuming {run_dir:?} after iteration {} ({} env steps)",
+            meta.iterations_done,
+            meta.env_steps
+        );
+        (ck.ppo, Some(meta))
+    } else {
+        let ppo = Ppo::new(
+            spec.obs_dim(),
+            action,
+            ppo_config,
+            derive_seed(config.seed, LEARNER_STREAM, 0),
+        );
+        (ppo, None)
+    };
+    let first_it = done.as_ref().map_or(0, |m| m.iterations_done);
+    let first_incarnation = done.as_ref().map_or(0, |m| m.max_incarnation + 1);
     let n_actors = match config.actors.actors {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
@@ -156,8 +225,15 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
     };
     let mut collector = if config.actors.processes {
         let parts = WeightsParts::new(config, &ppo.policy, &reward)?;
-        Collector::processes(config, run_id, local, run_dir.to_path_buf(), 0, parts)
-            .context("starting the actor processes")?
+        Collector::processes(
+            config,
+            run_id,
+            local,
+            run_dir.to_path_buf(),
+            first_incarnation,
+            parts,
+        )
+        .context("starting the actor processes")?
     } else {
         let actors = (0..n_actors)
             .map(|i| {
@@ -184,17 +260,48 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
         method.as_str(),
         spec.name
     );
-    let mut recorder = TrainRecorder::create(&run_dir.join("train.mcap"))?;
-    let mut metrics = MetricsCsv::create(&run_dir.join("metrics.csv"))?;
-    let bar = progress::bar(iterations as u64, "train");
+    let (mut recorder, mut metrics) = if resume {
+        (
+            TrainRecorder::create(&run_dir.join(format!("train-resumed-{first_it}.mcap")))?,
+            MetricsCsv::resume(&run_dir.join("metrics.csv"), first_it)?,
+        )
+    } else {
+        (
+            TrainRecorder::create(&run_dir.join("train.mcap"))?,
+            MetricsCsv::create(&run_dir.join("metrics.csv"))?,
+        )
+    };
+    let bar = progress::bar((iterations - first_it.min(iterations)) as u64, "train");
     let start = Instant::now();
     let (mut learner_s, mut learner_next) = (Vec::new(), Vec::new());
     let mut reward_changed = true;
-    for it in 0..iterations {
+    let mut done_its = first_it;
+    if let Some(meta) = &done {
+        collector.continue_counters(meta.counters);
+    }
+    let save = |ppo: &Ppo, disc: Option<&llpm_proxy::Discriminator>, done: usize, c: &Collector| {
+        let meta = CheckpointMeta {
+            iterations_done: done,
+            env_steps: done * steps_per_iter,
+            max_incarnation: c.max_incarnation(),
+            counters: c.counters(),
+        };
+        save_checkpoint(&checkpoint, ppo, disc, &serde_json::to_string(&meta)?)
+            .with_context(|| format!("writing the checkpoint {checkpoint:?}"))
+    };
+    let mut interrupted = false;
+    for it in first_it..iterations {
         let version = it as u64;
         collector.publish(version, &ppo.policy, &reward, reward_changed)?;
         recorder.weights(version, collector.counters())?;
-        let batches = collector.gather(n_actors, &expect)?;
+        let batches = match collector.gather(n_actors, &expect) {
+            Ok(b) => b,
+            Err(err) if err.is::<Interrupted>() => {
+                interrupted = true;
+                break;
+            }
+            Err(err) => return Err(err),
+        };
         let env_steps_batch: usize = batches
             .iter()
             .map(|b| b.layout().steps * b.layout().envs)
@@ -272,14 +379,28 @@ pub fn train(config: &RunConfig, expert: &ExpertSource, run_dir: &Path) -> Resul
             reward = RewardModel::Gaifo(disc.reward().clone());
             reward_changed = true;
         }
+        done_its = it + 1;
+        let every = config.train.checkpoint_every;
+        if every > 0 && done_its % every == 0 {
+            save(&ppo, discriminator.as_ref(), done_its, &collector)?;
+        }
         if collector.termination_requested() {
-            bail!(Interrupted);
+            interrupted = true;
+            break;
         }
     }
+    bar.finish_and_clear();
+    save(&ppo, discriminator.as_ref(), done_its, &collector)?;
     let counters = collector.shutdown(Duration::from_secs(10));
     recorder.finish(counters)?;
-    bar.finish_and_clear();
     metrics.finish()?;
+    if interrupted {
+        tracing::warn!(
+            "interrupted after iteration {done_its} of {iterations}: checkpoint {checkpoint:?}; continue with `llpm train --resume {}`",
+            run_dir.display()
+        );
+        return Err(Interrupted.into());
+    }
     let train_seconds = start.elapsed().as_secs_f64();
 
     // 4. The policy and its evaluation on the task reward.
