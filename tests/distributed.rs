@@ -453,3 +453,68 @@ fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
         .to_string_lossy()
         .starts_with("train-resumed-")));
 }
+
+#[test]
+fn the_shared_memory_of_a_killed_process_is_removed_by_the_next_one() {
+    let sb = Sandbox::new();
+    let run = format!("{:016x}", std::process::id() as u64 * 7919 + 1);
+    // An actor of a run that does not exist waits for its learner: its node is alive.
+    let actor = sb.spawn_llpm(&["actor", "--run", &run, "--id", "4", "--wait-s", "60"]);
+    let pid = actor.pid();
+    let name = format!("llpm-actor-4-{run}");
+    let start = Instant::now();
+    while !llpm_transport::shm::list_nodes()
+        .iter()
+        .any(|(n, p, alive)| *n == name && *p == pid && *alive)
+    {
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "the actor's node {name} never appeared"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    actor.signal("KILL");
+    let _ = actor.finish(TIMEOUT);
+    let listed = |alive_wanted: bool| {
+        llpm_transport::shm::list_nodes()
+            .iter()
+            .any(|(n, _, alive)| *n == name && *alive == alive_wanted)
+    };
+    assert!(!listed(true), "a killed process's node is not alive");
+    // Creating a node cleans up dead ones (another test's process may have done it first).
+    let (_node, _cleanup) = ShmNode::create(&format!("llpm-test-cleaner-{run}")).unwrap();
+    assert!(
+        !listed(false),
+        "the dead node {name} is still listed after the cleanup"
+    );
+}
+
+#[test]
+fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
+    let sb = Sandbox::new();
+    let iterations = 20;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    sb.llpm(&train_args(
+        "run",
+        &steps,
+        &["--actors", "2", "--set", "actors.max_lag=1"],
+    ))
+    .ok();
+    let dir = sb.join("run");
+    let (header, rows) = check_counts(&dir, iterations, 2);
+    assert_eq!(
+        column(&header, &rows, "batches_rejected")[iterations - 1],
+        0.0
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let lagged = summary["transport"]["accepted_lagged"].as_u64().unwrap();
+    assert!(
+        lagged > 0,
+        "actors collecting during the update should deliver batches one version old: {}",
+        summary["transport"]
+    );
+    // Nothing older than the window is used: every batch is at most 1 version old, so at
+    // most all of them are lagged.
+    assert!(lagged <= (2 * iterations) as u64);
+}

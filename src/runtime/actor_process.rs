@@ -97,7 +97,8 @@ pub fn run(opts: ActorOptions) -> Result<()> {
     let mut state = State {
         node,
         session,
-        lagged: false,
+        max_lag: 0,
+        with_version: 0,
         last_message: Instant::now(),
         opts: opts.clone(),
         run_id,
@@ -190,7 +191,9 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         match step {
             Step::Stop => break,
             Step::Collect => state.collect()?,
-            Step::Idle if state.lagged_mode() && state.actor.is_some() => state.collect()?,
+            // Lagged mode: keep collecting with the weights at hand, at most `max_lag + 1`
+            // batches per version (older ones would be dropped by the learner anyway).
+            Step::Idle if state.may_collect_again() => state.collect()?,
             Step::Idle => {
                 let timeout = Duration::from_millis(200);
                 match &source {
@@ -258,13 +261,16 @@ struct State {
     sent: u64,
     rejected: u64,
     bytes: Vec<u8>,
-    lagged: bool,
+    /// `[actors] max_lag` of the run.
+    max_lag: u64,
+    /// Batches sent with the current policy version.
+    with_version: u64,
     last_message: Instant,
 }
 
 impl State {
-    fn lagged_mode(&self) -> bool {
-        self.lagged
+    fn may_collect_again(&self) -> bool {
+        self.actor.is_some() && self.max_lag > 0 && self.with_version <= self.max_lag
     }
 
     fn handle_encoded(&mut self) -> Result<Step> {
@@ -310,6 +316,7 @@ impl State {
                 None => self.build(msg, policy, reward)?,
             }
             self.policy_version = Some(msg.header.version);
+            self.with_version = 0;
         }
         self.last = Some(key);
         Ok(Step::Collect)
@@ -354,7 +361,7 @@ impl State {
                 Sink::Zenoh(publisher, vec![0.0; layout.body_len()], Vec::new())
             }
         });
-        self.lagged = config.actors.max_lag > 0;
+        self.max_lag = config.actors.max_lag;
         std::fs::create_dir_all(&self.opts.log_dir)
             .with_context(|| format!("creating the log directory {:?}", self.opts.log_dir))?;
         // A restarted actor keeps its predecessor's log: one file per incarnation.
@@ -420,6 +427,7 @@ impl State {
             }
         }
         self.sent += 1;
+        self.with_version += 1;
         if let (Some(rec), Some(ch)) = (self.recorder.as_mut(), self.episodes) {
             let t = now_ns();
             for e in episodes.chunks_exact(EPISODE_RECORD) {

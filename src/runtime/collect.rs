@@ -24,7 +24,7 @@ use super::{run_key, WeightsParts};
 use crate::train::RunConfig;
 
 /// Counts of the transport, for metrics and logs (cumulative over a run, across resumes).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     /// Batches received (local and remote).
     pub received: u64,
@@ -32,6 +32,9 @@ pub struct Counters {
     pub accepted: u64,
     /// Of those, from remote actors.
     pub accepted_remote: u64,
+    /// Of those, collected with an older policy version (only with `max_lag > 0`).
+    #[serde(default)]
+    pub accepted_lagged: u64,
     /// Batches that failed validation (malformed, another run, duplicate, future version).
     pub rejected: u64,
     /// Batches older than the accepted version window (surplus of a previous version).
@@ -40,6 +43,27 @@ pub struct Counters {
     pub requests: u64,
     /// Actor processes restarted.
     pub restarts: u64,
+    /// Wall seconds the learner spent waiting for batches.
+    #[serde(default)]
+    pub wait_s: f64,
+    /// CPU seconds the learner process used meanwhile (all its threads).
+    #[serde(default)]
+    pub wait_cpu_s: f64,
+}
+
+/// CPU seconds this process has used (user + system, all threads), from /proc/self/stat.
+pub fn process_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|f| f.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// The learner was asked to stop (SIGINT/SIGTERM).
@@ -304,13 +328,17 @@ impl Collector {
                     .context("a rollout batch failed validation")
             }
             Kind::Processes(p) => {
-                p.fill(
+                let (wall, cpu) = (Instant::now(), process_cpu_seconds());
+                let filled = p.fill(
                     need,
                     expect,
                     self.max_lag,
                     &mut self.held,
                     &mut self.counters,
-                )?;
+                );
+                self.counters.wait_s += wall.elapsed().as_secs_f64();
+                self.counters.wait_cpu_s += process_cpu_seconds() - cpu;
+                filled?;
                 self.held.sort_by_key(|h| {
                     let hd = h.header();
                     (hd.actor_id, hd.incarnation, hd.batch_seq)
@@ -332,7 +360,12 @@ impl Collector {
             if let Err(err) = p.send(WeightsKind::Shutdown) {
                 tracing::warn!("sending the shutdown message: {err:#}");
             }
-            let killed = p.supervisor.shutdown(timeout);
+            // Actors blocked on a full buffer must be able to finish their send and see
+            // the shutdown: keep taking (and dropping) their batches meanwhile.
+            let receiver = &p.receiver;
+            let killed = p
+                .supervisor
+                .shutdown(timeout, || while let Ok(Some(_)) = receiver.receive() {});
             if killed > 0 {
                 tracing::warn!("{killed} actor(s) did not exit within {timeout:?} and were killed");
             }
@@ -417,6 +450,7 @@ impl Processes {
         }
         counters.accepted += 1;
         counters.accepted_remote += u64::from(remote);
+        counters.accepted_lagged += u64::from(h.policy_version < self.version);
         self.any_accepted = true;
         out.push(held);
     }

@@ -91,11 +91,12 @@ impl Supervisor {
         self.slots.iter().map(|s| s.incarnation).max().unwrap_or(0)
     }
 
-    /// Waits up to `timeout` for the actors to exit (after a shutdown message), then kills
-    /// the rest. Returns how many had to be killed.
-    pub fn shutdown(&mut self, timeout: Duration) -> usize {
+    /// Waits up to `timeout` for the actors to exit (after a shutdown message), calling
+    /// `meanwhile` between checks, then kills the rest. Returns how many had to be killed.
+    pub fn shutdown(&mut self, timeout: Duration, mut meanwhile: impl FnMut()) -> usize {
         let start = Instant::now();
         loop {
+            meanwhile();
             let mut running = 0;
             for slot in &mut self.slots {
                 match slot.child.as_mut().map(Child::try_wait) {

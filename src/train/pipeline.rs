@@ -55,6 +55,8 @@ pub struct TrainSummary {
     pub normalized_score: f64,
     /// The proxy fit, for fitted methods.
     pub fit: Option<FitReport>,
+    /// Counts and waiting time of the transport (zero for actor threads).
+    pub transport: Counters,
 }
 
 /// What a checkpoint's metadata records besides the learner's state.
@@ -392,6 +394,18 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     bar.finish_and_clear();
     save(&ppo, discriminator.as_ref(), done_its, &collector)?;
     let counters = collector.shutdown(Duration::from_secs(10));
+    if counters.wait_s > 0.0 {
+        tracing::info!(
+            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} actor restarts; the learner waited {:.1} s for rollouts at {:.1}% CPU",
+            counters.accepted,
+            counters.accepted_remote,
+            counters.rejected,
+            counters.stale,
+            counters.restarts,
+            counters.wait_s,
+            100.0 * counters.wait_cpu_s / counters.wait_s.max(1e-9)
+        );
+    }
     recorder.finish(counters)?;
     metrics.finish()?;
     if interrupted {
@@ -427,6 +441,7 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
         scores,
         eval,
         fit,
+        transport: counters,
     };
     let curve = run_dir.join("plots/learning_curve.png");
     let title = format!("{} on {}, seed {}", method.as_str(), spec.name, config.seed);

@@ -245,6 +245,29 @@ impl ShmNode {
     }
 }
 
+/// The iceoryx2 nodes of this host as (name, process id, alive), for tools and tests.
+pub fn list_nodes() -> Vec<(String, u32, bool)> {
+    use iceoryx2::node::NodeView;
+    let mut nodes = Vec::new();
+    let config = Config::default();
+    let _ = Node::<ipc::Service>::list(&config, |state| {
+        let (details, alive) = match &state {
+            NodeState::Alive(v) => (v.details().clone(), true),
+            NodeState::Dead(v) => (v.details().clone(), false),
+            _ => (None, false),
+        };
+        if let Some(d) = details {
+            nodes.push((
+                d.name().as_str().to_string(),
+                d.process_id().value() as u32,
+                alive,
+            ));
+        }
+        CallbackProgression::Continue
+    });
+    nodes
+}
+
 /// Removes the resources of dead nodes (processes that died without cleaning up).
 pub fn cleanup_dead_nodes(config: &Config) -> Cleanup {
     let mut dead = Vec::new();

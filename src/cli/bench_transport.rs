@@ -1,0 +1,688 @@
+//! `llpm bench transport`: latency and throughput of one rollout batch (default T=2048 × E=8,
+//! obs 11, act 3: about 1.6 MB) over memcpy (the physical limit), iceoryx2 shared memory between
+//! two processes and Zenoh over TCP loopback between two processes, and the learner's CPU use
+//! while it waits idle. The sender is this executable run again as the hidden
+//! `llpm bench transport-child`; both processes stamp messages with the same wall clock.
+
+use std::convert::Infallible;
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, ensure, Context, Result};
+use clap::Args;
+use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::shm::{RolloutReceiver, RolloutSender, ServiceSizes, ShmNode};
+use llpm_transport::{decode_rollout, encode_rollout, RolloutHeader, RolloutLayout};
+
+/// Longest time without progress (a child starting, the next message arriving) before failing.
+const TIMEOUT: Duration = Duration::from_secs(60);
+/// How long the learner sleeps per wait on the iceoryx2 event, as `llpm train` does.
+const WAIT: Duration = Duration::from_millis(200);
+/// How long to wait for late Zenoh messages after the child reports it has put them all.
+const GRACE: Duration = Duration::from_secs(5);
+/// How long a child may take to exit once its stdin is closed.
+const EXIT_WAIT: Duration = Duration::from_secs(10);
+
+/// Measure publish→receive latency and throughput of one rollout batch over memcpy (the
+/// limit), iceoryx2 between two processes and Zenoh on TCP loopback between two processes,
+/// and the learner's CPU use while it waits idle.
+///
+/// Latency: `--messages` batches sent `--gap-ms` apart to an idle receiver, from the send
+/// (after the sender wrote the body) until the receiver has read the whole body (for Zenoh:
+/// copied out of zenoh and decoded, as the learner does). Throughput: `--messages` more
+/// batches back to back, from the start of the first body write to the last batch read.
+#[derive(Debug, Clone, Args)]
+pub struct TransportBenchArgs {
+    #[command(flatten)]
+    shape: Shape,
+    /// Seconds of idle waiting over which the learner's CPU use is measured.
+    #[arg(long, default_value_t = 2.0)]
+    idle_secs: f64,
+}
+
+/// The sender of `llpm bench transport` (hidden): sends the bench's messages to the parent
+/// over iceoryx2, or over Zenoh with `--zenoh`, then waits until its stdin closes.
+#[derive(Debug, Clone, Args)]
+pub struct TransportChildArgs {
+    /// The parent's run string (service names and key expressions).
+    #[arg(long)]
+    run: String,
+    #[command(flatten)]
+    shape: Shape,
+    /// Publish over Zenoh, connecting to this endpoint (e.g. tcp/127.0.0.1:7447).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Option<String>,
+}
+
+/// The batch shape and message counts, shared by the bench and its child.
+#[derive(Debug, Clone, Args)]
+struct Shape {
+    /// T: steps per env of the rollout batch.
+    #[arg(long, default_value_t = 2048)]
+    steps: usize,
+    /// E: envs of the rollout batch.
+    #[arg(long, default_value_t = 8)]
+    envs: usize,
+    /// Observation width.
+    #[arg(long, default_value_t = 11)]
+    obs_dim: usize,
+    /// Action width.
+    #[arg(long, default_value_t = 3)]
+    act_dim: usize,
+    /// Messages per measurement (latency and throughput each).
+    #[arg(long, default_value_t = 200)]
+    messages: usize,
+    /// Pause between two latency messages, in milliseconds.
+    #[arg(long, default_value_t = 5)]
+    gap_ms: u64,
+}
+
+impl Shape {
+    fn layout(&self) -> RolloutLayout {
+        RolloutLayout {
+            steps: self.steps,
+            envs: self.envs,
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+        }
+    }
+
+    /// The same shape as command-line arguments for the child.
+    fn to_args(&self) -> Vec<String> {
+        [
+            ("--steps", self.steps as u64),
+            ("--envs", self.envs as u64),
+            ("--obs-dim", self.obs_dim as u64),
+            ("--act-dim", self.act_dim as u64),
+            ("--messages", self.messages as u64),
+            ("--gap-ms", self.gap_ms),
+        ]
+        .into_iter()
+        .flat_map(|(flag, v)| [flag.to_string(), v.to_string()])
+        .collect()
+    }
+
+    fn check(&self) -> Result<()> {
+        ensure!(
+            self.steps > 0 && self.envs > 0 && self.obs_dim > 0 && self.act_dim > 0,
+            "--steps, --envs, --obs-dim and --act-dim must be at least 1"
+        );
+        ensure!(self.messages >= 1, "--messages must be at least 1");
+        Ok(())
+    }
+}
+
+/// Runs `llpm bench transport`: prints one table row per path, then the idle CPU use.
+pub fn bench_transport(args: TransportBenchArgs) -> Result<()> {
+    let shape = &args.shape;
+    shape.check()?;
+    ensure!(
+        args.idle_secs.is_finite() && args.idle_secs >= 0.0,
+        "--idle-secs must be a number of seconds, at least 0"
+    );
+    let layout = shape.layout();
+    let idle = Duration::from_secs_f64(args.idle_secs);
+    println!(
+        "transport bench: rollout T={} E={} obs={} act={}, {:.2} MB per message, {} messages \
+         (latency: {} ms apart; throughput: back to back)",
+        shape.steps,
+        shape.envs,
+        shape.obs_dim,
+        shape.act_dim,
+        layout.message_bytes() as f64 / 1e6,
+        shape.messages,
+        shape.gap_ms
+    );
+    println!(
+        "{:<24} {:>15} {:>12} {:>12} {:>10} {:>6}",
+        "path", "median latency", "p90 latency", "throughput", "vs memcpy", "lost"
+    );
+    let memcpy = bench_memcpy(layout, shape.messages);
+    memcpy.print(memcpy.median);
+    let (shm, shm_idle) = bench_iceoryx2(shape, idle).context("iceoryx2 (2 processes)")?;
+    shm.print(memcpy.median);
+    let (net, net_idle) = bench_zenoh(shape, idle).context("zenoh tcp loopback")?;
+    net.print(memcpy.median);
+    println!("vs memcpy: median latency as a multiple of memcpy's median time per message");
+    let secs = idle.as_secs_f64();
+    println!("idle learner wait (iceoryx2 event, {secs:.1} s): CPU {shm_idle:.2} %");
+    println!("idle learner wait (zenoh subscriber, {secs:.1} s): CPU {net_idle:.2} %");
+    Ok(())
+}
+
+/// Runs `llpm bench transport-child`: the sending end of one measurement.
+pub fn transport_child(args: TransportChildArgs) -> Result<()> {
+    let shape = &args.shape;
+    shape.check()?;
+    let layout = shape.layout();
+    let sent = match &args.zenoh {
+        None => {
+            let (node, _) = ShmNode::create(&format!("llpm-bench-sender-{}", args.run))
+                .context("creating the bench sender's iceoryx2 node")?;
+            let sender = RolloutSender::open(&node, &args.run, layout)
+                .context("opening the bench's rollout service (created by the parent)")?;
+            send_all(shape, |seq, stream_start| {
+                sender
+                    .send_with(|body| {
+                        fill_body(body, seq);
+                        Ok::<_, Infallible>(stamped_header(layout, seq, stream_start))
+                    })
+                    .with_context(|| format!("sending rollout {seq} over iceoryx2"))
+            })?
+        }
+        Some(endpoint) => {
+            let config = ZenohConfig {
+                connect: vec![endpoint.clone()],
+                ..ZenohConfig::default()
+            };
+            let session = NetSession::open(&config, &args.run).with_context(|| {
+                format!("opening the bench sender's Zenoh session to {endpoint}")
+            })?;
+            let publisher = session.rollout_publisher(0)?;
+            ensure!(
+                publisher.wait_for_subscribers(TIMEOUT),
+                "no subscriber of {} appeared within {TIMEOUT:?} (is the bench listening on {endpoint}?)",
+                publisher.key()
+            );
+            let mut body = vec![0.0; layout.body_len()];
+            let mut bytes = Vec::new();
+            send_all(shape, |seq, stream_start| {
+                fill_body(&mut body, seq);
+                encode_rollout(
+                    &stamped_header(layout, seq, stream_start),
+                    &body,
+                    &mut bytes,
+                );
+                publisher
+                    .put(&bytes)
+                    .with_context(|| format!("putting rollout {seq} over Zenoh"))
+            })?
+        }
+    };
+    // Tell the parent, then stay connected (and idle) until it closes our stdin.
+    println!("done {sent}");
+    let mut rest = Vec::new();
+    std::io::stdin()
+        .read_to_end(&mut rest)
+        .context("waiting for the bench to close the child's stdin")?;
+    Ok(())
+}
+
+/// Sends `messages` latency messages `gap_ms` apart, then `messages` back to back; `send` gets
+/// the sequence number and the stream's start time (0 for latency messages). Returns the count.
+fn send_all(shape: &Shape, mut send: impl FnMut(u64, u64) -> Result<()>) -> Result<u64> {
+    let n = shape.messages as u64;
+    for seq in 0..n {
+        send(seq, 0)?;
+        std::thread::sleep(Duration::from_millis(shape.gap_ms));
+    }
+    let stream_start = now_ns();
+    for seq in n..2 * n {
+        send(seq, stream_start)?;
+    }
+    Ok(2 * n)
+}
+
+/// A header for message `seq` carrying the bench's stamps: `policy_version` is the send time,
+/// `run_id` the start of the back-to-back stream (0 for latency messages), both in nanoseconds
+/// since the Unix epoch.
+fn stamped_header(layout: RolloutLayout, seq: u64, stream_start: u64) -> RolloutHeader {
+    let mut header = RolloutHeader::new(stream_start, 0, now_ns(), layout);
+    header.batch_seq = seq;
+    header
+}
+
+/// Wall-clock time in nanoseconds since the Unix epoch (the clock both processes share).
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// The value the sender writes at `i` of message `seq`'s body.
+fn value(i: usize, seq: u64) -> f32 {
+    ((i as u64 + seq) % 4096) as f32
+}
+
+/// Writes every value of a body, as an actor does.
+fn fill_body(body: &mut [f32], seq: u64) {
+    for (i, v) in body.iter_mut().enumerate() {
+        *v = value(i, seq);
+    }
+}
+
+/// Reads every value of a received body (a wrapping sum of the bits, which the compiler
+/// vectorises) and checks its first and last values against what the sender wrote.
+fn touch(body: &[f32], seq: u64) -> Result<u32> {
+    let sum = body.iter().fold(0u32, |a, v| a.wrapping_add(v.to_bits()));
+    let last = body.len().saturating_sub(1);
+    ensure!(
+        body.first() == Some(&value(0, seq)) && body.last() == Some(&value(last, seq)),
+        "rollout {seq}: the body differs from what the sender wrote"
+    );
+    Ok(std::hint::black_box(sum))
+}
+
+/// What the receiver notes of one message: the sender's stamps and its own time of receipt.
+struct Receipt {
+    seq: u64,
+    sent_ns: u64,
+    stream_start_ns: u64,
+    received_ns: u64,
+}
+
+/// Checks and reads a received message, then stamps its receipt.
+fn receipt(header: &RolloutHeader, body: &[f32], layout: RolloutLayout) -> Result<Receipt> {
+    ensure!(
+        header.layout() == layout && body.len() == layout.body_len(),
+        "rollout {}: shape {:?} with {} values, expected {layout:?} with {}",
+        header.batch_seq,
+        header.layout(),
+        body.len(),
+        layout.body_len()
+    );
+    touch(body, header.batch_seq)?;
+    Ok(Receipt {
+        seq: header.batch_seq,
+        sent_ns: header.policy_version,
+        stream_start_ns: header.run_id,
+        received_ns: now_ns(),
+    })
+}
+
+/// One line of the table.
+struct Row {
+    path: &'static str,
+    /// Seconds.
+    median: f64,
+    /// Seconds.
+    p90: f64,
+    /// Bytes per second.
+    throughput: f64,
+    lost: usize,
+}
+
+impl Row {
+    /// Latency and throughput from the receipts of `2 × messages` messages of `bytes` each.
+    fn from_receipts(path: &'static str, got: &[Receipt], messages: usize, bytes: usize) -> Self {
+        let n = messages as u64;
+        let mut latencies: Vec<f64> = got
+            .iter()
+            .filter(|r| r.seq < n)
+            .map(|r| r.received_ns.saturating_sub(r.sent_ns) as f64 * 1e-9)
+            .collect();
+        let stream: Vec<&Receipt> = got.iter().filter(|r| r.seq >= n).collect();
+        let throughput = match (stream.first(), stream.iter().map(|r| r.received_ns).max()) {
+            (Some(first), Some(last)) => {
+                let secs = last.saturating_sub(first.stream_start_ns) as f64 * 1e-9;
+                (stream.len() * bytes) as f64 / secs
+            }
+            _ => f64::NAN,
+        };
+        let (median, p90) = percentiles(&mut latencies);
+        Self {
+            path,
+            median,
+            p90,
+            throughput,
+            lost: (2 * messages).saturating_sub(got.len()),
+        }
+    }
+
+    fn print(&self, memcpy_median: f64) {
+        println!(
+            "{:<24} {:>15} {:>12} {:>7.2} GB/s {:>9.1}x {:>6}",
+            self.path,
+            fmt_secs(self.median),
+            fmt_secs(self.p90),
+            self.throughput / 1e9,
+            self.median / memcpy_median,
+            self.lost
+        );
+    }
+}
+
+/// Median and 90th percentile (NaN when empty).
+fn percentiles(values: &mut [f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    (values[n / 2], values[(n * 9 / 10).min(n - 1)])
+}
+
+fn fmt_secs(s: f64) -> String {
+    if s < 1e-3 {
+        format!("{:.1} µs", s * 1e6)
+    } else if s < 1.0 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{s:.2} s")
+    }
+}
+
+/// memcpy of a body-sized buffer into another (both warm in cache after the first copy).
+fn bench_memcpy(layout: RolloutLayout, messages: usize) -> Row {
+    let src: Vec<f32> = (0..layout.body_len()).map(|i| value(i, 0)).collect();
+    let mut dst = vec![0.0f32; src.len()];
+    dst.copy_from_slice(&src);
+    let mut secs: Vec<f64> = (0..messages)
+        .map(|_| {
+            let start = Instant::now();
+            dst.copy_from_slice(std::hint::black_box(&src));
+            std::hint::black_box(&mut dst);
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    let total: f64 = secs.iter().sum();
+    let (median, p90) = percentiles(&mut secs);
+    Row {
+        path: "memcpy",
+        median,
+        p90,
+        throughput: (messages * src.len() * 4) as f64 / total,
+        lost: 0,
+    }
+}
+
+/// The learner's end over iceoryx2; returns the row and the idle CPU use in percent.
+fn bench_iceoryx2(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
+    let run = unique_run();
+    let layout = shape.layout();
+    let (node, _) = ShmNode::create(&format!("llpm-bench-{run}"))
+        .context("creating the bench's iceoryx2 node")?;
+    let receiver = RolloutReceiver::create(&node, &run, ServiceSizes::for_actors(1))
+        .context("creating the bench's rollout service")?;
+    let mut child = ChildGuard::spawn("iceoryx2 sender", &run, shape, None)?;
+    let total = 2 * shape.messages;
+    let mut got = Vec::with_capacity(total);
+    let mut progress = Instant::now();
+    while got.len() < total {
+        while let Some(sample) = receiver.receive()? {
+            got.push(receipt(sample.user_header(), sample.payload(), layout)?);
+            progress = Instant::now();
+        }
+        if got.len() == total {
+            break;
+        }
+        child.check_running()?;
+        ensure!(
+            progress.elapsed() < TIMEOUT,
+            "no rollout arrived over iceoryx2 for {TIMEOUT:?} ({} of {total} received)",
+            got.len()
+        );
+        receiver.wait(WAIT)?;
+    }
+    let cpu = idle_cpu_percent(idle, || {
+        receiver.wait(WAIT)?;
+        let mut unexpected = 0;
+        while receiver.receive()?.is_some() {
+            unexpected += 1;
+        }
+        Ok(unexpected)
+    })?;
+    child.finish()?;
+    let row = Row::from_receipts(
+        "iceoryx2 (2 processes)",
+        &got,
+        shape.messages,
+        layout.message_bytes(),
+    );
+    Ok((row, cpu))
+}
+
+/// The learner's end over Zenoh (listening on a free loopback port); returns the row and the
+/// idle CPU use in percent.
+fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
+    let run = unique_run();
+    let layout = shape.layout();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .context("finding a free TCP port on 127.0.0.1")?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let config = ZenohConfig {
+        listen: vec![endpoint.clone()],
+        ..ZenohConfig::default()
+    };
+    let session = NetSession::open(&config, &run)
+        .with_context(|| format!("opening the bench's Zenoh session on {endpoint}"))?;
+    // As the learner does: copy out of zenoh in its callback, decode on the receiving thread.
+    let (tx, inbox) = mpsc::channel::<Vec<u8>>();
+    let _subscription = session.subscribe_rollouts(move |_actor, payload| {
+        let mut bytes = Vec::new();
+        payload.copy_into(&mut bytes);
+        let _ = tx.send(bytes);
+    })?;
+    let mut child = ChildGuard::spawn("Zenoh publisher", &run, shape, Some(&endpoint))?;
+    let total = 2 * shape.messages;
+    let mut got = Vec::with_capacity(total);
+    let mut body = Vec::new();
+    let mut progress = Instant::now();
+    let mut all_put: Option<Instant> = None;
+    while got.len() < total {
+        match inbox.recv_timeout(WAIT) {
+            Ok(bytes) => {
+                let header = decode_rollout(&bytes, &mut body).context("decoding a rollout")?;
+                got.push(receipt(&header, &body, layout)?);
+                progress = Instant::now();
+                continue;
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => bail!("the Zenoh subscription closed"),
+        }
+        child.check_running()?;
+        if all_put.is_none() && child.reported_done() {
+            all_put = Some(Instant::now());
+        }
+        if all_put.is_some_and(|t| t.elapsed() > GRACE) {
+            break; // the rest is lost: reported in the row
+        }
+        ensure!(
+            progress.elapsed() < TIMEOUT,
+            "no rollout arrived over Zenoh for {TIMEOUT:?} ({} of {total} received)",
+            got.len()
+        );
+    }
+    let cpu = idle_cpu_percent(idle, || match inbox.recv_timeout(WAIT) {
+        Ok(_) => Ok(1),
+        Err(_) => Ok(0),
+    })?;
+    child.finish()?;
+    let row = Row::from_receipts(
+        "zenoh tcp loopback",
+        &got,
+        shape.messages,
+        layout.message_bytes(),
+    );
+    Ok((row, cpu))
+}
+
+/// Repeats `wait_once` (one learner wait; returns the messages that arrived, none expected)
+/// for `idle` and returns this process's CPU time over that time, in percent of one core.
+fn idle_cpu_percent(idle: Duration, mut wait_once: impl FnMut() -> Result<usize>) -> Result<f64> {
+    let cpu = cpu_seconds()?;
+    let start = Instant::now();
+    let mut unexpected = 0;
+    while start.elapsed() < idle {
+        unexpected += wait_once()?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let used = cpu_seconds()? - cpu;
+    ensure!(
+        unexpected == 0,
+        "{unexpected} message(s) arrived during the idle wait"
+    );
+    Ok(if wall > 0.0 { 100.0 * used / wall } else { 0.0 })
+}
+
+/// CPU time used so far by this process's threads, in seconds: the sum over
+/// `/proc/self/task/*/schedstat` (nanoseconds), else utime + stime of `/proc/self/stat`
+/// (clock ticks of 1/100 s).
+fn cpu_seconds() -> Result<f64> {
+    if let Some(ns) = threads_cpu_ns() {
+        return Ok(ns as f64 * 1e-9);
+    }
+    let stat = std::fs::read_to_string("/proc/self/stat").context("reading /proc/self/stat")?;
+    // The command name (field 2) is in parentheses and may hold spaces: count after it, where
+    // field 3 is index 0, so utime (field 14) and stime (15) are indices 11 and 12.
+    let after_name = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+    let fields: Vec<&str> = after_name.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok());
+    match (ticks(11), ticks(12)) {
+        (Some(user), Some(system)) => Ok((user + system) as f64 / 100.0),
+        _ => bail!("unexpected /proc/self/stat: {stat:?}"),
+    }
+}
+
+/// Sum of the first field (time on a CPU, ns) of every thread's schedstat; None if unavailable.
+fn threads_cpu_ns() -> Option<u64> {
+    let mut total = 0;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let Ok(text) = std::fs::read_to_string(task.ok()?.path().join("schedstat")) else {
+            continue; // the thread has just exited
+        };
+        total += text.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
+}
+
+/// A run string no other bench shares: process id and time, in hex.
+fn unique_run() -> String {
+    format!("bench-{:x}-{:x}", std::process::id(), now_ns())
+}
+
+/// A running `llpm bench transport-child`; dropping it kills the process if it still runs.
+struct ChildGuard {
+    what: &'static str,
+    child: Child,
+    stdin: Option<ChildStdin>,
+    lines: mpsc::Receiver<String>,
+    done: bool,
+}
+
+impl ChildGuard {
+    /// Spawns this executable as the child of run `run` (over Zenoh to `zenoh` if given).
+    fn spawn(what: &'static str, run: &str, shape: &Shape, zenoh: Option<&str>) -> Result<Self> {
+        let exe = std::env::current_exe().context("finding the llpm executable")?;
+        let mut command = Command::new(&exe);
+        command
+            .args(["bench", "transport-child", "--run", run])
+            .args(shape.to_args())
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
+        if let Some(endpoint) = zenoh {
+            command.args(["--zenoh", endpoint]);
+        }
+        if std::env::var_os("RUST_LOG").is_none() {
+            command.env("RUST_LOG", "warn");
+        }
+        let mut child = command
+            .spawn()
+            .with_context(|| format!("spawning the {what} ({exe:?} bench transport-child)"))?;
+        let stdin = child.stdin.take();
+        let stdout = child.stdout.take().context("the child's stdout")?;
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Ok(Self {
+            what,
+            child,
+            stdin,
+            lines,
+            done: false,
+        })
+    }
+
+    /// Fails if the child has exited (it only exits once its stdin is closed).
+    fn check_running(&mut self) -> Result<()> {
+        let status = self
+            .child
+            .try_wait()
+            .context("checking the child process")?;
+        if let Some(status) = status {
+            bail!(
+                "the {} (child process) exited early with {status}; see its error above",
+                self.what
+            );
+        }
+        Ok(())
+    }
+
+    /// Whether the child has printed `done` (every message sent or put).
+    fn reported_done(&mut self) -> bool {
+        while let Ok(line) = self.lines.try_recv() {
+            self.done |= line.starts_with("done");
+        }
+        self.done
+    }
+
+    /// Closes the child's stdin (it then exits) and waits for a successful exit.
+    fn finish(mut self) -> Result<()> {
+        drop(self.stdin.take());
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().context("waiting for the child")? {
+                ensure!(status.success(), "the {} exited with {status}", self.what);
+                return Ok(());
+            }
+            ensure!(
+                start.elapsed() < EXIT_WAIT,
+                "the {} did not exit within {EXIT_WAIT:?} of the end",
+                self.what
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_transport_helpers() {
+        let layout = RolloutLayout {
+            steps: 4,
+            envs: 2,
+            obs_dim: 3,
+            act_dim: 1,
+        };
+        let mut body = vec![0.0; layout.body_len()];
+        fill_body(&mut body, 7);
+        let header = stamped_header(layout, 7, 0);
+        let got = receipt(&header, &body, layout).unwrap();
+        assert_eq!((got.seq, got.stream_start_ns), (7, 0));
+        assert!(got.received_ns >= got.sent_ns);
+        assert!(touch(&body, 8).is_err());
+        let mut v = vec![3.0, 1.0, 2.0];
+        assert_eq!(percentiles(&mut v), (2.0, 3.0));
+        assert!(cpu_seconds().unwrap() > 0.0);
+        let shape = Shape {
+            steps: 1,
+            envs: 2,
+            obs_dim: 3,
+            act_dim: 4,
+            messages: 5,
+            gap_ms: 6,
+        };
+        assert_eq!(shape.to_args().len(), 12);
+    }
+}
