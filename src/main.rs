@@ -36,8 +36,9 @@ fn main() -> ExitCode {
 
 /// Logs to stderr; `RUST_LOG` overrides the level that `-v` picks.
 fn init_logging(verbose: u8) {
+    // Zenoh logs through tracing too: only its errors, unless -v asks for more.
     let default = match verbose {
-        0 => "info",
+        0 => "info,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error,zenoh_runtime=error,zenoh_config=error",
         1 => "debug",
         _ => "trace",
     };

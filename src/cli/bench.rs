@@ -28,13 +28,24 @@ pub struct BenchArgs {
 
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
+    /// PPO update samples/s and whole-iteration env steps/s per env.
     Ppo(PpoBenchArgs),
+    /// Whole training runs with 1 and 2 actor processes: env steps/s and learner wait CPU.
+    Scale(super::bench_scale::ScaleBenchArgs),
+    /// Rollout latency and throughput over iceoryx2 and Zenoh between processes, vs memcpy.
+    Transport(super::bench_transport::TransportBenchArgs),
+    /// The sending process of `bench transport` (started by it).
+    #[command(hide = true)]
+    TransportChild(super::bench_transport::TransportChildArgs),
 }
 
 /// Runs `llpm bench ...`.
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.command {
         BenchCommand::Ppo(a) => bench_ppo(a),
+        BenchCommand::Scale(a) => super::bench_scale::bench_scale(a),
+        BenchCommand::Transport(a) => super::bench_transport::bench_transport(a),
+        BenchCommand::TransportChild(a) => super::bench_transport::transport_child(a),
     }
 }
 

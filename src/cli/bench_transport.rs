@@ -25,11 +25,11 @@ const GRACE: Duration = Duration::from_secs(5);
 /// How long a child may take to exit once its stdin is closed.
 const EXIT_WAIT: Duration = Duration::from_secs(10);
 
-/// Measure publish→receive latency and throughput of one rollout batch over memcpy (the
-/// limit), iceoryx2 between two processes and Zenoh on TCP loopback between two processes,
-/// and the learner's CPU use while it waits idle.
+/// Measure rollout-batch latency and throughput over memcpy, iceoryx2 and Zenoh (two
+/// processes), and the learner's CPU use while it waits idle.
 ///
-/// Latency: `--messages` batches sent `--gap-ms` apart to an idle receiver, from the send
+/// Paths: memcpy of the body (the limit), iceoryx2 shared memory between two processes, Zenoh
+/// on TCP loopback between two processes. Latency: `--messages` batches sent `--gap-ms` apart to an idle receiver, from the send
 /// (after the sender wrote the body) until the receiver has read the whole body (for Zenoh:
 /// copied out of zenoh and decoded, as the learner does). Throughput: `--messages` more
 /// batches back to back, from the start of the first body write to the last batch read.
@@ -576,9 +576,6 @@ impl ChildGuard {
             .stdout(Stdio::piped());
         if let Some(endpoint) = zenoh {
             command.args(["--zenoh", endpoint]);
-        }
-        if std::env::var_os("RUST_LOG").is_none() {
-            command.env("RUST_LOG", "warn");
         }
         let mut child = command
             .spawn()

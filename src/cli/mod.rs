@@ -2,6 +2,8 @@
 
 mod actor;
 mod bench;
+mod bench_scale;
+mod bench_transport;
 mod env_args;
 mod episode;
 mod eval;
@@ -54,7 +56,8 @@ pub enum Command {
     Router(router::RouterArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
-    /// Benchmarks: `ppo` (PPO update samples/s and whole-iteration env steps/s per env).
+    /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
+    /// (rollout latency and throughput over iceoryx2 and Zenoh against memcpy).
     Bench(bench::BenchArgs),
 }
 

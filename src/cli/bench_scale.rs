@@ -1,0 +1,98 @@
+//! `llpm bench scale`: env steps per second of whole training runs (actor processes over
+//! iceoryx2, proxy reward in the actors, PPO in the learner) with 1 and 2 actor processes,
+//! synchronous and with `max_lag = 1`, and the learner's CPU while it waits for rollouts.
+//!
+//! Each run is a real `llpm train` pipeline in a temporary directory; the figure is
+//! `env steps / training-loop seconds` (the proxy fit and the evaluation are not timed).
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use super::run_config::load_run_config;
+use crate::train::{train, ExpertSource, Start};
+
+/// Measure training throughput against the number of actor processes.
+#[derive(Debug, Args)]
+pub struct ScaleBenchArgs {
+    /// Envs to measure (repeatable) [default: car, hopper-standing, walker-standing].
+    #[arg(long = "env", value_name = "ENV")]
+    envs: Vec<String>,
+    /// PPO iterations per run.
+    #[arg(long, default_value_t = 30)]
+    iterations: usize,
+    /// Actor process counts to compare (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    actors: Vec<usize>,
+    /// max_lag settings to compare (comma-separated; 0 is synchronous PPO).
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    max_lag: Vec<u64>,
+    /// Run seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Override a config key of every run, e.g. `--set ppo.epochs=4`; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+/// Runs `llpm bench scale`.
+pub fn bench_scale(args: ScaleBenchArgs) -> Result<()> {
+    anyhow::ensure!(args.iterations > 0, "--iterations must be at least 1");
+    anyhow::ensure!(
+        args.actors.iter().all(|&a| a > 0),
+        "--actors counts must be at least 1"
+    );
+    let envs = if args.envs.is_empty() {
+        ["car", "hopper-standing", "walker-standing"]
+            .map(String::from)
+            .to_vec()
+    } else {
+        args.envs.clone()
+    };
+    let dir = tempfile::tempdir().context("creating a temporary directory")?;
+    println!(
+        "scale bench: whole training runs of {} iterations (LLPM proxy reward in the actors), {} cores",
+        args.iterations,
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    println!(
+        "{:<16} {:>7} {:>7} {:>14} {:>12} {:>9} {:>16}",
+        "env", "actors", "max_lag", "env steps/s", "vs 1 actor", "stale", "learner wait CPU"
+    );
+    for env in &envs {
+        for &lag in &args.max_lag {
+            let mut base = None;
+            for &actors in &args.actors {
+                let probe = load_run_config(Some(env), None, &args.sets)?;
+                let per_iter = actors * probe.actors.envs_per_actor * probe.actors.steps_per_env;
+                let sets = vec![
+                    format!("actors.actors={actors}"),
+                    format!("actors.max_lag={lag}"),
+                    format!("train.total_steps={}", per_iter * args.iterations),
+                    "train.eval_episodes=1".into(),
+                    "train.checkpoint_every=0".into(),
+                    "proxy.updates=200".into(),
+                    format!("seed={}", args.seed),
+                ];
+                let sets: Vec<String> = sets.into_iter().chain(args.sets.iter().cloned()).collect();
+                let config = load_run_config(Some(env), None, &sets)?;
+                let run_dir = dir.path().join(format!("{env}-{actors}-{lag}"));
+                let summary = train(&config, &Start::New(ExpertSource::BuiltIn), &run_dir)
+                    .with_context(|| format!("bench run {env}, {actors} actors, max_lag {lag}"))?;
+                let rate = summary.env_steps as f64 / summary.train_seconds;
+                let ratio = rate / *base.get_or_insert(rate);
+                let t = summary.transport;
+                println!(
+                    "{:<16} {:>7} {:>7} {:>14.0} {:>11.2}x {:>9} {:>15.1}%",
+                    env,
+                    actors,
+                    lag,
+                    rate,
+                    ratio,
+                    t.stale,
+                    100.0 * t.wait_cpu_s / t.wait_s.max(1e-9)
+                );
+            }
+        }
+    }
+    Ok(())
+}
