@@ -39,7 +39,8 @@ pub struct ActorArgs {
     /// Directory for actor-ID.mcap.
     #[arg(long, default_value = ".")]
     pub log_dir: PathBuf,
-    /// Seconds to wait for the learner's first weights.
+    /// Seconds to wait for the learner's first weights; an actor started by hand also
+    /// leaves when the learner sends nothing for this long.
     #[arg(long, default_value_t = 60.0)]
     pub wait_s: f64,
     /// Leave after sending this many batches (0: stay until the run ends).

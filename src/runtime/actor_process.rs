@@ -54,7 +54,7 @@ pub struct ActorOptions {
 }
 
 enum Source {
-    Shm(WeightsReceiver),
+    Shm(Box<WeightsReceiver>),
     Zenoh {
         inbox: mpsc::Receiver<Vec<u8>>,
         _sub: llpm_transport::net::Subscription,
@@ -62,7 +62,7 @@ enum Source {
 }
 
 enum Sink {
-    Shm(RolloutSender),
+    Shm(Box<RolloutSender>),
     Zenoh(llpm_transport::net::BytesPublisher, Vec<f32>, Vec<u8>),
 }
 
@@ -77,10 +77,10 @@ pub fn run(opts: ActorOptions) -> Result<()> {
     let (node, _) = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
     let mut session = None;
     let source = match &opts.link {
-        Link::Shm => Source::Shm(
+        Link::Shm => Source::Shm(Box::new(
             WeightsReceiver::open(&node, &opts.run, opts.wait)
                 .with_context(|| format!("actor {id}: joining run {}", opts.run))?,
-        ),
+        )),
         Link::Zenoh(zc) => {
             let s = NetSession::open(zc, &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
@@ -137,6 +137,17 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                 break;
             }
         }
+        // An actor nobody supervises leaves when its learner falls silent.
+        if opts.parent_pid.is_none()
+            && state.last.is_some()
+            && state.last_message.elapsed() > opts.wait
+        {
+            tracing::warn!(
+                "actor {id}: no weights from the learner for {:?}, leaving",
+                opts.wait
+            );
+            break;
+        }
         if state.last.is_none() && start.elapsed() > opts.wait {
             bail!(
                 "actor {id}: no weights from the learner of run {} within {:?}",
@@ -152,9 +163,11 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                 let mut body = std::mem::take(&mut state.bytes);
                 let (run_id, id) = (state.run_id, opts.id);
                 let mut rejected = 0;
+                let mut last_message = state.last_message;
                 rx.drain(|header, payload| {
                     match WeightsMsg::parse(*header, payload, Some(run_id)) {
                         Ok(_) if newest.is_none_or(|n| n.kind != WeightsKind::Shutdown as u32) => {
+                            last_message = Instant::now();
                             newest = Some(*header);
                             body.clear();
                             body.extend_from_slice(payload);
@@ -167,6 +180,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                     }
                 })?;
                 state.rejected += rejected;
+                state.last_message = last_message;
                 state.bytes = body;
                 match newest {
                     Some(h) => state.handle(h)?,
@@ -346,7 +360,11 @@ impl State {
         .with_context(|| format!("actor {id}: building from the run config"))?;
         let layout = actor.layout();
         self.sink = Some(match &self.opts.link {
-            Link::Shm => Sink::Shm(RolloutSender::open(&self.node, &self.opts.run, layout)?),
+            Link::Shm => Sink::Shm(Box::new(RolloutSender::open(
+                &self.node,
+                &self.opts.run,
+                layout,
+            )?)),
             Link::Zenoh(_) => {
                 let session = self.session.as_ref().context("no Zenoh session")?;
                 let publisher = session.rollout_publisher(id)?;

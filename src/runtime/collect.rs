@@ -4,7 +4,7 @@
 //! Every batch from a process is validated on receipt ([`RolloutBatch::parse`], version
 //! window, duplicate check); a bad one is counted, logged with its reason and dropped.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -39,6 +39,10 @@ pub struct Counters {
     pub rejected: u64,
     /// Batches older than the accepted version window (surplus of a previous version).
     pub stale: u64,
+    /// Batches missing from an actor's sequence numbers (sent but never received); the
+    /// transport never drops a rollout, so anything but 0 is a bug or a killed sender.
+    #[serde(default)]
+    pub lost: u64,
     /// Extra collection requests (after an actor died or batches stopped coming).
     pub requests: u64,
     /// Actor processes restarted.
@@ -113,6 +117,8 @@ struct Processes {
     request: u64,
     parts: WeightsParts,
     seen: HashSet<(bool, u32, u32, u64)>,
+    /// Next expected batch sequence number per (remote, actor, incarnation).
+    next_seq: HashMap<(bool, u32, u32), u64>,
     stall_timeout: Duration,
     start_timeout: Duration,
     started: Instant,
@@ -217,6 +223,7 @@ impl Collector {
                 request: 0,
                 parts,
                 seen: HashSet::new(),
+                next_seq: HashMap::new(),
                 stall_timeout: Duration::from_secs_f64(t.stall_timeout_s.max(0.1)),
                 start_timeout: Duration::from_secs_f64(t.start_timeout_s.max(1.0)),
                 started: Instant::now(),
@@ -412,6 +419,23 @@ impl Processes {
         counters.received += 1;
         let h = held.header();
         let source = if remote { "remote" } else { "local" };
+        if h.magic == llpm_transport::rollout::ROLLOUT_MAGIC && h.run_id == expect.run_id {
+            // Gaps in a sender's sequence numbers are batches that never arrived.
+            let next = self
+                .next_seq
+                .entry((remote, h.actor_id, h.incarnation))
+                .or_insert(0);
+            if h.batch_seq > *next {
+                counters.lost += h.batch_seq - *next;
+                tracing::warn!(
+                    "{} batch(es) of {source} actor {} (incarnation {}) never arrived",
+                    h.batch_seq - *next,
+                    h.actor_id,
+                    h.incarnation
+                );
+            }
+            *next = (*next).max(h.batch_seq + 1);
+        }
         if let Err(err) = RolloutBatch::parse(h, held.body(), expect) {
             counters.rejected += 1;
             tracing::warn!("dropped a {source} rollout: {err}");

@@ -396,11 +396,12 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     let counters = collector.shutdown(Duration::from_secs(10));
     if counters.wait_s > 0.0 {
         tracing::info!(
-            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} actor restarts; the learner waited {:.1} s for rollouts at {:.1}% CPU",
+            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} lost, {} actor restarts; the learner waited {:.1} s for rollouts at {:.1}% CPU",
             counters.accepted,
             counters.accepted_remote,
             counters.rejected,
             counters.stale,
+            counters.lost,
             counters.restarts,
             counters.wait_s,
             100.0 * counters.wait_cpu_s / counters.wait_s.max(1e-9)

@@ -562,11 +562,11 @@ mod tests {
             ),
             (
                 RolloutHeader {
-                    format_version: 2,
+                    format_version: 1,
                     ..header
                 },
                 body.clone(),
-                "format version 2",
+                "format version 1",
             ),
             (
                 RolloutHeader {
