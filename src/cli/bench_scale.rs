@@ -4,6 +4,8 @@
 //!
 //! Each run is a real `llpm train` pipeline in a temporary directory; the figure is
 //! `env steps / training-loop seconds` (the proxy fit and the evaluation are not timed).
+//! "vs 1 actor" compares within one max_lag; "vs first" with the env's first row (1 actor,
+//! synchronous by default).
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -55,10 +57,18 @@ pub fn bench_scale(args: ScaleBenchArgs) -> Result<()> {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
     println!(
-        "{:<16} {:>7} {:>7} {:>14} {:>12} {:>9} {:>16}",
-        "env", "actors", "max_lag", "env steps/s", "vs 1 actor", "stale", "learner wait CPU"
+        "{:<16} {:>7} {:>7} {:>14} {:>11} {:>11} {:>9} {:>16}",
+        "env",
+        "actors",
+        "max_lag",
+        "env steps/s",
+        "vs 1 actor",
+        "vs first",
+        "stale",
+        "learner wait CPU"
     );
     for env in &envs {
+        let mut first = None;
         for &lag in &args.max_lag {
             let mut base = None;
             for &actors in &args.actors {
@@ -80,14 +90,16 @@ pub fn bench_scale(args: ScaleBenchArgs) -> Result<()> {
                     .with_context(|| format!("bench run {env}, {actors} actors, max_lag {lag}"))?;
                 let rate = summary.env_steps as f64 / summary.train_seconds;
                 let ratio = rate / *base.get_or_insert(rate);
+                let vs_first = rate / *first.get_or_insert(rate);
                 let t = summary.transport;
                 println!(
-                    "{:<16} {:>7} {:>7} {:>14.0} {:>11.2}x {:>9} {:>15.1}%",
+                    "{:<16} {:>7} {:>7} {:>14.0} {:>10.2}x {:>10.2}x {:>9} {:>15.1}%",
                     env,
                     actors,
                     lag,
                     rate,
                     ratio,
+                    vs_first,
                     t.stale,
                     100.0 * t.wait_cpu_s / t.wait_s.max(1e-9)
                 );

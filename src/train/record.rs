@@ -25,6 +25,9 @@ impl TrainRecorder {
     pub fn create(path: &Path) -> Result<Self> {
         let mut recorder =
             Recorder::create(path, "llpm").with_context(|| format!("creating {path:?}"))?;
+        // Two small messages per iteration: end a chunk at each, so a killed learner's log
+        // holds every iteration it finished.
+        recorder.set_flush_interval(std::time::Duration::ZERO);
         let properties: Map<String, Value> = COLUMNS
             .iter()
             .map(|c| (c.to_string(), json!({"type": ["number", "null"]})))

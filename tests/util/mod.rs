@@ -420,9 +420,22 @@ pub fn free_port() -> u16 {
 /// Runs tools/mcap_check.py on `file` with `--expect TOPIC=COUNT` for each of `expect` and
 /// returns its JSON summary ({topic: count}).
 pub fn mcap_check(file: &Path, expect: &[(&str, usize)]) -> serde_json::Value {
+    mcap_check_with(file, expect, false)
+}
+
+/// As [`mcap_check`]; `unfinished` accepts a file without its summary (a crashed writer),
+/// counting the messages of its complete chunks.
+pub fn mcap_check_with(
+    file: &Path,
+    expect: &[(&str, usize)],
+    unfinished: bool,
+) -> serde_json::Value {
     let script = repo_root().join("tools/mcap_check.py");
     let mut cmd = Command::new("python3");
     cmd.arg(&script).arg(file);
+    if unfinished {
+        cmd.arg("--allow-unfinished");
+    }
     for (topic, n) in expect {
         cmd.arg("--expect").arg(format!("{topic}={n}"));
     }
