@@ -518,3 +518,34 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     // most all of them are lagged.
     assert!(lagged <= (2 * iterations) as u64);
 }
+
+#[test]
+fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
+    let sb = Sandbox::new();
+    let iterations = 400;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("run");
+    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    wait_rows(&dir, 2, &mut run);
+    let mut killed = std::collections::HashSet::new();
+    let start = Instant::now();
+    // Kill whichever actor process is newest, six times: one slot or both, at least one of
+    // them reaches the restart budget (5 within 60 s) unless the run ends first.
+    while killed.len() < 12 && start.elapsed() < Duration::from_secs(50) {
+        if let Some(&pid) = run.children().iter().find(|p| !killed.contains(*p)) {
+            util::kill(pid, "KILL");
+            killed.insert(pid);
+        }
+        if !Path::new(&format!("/proc/{}", run.pid())).exists() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let out = run.finish(TIMEOUT);
+    let err = out.failed();
+    assert!(
+        err.contains("times within 60s") && err.contains("giving up"),
+        "after {} kills:\n{err}",
+        killed.len()
+    );
+}

@@ -13,7 +13,14 @@ struct Slot {
     id: u32,
     incarnation: u32,
     child: Option<Child>,
+    /// When this slot's recent restarts happened.
+    restarts: Vec<Instant>,
 }
+
+/// A slot that dies this many times within [`RESTART_WINDOW`] fails the run: the actor
+/// cannot start (a bad config, a missing library), and restarting it forever would hide that.
+const MAX_RESTARTS: usize = 5;
+const RESTART_WINDOW: Duration = Duration::from_secs(60);
 
 /// The local actor processes of a run.
 #[derive(Debug)]
@@ -44,6 +51,7 @@ impl Supervisor {
                 id,
                 incarnation: first_incarnation,
                 child: Some(child),
+                restarts: Vec::new(),
             });
         }
         Ok(sup)
@@ -66,7 +74,8 @@ impl Supervisor {
     /// Restarts every actor that exited since the last call; returns their ids.
     ///
     /// # Errors
-    /// If a replacement cannot be spawned.
+    /// If a replacement cannot be spawned, or a slot died [`MAX_RESTARTS`] times within
+    /// [`RESTART_WINDOW`].
     pub fn poll(&mut self) -> Result<Vec<u32>> {
         let mut restarted = Vec::new();
         for i in 0..self.slots.len() {
@@ -77,6 +86,16 @@ impl Supervisor {
                 None => "not running".into(),
             };
             let (id, incarnation) = (self.slots[i].id, self.slots[i].incarnation + 1);
+            let now = Instant::now();
+            let recent = &mut self.slots[i].restarts;
+            recent.retain(|t| now.duration_since(*t) < RESTART_WINDOW);
+            if recent.len() >= MAX_RESTARTS {
+                anyhow::bail!(
+                    "actor {id} died {} times within {RESTART_WINDOW:?} (last: {status}); giving up — its log lines above say why",
+                    recent.len() + 1
+                );
+            }
+            recent.push(now);
             tracing::warn!("actor {id} died ({status}); restarting it (incarnation {incarnation})");
             let child = self.start(id, incarnation)?;
             self.slots[i].child = Some(child);
