@@ -287,23 +287,22 @@ impl State {
         self.actor.is_some() && self.max_lag > 0 && self.with_version <= self.max_lag
     }
 
+    /// Validates and applies the Zenoh-encoded message in `self.bytes`.
     fn handle_encoded(&mut self) -> Result<Step> {
-        let bytes = std::mem::take(&mut self.bytes);
-        let step = match WeightsMsg::decode(&bytes, Some(self.run_id)) {
-            Ok(msg) => self.apply(&msg),
-            Err(err) => {
-                self.rejected += 1;
-                tracing::warn!("actor {}: dropped a weights message: {err}", self.opts.id);
-                Ok(Step::Idle)
-            }
-        };
-        self.bytes = bytes;
-        step
+        self.handle_with(|bytes, run_id| WeightsMsg::decode(bytes, Some(run_id)))
     }
 
+    /// Validates and applies the message of `header` whose body is in `self.bytes`.
     fn handle(&mut self, header: WeightsHeader) -> Result<Step> {
+        self.handle_with(|bytes, run_id| WeightsMsg::parse(header, bytes, Some(run_id)))
+    }
+
+    fn handle_with(
+        &mut self,
+        parse: impl for<'a> FnOnce(&'a [u8], u64) -> Result<WeightsMsg<'a>, llpm_transport::WireError>,
+    ) -> Result<Step> {
         let bytes = std::mem::take(&mut self.bytes);
-        let step = match WeightsMsg::parse(header, &bytes, Some(self.run_id)) {
+        let step = match parse(&bytes, self.run_id) {
             Ok(msg) => self.apply(&msg),
             Err(err) => {
                 self.rejected += 1;

@@ -481,25 +481,7 @@ impl WeightsSender {
         sizes: ServiceSizes,
         initial_bytes: usize,
     ) -> Result<Self, ShmError> {
-        let names = RunServices::new(run);
-        let service = node.pubsub_weights(&names.weights, Some(sizes))?;
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(initial_bytes.max(1))
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| fail(&names.weights, "creating the publisher")(&e))?;
-        let event = node.event(&names.weights_ready, Some(sizes))?;
-        let notifier = event
-            .notifier_builder()
-            .create()
-            .map_err(|e| fail(&names.weights_ready, "creating the notifier")(&e))?;
-        Ok(Self {
-            publisher,
-            notifier,
-            names,
-            _services: (service, event),
-        })
+        Self::build(node, run, Some(sizes), initial_bytes)
     }
 
     /// Opens run `run`'s existing weights services as a second publisher (the service has
@@ -508,15 +490,25 @@ impl WeightsSender {
     /// # Errors
     /// [`ShmError`] if the services do not exist or no publisher slot is free.
     pub fn open(node: &ShmNode, run: &str, initial_bytes: usize) -> Result<Self, ShmError> {
+        Self::build(node, run, None, initial_bytes)
+    }
+
+    /// Creates the services with `sizes`, or opens them with `None`, then the ports.
+    fn build(
+        node: &ShmNode,
+        run: &str,
+        sizes: Option<ServiceSizes>,
+        initial_bytes: usize,
+    ) -> Result<Self, ShmError> {
         let names = RunServices::new(run);
-        let service = node.pubsub_weights(&names.weights, None)?;
+        let service = node.pubsub_weights(&names.weights, sizes)?;
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(initial_bytes.max(1))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| fail(&names.weights, "creating the publisher")(&e))?;
-        let event = node.event(&names.weights_ready, None)?;
+        let event = node.event(&names.weights_ready, sizes)?;
         let notifier = event
             .notifier_builder()
             .create()
