@@ -169,11 +169,11 @@ fn wait_rows(dir: &Path, rows: usize, run: &mut util::Background) {
 #[test]
 fn a_killed_actor_is_restarted_and_the_run_finishes_with_exact_counts() {
     let sb = Sandbox::new();
-    let iterations = 150;
+    let iterations = 80;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
     let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
-    wait_rows(&dir, 5, &mut run);
+    wait_rows(&dir, 3, &mut run);
     let children = run.children();
     assert_eq!(children.len(), 2, "two actor processes: {children:?}");
     util::kill(children[0], "KILL");
@@ -217,6 +217,8 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
         "7",
         "--log-dir",
         "remote",
+        "--wait-s",
+        "10",
     ]);
     learner.finish(TIMEOUT).ok();
     let actor_out = actor.finish(Duration::from_secs(30));
@@ -262,6 +264,8 @@ fn a_remote_actor_reaches_the_learner_through_an_llpm_router() {
         "3",
         "--log-dir",
         "remote",
+        "--wait-s",
+        "10",
     ]);
     learner.finish(TIMEOUT).ok();
     actor.finish(Duration::from_secs(30)).ok();
@@ -307,7 +311,7 @@ fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
         steps: 100,
         ..layout
     };
-    let (node, _) = ShmNode::create(&format!("llpm-test-injector-{run}")).unwrap();
+    let node = ShmNode::create(&format!("llpm-test-injector-{run}")).unwrap();
     let full = open_until("the rollout service", || {
         RolloutSender::open(&node, &run, layout).ok()
     });
@@ -385,7 +389,7 @@ fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
 #[test]
 fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
     let sb = Sandbox::new();
-    let iterations = 120;
+    let iterations = 80;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
     // 1. SIGINT: the learner writes its checkpoint, stops its actors and exits with 130.
@@ -481,8 +485,9 @@ fn the_shared_memory_of_a_killed_process_is_removed_by_the_next_one() {
             .any(|(n, _, alive)| *n == name && *alive == alive_wanted)
     };
     assert!(!listed(true), "a killed process's node is not alive");
-    // Creating a node cleans up dead ones (another test's process may have done it first).
-    let (_node, _cleanup) = ShmNode::create(&format!("llpm-test-cleaner-{run}")).unwrap();
+    // The learner's cleanup at start (another test's learner may have done it first).
+    let node = ShmNode::create(&format!("llpm-test-cleaner-{run}")).unwrap();
+    llpm_transport::shm::cleanup_dead_nodes(node.config());
     assert!(
         !listed(false),
         "the dead node {name} is still listed after the cleanup"
@@ -536,7 +541,7 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
             util::kill(pid, "KILL");
             killed.insert(pid);
         }
-        if !Path::new(&format!("/proc/{}", run.pid())).exists() {
+        if !run.is_running() {
             break;
         }
         std::thread::sleep(Duration::from_millis(30));

@@ -159,7 +159,7 @@ pub fn transport_child(args: TransportChildArgs) -> Result<()> {
     let layout = shape.layout();
     let sent = match &args.zenoh {
         None => {
-            let (node, _) = ShmNode::create(&format!("llpm-bench-sender-{}", args.run))
+            let node = ShmNode::create(&format!("llpm-bench-sender-{}", args.run))
                 .context("creating the bench sender's iceoryx2 node")?;
             let sender = RolloutSender::open(&node, &args.run, layout)
                 .context("opening the bench's rollout service (created by the parent)")?;
@@ -392,7 +392,7 @@ fn bench_memcpy(layout: RolloutLayout, messages: usize) -> Row {
 fn bench_iceoryx2(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
     let run = unique_run();
     let layout = shape.layout();
-    let (node, _) = ShmNode::create(&format!("llpm-bench-{run}"))
+    let node = ShmNode::create(&format!("llpm-bench-{run}"))
         .context("creating the bench's iceoryx2 node")?;
     let receiver = RolloutReceiver::create(&node, &run, ServiceSizes::for_actors(1))
         .context("creating the bench's rollout service")?;

@@ -180,6 +180,26 @@ pub fn read_numeric_csv(path: &Path, names: &[String], prefix: &str) -> Result<N
     })
 }
 
+/// `path` if nothing is there yet, else `stem-2.ext`, `stem-3.ext`, …: the first free name,
+/// so that a log never overwrites an earlier one.
+pub fn fresh_path(path: &Path) -> std::path::PathBuf {
+    if !path.exists() {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    (2..)
+        .map(|n| path.with_file_name(format!("{stem}-{n}{ext}")))
+        .find(|p| !p.exists())
+        .expect("some name is free")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -245,5 +265,17 @@ mod tests {
         assert!(write_atomic(&path, |_| bail!("no")).is_err());
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "new");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn fresh_path_never_returns_an_existing_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = dir.path().join("actor-0.mcap");
+        assert_eq!(fresh_path(&first), first);
+        std::fs::write(&first, b"x").unwrap();
+        let second = fresh_path(&first);
+        assert_eq!(second, dir.path().join("actor-0-2.mcap"));
+        std::fs::write(&second, b"y").unwrap();
+        assert_eq!(fresh_path(&first), dir.path().join("actor-0-3.mcap"));
     }
 }

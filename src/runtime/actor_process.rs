@@ -9,19 +9,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use llpm_actors::Actor;
-use llpm_sim::derive_seed;
 use llpm_transport::net::{NetSession, ZenohConfig};
 use llpm_transport::record::{now_ns, ChannelId, Recorder};
 use llpm_transport::shm::{RolloutSender, ShmNode, WeightsReceiver};
 use llpm_transport::{encode_rollout, WeightsHeader, WeightsKind, WeightsMsg, EPISODE_RECORD};
 use serde_json::json;
 
-use super::parse_run_key;
 use super::weights_codec::{read_config, read_models};
-
-/// RNG stream of a restarted actor's seed (incarnation 0 uses the run seed itself, so that
-/// a run with processes matches one with threads).
-const RESTART_STREAM: u64 = 0x5245_5354; // "REST"
+use super::{actor_seed, parse_run_key};
 
 /// Where an actor process gets its weights from and sends its batches to.
 #[derive(Debug, Clone)]
@@ -74,7 +69,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
     let run_id = parse_run_key(&opts.run)?;
     let id = opts.id;
     // The node also installs the SIGINT/SIGTERM handling that `termination_requested` reads.
-    let (node, _) = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
+    let node = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
     let mut session = None;
     let source = match &opts.link {
         Link::Shm => Source::Shm(Box::new(
@@ -100,6 +95,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         max_lag: 0,
         with_version: 0,
         last_message: Instant::now(),
+        last_fetch: Instant::now(),
         opts: opts.clone(),
         run_id,
         actor: None,
@@ -119,8 +115,10 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         while Instant::now() < deadline && state.last.is_none() {
             if let Some(bytes) = session.fetch_weights(Duration::from_secs(2))? {
                 state.bytes = bytes;
-                if state.handle_encoded()? == Step::Stop {
-                    return state.finish();
+                match state.handle_encoded()? {
+                    Step::Stop => return state.finish(),
+                    Step::Collect => state.collect()?,
+                    Step::Idle => {}
                 }
                 break;
             }
@@ -217,12 +215,16 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                     Source::Zenoh { inbox, .. } => {
                         // A put that races the subscriber's announcement is lost: when idle
                         // for a while, ask the learner's queryable for the latest weights.
-                        if state.last_message.elapsed() > Duration::from_secs(1) {
-                            state.last_message = Instant::now();
+                        if state.last_message.elapsed() > Duration::from_secs(1)
+                            && state.last_fetch.elapsed() > Duration::from_secs(1)
+                        {
+                            state.last_fetch = Instant::now();
                             if let Some(session) = &state.session {
                                 if let Some(bytes) =
                                     session.fetch_weights(Duration::from_millis(500))?
                                 {
+                                    // The learner answered: it is alive.
+                                    state.last_message = Instant::now();
                                     state.bytes = bytes;
                                     match state.handle_encoded()? {
                                         Step::Stop => break,
@@ -280,6 +282,8 @@ struct State {
     /// Batches sent with the current policy version.
     with_version: u64,
     last_message: Instant,
+    /// When the learner's queryable was last asked.
+    last_fetch: Instant,
 }
 
 impl State {
@@ -343,10 +347,7 @@ impl State {
     ) -> Result<()> {
         let config = read_config(msg)?;
         let id = self.opts.id;
-        let seed = match self.opts.incarnation {
-            0 => config.seed,
-            r => derive_seed(config.seed, RESTART_STREAM, u64::from(r)),
-        };
+        let seed = actor_seed(config.seed, self.opts.incarnation);
         let actor = Actor::new(
             id,
             &config.env,
@@ -386,7 +387,7 @@ impl State {
             0 => format!("actor-{id}.mcap"),
             r => format!("actor-{id}-{r}.mcap"),
         };
-        let path = self.opts.log_dir.join(name);
+        let path = crate::cli::files::fresh_path(&self.opts.log_dir.join(name));
         let mut recorder = Recorder::create(&path, "llpm")?;
         self.episodes = Some(recorder.channel(
             &format!("/actor/{id}/episodes"),

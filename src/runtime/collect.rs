@@ -70,6 +70,9 @@ pub fn process_cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// Repeated requests without any batch after which the learner gives up.
+const MAX_STALLS: u32 = 3;
+
 /// The learner was asked to stop (SIGINT/SIGTERM).
 #[derive(Debug, thiserror::Error)]
 #[error("interrupted by a termination signal")]
@@ -130,6 +133,7 @@ enum Kind {
         actors: Vec<Actor>,
         bodies: Vec<Vec<f32>>,
         headers: Vec<RolloutHeader>,
+        incarnation: u32,
     },
     Processes(Box<Processes>),
 }
@@ -145,8 +149,8 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// Actors as threads of this process.
-    pub fn threads(actors: Vec<Actor>, run_id: u64) -> Self {
+    /// Actors as threads of this process (built with seeds of `incarnation`).
+    pub fn threads(actors: Vec<Actor>, run_id: u64, incarnation: u32) -> Self {
         let bodies = actors
             .iter()
             .map(|a| vec![0.0; a.layout().body_len()])
@@ -156,6 +160,7 @@ impl Collector {
                 actors,
                 bodies,
                 headers: Vec::new(),
+                incarnation,
             },
             held: Vec::new(),
             counters: Counters::default(),
@@ -179,7 +184,8 @@ impl Collector {
         parts: WeightsParts,
     ) -> Result<Self> {
         let run = run_key(run_id);
-        let (node, _) = ShmNode::create(&format!("llpm-learner-{run}"))?;
+        let node = ShmNode::create(&format!("llpm-learner-{run}"))?;
+        llpm_transport::shm::cleanup_dead_nodes(node.config());
         let sizes = ServiceSizes::for_actors(local.max(config.actors.actors));
         let receiver = RolloutReceiver::create(&node, &run, sizes)?;
         let bytes: usize = parts.slices().iter().map(|p| p.len()).sum();
@@ -251,7 +257,7 @@ impl Collector {
     pub fn max_incarnation(&self) -> u32 {
         match &self.kind {
             Kind::Processes(p) => p.supervisor.max_incarnation(),
-            Kind::Threads { .. } => 0,
+            Kind::Threads { incarnation, .. } => *incarnation,
         }
     }
 
@@ -309,6 +315,7 @@ impl Collector {
                 actors,
                 bodies,
                 headers,
+                ..
             } => {
                 let (run_id, version) = (self.run_id, self.version);
                 *headers = std::thread::scope(|scope| {
@@ -367,12 +374,7 @@ impl Collector {
             if let Err(err) = p.send(WeightsKind::Shutdown) {
                 tracing::warn!("sending the shutdown message: {err:#}");
             }
-            // Actors blocked on a full buffer must be able to finish their send and see
-            // the shutdown: keep taking (and dropping) their batches meanwhile.
-            let receiver = &p.receiver;
-            let killed = p
-                .supervisor
-                .shutdown(timeout, || while let Ok(Some(_)) = receiver.receive() {});
+            let killed = p.stop_actors(timeout);
             if killed > 0 {
                 tracing::warn!("{killed} actor(s) did not exit within {timeout:?} and were killed");
             }
@@ -382,6 +384,18 @@ impl Collector {
 }
 
 impl Processes {
+    /// Waits up to `timeout` for the local actors to exit after a shutdown message, then
+    /// kills the rest; returns how many were killed. Meanwhile it keeps taking (and
+    /// dropping) rollouts, so that an actor blocked on a full buffer can finish its send, and
+    /// connects late subscribers so that a just-restarted actor also sees the shutdown.
+    fn stop_actors(&mut self, timeout: Duration) -> usize {
+        let (receiver, weights) = (&self.receiver, &self.weights);
+        self.supervisor.shutdown(timeout, || {
+            while let Ok(Some(_)) = receiver.receive() {}
+            weights.update_connections();
+        })
+    }
+
     fn send(&mut self, kind: WeightsKind) -> Result<()> {
         let header = self
             .parts
@@ -419,7 +433,25 @@ impl Processes {
         counters.received += 1;
         let h = held.header();
         let source = if remote { "remote" } else { "local" };
-        if h.magic == llpm_transport::rollout::ROLLOUT_MAGIC && h.run_id == expect.run_id {
+        let who = format!(
+            "{source} rollout of actor {} (incarnation {}, batch {}, version {})",
+            h.actor_id, h.incarnation, h.batch_seq, h.policy_version
+        );
+        if let Err(err) = RolloutBatch::parse(h, held.body(), expect) {
+            counters.rejected += 1;
+            tracing::warn!("dropped a {who}: {err}");
+            return;
+        }
+        if h.policy_version > self.version {
+            counters.rejected += 1;
+            tracing::warn!(
+                "dropped a {who}: policy version {} is ahead of the learner's {}",
+                h.policy_version,
+                self.version
+            );
+            return;
+        }
+        {
             // Gaps in a sender's sequence numbers are batches that never arrived.
             let next = self
                 .next_seq
@@ -436,19 +468,7 @@ impl Processes {
             }
             *next = (*next).max(h.batch_seq + 1);
         }
-        if let Err(err) = RolloutBatch::parse(h, held.body(), expect) {
-            counters.rejected += 1;
-            tracing::warn!("dropped a {source} rollout: {err}");
-            return;
-        }
-        if h.policy_version > self.version {
-            counters.rejected += 1;
-            tracing::warn!(
-                "dropped a {source} rollout of actor {}: policy version {} is ahead of the learner's {}",
-                h.actor_id, h.policy_version, self.version
-            );
-            return;
-        }
+
         if self.version - h.policy_version > max_lag {
             counters.stale += 1;
             tracing::debug!(
@@ -464,12 +484,7 @@ impl Processes {
             .insert((remote, h.actor_id, h.incarnation, h.batch_seq))
         {
             counters.rejected += 1;
-            tracing::warn!(
-                "dropped a duplicate {source} rollout: actor {} incarnation {} batch {}",
-                h.actor_id,
-                h.incarnation,
-                h.batch_seq
-            );
+            tracing::warn!("dropped a duplicate {who}");
             return;
         }
         counters.accepted += 1;
@@ -488,6 +503,7 @@ impl Processes {
         counters: &mut Counters,
     ) -> Result<()> {
         let mut last_progress = Instant::now();
+        let mut stalls = 0;
         let wait = if self.remote.is_some() {
             Duration::from_millis(20)
         } else {
@@ -527,12 +543,15 @@ impl Processes {
             }
             if held.len() > before {
                 last_progress = Instant::now();
+                stalls = 0;
             }
             if self.node.termination_requested() {
                 return Err(Interrupted.into());
             }
             let restarts = self.supervisor.poll()?;
             if !restarts.is_empty() {
+                // Free the dead processes' ports and memory for their successors.
+                llpm_transport::shm::cleanup_dead_nodes(self.node.config());
                 counters.restarts += restarts.len() as u64;
                 self.request_more(counters, &format!("actor(s) {restarts:?} died"))?;
                 last_progress = Instant::now();
@@ -544,6 +563,13 @@ impl Processes {
                 );
             }
             if self.any_accepted && last_progress.elapsed() > self.stall_timeout {
+                stalls += 1;
+                if stalls > MAX_STALLS {
+                    bail!(
+                        "no rollout arrived for {MAX_STALLS} × transport.stall_timeout_s ({:?}) although the actors were asked again each time: they are alive but stuck, or the remote actors left",
+                        self.stall_timeout
+                    );
+                }
                 self.request_more(counters, "no rollout arrived for transport.stall_timeout_s")?;
                 last_progress = Instant::now();
             }
@@ -556,8 +582,10 @@ impl Processes {
 
 impl Drop for Processes {
     fn drop(&mut self) {
-        // Tell surviving actors (and remote ones) that the run is over.
+        // Also on an error path: tell the actors (local and remote) that the run is over and
+        // give them a moment to finish their logs before the supervisor kills the rest.
         let _ = self.send(WeightsKind::Shutdown);
+        self.stop_actors(Duration::from_secs(2));
         if let Some(r) = &self.remote {
             tracing::debug!("closing Zenoh session {}", r.session.zid());
         }

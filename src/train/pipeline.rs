@@ -19,10 +19,10 @@ use super::config::{Method, RunConfig};
 use super::evaluate::{evaluate_policy, normalized_score, reference_scores};
 use super::metrics::MetricsCsv;
 use super::reward_setup::{build_reward, terminal_value, ExpertSource};
-use crate::cli::files::write_atomic;
+use crate::cli::files::{fresh_path, write_atomic};
 use crate::cli::{demonstrations, EpisodeSummary, Scores};
 use crate::runtime::collect::Interrupted;
-use crate::runtime::{run_key, Collector, Counters, WeightsParts};
+use crate::runtime::{actor_seed, run_key, Collector, Counters, WeightsParts};
 use crate::train::record::TrainRecorder;
 use crate::{plots, progress};
 
@@ -70,6 +70,9 @@ struct CheckpointMeta {
     max_incarnation: u32,
     /// The transport's counts.
     counters: Counters,
+    /// Wall seconds of the training loop so far (metrics.csv continues from them).
+    #[serde(default)]
+    wall_s: f64,
 }
 
 /// Where a run starts from.
@@ -244,13 +247,13 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
                     &config.env,
                     e,
                     t,
-                    config.seed,
+                    actor_seed(config.seed, first_incarnation),
                     ppo.policy.clone(),
                     reward.clone(),
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
-        Collector::threads(actors, run_id)
+        Collector::threads(actors, run_id, first_incarnation)
     };
     let how = if config.actors.processes {
         format!("{local} actor processes (run {})", run_key(run_id))
@@ -264,7 +267,9 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     );
     let (mut recorder, mut metrics) = if resume {
         (
-            TrainRecorder::create(&run_dir.join(format!("train-resumed-{first_it}.mcap")))?,
+            TrainRecorder::create(&fresh_path(
+                &run_dir.join(format!("train-resumed-{first_it}.mcap")),
+            ))?,
             MetricsCsv::resume(&run_dir.join("metrics.csv"), first_it)?,
         )
     } else {
@@ -281,12 +286,21 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     if let Some(meta) = &done {
         collector.continue_counters(meta.counters);
     }
-    let save = |ppo: &Ppo, disc: Option<&llpm_proxy::Discriminator>, done: usize, c: &Collector| {
+    let wall_offset = done.as_ref().map_or(0.0, |m| m.wall_s);
+    // The counters as of the last finished iteration: an interrupted gather may already
+    // have counted batches of an iteration that never happened.
+    let mut finished_counters = collector.counters();
+    let save = |ppo: &Ppo,
+                disc: Option<&llpm_proxy::Discriminator>,
+                done: usize,
+                c: &Collector,
+                counters: Counters| {
         let meta = CheckpointMeta {
             iterations_done: done,
             env_steps: done * steps_per_iter,
             max_incarnation: c.max_incarnation(),
-            counters: c.counters(),
+            counters,
+            wall_s: wall_offset + start.elapsed().as_secs_f64(),
         };
         save_checkpoint(&checkpoint, ppo, disc, &serde_json::to_string(&meta)?)
             .with_context(|| format!("writing the checkpoint {checkpoint:?}"))
@@ -332,7 +346,7 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
         drop(batches);
         let counters = collector.counters();
         let mean = |x: f64| if n_ep > 0 { x / n_ep as f64 } else { f64::NAN };
-        let wall = start.elapsed().as_secs_f64();
+        let wall = wall_offset + start.elapsed().as_secs_f64();
         let env_steps = (it + 1) * steps_per_iter;
         let d = disc_stats.unwrap_or_default();
         let nan_if = |v: f32| {
@@ -382,17 +396,30 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
             reward_changed = true;
         }
         done_its = it + 1;
+        finished_counters = collector.counters();
         let every = config.train.checkpoint_every;
         if every > 0 && done_its % every == 0 {
-            save(&ppo, discriminator.as_ref(), done_its, &collector)?;
+            save(
+                &ppo,
+                discriminator.as_ref(),
+                done_its,
+                &collector,
+                finished_counters,
+            )?;
         }
-        if collector.termination_requested() {
+        if done_its < iterations && collector.termination_requested() {
             interrupted = true;
             break;
         }
     }
     bar.finish_and_clear();
-    save(&ppo, discriminator.as_ref(), done_its, &collector)?;
+    save(
+        &ppo,
+        discriminator.as_ref(),
+        done_its,
+        &collector,
+        finished_counters,
+    )?;
     let counters = collector.shutdown(Duration::from_secs(10));
     if counters.wait_s > 0.0 {
         tracing::info!(
@@ -416,7 +443,7 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
         );
         return Err(Interrupted.into());
     }
-    let train_seconds = start.elapsed().as_secs_f64();
+    let train_seconds = wall_offset + start.elapsed().as_secs_f64();
 
     // 4. The policy and its evaluation on the task reward.
     ppo.policy.save(

@@ -287,6 +287,13 @@ impl Background {
         self.child.as_ref().expect("running").id()
     }
 
+    /// True while the process has not exited.
+    pub fn is_running(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+
     /// Everything printed to stderr so far.
     pub fn stderr(&self) -> String {
         self.stderr.lock().unwrap().clone()
@@ -371,8 +378,15 @@ impl Background {
             }
             std::thread::sleep(Duration::from_millis(20));
         };
+        // Actor children inherit the pipes: do not wait for them forever.
+        let deadline = Instant::now() + Duration::from_secs(20);
         for r in self.readers.drain(..) {
-            let _ = r.join();
+            while !r.is_finished() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if r.is_finished() {
+                let _ = r.join();
+            }
         }
         Run {
             code: status.code(),

@@ -109,6 +109,8 @@ impl ServiceSizes {
 pub struct ShmNode {
     node: Node<ipc::Service>,
     config: Config,
+    /// Set once a termination signal was seen (iceoryx2 reports it once).
+    terminated: std::cell::Cell<bool>,
 }
 
 impl std::fmt::Debug for ShmNode {
@@ -129,28 +131,34 @@ pub struct Cleanup {
 }
 
 impl ShmNode {
-    /// Creates a node named `name`, first removing the shared memory of dead nodes (processes
-    /// that were killed).
+    /// Creates a node named `name`. The learner then calls [`cleanup_dead_nodes`]; actors
+    /// do not, so that many processes starting at once do not race to clean the same nodes.
     ///
     /// # Errors
     /// [`ShmError::Service`] if the node cannot be created.
-    pub fn create(name: &str) -> Result<(Self, Cleanup), ShmError> {
+    pub fn create(name: &str) -> Result<Self, ShmError> {
         iceoryx2::prelude::set_log_level(LogLevel::Error);
         let mut config = Config::default();
         config.global.node.cleanup_dead_nodes_on_creation = false;
-        let cleanup = cleanup_dead_nodes(&config);
         let node_name = NodeName::new(name).map_err(|e| fail(name, "naming the node")(&e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
             .create::<ipc::Service>()
             .map_err(|e| fail(name, "creating the node")(&e))?;
-        Ok((Self { node, config }, cleanup))
+        Ok(Self {
+            node,
+            config,
+            terminated: std::cell::Cell::new(false),
+        })
     }
 
     /// True once SIGINT or SIGTERM reached the process.
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        if !self.terminated.get() && self.node.wait(Duration::ZERO).is_err() {
+            self.terminated.set(true);
+        }
+        self.terminated.get()
     }
 
     fn pubsub_rollouts(
@@ -281,16 +289,32 @@ pub fn cleanup_dead_nodes(config: &Config) -> Cleanup {
         tracing::warn!("iceoryx2: listing nodes for cleanup failed: {err:?}");
     }
     let mut cleanup = Cleanup::default();
+    let mut first_error = None;
     for view in dead {
+        use iceoryx2::node::NodeView;
+        let name = view
+            .details()
+            .as_ref()
+            .map(|d| d.name().as_str().to_string())
+            .unwrap_or_default();
         match view.try_remove_stale_resources() {
             Ok(()) => cleanup.cleaned += 1,
-            Err(_) => cleanup.failed += 1,
+            Err(err) => {
+                cleanup.failed += 1;
+                first_error.get_or_insert(format!("{name}: {err:?}"));
+            }
         }
     }
-    if cleanup.cleaned + cleanup.failed > 0 {
+    if cleanup.cleaned > 0 {
         tracing::info!(
-            "iceoryx2: removed the shared memory of {} dead node(s) ({} could not be removed)",
-            cleanup.cleaned,
+            "iceoryx2: removed the shared memory of {} dead node(s)",
+            cleanup.cleaned
+        );
+    }
+    if let Some(err) = first_error {
+        // Typically another process cleaning the same node at the same moment.
+        tracing::debug!(
+            "iceoryx2: {} dead node(s) could not be removed now (first: {err})",
             cleanup.failed
         );
     }
@@ -303,9 +327,12 @@ fn wait_on(
     name: &str,
     timeout: Duration,
 ) -> Result<u64, ShmError> {
-    listener
-        .timed_wait(|_| {}, timeout)
-        .map_err(|e| fail(name, "waiting for an event")(&e))
+    match listener.timed_wait(|_| {}, timeout) {
+        // A signal (SIGINT/SIGTERM) ends the wait early; the caller's next
+        // `termination_requested()` sees it.
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
+        other => other.map_err(|e| fail(name, "waiting for an event")(&e)),
+    }
 }
 
 /// The learner's end of the rollout service: creates the services, receives in place.
