@@ -554,3 +554,28 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
         killed.len()
     );
 }
+
+#[test]
+fn a_finished_gaifo_run_resumes_to_a_larger_budget_with_its_discriminator() {
+    let sb = Sandbox::new();
+    let dir = sb.join("run");
+    let short = (4 * STEPS_PER_ITER).to_string();
+    sb.llpm(&train_args("run", &short, &["--method", "gaifo"]))
+        .ok();
+    let before = std::fs::read(dir.join("policy.safetensors")).unwrap();
+    // The checkpoint written at the end continues the run (learner, discriminator, counters).
+    let longer = format!("train.total_steps={}", 8 * STEPS_PER_ITER);
+    let out = sb.llpm(&["train", "--resume", "run", "--set", &longer]);
+    out.ok();
+    assert!(out.stderr.contains("after iteration 4"), "{}", out.stderr);
+    let (header, rows) = check_counts(&dir, 8, 2);
+    let disc = column(&header, &rows, "disc_loss");
+    assert!(
+        disc.iter().all(|v| v.is_finite()),
+        "the discriminator trains on: {disc:?}"
+    );
+    assert_ne!(
+        std::fs::read(dir.join("policy.safetensors")).unwrap(),
+        before
+    );
+}
