@@ -72,10 +72,14 @@ pub fn run(opts: ActorOptions) -> Result<()> {
     let node = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
     let mut session = None;
     let source = match &opts.link {
-        Link::Shm => Source::Shm(Box::new(
-            WeightsReceiver::open(&node, &opts.run, opts.wait)
-                .with_context(|| format!("actor {id}: joining run {}", opts.run))?,
-        )),
+        Link::Shm => match WeightsReceiver::open(&node, &opts.run, opts.wait) {
+            Ok(rx) => Source::Shm(Box::new(rx)),
+            // Ctrl-C while waiting for the learner is a normal way to leave.
+            Err(_) if node.termination_requested() => return Ok(()),
+            Err(err) => {
+                return Err(err).with_context(|| format!("actor {id}: joining run {}", opts.run))
+            }
+        },
         Link::Zenoh(zc) => {
             let s = NetSession::open(zc, &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
