@@ -48,7 +48,8 @@ pub struct TrainArgs {
     /// Where the run's files go [default: runs/ENV-METHOD-seedS].
     #[arg(long, value_name = "DIR")]
     pub run_dir: Option<PathBuf>,
-    /// TOML run config (tables [env] [scores] [train] [proxy] [gaifo] [ppo] [actors]).
+    /// TOML run config (tables [env] [scores] [train] [proxy] [gaifo] [ppo] [actors]
+    /// [transport]).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
