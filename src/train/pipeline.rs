@@ -398,7 +398,8 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
         done_its = it + 1;
         finished_counters = collector.counters();
         let every = config.train.checkpoint_every;
-        if every > 0 && done_its % every == 0 {
+        let last = done_its == iterations;
+        if every > 0 && done_its % every == 0 && !last {
             save(
                 &ppo,
                 discriminator.as_ref(),

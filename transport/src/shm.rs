@@ -54,6 +54,21 @@ fn fail(service: &str, action: &'static str) -> impl FnOnce(&dyn std::fmt::Debug
     }
 }
 
+/// The rollout publish–subscribe service of a run.
+type RolloutService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    [f32],
+    RolloutHeader,
+>;
+/// The weights publish–subscribe service of a run.
+type WeightsService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    [u8],
+    WeightsHeader,
+>;
+/// An event service (wake-ups) of a run.
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
 fn service_name(name: &str) -> Result<ServiceName, ShmError> {
     ServiceName::new(name).map_err(|e| fail(name, "naming the service")(&e))
 }
@@ -165,14 +180,7 @@ impl ShmNode {
         &self,
         name: &str,
         sizes: Option<ServiceSizes>,
-    ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [f32],
-            RolloutHeader,
-        >,
-        ShmError,
-    > {
+    ) -> Result<RolloutService, ShmError> {
         let builder = self
             .node
             .service_builder(&service_name(name)?)
@@ -199,14 +207,7 @@ impl ShmNode {
         &self,
         name: &str,
         sizes: Option<ServiceSizes>,
-    ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [u8],
-            WeightsHeader,
-        >,
-        ShmError,
-    > {
+    ) -> Result<WeightsService, ShmError> {
         let builder = self
             .node
             .service_builder(&service_name(name)?)
@@ -228,11 +229,7 @@ impl ShmNode {
         }
     }
 
-    fn event(
-        &self,
-        name: &str,
-        sizes: Option<ServiceSizes>,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ShmError> {
+    fn event(&self, name: &str, sizes: Option<ServiceSizes>) -> Result<EventService, ShmError> {
         let builder = self.node.service_builder(&service_name(name)?).event();
         match sizes {
             Some(s) => builder
@@ -340,14 +337,7 @@ pub struct RolloutReceiver {
     subscriber: Subscriber<ipc::Service, [f32], RolloutHeader>,
     listener: Listener<ipc::Service>,
     names: RunServices,
-    _services: (
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [f32],
-            RolloutHeader,
-        >,
-        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    ),
+    _services: (RolloutService, EventService),
 }
 
 /// A received rollout sample, read in place in shared memory; dropping it releases it.
@@ -404,14 +394,7 @@ pub struct RolloutSender {
     notifier: Notifier<ipc::Service>,
     names: RunServices,
     body_len: usize,
-    _services: (
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [f32],
-            RolloutHeader,
-        >,
-        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    ),
+    _services: (RolloutService, EventService),
 }
 
 /// Why a rollout could not be sent.
@@ -486,14 +469,7 @@ pub struct WeightsSender {
     publisher: Publisher<ipc::Service, [u8], WeightsHeader>,
     notifier: Notifier<ipc::Service>,
     names: RunServices,
-    _services: (
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [u8],
-            WeightsHeader,
-        >,
-        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    ),
+    _services: (WeightsService, EventService),
 }
 
 impl WeightsSender {
@@ -593,14 +569,7 @@ pub struct WeightsReceiver {
     subscriber: Subscriber<ipc::Service, [u8], WeightsHeader>,
     listener: Listener<ipc::Service>,
     names: RunServices,
-    _services: (
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [u8],
-            WeightsHeader,
-        >,
-        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    ),
+    _services: (WeightsService, EventService),
 }
 
 impl WeightsReceiver {
