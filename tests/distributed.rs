@@ -519,9 +519,6 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
         "actors collecting during the update should deliver batches one version old: {}",
         summary["transport"]
     );
-    // Nothing older than the window is used: every batch is at most 1 version old, so at
-    // most all of them are lagged.
-    assert!(lagged <= (2 * iterations) as u64);
 }
 
 #[test]

@@ -13,6 +13,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
 use llpm_transport::net::{NetSession, ZenohConfig};
+
+use crate::runtime::cpu::cpu_seconds;
 use llpm_transport::shm::{RolloutReceiver, RolloutSender, ServiceSizes, ShmNode};
 use llpm_transport::{decode_rollout, encode_rollout, RolloutHeader, RolloutLayout};
 
@@ -504,50 +506,20 @@ fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
 /// Repeats `wait_once` (one learner wait; returns the messages that arrived, none expected)
 /// for `idle` and returns this process's CPU time over that time, in percent of one core.
 fn idle_cpu_percent(idle: Duration, mut wait_once: impl FnMut() -> Result<usize>) -> Result<f64> {
-    let cpu = cpu_seconds()?;
+    let cpu_now = || cpu_seconds().context("reading this process's CPU time from /proc/self");
+    let cpu = cpu_now()?;
     let start = Instant::now();
     let mut unexpected = 0;
     while start.elapsed() < idle {
         unexpected += wait_once()?;
     }
     let wall = start.elapsed().as_secs_f64();
-    let used = cpu_seconds()? - cpu;
+    let used = cpu_now()? - cpu;
     ensure!(
         unexpected == 0,
         "{unexpected} message(s) arrived during the idle wait"
     );
     Ok(if wall > 0.0 { 100.0 * used / wall } else { 0.0 })
-}
-
-/// CPU time used so far by this process's threads, in seconds: the sum over
-/// `/proc/self/task/*/schedstat` (nanoseconds), else utime + stime of `/proc/self/stat`
-/// (clock ticks of 1/100 s).
-fn cpu_seconds() -> Result<f64> {
-    if let Some(ns) = threads_cpu_ns() {
-        return Ok(ns as f64 * 1e-9);
-    }
-    let stat = std::fs::read_to_string("/proc/self/stat").context("reading /proc/self/stat")?;
-    // The command name (field 2) is in parentheses and may hold spaces: count after it, where
-    // field 3 is index 0, so utime (field 14) and stime (15) are indices 11 and 12.
-    let after_name = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
-    let fields: Vec<&str> = after_name.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok());
-    match (ticks(11), ticks(12)) {
-        (Some(user), Some(system)) => Ok((user + system) as f64 / 100.0),
-        _ => bail!("unexpected /proc/self/stat: {stat:?}"),
-    }
-}
-
-/// Sum of the first field (time on a CPU, ns) of every thread's schedstat; None if unavailable.
-fn threads_cpu_ns() -> Option<u64> {
-    let mut total = 0;
-    for task in std::fs::read_dir("/proc/self/task").ok()? {
-        let Ok(text) = std::fs::read_to_string(task.ok()?.path().join("schedstat")) else {
-            continue; // the thread has just exited
-        };
-        total += text.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(total)
 }
 
 /// A run string no other bench shares: process id and time, in hex.

@@ -118,11 +118,8 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         let deadline = start + opts.wait;
         while Instant::now() < deadline && state.last.is_none() {
             if let Some(bytes) = session.fetch_weights(Duration::from_secs(2))? {
-                state.bytes = bytes;
-                match state.handle_encoded()? {
-                    Step::Stop => return state.finish(),
-                    Step::Collect => state.collect()?,
-                    Step::Idle => {}
+                if state.take_encoded(bytes)? {
+                    return state.finish();
                 }
                 break;
             }
@@ -229,22 +226,16 @@ pub fn run(opts: ActorOptions) -> Result<()> {
                                 {
                                     // The learner answered: it is alive.
                                     state.last_message = Instant::now();
-                                    state.bytes = bytes;
-                                    match state.handle_encoded()? {
-                                        Step::Stop => break,
-                                        Step::Collect => state.collect()?,
-                                        Step::Idle => {}
+                                    if state.take_encoded(bytes)? {
+                                        break;
                                     }
                                 }
                             }
                         }
                         if let Ok(bytes) = inbox.recv_timeout(timeout) {
                             state.last_message = Instant::now();
-                            state.bytes = bytes;
-                            match state.handle_encoded()? {
-                                Step::Stop => break,
-                                Step::Collect => state.collect()?,
-                                Step::Idle => {}
+                            if state.take_encoded(bytes)? {
+                                break;
                             }
                         }
                     }
@@ -293,6 +284,18 @@ struct State {
 impl State {
     fn may_collect_again(&self) -> bool {
         self.actor.is_some() && self.max_lag > 0 && self.with_version <= self.max_lag
+    }
+
+    /// Validates and applies the Zenoh-encoded message `bytes` and collects if it asks for
+    /// a batch; true if it is the shutdown.
+    fn take_encoded(&mut self, bytes: Vec<u8>) -> Result<bool> {
+        self.bytes = bytes;
+        match self.handle_encoded()? {
+            Step::Stop => return Ok(true),
+            Step::Collect => self.collect()?,
+            Step::Idle => {}
+        }
+        Ok(false)
     }
 
     /// Validates and applies the Zenoh-encoded message in `self.bytes`.

@@ -19,6 +19,7 @@ use llpm_transport::{
     decode_rollout, weights, RolloutBatch, RolloutExpect, RolloutHeader, WeightsKind,
 };
 
+use super::cpu::cpu_seconds;
 use super::supervisor::Supervisor;
 use super::{run_key, WeightsParts};
 use crate::train::RunConfig;
@@ -53,21 +54,6 @@ pub struct Counters {
     /// CPU seconds the learner process used meanwhile (all its threads).
     #[serde(default)]
     pub wait_cpu_s: f64,
-}
-
-/// CPU seconds this process has used (user + system, all threads), from /proc/self/stat.
-pub fn process_cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
-    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|f| f.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// Repeated requests without any batch after which the learner gives up.
@@ -342,7 +328,7 @@ impl Collector {
                     .context("a rollout batch failed validation")
             }
             Kind::Processes(p) => {
-                let (wall, cpu) = (Instant::now(), process_cpu_seconds());
+                let (wall, cpu) = (Instant::now(), cpu_seconds().unwrap_or(0.0));
                 let filled = p.fill(
                     need,
                     expect,
@@ -351,7 +337,7 @@ impl Collector {
                     &mut self.counters,
                 );
                 self.counters.wait_s += wall.elapsed().as_secs_f64();
-                self.counters.wait_cpu_s += process_cpu_seconds() - cpu;
+                self.counters.wait_cpu_s += cpu_seconds().unwrap_or(0.0) - cpu;
                 filled?;
                 self.held.sort_by_key(|h| {
                     let hd = h.header();

@@ -4,6 +4,7 @@
 
 pub mod actor_process;
 pub mod collect;
+pub mod cpu;
 pub mod supervisor;
 pub mod weights_codec;
 

@@ -104,15 +104,7 @@ impl RolloutHeader {
     /// # Errors
     /// [`WireError::Size`] if `bytes` is shorter than a header.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, WireError> {
-        if bytes.len() < ROLLOUT_HEADER_BYTES {
-            return Err(WireError::Size {
-                message: MESSAGE,
-                field: "message length",
-                got: bytes.len(),
-                expected: ROLLOUT_HEADER_BYTES,
-            });
-        }
-        let mut r = Reader(bytes, 0);
+        let mut r = Reader::header(bytes, ROLLOUT_HEADER_BYTES, MESSAGE)?;
         Ok(Self {
             magic: r.u32(),
             format_version: r.u32(),

@@ -119,15 +119,7 @@ impl WeightsHeader {
     /// # Errors
     /// [`WireError::Size`] if `bytes` is shorter than a header.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, WireError> {
-        if bytes.len() < WEIGHTS_HEADER_BYTES {
-            return Err(WireError::Size {
-                message: MESSAGE,
-                field: "message length",
-                got: bytes.len(),
-                expected: WEIGHTS_HEADER_BYTES,
-            });
-        }
-        let mut r = Reader(bytes, 0);
+        let mut r = Reader::header(bytes, WEIGHTS_HEADER_BYTES, MESSAGE)?;
         Ok(Self {
             magic: r.u32(),
             format_version: r.u32(),
@@ -269,7 +261,21 @@ impl Writer<'_> {
 
 pub(crate) struct Reader<'a>(pub &'a [u8], pub usize);
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
+    /// A reader of a header of `len` bytes at the start of `bytes`, or a size error naming
+    /// `message` if `bytes` is shorter.
+    pub fn header(bytes: &'a [u8], len: usize, message: &'static str) -> Result<Self, WireError> {
+        if bytes.len() < len {
+            return Err(WireError::Size {
+                message,
+                field: "message length",
+                got: bytes.len(),
+                expected: len,
+            });
+        }
+        Ok(Reader(bytes, 0))
+    }
+
     pub fn bytes<const N: usize>(&mut self) -> [u8; N] {
         let mut out = [0u8; N];
         out.copy_from_slice(&self.0[self.1..self.1 + N]);
