@@ -3,11 +3,6 @@
 //! subcommand and prints errors with their full context.
 
 mod cli;
-mod config;
-mod plots;
-mod progress;
-mod runtime;
-mod train;
 
 use std::process::ExitCode;
 
@@ -23,7 +18,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(err) if err.chain().any(|e| e.is::<runtime::collect::Interrupted>()) => {
+        Err(err) if err.chain().any(|e| e.is::<llpm::Interrupted>()) => {
             eprintln!("llpm: interrupted; the run's checkpoint was written ({err:#})");
             ExitCode::from(130)
         }

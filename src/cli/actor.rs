@@ -8,7 +8,7 @@ use anyhow::Result;
 use clap::Args;
 use llpm_transport::net::ZenohConfig;
 
-use crate::runtime::actor_process::{self, ActorOptions, Link};
+use llpm::runtime::actor_process::{self, ActorOptions, Link};
 
 /// Join a running `llpm train` as an actor: fetch the current weights, step the envs,
 /// send rollout batches; leave at any time (Ctrl-C).

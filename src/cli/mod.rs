@@ -1,23 +1,10 @@
-//! The subcommands of `llpm`, a file each.
+//! The subcommands of `llpm`, a file each: parse, call one library function, print.
 
 mod actor;
 mod bench;
-mod bench_scale;
-mod bench_transport;
-mod env_args;
-mod episode;
-mod eval;
-mod expert;
-pub mod files;
-mod fit;
-mod router;
-mod run_config;
 mod sim;
 mod train;
 
-pub use env_args::Scores;
-pub use episode::{run_episodes, Episode, EpisodePolicy, EpisodeSummary, PolicyKind};
-pub use expert::demonstrations;
 pub use train::run_default;
 
 use anyhow::Result;
@@ -43,17 +30,17 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run an env's built-in expert and write a state-only dataset (NPZ or CSV) and a summary.
-    Expert(expert::ExpertArgs),
+    Expert(llpm::expert::ExpertArgs),
     /// Evaluate a policy (random, expert or a trained file): task return and episode length.
-    Eval(eval::EvalArgs),
+    Eval(llpm::eval::EvalArgs),
     /// Fit a proxy model (llpm, llpm-paper, lyap-risk, quadratic) to expert observations.
-    Fit(fit::FitArgs),
+    Fit(llpm::fit::FitArgs),
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
     /// Join a running training as an actor process (local or remote over Zenoh).
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
-    Router(router::RouterArgs),
+    Router(llpm::runtime::router::RouterArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
@@ -64,13 +51,21 @@ pub enum Command {
 /// Runs one subcommand.
 pub fn run(command: Command) -> Result<()> {
     match command {
-        Command::Expert(args) => expert::run(args),
-        Command::Eval(args) => eval::run(args),
-        Command::Fit(args) => fit::run(args),
+        Command::Expert(args) => Ok(println!("{}", llpm::expert::run(&args)?)),
+        Command::Eval(args) => {
+            let report = llpm::eval::run(&args)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.table());
+            }
+            Ok(())
+        }
+        Command::Fit(args) => Ok(println!("{}", llpm::fit::run(&args)?)),
         Command::Train(args) => train::run(args),
-        Command::Sim(args) => sim::run(args),
         Command::Actor(args) => actor::run(args),
-        Command::Router(args) => router::run(args),
+        Command::Router(args) => llpm::runtime::router::run(args),
+        Command::Sim(args) => sim::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::run_config::load_run_config;
-use crate::train::{checkpoint_path, train, ExpertSource, Method, Start};
+use llpm::config::{load_run_config, Method};
+use llpm::train::{checkpoint_path, train, ExpertSource, Start, TrainSummary};
 
 /// Train a policy with PPO on a reward learned from expert state-only observations.
 ///
@@ -114,7 +114,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         let config = dir.join("config.toml");
         let config =
-            crate::config::load(Some(&config), &args.sets).context("reading the run's config")?;
+            llpm::config::load(Some(&config), &args.sets).context("reading the run's config")?;
         let summary = train(&config, &Start::Resume, dir)
             .with_context(|| format!("resuming training run {dir:?}"))?;
         return report(&summary, dir);
@@ -156,7 +156,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
 }
 
 /// Prints the one-line result of a run.
-fn report(summary: &crate::train::TrainSummary, run_dir: &std::path::Path) -> Result<()> {
+fn report(summary: &TrainSummary, run_dir: &std::path::Path) -> Result<()> {
     let e = &summary.eval;
     println!(
         "{} {} seed {}: normalized score {:.3} (task return {:.3} ± {:.3}, episode length {:.1}, {} of {} episodes successful) after {} env steps in {:.1} s -> {}",

@@ -394,7 +394,7 @@ impl State {
             0 => format!("actor-{id}.mcap"),
             r => format!("actor-{id}-{r}.mcap"),
         };
-        let path = crate::cli::files::fresh_path(&self.opts.log_dir.join(name));
+        let path = crate::files::fresh_path(&self.opts.log_dir.join(name));
         let mut recorder = Recorder::create(&path, "llpm")?;
         self.episodes = Some(recorder.channel(
             &format!("/actor/{id}/episodes"),

@@ -22,7 +22,7 @@ use llpm_transport::{
 use super::cpu::cpu_seconds;
 use super::supervisor::Supervisor;
 use super::{run_key, WeightsParts};
-use crate::train::RunConfig;
+use crate::config::RunConfig;
 
 /// Counts of the transport, for metrics and logs (cumulative over a run, across resumes).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -5,10 +5,11 @@
 pub mod actor_process;
 pub mod collect;
 pub mod cpu;
+pub mod router;
 pub mod supervisor;
 pub mod weights_codec;
 
-pub use collect::{Collector, Counters};
+pub use collect::{Collector, Counters, Interrupted};
 pub use weights_codec::WeightsParts;
 
 /// RNG stream of a restarted actor's seed.

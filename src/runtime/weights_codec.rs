@@ -6,7 +6,7 @@ use llpm_nn::{Policy, TensorFile};
 use llpm_proxy::RewardModel;
 use llpm_transport::{WeightsHeader, WeightsKind, WeightsMsg};
 
-use crate::train::RunConfig;
+use crate::config::RunConfig;
 
 /// The three serialised parts of a weights message.
 #[derive(Debug, Clone, Default)]

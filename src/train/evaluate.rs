@@ -4,7 +4,8 @@ use anyhow::Result;
 use llpm_nn::Policy;
 use llpm_sim::AnyEnv;
 
-use crate::cli::{run_episodes, Episode, EpisodePolicy, EpisodeSummary, PolicyKind, Scores};
+use crate::config::Scores;
+use crate::episodes::{run_episodes, Episode, EpisodePolicy, EpisodeSummary, PolicyKind};
 
 /// Runs `episodes` deterministic episodes of `policy` (seeded from `seed` as `llpm eval`).
 pub fn evaluate_policy(

@@ -69,7 +69,7 @@ impl MetricsCsv {
                 kept.len()
             );
         }
-        crate::cli::files::write_atomic(path, |w| {
+        crate::files::write_atomic(path, |w| {
             writeln!(w, "{header}")?;
             for line in &kept {
                 writeln!(w, "{line}")?;

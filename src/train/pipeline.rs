@@ -15,16 +15,18 @@ use llpm_transport::{RolloutBatch, RolloutExpect, EPISODE_RECORD};
 
 use serde::Serialize;
 
-use super::config::{Method, RunConfig};
 use super::evaluate::{evaluate_policy, normalized_score, reference_scores};
 use super::metrics::MetricsCsv;
 use super::reward_setup::{build_reward, terminal_value, ExpertSource};
-use crate::cli::files::{fresh_path, write_atomic};
-use crate::cli::{demonstrations, EpisodeSummary, Scores};
-use crate::runtime::collect::Interrupted;
+use crate::config::{Method, RunConfig, Scores};
+use crate::episodes::EpisodeSummary;
+use crate::expert::demonstrations;
+use crate::files::{fresh_path, write_atomic};
+use crate::progress;
+use crate::report::plots;
+use crate::runtime::Interrupted;
 use crate::runtime::{actor_seed, run_key, Collector, Counters, WeightsParts};
 use crate::train::record::TrainRecorder;
-use crate::{plots, progress};
 
 /// RNG streams of the run (env and actor streams are derived inside their crates).
 const LEARNER_STREAM: u64 = 10;

@@ -9,7 +9,7 @@ use llpm_proxy::{
 };
 use llpm_sim::{EnvSpec, TerminationMeaning};
 
-use super::config::{Method, RunConfig};
+use crate::config::{Method, RunConfig};
 
 /// Where the expert trajectories come from.
 #[derive(Debug, Clone)]

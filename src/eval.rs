@@ -14,8 +14,8 @@ use llpm_nn::Policy;
 use llpm_sim::{Env, EnvSpec};
 use serde::Serialize;
 
-use super::env_args::EnvArgs;
-use super::episode::{run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind};
+use crate::config::EnvArgs;
+use crate::episodes::{run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind};
 use crate::progress;
 
 /// Evaluate a policy: mean/std task return and episode length over N seeded episodes.
@@ -35,12 +35,12 @@ pub struct EvalArgs {
     seed: u64,
     /// Print one JSON object instead of the table.
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
-/// The report `--json` prints.
+/// What `llpm eval` measured: `--json` prints it as JSON, else [`EvalReport::table`].
 #[derive(Debug, Serialize)]
-struct Report {
+pub struct EvalReport {
     env: String,
     policy: String,
     seed: u64,
@@ -70,7 +70,10 @@ pub fn load_policy(path: &Path, spec: &EnvSpec) -> Result<Policy> {
 }
 
 /// Runs `llpm eval`.
-pub fn run(args: EvalArgs) -> Result<()> {
+///
+/// # Errors
+/// A bad env config or policy file, or no episodes asked for.
+pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -91,39 +94,37 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let normalized = file.scores.as_ref().map(|s| {
         (summary.task_return.mean - s.random_return) / (s.expert_return - s.random_return)
     });
-    let report = Report {
+    Ok(EvalReport {
         env: env.spec().name.clone(),
-        policy: args.policy,
+        policy: args.policy.clone(),
         seed: args.seed,
         normalized_score: normalized,
         scores: summary,
-    };
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        print!("{}", table(&report));
-    }
-    Ok(())
+    })
 }
 
-fn table(r: &Report) -> String {
-    let s = &r.scores;
-    let mut out = format!(
-        "env {}, policy {}, {} episodes, seed {}\n{:<8} {:>12} {:>12} {:>12} {:>12}\n",
-        r.env, r.policy, s.episodes, r.seed, "", "mean", "std", "min", "max"
-    );
-    for (name, m) in [("return", s.task_return), ("length", s.length)] {
-        out += &format!(
-            "{name:<8} {:>12.4} {:>12.4} {:>12.4} {:>12.4}\n",
-            m.mean, m.std, m.min, m.max
+impl EvalReport {
+    /// The report as the table `llpm eval` prints.
+    pub fn table(&self) -> String {
+        let r = self;
+        let s = &r.scores;
+        let mut out = format!(
+            "env {}, policy {}, {} episodes, seed {}\n{:<8} {:>12} {:>12} {:>12} {:>12}\n",
+            r.env, r.policy, s.episodes, r.seed, "", "mean", "std", "min", "max"
         );
+        for (name, m) in [("return", s.task_return), ("length", s.length)] {
+            out += &format!(
+                "{name:<8} {:>12.4} {:>12.4} {:>12.4} {:>12.4}\n",
+                m.mean, m.std, m.min, m.max
+            );
+        }
+        out += &format!(
+            "terminated {} ({}), truncated {}, successes {}/{}\n",
+            s.terminated, s.termination_meaning, s.truncated, s.successes, s.episodes
+        );
+        if let Some(n) = r.normalized_score {
+            out += &format!("normalized score {n:.4}\n");
+        }
+        out
     }
-    out += &format!(
-        "terminated {} ({}), truncated {}, successes {}/{}\n",
-        s.terminated, s.termination_meaning, s.truncated, s.successes, s.episodes
-    );
-    if let Some(n) = r.normalized_score {
-        out += &format!("normalized score {n:.4}\n");
-    }
-    out
 }

@@ -10,7 +10,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::run_config::load_run_config;
+use crate::config::load_run_config;
 use crate::train::{train, ExpertSource, Start};
 
 /// Measure training throughput against the number of actor processes.
@@ -37,7 +37,7 @@ pub struct ScaleBenchArgs {
 }
 
 /// Runs `llpm bench scale`.
-pub fn bench_scale(args: ScaleBenchArgs) -> Result<()> {
+pub fn run(args: ScaleBenchArgs) -> Result<()> {
     anyhow::ensure!(args.iterations > 0, "--iterations must be at least 1");
     anyhow::ensure!(
         args.actors.iter().all(|&a| a > 0),

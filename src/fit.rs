@@ -1,17 +1,18 @@
 //! `llpm fit`: fit a proxy model to expert observations and report the landscape.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
 use llpm_nn::TensorFile;
-use llpm_proxy::{ExpertDataset, ProxyReward, RewardModel, RewardTransform};
+use llpm_proxy::{ExpertDataset, FitReport, ProxyReward, RewardModel, RewardTransform};
 use llpm_sim::{AnyEnv, Env};
 
-use super::files::write_atomic;
-use super::run_config::load_run_config;
-use crate::plots;
-use crate::train::{build_reward, Method};
+use crate::config::{load_run_config, Method};
+use crate::files::write_atomic;
+use crate::report::plots;
+use crate::train::build_reward;
 
 /// Fit a proxy model V(s) to expert observations; print a report and save it.
 ///
@@ -43,8 +44,23 @@ pub struct FitArgs {
     pub sets: Vec<String>,
 }
 
+/// What `llpm fit` wrote; its `Display` is the printed report.
+#[derive(Debug, Clone)]
+pub struct FitOutcome {
+    /// The fit.
+    pub report: FitReport,
+    /// The reward transform saved with the model.
+    pub transform: RewardTransform,
+    /// The model file, the report (JSON) and the landscape plot, if one was drawn.
+    pub files: (PathBuf, PathBuf, Option<PathBuf>),
+}
+
 /// Runs `llpm fit`.
-pub fn run(args: FitArgs) -> Result<()> {
+///
+/// # Errors
+/// A bad config or dataset, a method that fits no proxy, a failed fit, or a file that cannot
+/// be written.
+pub fn run(args: &FitArgs) -> Result<FitOutcome> {
     anyhow::ensure!(
         args.method.proxy_method().is_some(),
         "--method {} fits no proxy model (use llpm, llpm-paper, lyap-risk or quadratic)",
@@ -62,53 +78,71 @@ pub fn run(args: FitArgs) -> Result<()> {
         .with_context(|| format!("reading expert data {:?}", args.expert))?;
     data.expect_obs_dim(spec.obs_dim(), &args.expert)?;
     let (reward, _, report) = build_reward(&config, spec, &data)?;
-    let report = report.expect("proxy methods report their fit");
-    if let RewardModel::Proxy(ProxyReward { transform, .. }) = &reward {
-        print_report(&report, transform);
-    }
+    let report = report.context("a proxy method reports its fit")?;
+    let RewardModel::Proxy(ProxyReward { transform, .. }) = &reward else {
+        anyhow::bail!("--method {} built no proxy model", args.method.as_str());
+    };
+    let transform = *transform;
     let mut file = TensorFile::new();
     reward.write_to(&mut file)?;
     file.set_metadata("llpm.env", &spec.name);
     file.save(&args.out)
         .with_context(|| format!("writing {:?}", args.out))?;
+    let mut png = None;
     if let RewardModel::Proxy(p) = &reward {
-        let png = args.out.with_extension("png");
-        match plots::landscape_of_env(&p.model, &data, spec, &png) {
-            Ok(()) => println!("landscape: {png:?}"),
+        let path = args.out.with_extension("png");
+        match plots::landscape_of_env(&p.model, &data, spec, &path) {
+            Ok(()) => png = Some(path),
             Err(err) => tracing::warn!("no landscape plot: {err:#}"),
         }
     }
     let json_path = args.out.with_extension("json");
     let json = serde_json::to_string_pretty(&report)?;
     write_atomic(&json_path, |w| Ok(writeln!(w, "{json}")?))?;
-    println!("wrote {:?} and {:?}", args.out, json_path);
-    Ok(())
+    Ok(FitOutcome {
+        report,
+        transform,
+        files: (args.out.clone(), json_path, png),
+    })
 }
 
-use std::io::Write;
-
-fn print_report(r: &llpm_proxy::FitReport, t: &RewardTransform) {
-    println!(
-        "{} fit on {} transitions ({:.1}% settled), {} updates, c = {:.4}, scale = {:.4}",
-        r.method,
-        r.transitions,
-        r.settled_fraction * 100.0,
-        r.updates,
-        r.c,
-        r.scale
-    );
-    let l = &r.final_loss;
-    println!(
-        "  loss {:.6} = goal {:.6} + positivity {:.6} + rate {:.6} + anchor {:.6}",
-        l.total, l.goal, l.positivity, l.rate, l.anchor
-    );
-    println!(
-        "  V(s*) = {:.4}; V on expert states in [{:.4}, {:.4}], median trajectory peak {:.4}; V decreases on {:.1}% of moving expert transitions",
+impl std::fmt::Display for FitOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (r, t) = (&self.report, &self.transform);
+        writeln!(
+            f,
+            "{} fit on {} transitions ({:.1}% settled), {} updates, c = {:.4}, scale = {:.4}",
+            r.method,
+            r.transitions,
+            r.settled_fraction * 100.0,
+            r.updates,
+            r.c,
+            r.scale
+        )?;
+        let l = &r.final_loss;
+        writeln!(
+            f,
+            "  loss {:.6} = goal {:.6} + positivity {:.6} + rate {:.6} + anchor {:.6}",
+            l.total, l.goal, l.positivity, l.rate, l.anchor
+        )?;
+        writeln!(
+            f,
+            "  V(s*) = {:.4}; V on expert states in [{:.4}, {:.4}], median trajectory peak {:.4}; V decreases on {:.1}% of moving expert transitions",
         r.v_goal,
         r.v_min,
         r.v_max,
         r.v_peak_median,
         r.descending_fraction * 100.0
-    );
-    println!("  reward in [{:.4}, {:.4}]", t.min_reward(), t.max_reward());
+        )?;
+        writeln!(
+            f,
+            "  reward in [{:.4}, {:.4}]",
+            t.min_reward(),
+            t.max_reward()
+        )?;
+        if let Some(png) = &self.files.2 {
+            writeln!(f, "landscape: {png:?}")?;
+        }
+        write!(f, "wrote {:?} and {:?}", self.files.0, self.files.1)
+    }
 }

@@ -8,7 +8,7 @@ use llpm_sim::EnvConfig;
 use llpm_transport::net::ZenohConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::cli::Scores;
+use super::env_args::Scores;
 
 /// How the reward that PPO optimises is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]

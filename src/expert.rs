@@ -14,11 +14,11 @@ use llpm_proxy::{DatasetFormat, ExpertDataset};
 use llpm_sim::{AnyEnv, Env, EnvConfig};
 use serde::Serialize;
 
-use super::env_args::EnvArgs;
-use super::episode::{
+use crate::config::EnvArgs;
+use crate::episodes::{
     run_episode_range, Episode, EpisodeSummary, PolicyKind, RANDOM_POLICY_STREAM,
 };
-use super::files::write_atomic;
+use crate::files::write_atomic;
 use crate::progress;
 
 /// Run the built-in expert for K episodes and write its observations (NPZ or CSV) and a
@@ -118,8 +118,48 @@ pub fn demonstrations(
     Ok((data, kept, tried - k))
 }
 
-/// Runs `llpm expert`.
-pub fn run(args: ExpertArgs) -> Result<()> {
+/// What `llpm expert` wrote; its `Display` is the one-line report.
+#[derive(Debug, Clone)]
+pub struct ExpertOutcome {
+    /// Env name.
+    pub env: String,
+    /// Trajectories written.
+    pub trajectories: usize,
+    /// Observations written.
+    pub states: usize,
+    /// The observation file.
+    pub path: PathBuf,
+    /// How the kept episodes scored.
+    pub scores: EpisodeSummary,
+}
+
+impl std::fmt::Display for ExpertOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = &self.scores;
+        write!(
+            f,
+            "{} expert: {} trajectories, {} states -> {:?}; return {:.4} ± {:.4}, length {:.1} ± {:.1}, \
+             {} terminated ({}), {} successes",
+            self.env,
+            self.trajectories,
+            self.states,
+            self.path,
+            s.task_return.mean,
+            s.task_return.std,
+            s.length.mean,
+            s.length.std,
+            s.terminated,
+            s.termination_meaning,
+            s.successes,
+        )
+    }
+}
+
+/// Runs `llpm expert`: the dataset and `summary.json` into `args.out`.
+///
+/// # Errors
+/// A bad env config, an expert that fails too often, or a file that cannot be written.
+pub fn run(args: &ExpertArgs) -> Result<ExpertOutcome> {
     if args.trajectories == 0 {
         bail!("--trajectories must be at least 1");
     }
@@ -170,23 +210,13 @@ pub fn run(args: ExpertArgs) -> Result<()> {
         writeln!(w)?;
         Ok(())
     })?;
-    let s = &summary.scores;
-    println!(
-        "{} expert: {} trajectories, {} states -> {:?}; return {:.4} ± {:.4}, length {:.1} ± {:.1}, \
-         {} terminated ({}), {} successes",
-        spec.name,
-        args.trajectories,
-        data.num_states(),
-        obs_path,
-        s.task_return.mean,
-        s.task_return.std,
-        s.length.mean,
-        s.length.std,
-        s.terminated,
-        s.termination_meaning,
-        s.successes,
-    );
-    Ok(())
+    Ok(ExpertOutcome {
+        env: spec.name.clone(),
+        trajectories: args.trajectories,
+        states: data.num_states(),
+        path: obs_path,
+        scores: summary.scores,
+    })
 }
 
 /// Mean absolute value of each observation entry over all states (e.g. the car's mean

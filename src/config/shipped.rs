@@ -5,8 +5,8 @@ use std::path::Path;
 
 use anyhow::{bail, Result};
 
-use crate::config;
-use crate::train::RunConfig;
+use super::load::{load, load_str};
+use super::run::RunConfig;
 
 /// The per-env configs shipped in `configs/`, compiled in so that the binary runs anywhere.
 const SHIPPED: [(&str, &str); 5] = [
@@ -41,10 +41,10 @@ pub fn load_run_config(
     }
     all.extend(sets.iter().cloned());
     let config: RunConfig = match (file, env.and_then(shipped_config)) {
-        (Some(path), _) => config::load(Some(path), &all)?,
-        (None, Some(text)) => config::load_str(text, "the shipped config", &all)?,
+        (Some(path), _) => load(Some(path), &all)?,
+        (None, Some(text)) => load_str(text, "the shipped config", &all)?,
         (None, None) => match env {
-            Some(_) => config::load(None, &all)?,
+            Some(_) => load(None, &all)?,
             None => bail!("give --env or --config"),
         },
     };

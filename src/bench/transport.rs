@@ -117,7 +117,7 @@ impl Shape {
 }
 
 /// Runs `llpm bench transport`: prints one table row per path, then the idle CPU use.
-pub fn bench_transport(args: TransportBenchArgs) -> Result<()> {
+pub fn run(args: TransportBenchArgs) -> Result<()> {
     let shape = &args.shape;
     shape.check()?;
     ensure!(
@@ -155,7 +155,7 @@ pub fn bench_transport(args: TransportBenchArgs) -> Result<()> {
 }
 
 /// Runs `llpm bench transport-child`: the sending end of one measurement.
-pub fn transport_child(args: TransportChildArgs) -> Result<()> {
+pub fn run_child(args: TransportChildArgs) -> Result<()> {
     let shape = &args.shape;
     shape.check()?;
     let layout = shape.layout();

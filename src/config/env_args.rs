@@ -8,7 +8,7 @@ use clap::Args;
 use llpm_sim::{AnyEnv, EnvConfig, EnvName};
 use serde::{Deserialize, Serialize};
 
-use crate::config;
+use super::load::load;
 
 /// Which env to build: a name, a config file, and `--set` overrides.
 #[derive(Debug, Clone, Args)]
@@ -68,7 +68,7 @@ impl EnvArgs {
             sets.push(format!("env.name={name}"));
         }
         sets.extend(self.sets.iter().cloned());
-        let file: EnvFile = config::load(self.config.as_deref(), &sets)?;
+        let file: EnvFile = load(self.config.as_deref(), &sets)?;
         file.env
             .validate()
             .with_context(|| format!("invalid [env] table{}", self.origin()))?;
