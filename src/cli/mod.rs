@@ -51,7 +51,7 @@ pub enum Command {
 /// Runs one subcommand.
 pub fn run(command: Command) -> Result<()> {
     match command {
-        Command::Expert(args) => Ok(println!("{}", llpm::expert::run(&args)?)),
+        Command::Expert(args) => println!("{}", llpm::expert::run(&args)?),
         Command::Eval(args) => {
             let report = llpm::eval::run(&args)?;
             if args.json {
@@ -59,13 +59,13 @@ pub fn run(command: Command) -> Result<()> {
             } else {
                 print!("{}", report.table());
             }
-            Ok(())
         }
-        Command::Fit(args) => Ok(println!("{}", llpm::fit::run(&args)?)),
-        Command::Train(args) => train::run(args),
-        Command::Actor(args) => actor::run(args),
-        Command::Router(args) => llpm::runtime::router::run(args),
-        Command::Sim(args) => sim::run(args),
-        Command::Bench(args) => bench::run(args),
+        Command::Fit(args) => println!("{}", llpm::fit::run(&args)?),
+        Command::Train(args) => train::run(args)?,
+        Command::Actor(args) => actor::run(args)?,
+        Command::Router(args) => llpm::runtime::router::run(args)?,
+        Command::Sim(args) => sim::run(args)?,
+        Command::Bench(args) => bench::run(args)?,
     }
+    Ok(())
 }
