@@ -7,4 +7,4 @@ mod actor;
 mod config;
 
 pub use actor::{Actor, ActorError};
-pub use config::ActorsConfig;
+pub use config::{ActorsConfig, ActorsConfigError};

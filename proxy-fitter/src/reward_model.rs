@@ -20,6 +20,15 @@ pub enum RewardModel {
     Gaifo(GaifoReward),
 }
 
+/// What reaching a terminal state means, for [`RewardModel::terminal_value`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Terminal {
+    /// The goal was reached: the best state there is.
+    Goal,
+    /// The episode failed: nothing more is to be gained.
+    Failure,
+}
+
 /// Reused buffers for [`RewardModel::rewards_into`].
 #[derive(Debug, Clone)]
 pub enum RewardScratch {
@@ -70,6 +79,22 @@ impl RewardModel {
             RewardModel::Proxy(p) => Some((p.transform.min_reward(), p.transform.max_reward())),
             RewardModel::Gaifo(g) => Some(g.bounds()),
         }
+    }
+
+    /// The value of a terminal state: the reward of staying absorbed in it for ever,
+    /// `r / (1 − γ)`.
+    ///
+    /// A goal absorbs at the model's greatest reward, a failure at its least, so that no
+    /// reward pays for ending early or for avoiding the goal. The task reward absorbs at 0:
+    /// llpm's task rewards are 0 at Acrobot's goal (−1 per step before it) and
+    /// `exp(−cost) ∈ (0, 1]` per step where termination is a failure.
+    pub fn terminal_value(&self, terminal: Terminal, gamma: f32) -> f32 {
+        let absorbed = match (self.bounds(), terminal) {
+            (None, _) => 0.0,
+            (Some((_, hi)), Terminal::Goal) => hi,
+            (Some((lo, _)), Terminal::Failure) => lo,
+        };
+        absorbed / (1.0 - gamma)
     }
 
     /// Stores the model in `file` under metadata `reward.kind` (`task`, `proxy`, `gaifo`).
