@@ -1,11 +1,12 @@
-//! llpm-learner: PPO on faer (GAE, clipped objective), batch assembly and weight publishing.
-//! It also hosts the GAIfO discriminator update and writes checkpoints.
+//! llpm-learner: the learner's role — `Learner::step(batches) -> IterationStats` — with PPO on
+//! faer (GAE, clipped objective) and the GAIfO discriminator update; and its checkpoints.
 //! Never steps an environment; actors do.
 #![warn(missing_docs)]
 
 pub mod checkpoint;
 mod config;
 pub mod gae;
+mod learner;
 pub mod ppo;
 
 pub use checkpoint::{
@@ -13,4 +14,5 @@ pub use checkpoint::{
 };
 pub use config::PpoConfig;
 pub use gae::{gae_into, GaeInput};
+pub use learner::{EpisodeStats, IterationStats, Learner};
 pub use ppo::{Ppo, PpoState, UpdateStats};
