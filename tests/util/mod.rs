@@ -3,6 +3,9 @@
 
 #![allow(dead_code)]
 
+mod python;
+pub use python::python3;
+
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -187,8 +190,7 @@ pub fn columns_f32(header: &[String], rows: &[Vec<String>], prefix: &str) -> Vec
         .collect()
 }
 
-/// Runs `python3 -c script args...` and returns its stdout; panics with a clear message if
-/// python3 or numpy is missing (the tests require them, as CI installs them).
+/// Runs the tests' python3 (see [`python3`]) as `-c script args...` and returns its stdout.
 pub fn python(script: &str, args: &[&Path]) -> String {
     python_args(&["-c".as_ref(), script.as_ref()], args)
 }
@@ -200,17 +202,12 @@ pub fn python_file(path: &Path, args: &[&Path]) -> String {
 }
 
 fn python_args(first: &[&std::ffi::OsStr], args: &[&Path]) -> String {
-    let out = Command::new("python3")
+    let out = Command::new(python3())
         .args(first)
         .args(args)
         .output()
-        .unwrap_or_else(|e| {
-            panic!("this test needs python3 with numpy (pip install numpy): running python3: {e}")
-        });
+        .unwrap_or_else(|e| panic!("running the tests' python3: {e}"));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    if stderr.contains("No module named 'numpy'") {
-        panic!("this test needs python3 with numpy: pip install numpy");
-    }
     assert!(out.status.success(), "python3 failed: {stderr}");
     String::from_utf8(out.stdout).expect("utf-8 output")
 }
@@ -445,7 +442,7 @@ pub fn mcap_check_with(
     unfinished: bool,
 ) -> serde_json::Value {
     let script = repo_root().join("tools/mcap_check.py");
-    let mut cmd = Command::new("python3");
+    let mut cmd = Command::new(python3());
     cmd.arg(&script).arg(file);
     if unfinished {
         cmd.arg("--allow-unfinished");
@@ -453,12 +450,10 @@ pub fn mcap_check_with(
     for (topic, n) in expect {
         cmd.arg("--expect").arg(format!("{topic}={n}"));
     }
-    let out = cmd.output().expect(
-        "running python3 tools/mcap_check.py (install the reader with `python3 -m pip install mcap`)",
-    );
+    let out = cmd.output().expect("running python3 tools/mcap_check.py");
     assert!(
         out.status.success(),
-        "tools/mcap_check.py {file:?} failed (needs `python3 -m pip install mcap`):\n{}\n{}",
+        "tools/mcap_check.py {file:?} failed:\n{}\n{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
