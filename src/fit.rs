@@ -9,7 +9,7 @@ use llpm_nn::TensorFile;
 use llpm_proxy::{ExpertDataset, FitReport, ProxyReward, RewardModel, RewardTransform};
 use llpm_sim::{AnyEnv, Env};
 
-use crate::config::{load_run_config, Method};
+use crate::config::{load_run_config, method_value_parser, Method};
 use crate::files::write_atomic;
 use crate::report::plots;
 use crate::train::build_reward;
@@ -28,7 +28,7 @@ pub struct FitArgs {
     #[arg(long, value_name = "DIR")]
     pub expert: PathBuf,
     /// Proxy method: llpm, llpm-paper, lyap-risk or quadratic.
-    #[arg(long, value_enum, default_value_t = Method::Llpm)]
+    #[arg(long, default_value = "llpm", value_parser = method_value_parser())]
     pub method: Method,
     /// Output file.
     #[arg(long, default_value = "proxy.safetensors")]
@@ -77,8 +77,11 @@ pub fn run(args: &FitArgs) -> Result<FitOutcome> {
     let data = ExpertDataset::read(&args.expert)
         .with_context(|| format!("reading expert data {:?}", args.expert))?;
     data.expect_obs_dim(spec.obs_dim(), &args.expert)?;
-    let (reward, _, report) = build_reward(&config, spec, &data)?;
-    let report = report.context("a proxy method reports its fit")?;
+    let built = build_reward(&config, spec, &data)?;
+    let (reward, report) = (
+        built.reward,
+        built.fit.context("a proxy method reports its fit")?,
+    );
     let RewardModel::Proxy(ProxyReward { transform, .. }) = &reward else {
         anyhow::bail!("--method {} built no proxy model", args.method.as_str());
     };

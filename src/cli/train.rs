@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use llpm::config::{load_run_config, Method};
+use llpm::config::{load_run_config, method_value_parser, Method};
 use llpm::train::{checkpoint_path, train, ExpertSource, Start, TrainSummary};
 
 /// Train a policy with PPO on a reward learned from expert state-only observations.
@@ -19,7 +19,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "ENV", required_unless_present_any = ["config", "resume"])]
     pub env: Option<String>,
     /// Reward method.
-    #[arg(long, value_enum, default_value_t = Method::Llpm)]
+    #[arg(long, default_value = "llpm", value_parser = method_value_parser())]
     pub method: Method,
     /// Expert dataset written by `llpm expert` (directory, .npz or .csv).
     #[arg(long, value_name = "DIR")]

@@ -8,5 +8,5 @@ mod shipped;
 
 pub use env_args::{EnvArgs, EnvFile, Scores};
 pub use load::{load, load_str};
-pub use run::{Method, RunConfig, TrainConfig, TransportConfig};
+pub use run::{method_value_parser, Method, RunConfig, TrainConfig, TransportConfig};
 pub use shipped::{load_run_config, shipped_config};

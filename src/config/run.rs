@@ -1,56 +1,21 @@
 //! [`RunConfig`]: every table of a training run, composed from the components' own configs.
 
-use clap::ValueEnum;
+use anyhow::{Context, Result};
 use llpm_actors::ActorsConfig;
 use llpm_learner::PpoConfig;
-use llpm_proxy::{GaifoConfig, ProxyConfig, ProxyMethod};
+pub use llpm_proxy::Method;
+use llpm_proxy::{GaifoConfig, ProxyConfig};
 use llpm_sim::EnvConfig;
 use llpm_transport::net::ZenohConfig;
 use serde::{Deserialize, Serialize};
 
 use super::env_args::Scores;
 
-/// How the reward that PPO optimises is obtained.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// LSO-LLPM with llpm's conditioning of the loss (see docs/method.md).
-    Llpm,
-    /// LSO-LLPM with the paper's loss exactly as written.
-    LlpmPaper,
-    /// GAIfO: a discriminator on (s, s'), trained online.
-    Gaifo,
-    /// Quadratic Lyapunov function ‖W(s − s*)‖², no fitting.
-    Quadratic,
-    /// Neural Lyapunov Control's Lyapunov risk.
-    LyapRisk,
-    /// PPO on the env's task reward (the upper reference).
-    TrueReward,
-}
-
-impl Method {
-    /// The name on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Llpm => "llpm",
-            Method::LlpmPaper => "llpm-paper",
-            Method::Gaifo => "gaifo",
-            Method::Quadratic => "quadratic",
-            Method::LyapRisk => "lyap-risk",
-            Method::TrueReward => "true-reward",
-        }
-    }
-
-    /// The proxy model this method fits, if it fits one.
-    pub fn proxy_method(self) -> Option<ProxyMethod> {
-        match self {
-            Method::Llpm => Some(ProxyMethod::Llpm),
-            Method::LlpmPaper => Some(ProxyMethod::LlpmPaper),
-            Method::Quadratic => Some(ProxyMethod::Quadratic),
-            Method::LyapRisk => Some(ProxyMethod::LyapRisk),
-            Method::Gaifo | Method::TrueReward => None,
-        }
-    }
+/// The `--method` parser: one of [`Method::ALL`]'s names.
+pub fn method_value_parser() -> impl clap::builder::TypedValueParser<Value = Method> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Method::ALL.map(Method::as_str))
+        .map(|name| name.parse::<Method>().expect("a listed method name parses"))
 }
 
 /// The `[train]` table.
@@ -105,6 +70,18 @@ pub struct RunConfig {
     pub actors: ActorsConfig,
     /// `[transport]`.
     pub transport: TransportConfig,
+}
+
+impl RunConfig {
+    /// Checks every table whose values could fail later, naming the first bad key.
+    ///
+    /// # Errors
+    /// The table and key at fault, and what was expected.
+    pub fn validate(&self) -> Result<()> {
+        self.env.validate().context("invalid [env] table")?;
+        self.actors.validate()?;
+        Ok(())
+    }
 }
 
 /// The `[transport]` table: how the learner reaches actors beyond its own processes.

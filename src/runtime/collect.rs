@@ -21,7 +21,7 @@ use llpm_transport::{
 
 use super::cpu::cpu_seconds;
 use super::supervisor::Supervisor;
-use super::{run_key, WeightsParts};
+use super::{actor_seed, run_key, WeightsParts};
 use crate::config::RunConfig;
 
 /// Counts of the transport, for metrics and logs (cumulative over a run, across resumes).
@@ -154,6 +154,42 @@ impl Collector {
             version: 0,
             max_lag: 0,
         }
+    }
+
+    /// Starts the actors `config` asks for: `llpm actor` processes over iceoryx2 (and Zenoh
+    /// for remote actors, if configured), or threads of this process, all built with seeds of
+    /// `first_incarnation` from `policy` and `reward`.
+    ///
+    /// # Errors
+    /// If an actor, a service, the Zenoh session or a process cannot be created.
+    pub fn start(
+        config: &RunConfig,
+        run_id: u64,
+        log_dir: PathBuf,
+        first_incarnation: u32,
+        policy: &Policy,
+        reward: &RewardModel,
+    ) -> Result<Self> {
+        if config.actors.processes {
+            let parts = WeightsParts::new(config, policy, reward)?;
+            let local = config.actors.local_actors();
+            return Self::processes(config, run_id, local, log_dir, first_incarnation, parts);
+        }
+        let a = &config.actors;
+        let actors = (0..a.batches_per_iteration())
+            .map(|i| {
+                Actor::new(
+                    i as u32,
+                    &config.env,
+                    a.envs_per_actor,
+                    a.steps_per_env,
+                    actor_seed(config.seed, first_incarnation),
+                    policy.clone(),
+                    reward.clone(),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::threads(actors, run_id, first_incarnation))
     }
 
     /// Creates the run's iceoryx2 services (and its Zenoh session if configured), then

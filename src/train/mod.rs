@@ -1,11 +1,40 @@
-//! `llpm train`: expert data → reward model → PPO with in-process actor threads →
-//! evaluation, writing everything a run leaves behind into its run directory.
+//! `llpm train`, in stages that read top to bottom: the run directory and the expert data
+//! ([`run_dir`]), the reward model and the learner ([`setup`]), the iterations over the
+//! actors ([`iterate`]), and the policy, its evaluation and the summary ([`finish`]).
 
+mod checkpoint;
 mod evaluate;
+mod finish;
+mod iterate;
 mod metrics;
-mod pipeline;
 mod record;
-mod reward_setup;
+mod run_dir;
+mod setup;
 
-pub use pipeline::{checkpoint_path, train, Start, TrainSummary};
-pub use reward_setup::{build_reward, ExpertSource};
+pub use evaluate::{evaluate_policy, normalized_score, reference_scores};
+pub use finish::TrainSummary;
+pub use metrics::{MetricsCsv, MetricsRow};
+pub use run_dir::{checkpoint_path, ExpertSource, RunDir, Start};
+pub use setup::{build_reward, Plan};
+
+use std::path::Path;
+
+use anyhow::Result;
+
+use crate::config::RunConfig;
+
+/// Runs a whole training run into `run_dir` (created if needed), or resumes it.
+///
+/// # Errors
+/// Bad configuration, unreadable expert data, a degenerate proxy fit, or I/O failures, each
+/// with the file or table named; [`crate::Interrupted`] after SIGINT/SIGTERM (a checkpoint
+/// was written first).
+pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainSummary> {
+    let dir = RunDir::new(run_dir);
+    let prepared = run_dir::prepare(config, start, &dir)?;
+    let mut setup = setup::setup(config, start, &dir, &prepared)?;
+    let plan = Plan::of(config);
+    let (obs_dim, act_dim) = (prepared.spec.obs_dim(), prepared.spec.action_dim());
+    let trained = iterate::iterate(config, &dir, plan, &mut setup, obs_dim, act_dim)?;
+    finish::finish(config, &dir, &prepared, plan, setup, trained)
+}

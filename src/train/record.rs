@@ -5,9 +5,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use llpm_transport::record::{now_ns, ChannelId, Recorder};
-use serde_json::{json, Map, Value};
+use serde_json::json;
 
-use super::metrics::COLUMNS;
+use super::metrics::MetricsRow;
 use crate::runtime::Counters;
 
 /// The learner's recorder.
@@ -28,14 +28,10 @@ impl TrainRecorder {
         // Two small messages per iteration: end a chunk at each, so a killed learner's log
         // holds every iteration it finished.
         recorder.set_flush_interval(std::time::Duration::ZERO);
-        let properties: Map<String, Value> = COLUMNS
-            .iter()
-            .map(|c| (c.to_string(), json!({"type": ["number", "null"]})))
-            .collect();
         let metrics = recorder.channel(
             "/train/metrics",
             "llpm.TrainMetrics",
-            &json!({"type": "object", "properties": properties}),
+            &MetricsRow::json_schema(),
         )?;
         let weights = recorder.channel(
             "/train/weights",
@@ -58,17 +54,8 @@ impl TrainRecorder {
     ///
     /// # Errors
     /// If the write fails.
-    pub fn metrics(&mut self, row: &[f64]) -> Result<()> {
-        let map: Map<String, Value> = COLUMNS
-            .iter()
-            .zip(row)
-            .map(|(c, v)| {
-                (
-                    c.to_string(),
-                    json!(if v.is_finite() { Some(*v) } else { None }),
-                )
-            })
-            .collect();
+    pub fn metrics(&mut self, row: &MetricsRow) -> Result<()> {
+        let map: serde_json::Map<String, serde_json::Value> = row.fields().into_iter().collect();
         Ok(self.recorder.write(self.metrics, now_ns(), &map)?)
     }
 

@@ -1,0 +1,114 @@
+//! Stage 4 of a training run: the policy file, its evaluation on the task reward, the plots
+//! and `summary.json`.
+
+use std::io::Write;
+
+use anyhow::Result;
+use llpm_proxy::{FitReport, RewardModel};
+use llpm_sim::derive_seed;
+use serde::Serialize;
+
+use super::evaluate::{evaluate_policy, normalized_score};
+use super::iterate::Trained;
+use super::run_dir::{Prepared, RunDir};
+use super::setup::{Plan, Setup};
+use crate::config::{RunConfig, Scores};
+use crate::episodes::EpisodeSummary;
+use crate::files::write_atomic;
+use crate::report::plots;
+use crate::runtime::Counters;
+
+/// RNG stream of the final evaluation's episodes.
+const EVAL_STREAM: u64 = 11;
+
+/// What a finished run reports (also `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    /// Env name.
+    pub env: String,
+    /// Method name.
+    pub method: &'static str,
+    /// Run seed.
+    pub seed: u64,
+    /// Expert trajectories used.
+    pub trajectories: usize,
+    /// Env steps trained.
+    pub env_steps: usize,
+    /// PPO iterations.
+    pub iterations: usize,
+    /// Wall-clock seconds of the training loop.
+    pub train_seconds: f64,
+    /// The reference returns of the normalized score.
+    pub scores: Scores,
+    /// Final deterministic evaluation of the policy on the task reward.
+    pub eval: EpisodeSummary,
+    /// Normalized score of the evaluation's mean task return.
+    pub normalized_score: f64,
+    /// The proxy fit, for fitted methods.
+    pub fit: Option<FitReport>,
+    /// Counts and waiting time of the transport (zero for actor threads).
+    pub transport: Counters,
+}
+
+/// Saves and evaluates the trained policy, draws the plots and writes `summary.json`.
+///
+/// # Errors
+/// If the policy or the summary cannot be written (a plot that cannot be drawn is a
+/// warning).
+pub fn finish(
+    config: &RunConfig,
+    dir: &RunDir,
+    prepared: &Prepared,
+    plan: Plan,
+    setup: Setup,
+    trained: Trained,
+) -> Result<TrainSummary> {
+    let Prepared { env, spec, dataset } = prepared;
+    let method = config.train.method;
+    let policy = setup.learner.policy();
+    policy.save(
+        dir.join("policy.safetensors"),
+        &[("llpm.env", &spec.name), ("llpm.method", method.as_str())],
+    )?;
+    let episodes = evaluate_policy(
+        env,
+        policy,
+        config.train.eval_episodes,
+        derive_seed(config.seed, EVAL_STREAM, 0),
+    )?;
+    let eval = EpisodeSummary::of(spec, &episodes);
+    let title = format!("{method} on {}, seed {}", spec.name, config.seed);
+    if let Err(err) = plots::learning_curve(
+        &dir.metrics(),
+        &dir.join("plots/learning_curve.png"),
+        &title,
+    ) {
+        tracing::warn!("no learning-curve plot: {err:#}");
+    }
+    if let RewardModel::Proxy(p) = setup.learner.reward() {
+        let out = dir.join("plots/landscape.png");
+        if let Err(err) = plots::landscape_of_env(&p.model, dataset, spec, &out) {
+            tracing::warn!("no landscape plot: {err:#}");
+        }
+    }
+    let summary = TrainSummary {
+        env: spec.name.clone(),
+        method: method.as_str(),
+        seed: config.seed,
+        trajectories: dataset.num_trajectories(),
+        env_steps: plan.iterations * plan.steps_per_iteration,
+        iterations: plan.iterations,
+        train_seconds: trained.train_seconds,
+        normalized_score: normalized_score(eval.task_return.mean, &setup.scores),
+        scores: setup.scores,
+        eval,
+        fit: setup.fit,
+        transport: trained.counters,
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomic(&dir.join("summary.json"), |w| {
+        w.write_all(json.as_bytes())?;
+        Ok(w.write_all(b"\n")?)
+    })?;
+    Ok(summary)
+}

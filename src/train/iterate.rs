@@ -1,0 +1,246 @@
+//! Stage 3 of a training run: the iterations. Each publishes the learner's weights, gathers
+//! one version's batches from the actors, runs the learner's step, and records the metrics;
+//! a checkpoint follows every `train.checkpoint_every` iterations and SIGINT/SIGTERM.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use llpm_learner::IterationStats;
+use llpm_transport::RolloutExpect;
+
+use super::checkpoint::{self, CheckpointMeta};
+use super::evaluate::normalized_score;
+use super::metrics::{MetricsCsv, MetricsRow};
+use super::record::TrainRecorder;
+use super::run_dir::RunDir;
+use super::setup::{Plan, Setup};
+use crate::config::{RunConfig, Scores};
+use crate::files::fresh_path;
+use crate::progress;
+use crate::runtime::{new_run_id, run_key, Collector, Counters, Interrupted};
+
+/// What stage 3 leaves for the last.
+#[derive(Debug, Clone, Copy)]
+pub struct Trained {
+    /// The transport's final counts.
+    pub counters: Counters,
+    /// Wall seconds of the training loop, across resumes.
+    pub train_seconds: f64,
+}
+
+/// Runs the plan's remaining iterations, from the checkpoint's when resuming.
+///
+/// # Errors
+/// A transport or I/O failure; [`Interrupted`] after SIGINT/SIGTERM, once the checkpoint is
+/// written.
+pub fn iterate(
+    config: &RunConfig,
+    dir: &RunDir,
+    plan: Plan,
+    setup: &mut Setup,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<Trained> {
+    let learner = &mut setup.learner;
+    let resumed = setup.resumed.as_ref();
+    let first_it = resumed.map_or(0, |m| m.iterations_done);
+    let first_incarnation = resumed.map_or(0, |m| m.max_incarnation + 1);
+    let run_id = new_run_id();
+    let expect = RolloutExpect {
+        run_id,
+        obs_dim,
+        act_dim,
+    };
+    let mut collector = Collector::start(
+        config,
+        run_id,
+        dir.root.clone(),
+        first_incarnation,
+        learner.policy(),
+        learner.reward(),
+    )
+    .context("starting the actors")?;
+    let how = if config.actors.processes {
+        format!(
+            "{} actor processes (run {})",
+            config.actors.local_actors(),
+            run_key(run_id)
+        )
+    } else {
+        format!("{} actor threads", plan.batches)
+    };
+    tracing::info!(
+        "training {} on {} with {how}: {} batches × {} envs × {} steps = {} steps per iteration, {} iterations; terminal value {:.3}",
+        config.train.method,
+        config.env.name.as_str(),
+        plan.batches,
+        config.actors.envs_per_actor,
+        config.actors.steps_per_env,
+        plan.steps_per_iteration,
+        plan.iterations,
+        learner.terminal_value()
+    );
+    let (mut recorder, mut metrics) = match resumed {
+        Some(_) => (
+            TrainRecorder::create(&fresh_path(
+                &dir.join(&format!("train-resumed-{first_it}.mcap")),
+            ))?,
+            MetricsCsv::resume(&dir.metrics(), first_it)?,
+        ),
+        None => (
+            TrainRecorder::create(&dir.join("train.mcap"))?,
+            MetricsCsv::create(&dir.metrics())?,
+        ),
+    };
+    if let Some(meta) = resumed {
+        collector.continue_counters(meta.counters);
+    }
+    let bar = progress::bar(
+        (plan.iterations - first_it.min(plan.iterations)) as u64,
+        "train",
+    );
+    let start = Instant::now();
+    let wall_offset = resumed.map_or(0.0, |m| m.wall_s);
+    let wall = || wall_offset + start.elapsed().as_secs_f64();
+    // The counters as of the last finished iteration: an interrupted gather may already
+    // have counted batches of an iteration that never happened.
+    let mut finished_counters = collector.counters();
+    let mut done = first_it;
+    let mut interrupted = false;
+    for it in first_it..plan.iterations {
+        let version = it as u64;
+        collector.publish(
+            version,
+            learner.policy(),
+            learner.reward(),
+            learner.reward_changed(),
+        )?;
+        recorder.weights(version, collector.counters())?;
+        let batches = match collector.gather(plan.batches, &expect) {
+            Ok(b) => b,
+            Err(err) if err.is::<Interrupted>() => {
+                interrupted = true;
+                break;
+            }
+            Err(err) => return Err(err),
+        };
+        let stats = learner.step(&batches, it as f32 / plan.iterations as f32);
+        drop(batches);
+        let row = metrics_row(
+            it,
+            &stats,
+            &setup.scores,
+            collector.counters(),
+            plan,
+            wall(),
+        );
+        metrics.row(&row)?;
+        recorder.metrics(&row)?;
+        bar.inc(1);
+        if stats.episodes.count > 0 {
+            bar.set_message(format!("R {:.1}", stats.episodes.task_return));
+        }
+        done = it + 1;
+        finished_counters = collector.counters();
+        let every = config.train.checkpoint_every;
+        if every > 0 && done.is_multiple_of(every) && done != plan.iterations {
+            let meta = checkpoint_meta(done, plan, &collector, finished_counters, wall());
+            checkpoint::save(&dir.checkpoint(), learner, &meta)?;
+        }
+        if done < plan.iterations && collector.termination_requested() {
+            interrupted = true;
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    let meta = checkpoint_meta(done, plan, &collector, finished_counters, wall());
+    checkpoint::save(&dir.checkpoint(), learner, &meta)?;
+    let counters = collector.shutdown(Duration::from_secs(10));
+    if counters.wait_s > 0.0 {
+        tracing::info!(
+            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} lost, {} actor restarts; the learner waited {:.1} s for rollouts at {:.1}% CPU",
+            counters.accepted,
+            counters.accepted_remote,
+            counters.rejected,
+            counters.stale,
+            counters.lost,
+            counters.restarts,
+            counters.wait_s,
+            100.0 * counters.wait_cpu_s / counters.wait_s.max(1e-9)
+        );
+    }
+    recorder.finish(counters)?;
+    metrics.finish()?;
+    if interrupted {
+        tracing::warn!(
+            "interrupted after iteration {done} of {}: checkpoint {:?}; continue with `llpm train --resume {}`",
+            plan.iterations,
+            dir.checkpoint(),
+            dir.root.display()
+        );
+        return Err(Interrupted.into());
+    }
+    Ok(Trained {
+        counters,
+        train_seconds: wall(),
+    })
+}
+
+fn checkpoint_meta(
+    done: usize,
+    plan: Plan,
+    collector: &Collector,
+    counters: Counters,
+    wall_s: f64,
+) -> CheckpointMeta {
+    CheckpointMeta {
+        iterations_done: done,
+        env_steps: done * plan.steps_per_iteration,
+        max_incarnation: collector.max_incarnation(),
+        counters,
+        wall_s,
+    }
+}
+
+/// The metrics row of iteration `it`.
+fn metrics_row(
+    it: usize,
+    stats: &IterationStats,
+    scores: &Scores,
+    counters: Counters,
+    plan: Plan,
+    wall_s: f64,
+) -> MetricsRow {
+    let env_steps = (it + 1) * plan.steps_per_iteration;
+    let disc = stats.discriminator;
+    let disc_value =
+        |f: fn(&llpm_proxy::GaifoStats) -> f32| disc.as_ref().map_or(f64::NAN, |d| f64::from(f(d)));
+    let e = &stats.episodes;
+    let p = &stats.ppo;
+    MetricsRow {
+        iteration: it as u64,
+        env_steps: env_steps as u64,
+        wall_s,
+        fps: env_steps as f64 / wall_s,
+        episodes: e.count as u64,
+        reward_return: e.reward_return,
+        task_return: e.task_return,
+        normalized_score: normalized_score(e.task_return, scores),
+        episode_length: e.length,
+        pg_loss: f64::from(p.pg_loss),
+        v_loss: f64::from(p.v_loss),
+        entropy: f64::from(p.entropy),
+        approx_kl: f64::from(p.approx_kl),
+        clip_frac: f64::from(p.clip_frac),
+        explained_var: f64::from(p.explained_var),
+        lr: f64::from(p.lr),
+        disc_loss: disc_value(|d| d.loss),
+        disc_d_expert: disc_value(|d| d.d_expert),
+        disc_d_learner: disc_value(|d| d.d_learner),
+        batches_accepted: counters.accepted,
+        batches_remote: counters.accepted_remote,
+        batches_rejected: counters.rejected,
+        batches_stale: counters.stale,
+        actor_restarts: counters.restarts,
+    }
+}

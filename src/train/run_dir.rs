@@ -1,0 +1,132 @@
+//! Stage 1 of a training run: the run directory — its files' names, the resolved config, and
+//! the expert demonstrations (state only) the run learns from.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use llpm_proxy::{DatasetFormat, ExpertDataset};
+use llpm_sim::{AnyEnv, Env, EnvSpec};
+
+use crate::config::RunConfig;
+use crate::expert::demonstrations;
+use crate::files::write_atomic;
+
+/// Where the expert trajectories of a new run come from.
+#[derive(Debug, Clone)]
+pub enum ExpertSource {
+    /// A dataset written by `llpm expert` (a directory, or an NPZ/CSV file).
+    Path(PathBuf),
+    /// Run the env's built-in expert.
+    BuiltIn,
+}
+
+/// Where a run starts from.
+#[derive(Debug, Clone)]
+pub enum Start {
+    /// A new run with expert data from this source.
+    New(ExpertSource),
+    /// Continue the run in `run_dir` from `checkpoints/latest.safetensors` (its config,
+    /// expert data and proxy are read from the run directory).
+    Resume,
+}
+
+/// The files of a run directory.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// The directory.
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    /// The run directory at `root`.
+    pub fn new(root: &Path) -> Self {
+        Self {
+            root: root.to_path_buf(),
+        }
+    }
+
+    /// A file or folder of the run.
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// `config.toml`: the resolved run config.
+    pub fn config(&self) -> PathBuf {
+        self.join("config.toml")
+    }
+
+    /// `expert/observations.npz`: the demonstrations the run learns from.
+    pub fn expert(&self) -> PathBuf {
+        self.join("expert/observations.npz")
+    }
+
+    /// `proxy.safetensors`: the fitted reward model.
+    pub fn proxy(&self) -> PathBuf {
+        self.join("proxy.safetensors")
+    }
+
+    /// `checkpoints/latest.safetensors`.
+    pub fn checkpoint(&self) -> PathBuf {
+        checkpoint_path(&self.root)
+    }
+
+    /// `metrics.csv`.
+    pub fn metrics(&self) -> PathBuf {
+        self.join("metrics.csv")
+    }
+}
+
+/// The checkpoint of a run directory.
+pub fn checkpoint_path(run_dir: &Path) -> PathBuf {
+    run_dir.join("checkpoints/latest.safetensors")
+}
+
+/// What stage 1 leaves for the next: the env and the demonstrations.
+pub struct Prepared {
+    /// The run's env (a prototype: the actors build their own).
+    pub env: AnyEnv,
+    /// Its spec.
+    pub spec: EnvSpec,
+    /// The expert demonstrations.
+    pub dataset: ExpertDataset,
+}
+
+/// Creates the run directory, writes the resolved config (a new run) and gets the expert
+/// demonstrations: from the run directory when resuming, else from `start`'s source, saved
+/// into the run directory.
+///
+/// # Errors
+/// An invalid config, unreadable or misshapen expert data, or I/O failures, with the file
+/// named.
+pub fn prepare(config: &RunConfig, start: &Start, dir: &RunDir) -> Result<Prepared> {
+    config.validate()?;
+    for folder in [dir.root.clone(), dir.join("checkpoints")] {
+        std::fs::create_dir_all(&folder).with_context(|| format!("creating {folder:?}"))?;
+    }
+    if let Start::New(_) = start {
+        let resolved = toml::to_string(config).context("serialising the resolved config")?;
+        write_atomic(&dir.config(), |w| Ok(w.write_all(resolved.as_bytes())?))?;
+    }
+    let env = AnyEnv::from_config(&config.env).context("building the env")?;
+    let spec = env.spec().clone();
+    let k = config.train.trajectories;
+    let saved = dir.expert();
+    let dataset = match start {
+        Start::Resume => ExpertDataset::read(&saved)
+            .with_context(|| format!("reading the run's expert data {saved:?}"))?,
+        Start::New(ExpertSource::BuiltIn) => demonstrations(&env, config.seed, k, false, || {})?.0,
+        Start::New(ExpertSource::Path(path)) => {
+            let all = ExpertDataset::read(path)
+                .with_context(|| format!("reading expert data {path:?}"))?;
+            all.expect_obs_dim(spec.obs_dim(), path)?;
+            all.take_trajectories(k)
+                .with_context(|| format!("taking {k} trajectories of {path:?}"))?
+        }
+    };
+    if let Start::New(_) = start {
+        std::fs::create_dir_all(dir.join("expert"))?;
+        dataset.write(&saved, DatasetFormat::Npz, &spec.obs_names)?;
+    }
+    Ok(Prepared { env, spec, dataset })
+}
