@@ -1,4 +1,9 @@
-//! Steps allocate nothing: a counting global allocator around single-env and VecEnv steps.
+//! Steps allocate nothing: a counting global allocator around the physics step, single-env
+//! and VecEnv steps, and expert actions.
+//!
+//! Runs without libtest's harness (`harness = false` in `Cargo.toml`): the harness's own
+//! thread allocates while it waits for a test, and this process-wide counter would count
+//! that as well (it did, now and then, on a loaded machine).
 
 mod common;
 
@@ -6,6 +11,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{all_configs, random_action};
+use llpm_sim::physics::{step, Data, Model};
 use llpm_sim::{AnyExpert, Env, Expert, VecEnv, VecStepOut};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -16,9 +22,11 @@ static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
         unsafe { System.dealloc(ptr, layout) }
     }
 }
@@ -26,7 +34,32 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
+fn main() {
+    physics_step_with_contacts_and_limits_does_not_allocate();
+    env_vec_env_and_expert_steps_do_not_allocate();
+    println!("no_alloc: physics, env, VecEnv and expert steps allocate nothing: ok");
+}
+
+fn physics_step_with_contacts_and_limits_does_not_allocate() {
+    for m in [Model::hopper(), Model::walker2d()] {
+        let mut d = Data::new(&m);
+        d.ctrl.fill(0.7);
+        let before = ALLOCS.load(Ordering::Relaxed);
+        let mut rows = 0;
+        for _ in 0..2000 {
+            step(&m, &mut d);
+            rows = rows.max(d.n_constraint_rows());
+        }
+        let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+        assert!(
+            rows > 0,
+            "{}: the rollout never touched a constraint",
+            m.name
+        );
+        assert_eq!(allocs, 0, "{}: {allocs} allocations in 2000 steps", m.name);
+    }
+}
+
 fn env_vec_env_and_expert_steps_do_not_allocate() {
     for (name, config) in all_configs() {
         let e = 8;
