@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::car::CarConfig;
 use crate::error::ConfigError;
 use crate::quadrotor::QuadrotorConfig;
-use crate::standing::{HopperConfig, WalkerConfig};
+use crate::standing::{Robot, StandingConfig};
 
 /// Which simulator to build.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -97,9 +97,9 @@ pub struct EnvConfig {
     /// Quadrotor options, used when `name = "quadrotor"`.
     pub quadrotor: QuadrotorConfig,
     /// Hopper options, used when `name = "hopper-standing"`.
-    pub hopper: HopperConfig,
+    pub hopper: StandingConfig,
     /// Walker options, used when `name = "walker-standing"`.
-    pub walker: WalkerConfig,
+    pub walker: StandingConfig,
 }
 
 impl EnvConfig {
@@ -123,8 +123,8 @@ impl EnvConfig {
             EnvName::Acrobot => Ok(()),
             EnvName::Car => self.car.validate(),
             EnvName::Quadrotor => self.quadrotor.validate(),
-            EnvName::HopperStanding => self.hopper.validate(),
-            EnvName::WalkerStanding => self.walker.validate(),
+            EnvName::HopperStanding => self.hopper.validate(Robot::Hopper),
+            EnvName::WalkerStanding => self.walker.validate(Robot::Walker),
         }
     }
 }
@@ -150,6 +150,10 @@ mod tests {
         assert_eq!(c.name, EnvName::HopperStanding);
         assert_eq!(c.hopper.reset_noise, 0.05);
         assert_eq!(c.hopper.max_episode_steps, 1000);
+        assert!(toml::from_str::<EnvConfig>("[walker]\nnoise = 0.1").is_err());
+        let c: EnvConfig = toml::from_str("[walker]\nctrl_weight = 0.5").unwrap();
+        assert_eq!(c.walker.ctrl_weight, 0.5);
+        assert_eq!(c.hopper, StandingConfig::default());
     }
 
     #[test]

@@ -4,14 +4,14 @@
 //! `cargo test --release -p llpm-sim --test standing` (the 100-episode figures:
 //! `-- --ignored --nocapture`).
 
-use llpm_sim::{Env, Expert, HopperConfig, Robot, Standing, StandingExpert, WalkerConfig};
+use llpm_sim::{Env, Expert, Robot, Standing, StandingConfig, StandingExpert};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn envs() -> [Standing; 2] {
     [
-        Standing::hopper(&HopperConfig::default()).unwrap(),
-        Standing::walker(&WalkerConfig::default()).unwrap(),
+        Standing::hopper(&StandingConfig::default()).unwrap(),
+        Standing::walker(&StandingConfig::default()).unwrap(),
     ]
 }
 
@@ -145,17 +145,11 @@ fn observed_velocities_are_clipped_to_ten() {
 #[test]
 fn standing_pose_is_the_pose_the_expert_holds() {
     for robot in [Robot::Hopper, Robot::Walker] {
-        let mut env = match robot {
-            Robot::Hopper => Standing::hopper(&HopperConfig {
-                reset_noise: 0.0,
-                ..HopperConfig::default()
-            }),
-            Robot::Walker => Standing::walker(&WalkerConfig {
-                reset_noise: 0.0,
-                ..WalkerConfig::default()
-            }),
-        }
-        .unwrap();
+        let config = StandingConfig {
+            reset_noise: 0.0,
+            ..StandingConfig::default()
+        };
+        let mut env = Standing::from_config(robot, &config).unwrap();
         let mut x = StandingExpert::for_env(&env);
         let mut obs = vec![0.0f32; env.spec().obs_dim()];
         let mut act = vec![0.0f32; env.spec().action_dim()];

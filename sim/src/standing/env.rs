@@ -6,7 +6,7 @@ use std::sync::Arc;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::config::{HopperConfig, TaskParams, WalkerConfig};
+use super::config::StandingConfig;
 use super::robot::Robot;
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, ConfigError, StateError};
@@ -42,7 +42,7 @@ const MAX_NQ: usize = 9;
 /// - Reward: `exp(−cost) ∈ (0, 1]` while healthy and `0` on the step that ends it, with
 ///   `cost` the weighted squared posture error (torso height, torso pitch, joint angles from
 ///   the standing pose), squared clipped velocities and squared clipped action (weights in
-///   [`HopperConfig`] / [`WalkerConfig`]). Non-negative, so ending early never pays.
+///   [`StandingConfig`]). Non-negative, so ending early never pays.
 /// - Termination (= **failure**): Gymnasium's healthy condition no longer holds
 ///   ([`Robot::healthy`]). Truncation at `max_episode_steps` (1000).
 /// - Goal `s*`: the standing pose with zero velocity.
@@ -54,7 +54,7 @@ const MAX_NQ: usize = 9;
 pub struct Standing {
     spec: EnvSpec,
     robot: Robot,
-    params: TaskParams,
+    config: StandingConfig,
     model: Arc<Model>,
     data: Data,
     steps: usize,
@@ -69,8 +69,8 @@ impl Standing {
     ///
     /// # Examples
     /// ```
-    /// use llpm_sim::{Env, HopperConfig, Standing, StandingExpert, Expert};
-    /// let mut env = Standing::hopper(&HopperConfig::default())?;
+    /// use llpm_sim::{Env, Standing, StandingConfig, StandingExpert, Expert};
+    /// let mut env = Standing::hopper(&StandingConfig::default())?;
     /// let mut expert = StandingExpert::for_env(&env);
     /// let (mut obs, mut act) = (vec![0.0f32; 11], vec![0.0f32; 3]);
     /// env.reset(Some(3), &mut obs);
@@ -81,21 +81,25 @@ impl Standing {
     /// }
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
-    pub fn hopper(config: &HopperConfig) -> Result<Self, ConfigError> {
-        config.validate()?;
-        Ok(Self::build(Robot::Hopper, config.params()))
+    pub fn hopper(config: &StandingConfig) -> Result<Self, ConfigError> {
+        Self::from_config(Robot::Hopper, config)
     }
 
     /// `walker-standing` with the options of `[env.walker]`.
     ///
     /// # Errors
     /// [`ConfigError`] for an invalid config.
-    pub fn walker(config: &WalkerConfig) -> Result<Self, ConfigError> {
-        config.validate()?;
-        Ok(Self::build(Robot::Walker, config.params()))
+    pub fn walker(config: &StandingConfig) -> Result<Self, ConfigError> {
+        Self::from_config(Robot::Walker, config)
     }
 
-    fn build(robot: Robot, params: TaskParams) -> Self {
+    /// The standing task on `robot` with the options of its table (`[env.hopper]` or
+    /// `[env.walker]`).
+    ///
+    /// # Errors
+    /// [`ConfigError`] for an invalid config.
+    pub fn from_config(robot: Robot, config: &StandingConfig) -> Result<Self, ConfigError> {
+        config.validate(robot)?;
         let model = robot.model();
         let joint = |j: usize| model.joints[j].name.clone();
         let (nq, nu) = (model.nq(), model.nu());
@@ -123,20 +127,20 @@ impl Standing {
                 high: vec![1.0; nu],
             },
             dt_s: FRAME_SKIP as f64 * model.opt.timestep_s,
-            max_episode_steps: params.max_episode_steps,
+            max_episode_steps: config.max_episode_steps,
             goal_obs,
             termination: TerminationMeaning::Failure,
         };
         let data = Data::new(&model);
-        Self {
+        Ok(Self {
             spec,
             robot,
-            params,
+            config: config.clone(),
             model: Arc::new(model),
             data,
             steps: 0,
             rng: env_rng(0),
-        }
+        })
     }
 
     /// Which model this env runs.
@@ -161,7 +165,7 @@ impl Standing {
 
     /// The reset noise ε in use.
     pub fn reset_noise(&self) -> f64 {
-        self.params.reset_noise
+        self.config.reset_noise
     }
 
     /// Whether Gymnasium's healthy condition holds in the current state.
@@ -172,7 +176,7 @@ impl Standing {
     /// The task cost of the current state under `action` (already clipped): weighted squared
     /// posture error, velocity and control. The reward is `exp(−cost)`.
     fn cost(&self, action: &[f64]) -> f64 {
-        let [wz, wa, wj, wv, wu] = self.params.weights;
+        let c = &self.config;
         let (q, pose) = (&self.data.qpos[1..], self.robot.standing_pose());
         let sq = |a: f64, b: f64| (a - b) * (a - b);
         let joints: f64 = q[2..].iter().zip(&pose[2..]).map(|(a, b)| sq(*a, *b)).sum();
@@ -183,7 +187,11 @@ impl Standing {
             .map(|v| v.clamp(-VEL_CLIP, VEL_CLIP).powi(2))
             .sum();
         let ctrl: f64 = action.iter().map(|u| u * u).sum();
-        wz * sq(q[0], pose[0]) + wa * sq(q[1], pose[1]) + wj * joints + wv * vel + wu * ctrl
+        c.height_weight * sq(q[0], pose[0])
+            + c.angle_weight * sq(q[1], pose[1])
+            + c.joint_weight * joints
+            + c.velocity_weight * vel
+            + c.ctrl_weight * ctrl
     }
 
     /// Drops the constraint solver's warm start (through the public reset, keeping the
@@ -227,7 +235,7 @@ impl Env for Standing {
         if let Some(seed) = seed {
             self.rng = env_rng(seed);
         }
-        let eps = self.params.reset_noise;
+        let eps = self.config.reset_noise;
         self.data.reset(&self.model);
         for q in self.data.qpos.iter_mut() {
             *q += eps * (2.0 * self.rng.random::<f64>() - 1.0);

@@ -7,7 +7,7 @@ mod env;
 mod expert;
 mod robot;
 
-pub use config::{HopperConfig, WalkerConfig};
+pub use config::StandingConfig;
 pub use env::{Standing, FRAME_SKIP};
 pub use expert::{BalanceGains, StandingExpert};
 pub use robot::Robot;
