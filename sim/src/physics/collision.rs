@@ -2,8 +2,8 @@
 //! MuJoCo's `mjc_PlaneCapsule` and `mjc_CapsuleCapsule` (general, non-parallel case) compute
 //! them, plus the contact parameter mixing of `mj_contactParam`.
 
-use super::dynamics::rot;
 use super::model::{GeomShape, Model};
+use super::spatial::rot;
 
 /// One contact point between two geoms (MuJoCo's `mjContact`, planar).
 #[derive(Debug, Clone, Copy, Default)]
@@ -63,6 +63,16 @@ pub(crate) fn candidate_pairs(m: &Model) -> Vec<(usize, usize)> {
 
 /// Most contacts a pair can produce.
 pub(crate) const MAX_CONTACTS_PER_PAIR: usize = 2;
+
+/// Constraint rows one contact of dimensionality `dim` takes: 1 without friction, else 3
+/// (the two in-plane pyramid edges and the merged out-of-plane pair; see `constraint`).
+pub(crate) fn contact_rows(dim: u32) -> usize {
+    if dim == 1 {
+        1
+    } else {
+        3
+    }
+}
 
 /// World centre and half-axis vector of a capsule geom.
 fn capsule_world(

@@ -13,94 +13,18 @@
 //! two); a capsule–capsule contact with friction (condim 3, unused by these models) takes the
 //! in-plane tangent; `impratio` is 1, the cone pyramidal, `gap` 0, `solmix` equal.
 
-use super::collision::{candidate_pairs, collide, Contact, MAX_CONTACTS_PER_PAIR};
-use super::data::{Data, DataScratch};
-use super::dynamics::{chol_forward, chol_solve, cholesky, crb, kinematics, point_velocity};
+use super::collision::{collide, contact_rows};
+use super::data::{ConstraintScratch, Data, DataScratch};
+use super::kinematics::{crb, kinematics};
+use super::linalg::{chol_forward, chol_solve, cholesky};
 use super::model::Model;
+use super::spatial::point_velocity;
 
 /// MuJoCo's `mjMINIMP` and `mjMAXIMP`.
 const MIN_IMP: f64 = 0.0001;
 const MAX_IMP: f64 = 0.9999;
 /// MuJoCo's `mjMINVAL`.
 const MIN_VAL: f64 = 1e-15;
-
-/// Constraint rows and solver buffers, sized once from the model.
-#[derive(Debug, Clone, Default)]
-pub struct ConstraintScratch {
-    /// Geom pairs that may collide.
-    pub(crate) pairs: Vec<(usize, usize)>,
-    /// Contacts found by the last collision pass (first `ncon`).
-    pub(crate) contacts: Vec<Contact>,
-    /// Number of contacts.
-    pub(crate) ncon: usize,
-    /// Number of active constraint rows.
-    pub(crate) nefc: usize,
-    /// Constraint Jacobian, row-major nefc×nv.
-    pub(crate) jac: Vec<f64>,
-    /// Per row: regulariser R.
-    pub(crate) r: Vec<f64>,
-    /// Per row: reference acceleration.
-    pub(crate) aref: Vec<f64>,
-    /// Per row: force.
-    pub(crate) force: Vec<f64>,
-    /// Per row: J·qacc_smooth − aref.
-    pub(crate) b: Vec<f64>,
-    /// L⁻¹·Jᵀ with M = L·Lᵀ, row-major nefc×nv (row i = L⁻¹·J_iᵀ), so A = Yᵀ·Y.
-    pub(crate) ljt: Vec<f64>,
-    /// A + R, row-major nefc×nefc.
-    pub(crate) ar: Vec<f64>,
-    /// Sweeps the last solve took.
-    pub(crate) iterations: usize,
-    /// Per row: identity (limits `2·joint + side`, contacts offset by `2·njoint`), increasing.
-    pub(crate) keys: Vec<usize>,
-    /// Rows, keys and forces of the previous solve (warm start).
-    pub(crate) prev_n: usize,
-    pub(crate) prev_keys: Vec<usize>,
-    pub(crate) prev_force: Vec<f64>,
-    /// Active-set solve: row indices, (A+R) sub-matrix and right-hand side.
-    pub(crate) active: Vec<usize>,
-    pub(crate) sub: Vec<f64>,
-    pub(crate) rhs: Vec<f64>,
-}
-
-impl ConstraintScratch {
-    /// Buffers for the largest number of rows `m` can produce.
-    pub(crate) fn new(m: &Model) -> Self {
-        let nv = m.nv();
-        let pairs = candidate_pairs(m);
-        let max_contacts = pairs.len() * MAX_CONTACTS_PER_PAIR;
-        let rows_per_contact = |&(g1, g2): &(usize, usize)| {
-            if m.geoms[g1].condim.max(m.geoms[g2].condim) == 1 {
-                1
-            } else {
-                3
-            }
-        };
-        let max_rows = 2 * m.joints.iter().filter(|j| j.limited).count()
-            + pairs.iter().map(rows_per_contact).sum::<usize>() * MAX_CONTACTS_PER_PAIR;
-        Self {
-            pairs,
-            contacts: vec![Contact::default(); max_contacts],
-            ncon: 0,
-            nefc: 0,
-            jac: vec![0.0; max_rows * nv],
-            r: vec![0.0; max_rows],
-            aref: vec![0.0; max_rows],
-            force: vec![0.0; max_rows],
-            b: vec![0.0; max_rows],
-            ljt: vec![0.0; max_rows * nv],
-            ar: vec![0.0; max_rows * max_rows],
-            iterations: 0,
-            keys: vec![0; max_rows],
-            prev_n: 0,
-            prev_keys: vec![0; max_rows],
-            prev_force: vec![0.0; max_rows],
-            active: vec![0; max_rows],
-            sub: vec![0.0; max_rows * max_rows],
-            rhs: vec![0.0; max_rows],
-        }
-    }
-}
 
 /// MuJoCo's `getimpedance`: impedance at violation `pos − margin`.
 fn impedance(solimp: &[f64; 5], pos: f64, margin: f64) -> f64 {
@@ -157,18 +81,6 @@ fn ref_kb(solref: &[f64; 2], solimp: &[f64; 5], timestep: f64) -> (f64, f64) {
     (k, b)
 }
 
-/// Last dof on the path from body `b` to the root.
-fn body_last_dof(m: &Model, mut b: usize) -> Option<usize> {
-    while b != 0 {
-        let body = &m.bodies[b];
-        if body.joint_count > 0 {
-            return Some(body.joint_start + body.joint_count - 1);
-        }
-        b = body.parent;
-    }
-    None
-}
-
 /// Adds `sign ·` (Jacobian of world point `p` on body `b`, projected on `dir`) to `row`.
 fn add_point_jacobian(
     m: &Model,
@@ -179,7 +91,7 @@ fn add_point_jacobian(
     sign: f64,
     row: &mut [f64],
 ) {
-    let mut j = body_last_dof(m, b);
+    let mut j = m.body_last_dof(b);
     while let Some(jj) = j {
         let v = point_velocity(s_cdof[jj], p);
         row[jj] += sign * (v[0] * dir[0] + v[1] * dir[1]);
@@ -213,7 +125,7 @@ pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
         }
         add_point_jacobian(m, &s.cdof, b, com, [1.0, 0.0], 1.0, &mut rows[0]);
         add_point_jacobian(m, &s.cdof, b, com, [0.0, 1.0], 1.0, &mut rows[1]);
-        let mut j = body_last_dof(m, b);
+        let mut j = m.body_last_dof(b);
         while let Some(jj) = j {
             rows[2][jj] = s.cdof[jj][0];
             j = m.dof_parent[jj];
@@ -277,7 +189,7 @@ pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) 
             let imp = impedance(&con.solimp, con.dist, con.margin);
             let (k, bb) = ref_kb(&con.solref, &con.solimp, h);
             let tran = m.body_invweight0[b1][0] + m.body_invweight0[b2][0];
-            let n_rows = if con.dim == 1 { 1 } else { 3 };
+            let n_rows = contact_rows(con.dim);
             let r = if con.dim == 1 {
                 (1.0 - imp) * tran / imp
             } else {

@@ -1,11 +1,8 @@
 //! Simulation state and every buffer the step needs, sized once from the model.
 
-use super::constraint::ConstraintScratch;
+use super::collision::{candidate_pairs, contact_rows, Contact, MAX_CONTACTS_PER_PAIR};
 use super::model::Model;
-
-/// Planar spatial motion `[ω_y, v_x, v_z]` (velocity of the point at the world origin) or
-/// force `[n_y, f_x, f_z]` (moment about the world origin).
-pub(crate) type Spatial = [f64; 3];
+use super::spatial::Spatial;
 
 /// Reused buffers of [`Data`] (kinematics, dynamics, integrator, constraints).
 #[derive(Debug, Clone)]
@@ -58,6 +55,113 @@ pub struct DataScratch {
     pub(crate) con: ConstraintScratch,
 }
 
+impl DataScratch {
+    /// Buffers sized for `model`: per body, per dof, `nv × nv` matrices, the RK4 stages and
+    /// the largest constraint problem the model can produce.
+    fn new(model: &Model) -> Self {
+        let (nv, nb) = (model.nv(), model.nbody());
+        Self {
+            xpos: vec![[0.0; 2]; nb],
+            xangle: vec![0.0; nb],
+            xcom: vec![[0.0; 2]; nb],
+            cdof: vec![[0.0; 3]; nv],
+            cdof_dot: vec![[0.0; 3]; nv],
+            cvel: vec![[0.0; 3]; nb],
+            cacc: vec![[0.0; 3]; nb],
+            cfrc: vec![[0.0; 3]; nb],
+            cinert: vec![[0.0; 9]; nb],
+            crb: vec![[0.0; 9]; nb],
+            mass: vec![0.0; nv * nv],
+            chol: vec![0.0; nv * nv],
+            qfrc_bias: vec![0.0; nv],
+            qfrc_passive: vec![0.0; nv],
+            qfrc_actuator: vec![0.0; nv],
+            qfrc_smooth: vec![0.0; nv],
+            qacc_smooth: vec![0.0; nv],
+            qfrc_constraint: vec![0.0; nv],
+            rk_qpos0: vec![0.0; nv],
+            rk_qvel0: vec![0.0; nv],
+            rk_vel: vec![0.0; 4 * nv],
+            rk_acc: vec![0.0; 4 * nv],
+            tmp: vec![0.0; nv],
+            con: ConstraintScratch::new(model),
+        }
+    }
+}
+
+/// Constraint rows and solver buffers, sized once from the model.
+#[derive(Debug, Clone)]
+pub struct ConstraintScratch {
+    /// Geom pairs that may collide.
+    pub(crate) pairs: Vec<(usize, usize)>,
+    /// Contacts found by the last collision pass (first `ncon`).
+    pub(crate) contacts: Vec<Contact>,
+    /// Number of contacts.
+    pub(crate) ncon: usize,
+    /// Number of active constraint rows.
+    pub(crate) nefc: usize,
+    /// Constraint Jacobian, row-major nefc×nv.
+    pub(crate) jac: Vec<f64>,
+    /// Per row: regulariser R.
+    pub(crate) r: Vec<f64>,
+    /// Per row: reference acceleration.
+    pub(crate) aref: Vec<f64>,
+    /// Per row: force.
+    pub(crate) force: Vec<f64>,
+    /// Per row: J·qacc_smooth − aref.
+    pub(crate) b: Vec<f64>,
+    /// L⁻¹·Jᵀ with M = L·Lᵀ, row-major nefc×nv (row i = L⁻¹·J_iᵀ), so A = Yᵀ·Y.
+    pub(crate) ljt: Vec<f64>,
+    /// A + R, row-major nefc×nefc.
+    pub(crate) ar: Vec<f64>,
+    /// Sweeps the last solve took.
+    pub(crate) iterations: usize,
+    /// Per row: identity (limits `2·joint + side`, contacts offset by `2·njoint`), increasing.
+    pub(crate) keys: Vec<usize>,
+    /// Rows, keys and forces of the previous solve (warm start).
+    pub(crate) prev_n: usize,
+    pub(crate) prev_keys: Vec<usize>,
+    pub(crate) prev_force: Vec<f64>,
+    /// Active-set solve: row indices, (A+R) sub-matrix and right-hand side.
+    pub(crate) active: Vec<usize>,
+    pub(crate) sub: Vec<f64>,
+    pub(crate) rhs: Vec<f64>,
+}
+
+impl ConstraintScratch {
+    /// Buffers for the largest number of rows `m` can produce.
+    fn new(m: &Model) -> Self {
+        let nv = m.nv();
+        let pairs = candidate_pairs(m);
+        let max_contacts = pairs.len() * MAX_CONTACTS_PER_PAIR;
+        let rows_per_contact =
+            |&(g1, g2): &(usize, usize)| contact_rows(m.geoms[g1].condim.max(m.geoms[g2].condim));
+        let max_rows = 2 * m.joints.iter().filter(|j| j.limited).count()
+            + pairs.iter().map(rows_per_contact).sum::<usize>() * MAX_CONTACTS_PER_PAIR;
+        Self {
+            pairs,
+            contacts: vec![Contact::default(); max_contacts],
+            ncon: 0,
+            nefc: 0,
+            jac: vec![0.0; max_rows * nv],
+            r: vec![0.0; max_rows],
+            aref: vec![0.0; max_rows],
+            force: vec![0.0; max_rows],
+            b: vec![0.0; max_rows],
+            ljt: vec![0.0; max_rows * nv],
+            ar: vec![0.0; max_rows * max_rows],
+            iterations: 0,
+            keys: vec![0; max_rows],
+            prev_n: 0,
+            prev_keys: vec![0; max_rows],
+            prev_force: vec![0.0; max_rows],
+            active: vec![0; max_rows],
+            sub: vec![0.0; max_rows * max_rows],
+            rhs: vec![0.0; max_rows],
+        }
+    }
+}
+
 /// The mutable state of a simulation (MuJoCo's `mjData`, reduced).
 ///
 /// `qpos`, `qvel` and `ctrl` are yours to set; `qacc` is written by [`forward`](super::forward).
@@ -81,7 +185,6 @@ impl Data {
     /// State at the model's default pose (`qpos0`), at rest, zero control, time 0.
     pub fn new(model: &Model) -> Self {
         let nv = model.nv();
-        let nb = model.nbody();
         let mut qpos = vec![0.0; nv];
         model.qpos0_into(&mut qpos);
         Self {
@@ -90,32 +193,7 @@ impl Data {
             qvel: vec![0.0; nv],
             qacc: vec![0.0; nv],
             ctrl: vec![0.0; model.nu()],
-            scratch: DataScratch {
-                xpos: vec![[0.0; 2]; nb],
-                xangle: vec![0.0; nb],
-                xcom: vec![[0.0; 2]; nb],
-                cdof: vec![[0.0; 3]; nv],
-                cdof_dot: vec![[0.0; 3]; nv],
-                cvel: vec![[0.0; 3]; nb],
-                cacc: vec![[0.0; 3]; nb],
-                cfrc: vec![[0.0; 3]; nb],
-                cinert: vec![[0.0; 9]; nb],
-                crb: vec![[0.0; 9]; nb],
-                mass: vec![0.0; nv * nv],
-                chol: vec![0.0; nv * nv],
-                qfrc_bias: vec![0.0; nv],
-                qfrc_passive: vec![0.0; nv],
-                qfrc_actuator: vec![0.0; nv],
-                qfrc_smooth: vec![0.0; nv],
-                qacc_smooth: vec![0.0; nv],
-                qfrc_constraint: vec![0.0; nv],
-                rk_qpos0: vec![0.0; nv],
-                rk_qvel0: vec![0.0; nv],
-                rk_vel: vec![0.0; 4 * nv],
-                rk_acc: vec![0.0; 4 * nv],
-                tmp: vec![0.0; nv],
-                con: ConstraintScratch::new(model),
-            },
+            scratch: DataScratch::new(model),
         }
     }
 

@@ -5,7 +5,7 @@
 //! enters `forward` as an explicit passive force (no implicit damping under RK4).
 
 use super::data::Data;
-use super::dynamics::forward;
+use super::forward::forward;
 use super::model::Model;
 
 const RK4_A: [f64; 3] = [0.5, 0.5, 1.0];

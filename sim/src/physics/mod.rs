@@ -15,6 +15,28 @@
 //! - Toggles: `m.opt.contacts` and `m.opt.joint_limits` (MuJoCo's `mjDSBL_CONTACT`,
 //!   `mjDSBL_LIMIT`).
 //!
+//! # Stages
+//! One [`forward`] (`forward.rs`) runs these stages in this order, each writing buffers of
+//! [`DataScratch`] that the next ones read:
+//! 1. `kinematics.rs`: body poses, centres of mass, dof motion subspaces and spatial inertias
+//!    from `qpos`; body velocities from `qvel`; the mass matrix `M` by the
+//!    composite-rigid-body algorithm.
+//! 2. `forces.rs`: the bias force by recursive Newton–Euler, passive and actuator forces;
+//!    their sum is the smooth force.
+//! 3. `linalg.rs`: `M = L·Lᵀ` (Cholesky) and the unconstrained acceleration
+//!    `qacc_smooth = M⁻¹·qfrc_smooth`.
+//! 4. `constraint.rs`: joint-limit rows, contact rows (contacts from `collision.rs`), the
+//!    dual problem solved for the row forces, `qfrc_constraint = Jᵀ·f`.
+//! 5. `forward.rs`: `qacc = qacc_smooth + M⁻¹·qfrc_constraint`.
+//!
+//! [`step`] (`integrator.rs`) evaluates `forward` at the four RK4 stages.
+//!
+//! Files use only files listed before them (the `use super::…` graph is a DAG):
+//! `model` (the compiled model), `spatial` (planar motion/force algebra) and `linalg`;
+//! `collision` (contacts); `data` (state and buffers); `kinematics`, `forces`; `constraint`;
+//! `forward`; `integrator`. The reader `mjcf` builds a [`Model`] and takes its regulariser
+//! weights from `constraint` (MuJoCo's `body_invweight0`/`dof_invweight0` at `qpos0`).
+//!
 //! Coordinates are planar: positions `[x, z]`, angles about +y. Agreement with MuJoCo 4.0.1
 //! is tested against traces in `sim/tests/fixtures/mujoco/` (`tools/mujoco_reference.py`):
 //! the largest relative qpos/qvel error over 100 control steps is 1e-14 (Hopper) and 1e-11
@@ -53,15 +75,19 @@
 mod collision;
 mod constraint;
 mod data;
-mod dynamics;
 mod error;
+mod forces;
+mod forward;
 mod integrator;
+mod kinematics;
+mod linalg;
 mod mjcf;
 mod model;
+mod spatial;
 
 pub use data::{Data, DataScratch};
-pub use dynamics::forward;
 pub use error::MjcfError;
+pub use forward::forward;
 pub use integrator::{step, step_n};
 pub use model::{
     capsule_inertia, Actuator, Body, Geom, GeomShape, Joint, JointKind, Model, Options, HOPPER_XML,

@@ -5,11 +5,6 @@
 //! axis (radians), so a point `[x, z]` rotated by `θ` becomes
 //! `[cos θ·x + sin θ·z, −sin θ·x + cos θ·z]` (MuJoCo's right-handed rotation about y).
 
-use std::path::Path;
-
-use super::error::MjcfError;
-use super::mjcf;
-
 /// MJCF text of Gymnasium's `hopper.xml` (Hopper-v5), MIT-licensed, unmodified.
 pub const HOPPER_XML: &str = include_str!("models/hopper.xml");
 /// MJCF text of Gymnasium's `walker2d_v5.xml` (Walker2d-v5), MIT-licensed, unmodified.
@@ -187,46 +182,6 @@ pub struct Model {
 }
 
 impl Model {
-    /// Parses and compiles MJCF text.
-    ///
-    /// # Errors
-    /// [`MjcfError`] for malformed XML, unsupported elements or attributes, bad values, or a
-    /// model that is not planar.
-    ///
-    /// # Examples
-    /// ```
-    /// use llpm_sim::physics::Model;
-    /// let m = Model::from_xml_str(llpm_sim::physics::HOPPER_XML)?;
-    /// assert_eq!((m.nq(), m.nu()), (6, 3));
-    /// # Ok::<(), Box<dyn std::error::Error>>(())
-    /// ```
-    pub fn from_xml_str(xml: &str) -> Result<Self, MjcfError> {
-        mjcf::parse(xml)
-    }
-
-    /// Reads and compiles an MJCF file.
-    ///
-    /// # Errors
-    /// [`MjcfError::Io`] if the file cannot be read, otherwise as [`Model::from_xml_str`].
-    pub fn from_xml_path(path: impl AsRef<Path>) -> Result<Self, MjcfError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| MjcfError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_xml_str(&text)
-    }
-
-    /// Gymnasium's Hopper (`hopper.xml`, embedded).
-    pub fn hopper() -> Self {
-        Self::from_xml_str(HOPPER_XML).expect("embedded hopper.xml compiles")
-    }
-
-    /// Gymnasium's Walker2d-v5 (`walker2d_v5.xml`, embedded).
-    pub fn walker2d() -> Self {
-        Self::from_xml_str(WALKER2D_XML).expect("embedded walker2d_v5.xml compiles")
-    }
-
     /// Number of position coordinates.
     pub fn nq(&self) -> usize {
         self.joints.len()
@@ -262,6 +217,19 @@ impl Model {
     /// Index of the joint named `name`.
     pub fn joint_id(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The last dof on the path from body `b` to the root: `b`'s own last joint, else its
+    /// nearest ancestor's with joints; `None` if no body on the path has joints.
+    pub(crate) fn body_last_dof(&self, mut b: usize) -> Option<usize> {
+        while b != 0 {
+            let body = &self.bodies[b];
+            if body.joint_count > 0 {
+                return Some(body.joint_start + body.joint_count - 1);
+            }
+            b = body.parent;
+        }
+        None
     }
 }
 

@@ -1,13 +1,68 @@
 //! `<default>` classes: attribute values per element kind, inherited down the class tree,
-//! with MuJoCo's partial-vector rule.
+//! with MuJoCo's partial-vector rule; the attributes each element kind accepts; and the
+//! context ([`Ctx`]: defaults and compiler settings) the element readers get.
 
 use std::collections::HashMap;
 
 use roxmltree::Node;
 
-use super::elements::{GEOM_ATTRS, JOINT_ATTRS, MOTOR_ATTRS};
 use super::values::{check_attrs, elements, parse_prefix, unsupported};
 use crate::physics::error::MjcfError;
+
+/// Attributes a `<joint>` accepts (a `<default>` class: all but `name` and `class`).
+pub(super) const JOINT_ATTRS: &[&str] = &[
+    "name",
+    "class",
+    "type",
+    "axis",
+    "pos",
+    "range",
+    "limited",
+    "damping",
+    "armature",
+    "stiffness",
+    "ref",
+    "springref",
+    "margin",
+    "solreflimit",
+    "solimplimit",
+];
+/// Attributes a `<geom>` accepts (a `<default>` class: all but `name` and `class`).
+pub(super) const GEOM_ATTRS: &[&str] = &[
+    "name",
+    "class",
+    "type",
+    "size",
+    "fromto",
+    "pos",
+    "quat",
+    "density",
+    "friction",
+    "contype",
+    "conaffinity",
+    "condim",
+    "margin",
+    "solref",
+    "solimp",
+    "rgba",
+    "material",
+];
+/// Attributes a `<motor>` accepts (a `<default>` class: all but `name` and `class`).
+pub(super) const MOTOR_ATTRS: &[&str] =
+    &["name", "class", "joint", "gear", "ctrlrange", "ctrllimited"];
+
+/// `<compiler>` settings the element readers need.
+pub(super) struct Compiler {
+    /// Angles in degrees (MuJoCo's default) rather than radians.
+    pub(super) degree: bool,
+}
+
+/// What the element readers take from the document: its default classes and compiler
+/// settings.
+pub(super) struct Ctx<'a> {
+    pub(super) defaults: &'a Defaults,
+    pub(super) compiler: &'a Compiler,
+}
 
 /// Default classes: attributes per element kind, with inheritance.
 pub(super) struct Defaults {

@@ -1,21 +1,61 @@
 //! The `<mujoco>` document: compiler and option settings, defaults, the world body tree and
-//! the actuators, compiled into a [`Model`].
+//! the actuators, compiled into a [`Model`] ([`Model::from_xml_str`] and the constructors
+//! built on it).
 
 use std::collections::HashMap;
+use std::path::Path;
 
-use super::defaults::{read_default, DefaultClass, Defaults};
+use super::defaults::{read_default, Compiler, Ctx, DefaultClass, Defaults};
 use super::elements::{read_body_children, read_motor};
 use super::values::{bad, check_attrs, elements, parse_arr, parse_f64, unsupported};
 use crate::physics::constraint;
 use crate::physics::error::MjcfError;
-use crate::physics::model::{Body, Model, Options};
+use crate::physics::model::{Body, Model, Options, HOPPER_XML, WALKER2D_XML};
 
-pub(super) struct Compiler {
-    pub(super) degree: bool,
+impl Model {
+    /// Parses and compiles MJCF text.
+    ///
+    /// # Errors
+    /// [`MjcfError`] for malformed XML, unsupported elements or attributes, bad values, or a
+    /// model that is not planar.
+    ///
+    /// # Examples
+    /// ```
+    /// use llpm_sim::physics::Model;
+    /// let m = Model::from_xml_str(llpm_sim::physics::HOPPER_XML)?;
+    /// assert_eq!((m.nq(), m.nu()), (6, 3));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn from_xml_str(xml: &str) -> Result<Self, MjcfError> {
+        parse(xml)
+    }
+
+    /// Reads and compiles an MJCF file.
+    ///
+    /// # Errors
+    /// [`MjcfError::Io`] if the file cannot be read, otherwise as [`Model::from_xml_str`].
+    pub fn from_xml_path(path: impl AsRef<Path>) -> Result<Self, MjcfError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| MjcfError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_xml_str(&text)
+    }
+
+    /// Gymnasium's Hopper (`hopper.xml`, embedded).
+    pub fn hopper() -> Self {
+        Self::from_xml_str(HOPPER_XML).expect("embedded hopper.xml compiles")
+    }
+
+    /// Gymnasium's Walker2d-v5 (`walker2d_v5.xml`, embedded).
+    pub fn walker2d() -> Self {
+        Self::from_xml_str(WALKER2D_XML).expect("embedded walker2d_v5.xml compiles")
+    }
 }
 
 /// Parses MJCF text into a compiled planar [`Model`].
-pub(crate) fn parse(xml: &str) -> Result<Model, MjcfError> {
+fn parse(xml: &str) -> Result<Model, MjcfError> {
     let doc = roxmltree::Document::parse(xml).map_err(|e| MjcfError::Xml(e.to_string()))?;
     let root = doc.root_element();
     if root.tag_name().name() != "mujoco" {
@@ -151,25 +191,14 @@ pub(crate) fn parse(xml: &str) -> Result<Model, MjcfError> {
     Ok(model)
 }
 
+/// The previous dof of dof `j` on its path to the root: the previous joint of its body, else
+/// the last dof above the body.
 fn dof_parent(model: &Model, j: usize) -> Option<usize> {
     let b = model.joints[j].body;
     if j > model.bodies[b].joint_start {
         return Some(j - 1);
     }
-    let mut p = model.bodies[b].parent;
-    while p != 0 {
-        let pb = &model.bodies[p];
-        if pb.joint_count > 0 {
-            return Some(pb.joint_start + pb.joint_count - 1);
-        }
-        p = pb.parent;
-    }
-    None
-}
-
-pub(super) struct Ctx<'a> {
-    pub(super) defaults: &'a Defaults,
-    pub(super) compiler: &'a Compiler,
+    model.body_last_dof(model.bodies[b].parent)
 }
 
 #[cfg(test)]

@@ -3,54 +3,17 @@
 
 use roxmltree::Node;
 
-use super::document::Ctx;
+use super::defaults::{Ctx, GEOM_ATTRS, JOINT_ATTRS, MOTOR_ATTRS};
 use super::values::{
     bad, check_attrs, elements, parse_arr, parse_bool_auto, parse_f64, parse_u32, parse_vec,
-    planar_point, quat_angle_y, rot, unsupported,
+    planar_point, quat_angle_y, unsupported,
 };
 use crate::physics::error::MjcfError;
 use crate::physics::model::{
     capsule_inertia, Actuator, Body, Geom, GeomShape, Joint, JointKind, Model,
 };
+use crate::physics::spatial::rot;
 
-pub(super) const JOINT_ATTRS: &[&str] = &[
-    "name",
-    "class",
-    "type",
-    "axis",
-    "pos",
-    "range",
-    "limited",
-    "damping",
-    "armature",
-    "stiffness",
-    "ref",
-    "springref",
-    "margin",
-    "solreflimit",
-    "solimplimit",
-];
-pub(super) const GEOM_ATTRS: &[&str] = &[
-    "name",
-    "class",
-    "type",
-    "size",
-    "fromto",
-    "pos",
-    "quat",
-    "density",
-    "friction",
-    "contype",
-    "conaffinity",
-    "condim",
-    "margin",
-    "solref",
-    "solimp",
-    "rgba",
-    "material",
-];
-pub(super) const MOTOR_ATTRS: &[&str] =
-    &["name", "class", "joint", "gear", "ctrlrange", "ctrllimited"];
 pub(super) const BODY_ATTRS: &[&str] = &["name", "pos", "quat", "childclass"];
 
 pub(super) fn read_body_children(

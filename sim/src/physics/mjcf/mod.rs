@@ -11,5 +11,3 @@ mod defaults;
 mod document;
 mod elements;
 mod values;
-
-pub(crate) use document::parse;

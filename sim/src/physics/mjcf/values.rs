@@ -119,11 +119,6 @@ pub(super) fn quat_angle_y(n: Node, v: &str) -> Result<f64, MjcfError> {
     Ok(2.0 * q[2].atan2(q[0]))
 }
 
-pub(super) fn rot(angle: f64, p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = angle.sin_cos();
-    [c * p[0] + s * p[1], -s * p[0] + c * p[1]]
-}
-
 pub(super) fn planar_point(n: Node, attr: &str, v: &str) -> Result<[f64; 2], MjcfError> {
     let p: [f64; 3] = parse_arr(n, attr, v)?;
     if p[1] != 0.0 {
