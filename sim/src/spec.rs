@@ -89,6 +89,9 @@ pub struct EnvSpec {
     pub max_episode_steps: usize,
     /// The equilibrium (goal) observation `s*`, `obs_dim` entries.
     pub goal_obs: Vec<f32>,
+    /// The two observation entries a 2-D picture of a function of the observation is drawn
+    /// over (indices into `obs_names`, horizontal axis first), such as a proxy landscape.
+    pub landscape_dims: (usize, usize),
     /// What termination means.
     pub termination: TerminationMeaning,
 }
@@ -105,6 +108,14 @@ impl EnvSpec {
     /// Number of `f64` entries of the full simulator state.
     pub fn state_dim(&self) -> usize {
         self.state_names.len()
+    }
+    /// The observation names of [`EnvSpec::landscape_dims`] (axis labels of such a picture).
+    ///
+    /// # Panics
+    /// If `landscape_dims` is not a pair of indices below `obs_dim` (a programmer error).
+    pub fn landscape_names(&self) -> (&str, &str) {
+        let (i, j) = self.landscape_dims;
+        (&self.obs_names[i], &self.obs_names[j])
     }
 }
 

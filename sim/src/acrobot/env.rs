@@ -81,6 +81,7 @@ impl Acrobot {
             dt_s: DT_S,
             max_episode_steps: MAX_EPISODE_STEPS,
             goal_obs: vec![-1.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            landscape_dims: (1, 3), // sin_theta1, sin_theta2
             termination: TerminationMeaning::Success,
         };
         Self {
@@ -254,5 +255,16 @@ impl Env for Acrobot {
         self.state = [state[0], state[1], state[2], state[3]];
         self.steps = step as usize;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_the_two_sines() {
+        let env = Acrobot::new();
+        assert_eq!(env.spec().landscape_names(), ("sin_theta1", "sin_theta2"));
     }
 }

@@ -81,6 +81,7 @@ impl Car {
             dt_s: params.dt_s,
             max_episode_steps,
             goal_obs: vec![0.0, 0.0, 0.0, params.target_speed_mps as f32],
+            landscape_dims: (2, 1), // lateral_error, heading_error
             termination: TerminationMeaning::Failure,
         };
         let (x0, y0, yaw0) = path.pose(0);
@@ -327,5 +328,19 @@ impl Env for Car {
         }
         self.update_projection();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_lateral_and_heading_error() {
+        let env = Car::from_config(&CarConfig::default()).unwrap();
+        assert_eq!(
+            env.spec().landscape_names(),
+            ("lateral_error", "heading_error")
+        );
     }
 }

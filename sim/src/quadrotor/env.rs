@@ -163,6 +163,7 @@ impl Quadrotor {
             dt_s: config.control_period_s,
             max_episode_steps: config.max_episode_steps,
             goal_obs: vec![0.0; STATE_DIM],
+            landscape_dims: (0, 1), // x, y
             termination: TerminationMeaning::Failure,
         };
         Ok(Self {
@@ -307,5 +308,17 @@ impl Env for Quadrotor {
         self.state.copy_from_slice(&state[..STATE_DIM]);
         self.steps = step as usize;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_the_first_two_entries() {
+        let env = Quadrotor::from_config(&QuadrotorConfig::default()).unwrap();
+        assert_eq!(env.spec().landscape_dims, (0, 1));
+        assert_eq!(env.spec().landscape_names(), ("x", "y"));
     }
 }

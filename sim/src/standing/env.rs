@@ -129,6 +129,7 @@ impl Standing {
             dt_s: FRAME_SKIP as f64 * model.opt.timestep_s,
             max_episode_steps: config.max_episode_steps,
             goal_obs,
+            landscape_dims: (0, 1), // torso height, torso pitch
             termination: TerminationMeaning::Failure,
         };
         let data = Data::new(&model);
@@ -306,5 +307,20 @@ impl Env for Standing {
         self.steps = step as usize;
         forward(&self.model, &mut self.data);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_the_first_two_entries() {
+        for robot in [Robot::Hopper, Robot::Walker] {
+            let env = Standing::from_config(robot, &StandingConfig::default()).unwrap();
+            assert_eq!(env.spec().landscape_dims, (0, 1));
+            // Torso height and torso pitch.
+            assert_eq!(env.spec().landscape_names(), ("qpos.rootz", "qpos.rooty"));
+        }
     }
 }
