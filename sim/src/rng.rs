@@ -1,10 +1,45 @@
-//! Seed derivation: every RNG in llpm-sim comes from `(seed, stream, index)`.
+//! Seed derivation: every RNG of llpm comes from `(seed, stream, index)` by [`derive_seed`],
+//! with `stream` one of the table [`streams`].
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// Stream id for env RNGs (reset draws and sensor noise).
-pub const ENV_STREAM: u64 = 1;
+/// The RNG streams of the whole workspace, one table so that no two RNGs share a stream:
+/// pass one as the `stream` of [`derive_seed`]. The values are those the code used before the
+/// table; changing one changes results.
+///
+/// Besides these, an actor's own seed is `derive_seed(seed, actor_id, 0)`
+/// (`actors/src/actor.rs`): the actor id serves as its stream.
+pub mod streams {
+    /// Env RNGs (reset draws and sensor noise): env `i` of a [`crate::VecEnv`] seeded with
+    /// `seed` draws from `(seed, ENV_STREAM, i)`; `llpm` episodes seed episode `k` the same
+    /// way (`src/cli/episode.rs`).
+    pub const ENV_STREAM: u64 = 1;
+    /// The random policy's actions in episode `k` of `llpm eval`/`llpm expert`
+    /// (`src/cli/episode.rs`, index `k`).
+    pub const RANDOM_POLICY_STREAM: u64 = 2;
+    /// The random actions of `llpm sim bench` (`src/cli/sim.rs`).
+    pub const BENCH_ACTION_STREAM: u64 = 3;
+    /// The learner's PPO initialisation and minibatch shuffling (`src/train/pipeline.rs`).
+    pub const LEARNER_STREAM: u64 = 10;
+    /// The evaluation episodes after training (`src/train/pipeline.rs`).
+    pub const EVAL_STREAM: u64 = 11;
+    /// `llpm bench`: the PPO of the update bench (index 0) and of the iteration bench
+    /// (index 1) (`src/cli/bench.rs`).
+    pub const BENCH_STREAM: u64 = 20;
+    /// The seed of an actor restarted or resumed as incarnation `r > 0`, index `r`
+    /// (`src/runtime/mod.rs`). `"REST"` in ASCII.
+    pub const RESTART_STREAM: u64 = 0x5245_5354;
+    /// An actor's action sampling, index 0 of the actor's seed (`actors/src/actor.rs`).
+    /// `"ACTION"` in ASCII.
+    pub const ACTION_STREAM: u64 = 0x4143_5449_4f4e;
+    /// Not a stream but an xor mask: the GAIfO discriminator is seeded with
+    /// `seed ^ GAIFO_DISCRIMINATOR_SEED_XOR` (`src/train/reward_setup.rs`), kept as it was
+    /// because a [`derive_seed`](super::derive_seed) stream would change results.
+    pub const GAIFO_DISCRIMINATOR_SEED_XOR: u64 = 0x6a1f;
+}
+
+pub use streams::ENV_STREAM;
 
 /// Mixes `(seed, stream, index)` into one `u64` seed (SplitMix64 finaliser per input), so env
 /// `i` of a [`crate::VecEnv`] gets the same seed whatever the thread count.
@@ -45,6 +80,27 @@ mod tests {
         assert_ne!(a, derive_seed(7, 2, 0));
         assert_ne!(a, derive_seed(8, ENV_STREAM, 0));
         assert_eq!(a, derive_seed(7, ENV_STREAM, 0));
+    }
+
+    #[test]
+    fn every_stream_is_distinct() {
+        use streams::*;
+        let all = [
+            ENV_STREAM,
+            RANDOM_POLICY_STREAM,
+            BENCH_ACTION_STREAM,
+            LEARNER_STREAM,
+            EVAL_STREAM,
+            BENCH_STREAM,
+            RESTART_STREAM,
+            ACTION_STREAM,
+        ];
+        for (i, a) in all.iter().enumerate() {
+            for b in &all[i + 1..] {
+                assert_ne!(a, b, "stream {a:#x} is used twice");
+            }
+        }
+        assert!(!all.contains(&GAIFO_DISCRIMINATOR_SEED_XOR));
     }
 
     #[test]
