@@ -18,6 +18,7 @@ mod any_env;
 mod config;
 mod env;
 mod error;
+mod rk4;
 mod rng;
 mod spec;
 mod vec_env;

@@ -7,6 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, StateError};
+use crate::rk4::rk4_step;
 use crate::rng::env_rng;
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
@@ -111,15 +112,8 @@ impl Acrobot {
     pub fn next_state(state: &[f64; 4], torque: f64) -> [f64; 4] {
         let y0 = [state[0], state[1], state[2], state[3], torque];
         let dt = DT_S - 0.0;
-        let dt2 = dt / 2.0;
-        let k1 = dsdt(&y0);
-        let k2 = dsdt(&axpy(&y0, dt2, &k1));
-        let k3 = dsdt(&axpy(&y0, dt2, &k2));
-        let k4 = dsdt(&axpy(&y0, dt, &k3));
-        let mut ns = [0.0; 4];
-        for i in 0..4 {
-            ns[i] = y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let y = rk4_step(&y0, dt, dsdt);
+        let mut ns = [y[0], y[1], y[2], y[3]];
         ns[0] = wrap(ns[0], -PI, PI);
         ns[1] = wrap(ns[1], -PI, PI);
         ns[2] = bound(ns[2], -MAX_VEL_1, MAX_VEL_1);
@@ -167,14 +161,6 @@ fn dsdt(y: &[f64; 5]) -> [f64; 5] {
         / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
     let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
     [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
-}
-
-fn axpy(y: &[f64; 5], h: f64, k: &[f64; 5]) -> [f64; 5] {
-    let mut out = [0.0; 5];
-    for i in 0..5 {
-        out[i] = y[i] + h * k[i];
-    }
-    out
 }
 
 /// Gymnasium's `bound`: `min(max(x, m), big_m)` (Python's min/max, not `f64::clamp`, which

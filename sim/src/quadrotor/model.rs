@@ -1,5 +1,7 @@
 //! Quadrotor rigid-body model ([`QuadrotorParams`]) and its RK4 integration.
 
+use crate::rk4::rk4_step;
+
 /// State size: position (3), velocity (3), roll/pitch/yaw (3), body rates (3).
 pub const STATE_DIM: usize = 12;
 
@@ -95,23 +97,9 @@ impl QuadrotorParams {
     /// Advances `s` by `substeps` classical RK4 steps of `h` seconds, rotor speeds held.
     pub fn integrate(&self, s: &mut [f64; STATE_DIM], omega: &[f64; 4], h: f64, substeps: usize) {
         for _ in 0..substeps {
-            let k1 = self.derivative(s, omega);
-            let k2 = self.derivative(&add(s, 0.5 * h, &k1), omega);
-            let k3 = self.derivative(&add(s, 0.5 * h, &k2), omega);
-            let k4 = self.derivative(&add(s, h, &k3), omega);
-            for i in 0..STATE_DIM {
-                s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
+            *s = rk4_step(s, h, |s| self.derivative(s, omega));
         }
     }
-}
-
-fn add(s: &[f64; STATE_DIM], h: f64, k: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-    let mut out = *s;
-    for i in 0..STATE_DIM {
-        out[i] += h * k[i];
-    }
-    out
 }
 
 #[cfg(test)]
