@@ -98,3 +98,25 @@ pub(crate) fn check_state(spec: &EnvSpec, state: &[f64]) -> Result<(), StateErro
     }
     Ok(())
 }
+
+/// Runs one episode of `expert` on `env` from `reset(Some(seed))`, calling `each_step` with
+/// the env and the step's result after every step; returns the last step's result.
+#[cfg(test)]
+pub(crate) fn run_expert_episode<E: Env, X: Expert<E>>(
+    env: &mut E,
+    expert: &mut X,
+    seed: u64,
+    mut each_step: impl FnMut(&E, &StepInfo),
+) -> StepInfo {
+    let mut obs = vec![0.0f32; env.spec().obs_dim()];
+    let mut action = vec![0.0f32; env.spec().action_dim()];
+    env.reset(Some(seed), &mut obs);
+    loop {
+        expert.act(env, &obs, &mut action);
+        let info = env.step(&action, &mut obs).unwrap();
+        each_step(env, &info);
+        if info.terminated || info.truncated {
+            return info;
+        }
+    }
+}

@@ -93,33 +93,24 @@ impl Expert<Acrobot> for AcrobotExpert {
     }
 }
 
-/// Mean episode length of the expert over `episodes` resets seeded `0..episodes`.
-#[cfg(test)]
-pub(crate) fn mean_expert_steps(expert: &mut AcrobotExpert, episodes: u64) -> (f64, usize) {
-    let mut env = Acrobot::new();
-    let mut obs = [0.0f32; 6];
-    let mut action = [0.0f32];
-    let (mut total, mut worst) = (0usize, 0usize);
-    for seed in 0..episodes {
-        env.reset(Some(seed), &mut obs);
-        let mut steps = 0;
-        loop {
-            expert.act(&env, &obs, &mut action);
-            let info = env.step(&action, &mut obs).unwrap();
-            steps += 1;
-            if info.terminated || info.truncated {
-                break;
-            }
-        }
-        total += steps;
-        worst = worst.max(steps);
-    }
-    (total as f64 / episodes as f64, worst)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::run_expert_episode;
+
+    /// Mean and longest episode length of the expert over `episodes` resets seeded
+    /// `0..episodes`.
+    fn mean_expert_steps(expert: &mut AcrobotExpert, episodes: u64) -> (f64, usize) {
+        let mut env = Acrobot::new();
+        let (mut total, mut worst) = (0usize, 0usize);
+        for seed in 0..episodes {
+            let mut steps = 0;
+            run_expert_episode(&mut env, expert, seed, |_, _| steps += 1);
+            total += steps;
+            worst = worst.max(steps);
+        }
+        (total as f64 / episodes as f64, worst)
+    }
 
     #[test]
     fn energy_is_zero_hanging_at_rest_and_39_2_upright() {

@@ -57,85 +57,75 @@ impl Expert<Car> for StanleyExpert {
     }
 }
 
-/// Tracking figures of an expert over `episodes` seeded resets.
-#[cfg(test)]
-#[derive(Debug)]
-pub(crate) struct Tracking {
-    pub mean_abs_lateral: f64,
-    pub mean_abs_heading: f64,
-    pub max_abs_lateral: f64,
-    /// Largest |d_e| after the first 5 s of each episode (once the reset offset is absorbed).
-    pub max_abs_lateral_settled: f64,
-    pub reached_end: usize,
-    pub mean_return: f64,
-}
-
-#[cfg(test)]
-pub(crate) fn measure(
-    config: &super::CarConfig,
-    expert: &mut StanleyExpert,
-    episodes: u64,
-) -> Tracking {
-    let mut env = Car::from_config(config).unwrap();
-    let mut obs = [0.0f32; 4];
-    let mut act = [0.0f32; 2];
-    let (mut sum_d, mut sum_th, mut max_d, mut n, mut ends, mut ret) =
-        (0.0, 0.0, 0.0f64, 0usize, 0, 0.0);
-    let mut max_settled = 0.0f64;
-    for seed in 0..episodes {
-        env.reset(Some(seed), &mut obs);
-        loop {
-            expert.act(&env, &obs, &mut act);
-            let info = env.step(&act, &mut obs).unwrap();
-            ret += f64::from(info.task_reward);
-            let (th, d) = env.errors();
-            sum_d += d.abs();
-            sum_th += th.abs();
-            max_d = max_d.max(d.abs());
-            if env.steps_taken() as f64 * env.spec().dt_s > 5.0 {
-                max_settled = max_settled.max(d.abs());
-            }
-            n += 1;
-            if info.terminated || info.truncated {
-                if !info.terminated && env.steps_taken() < env.spec().max_episode_steps {
-                    ends += 1;
-                }
-                break;
-            }
-        }
-    }
-    Tracking {
-        mean_abs_lateral: sum_d / n as f64,
-        mean_abs_heading: sum_th / n as f64,
-        max_abs_lateral: max_d,
-        max_abs_lateral_settled: max_settled,
-        reached_end: ends,
-        mean_return: ret / episodes as f64,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::car::{CarConfig, CarParamSet, PathName};
+    use crate::env::run_expert_episode;
 
-    fn cases() -> [(CarParamSet, PathName); 3] {
+    /// Tracking figures of an expert over `episodes` seeded resets.
+    #[derive(Debug)]
+    struct Tracking {
+        mean_abs_lateral: f64,
+        mean_abs_heading: f64,
+        max_abs_lateral: f64,
+        /// Largest |d_e| after the first 5 s of each episode (once the reset offset is
+        /// absorbed).
+        max_abs_lateral_settled: f64,
+        reached_end: usize,
+        mean_return: f64,
+    }
+
+    fn measure(config: &CarConfig, expert: &mut StanleyExpert, episodes: u64) -> Tracking {
+        let mut env = Car::from_config(config).unwrap();
+        let (mut sum_d, mut sum_th, mut max_d, mut n, mut ends, mut ret) =
+            (0.0, 0.0, 0.0f64, 0usize, 0, 0.0);
+        let mut max_settled = 0.0f64;
+        for seed in 0..episodes {
+            let last = run_expert_episode(&mut env, expert, seed, |env, info| {
+                ret += f64::from(info.task_reward);
+                let (th, d) = env.errors();
+                sum_d += d.abs();
+                sum_th += th.abs();
+                max_d = max_d.max(d.abs());
+                if env.steps_taken() as f64 * env.spec().dt_s > 5.0 {
+                    max_settled = max_settled.max(d.abs());
+                }
+                n += 1;
+            });
+            if !last.terminated && env.steps_taken() < env.spec().max_episode_steps {
+                ends += 1;
+            }
+        }
+        Tracking {
+            mean_abs_lateral: sum_d / n as f64,
+            mean_abs_heading: sum_th / n as f64,
+            max_abs_lateral: max_d,
+            max_abs_lateral_settled: max_settled,
+            reached_end: ends,
+            mean_return: ret / episodes as f64,
+        }
+    }
+
+    /// The configs the expert is measured on: PythonRobotics' path with the full-size car,
+    /// paths I and II with the robot car.
+    fn cases() -> [CarConfig; 3] {
         [
             (CarParamSet::Sim, PathName::Pythonrobotics),
             (CarParamSet::Hardware, PathName::PathI),
             (CarParamSet::Hardware, PathName::PathIi),
         ]
+        .map(|(params, path)| CarConfig {
+            params,
+            path,
+            ..CarConfig::default()
+        })
     }
 
     #[test]
     #[ignore = "tuning sweep: cargo test --release -p llpm-sim -- --ignored stanley_gain_sweep --nocapture"]
     fn stanley_gain_sweep() {
-        for (params, path) in cases() {
-            let config = CarConfig {
-                params,
-                path,
-                ..CarConfig::default()
-            };
+        for config in cases() {
             let env = Car::from_config(&config).unwrap();
             for k in [0.3, 0.5, 0.8, 1.2, 2.0, 3.0, 5.0] {
                 let mut e = StanleyExpert {
@@ -143,39 +133,26 @@ mod tests {
                     ..StanleyExpert::for_env(&env)
                 };
                 let t = measure(&config, &mut e, 10);
-                eprintln!("{} k {k}: {t:?}", path.as_str());
+                eprintln!("{} k {k}: {t:?}", config.path.as_str());
             }
         }
     }
 
     #[test]
     fn stanley_expert_tracks_every_path() {
-        for (params, path) in cases() {
-            let config = CarConfig {
-                params,
-                path,
-                ..CarConfig::default()
-            };
+        for config in cases() {
             let env = Car::from_config(&config).unwrap();
             let t = measure(&config, &mut StanleyExpert::for_env(&env), 10);
-            eprintln!("{}: {t:?}", path.as_str());
+            let path = config.path.as_str();
+            eprintln!("{path}: {t:?}");
             let half_width = env.params().track_half_width_m;
-            assert_eq!(t.reached_end, 10, "{}: {t:?}", path.as_str());
-            assert!(
-                t.max_abs_lateral < 0.5 * half_width,
-                "{}: {t:?}",
-                path.as_str()
-            );
-            assert!(
-                t.mean_abs_lateral < 0.1 * half_width,
-                "{}: {t:?}",
-                path.as_str()
-            );
-            assert!(t.mean_abs_heading < 0.05, "{}: {t:?}", path.as_str());
+            assert_eq!(t.reached_end, 10, "{path}: {t:?}");
+            assert!(t.max_abs_lateral < 0.5 * half_width, "{path}: {t:?}");
+            assert!(t.mean_abs_lateral < 0.1 * half_width, "{path}: {t:?}");
+            assert!(t.mean_abs_heading < 0.05, "{path}: {t:?}");
             assert!(
                 t.max_abs_lateral_settled < 0.15 * half_width,
-                "{}: {t:?}",
-                path.as_str()
+                "{path}: {t:?}"
             );
             assert!(t.mean_return > 0.0);
         }
@@ -184,15 +161,10 @@ mod tests {
     #[test]
     #[ignore = "measurement: cargo test --release -p llpm-sim -- --ignored car_expert_100 --nocapture"]
     fn car_expert_100_seed_measurement() {
-        for (params, path) in cases() {
-            let config = CarConfig {
-                params,
-                path,
-                ..CarConfig::default()
-            };
+        for config in cases() {
             let env = Car::from_config(&config).unwrap();
             let t = measure(&config, &mut StanleyExpert::for_env(&env), 100);
-            eprintln!("{}: {t:?}", path.as_str());
+            eprintln!("{}: {t:?}", config.path.as_str());
         }
     }
 
@@ -210,12 +182,12 @@ mod tests {
             };
             let env = Car::from_config(&config).unwrap();
             let t = measure(&config, &mut StanleyExpert::for_env(&env), 10);
-            eprintln!("{} delay 2 + noise + bias: {t:?}", path.as_str());
-            assert_eq!(t.reached_end, 10, "{}: {t:?}", path.as_str());
+            let path = path.as_str();
+            eprintln!("{path} delay 2 + noise + bias: {t:?}");
+            assert_eq!(t.reached_end, 10, "{path}: {t:?}");
             assert!(
                 t.mean_abs_lateral < 0.1 * env.params().track_half_width_m,
-                "{}: {t:?}",
-                path.as_str()
+                "{path}: {t:?}"
             );
         }
     }

@@ -48,11 +48,11 @@ impl QuadrotorLqr {
         let mut gain = [[0.0; N]; M];
         for _ in 0..100_000 {
             // K = (R + BᵀPB)⁻¹ BᵀPA
-            let pa = mul_nn_nn(&p, &a);
-            let pb = mul_nn_nm(&p, &b);
-            let btpa = tmul_nm_nn(&b, &pa);
+            let pa = mul(&p, &a);
+            let pb = mul(&p, &b);
+            let btpa = tmul(&b, &pa);
             let mut s = r;
-            let btpb = tmul_nm_nm(&b, &pb);
+            let btpb = tmul(&b, &pb);
             for i in 0..M {
                 for j in 0..M {
                     s[i][j] += btpb[i][j];
@@ -68,7 +68,7 @@ impl QuadrotorLqr {
                     }
                 }
             }
-            let pacl = mul_nn_nn(&p, &acl);
+            let pacl = mul(&p, &acl);
             let mut next = q;
             for i in 0..N {
                 for j in 0..N {
@@ -145,11 +145,15 @@ fn linearise(env: &Quadrotor) -> (MatNN, MatNM) {
     (a, b)
 }
 
-fn mul_nn_nn(x: &MatNN, y: &MatNN) -> MatNN {
-    let mut out = [[0.0; N]; N];
-    for i in 0..N {
-        for k in 0..N {
-            for j in 0..N {
+/// `x·y` for `x: R×K`, `y: K×C`.
+fn mul<const R: usize, const K: usize, const C: usize>(
+    x: &[[f64; K]; R],
+    y: &[[f64; C]; K],
+) -> [[f64; C]; R] {
+    let mut out = [[0.0; C]; R];
+    for i in 0..R {
+        for k in 0..K {
+            for j in 0..C {
                 out[i][j] += x[i][k] * y[k][j];
             }
         }
@@ -157,37 +161,15 @@ fn mul_nn_nn(x: &MatNN, y: &MatNN) -> MatNN {
     out
 }
 
-fn mul_nn_nm(x: &MatNN, y: &MatNM) -> MatNM {
-    let mut out = [[0.0; M]; N];
-    for i in 0..N {
-        for k in 0..N {
-            for j in 0..M {
-                out[i][j] += x[i][k] * y[k][j];
-            }
-        }
-    }
-    out
-}
-
-/// `xᵀ y` for `x: N×M`, `y: N×N`.
-fn tmul_nm_nn(x: &MatNM, y: &MatNN) -> MatMN {
-    let mut out = [[0.0; N]; M];
-    for k in 0..N {
-        for i in 0..M {
-            for j in 0..N {
-                out[i][j] += x[k][i] * y[k][j];
-            }
-        }
-    }
-    out
-}
-
-/// `xᵀ y` for `x, y: N×M`.
-fn tmul_nm_nm(x: &MatNM, y: &MatNM) -> MatMM {
-    let mut out = [[0.0; M]; M];
-    for k in 0..N {
-        for i in 0..M {
-            for j in 0..M {
+/// `xᵀ·y` for `x: K×R`, `y: K×C`.
+fn tmul<const R: usize, const K: usize, const C: usize>(
+    x: &[[f64; R]; K],
+    y: &[[f64; C]; K],
+) -> [[f64; C]; R] {
+    let mut out = [[0.0; C]; R];
+    for k in 0..K {
+        for i in 0..R {
+            for j in 0..C {
                 out[i][j] += x[k][i] * y[k][j];
             }
         }
@@ -229,33 +211,26 @@ fn solve_mm(s: &MatMM, rhs: &MatMN) -> MatMN {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::run_expert_episode;
     use crate::quadrotor::QuadrotorConfig;
 
     /// Fraction of seeded resets the LQR brings to hover (no termination, final position
-    /// error < 0.1 m, speed < 0.1 m/s, tilt < 0.05 rad) within the episode.
-    pub(crate) fn stabilised_fraction(episodes: u64) -> (f64, f64) {
+    /// error < 0.1 m, speed < 0.1 m/s, tilt < 0.05 rad) within the episode, and the mean
+    /// return.
+    fn stabilised_fraction(episodes: u64) -> (f64, f64) {
         let mut env = Quadrotor::from_config(&QuadrotorConfig::default()).unwrap();
         let mut expert = QuadrotorLqr::new(&env);
-        let mut obs = [0.0f32; N];
-        let mut act = [0.0f32; M];
         let (mut ok, mut ret) = (0, 0.0);
         for seed in 0..episodes {
-            env.reset(Some(seed), &mut obs);
-            loop {
-                expert.act(&env, &obs, &mut act);
-                let info = env.step(&act, &mut obs).unwrap();
+            let last = run_expert_episode(&mut env, &mut expert, seed, |_, info| {
                 ret += f64::from(info.task_reward);
-                if info.terminated {
-                    break;
-                }
-                if info.truncated {
-                    let s = env.physical_state();
-                    let norm =
-                        |r: std::ops::Range<usize>| s[r].iter().map(|x| x * x).sum::<f64>().sqrt();
-                    if norm(0..3) < 0.1 && norm(3..6) < 0.1 && s[6].abs().max(s[7].abs()) < 0.05 {
-                        ok += 1;
-                    }
-                    break;
+            });
+            if !last.terminated {
+                let s = env.physical_state();
+                let norm =
+                    |r: std::ops::Range<usize>| s[r].iter().map(|x| x * x).sum::<f64>().sqrt();
+                if norm(0..3) < 0.1 && norm(3..6) < 0.1 && s[6].abs().max(s[7].abs()) < 0.05 {
+                    ok += 1;
                 }
             }
         }
