@@ -99,6 +99,21 @@ pub(crate) fn check_state(spec: &EnvSpec, state: &[f64]) -> Result<(), StateErro
     Ok(())
 }
 
+/// [`check_state`] for a state whose last entry is the step counter (Acrobot, quadrotor,
+/// standing): also checks that the counter is a non-negative integer, and returns it.
+pub(crate) fn check_state_with_steps(spec: &EnvSpec, state: &[f64]) -> Result<usize, StateError> {
+    check_state(spec, state)?;
+    let steps = state[state.len() - 1];
+    if steps < 0.0 || steps.fract() != 0.0 {
+        return Err(StateError::Value {
+            name: "step".into(),
+            value: steps,
+            expected: "a non-negative integer",
+        });
+    }
+    Ok(steps as usize)
+}
+
 /// Runs one episode of `expert` on `env` from `reset(Some(seed))`, calling `each_step` with
 /// the env and the step's result after every step; returns the last step's result.
 #[cfg(test)]

@@ -54,6 +54,21 @@ pub fn env_rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// Reseeds `rng` with [`env_rng`]`(seed)` when a seed is given, as [`crate::Env::reset`]
+/// promises; with `None` it continues its stream.
+pub(crate) fn reseed(rng: &mut ChaCha8Rng, seed: Option<u64>) {
+    if let Some(seed) = seed {
+        *rng = env_rng(seed);
+    }
+}
+
+/// One draw from `U(−half_width, half_width)`: `half_width · (2u − 1)` for `u` uniform in
+/// `[0, 1)`.
+pub(crate) fn symmetric_uniform(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
+    use rand::Rng;
+    half_width * (2.0 * rng.random::<f64>() - 1.0)
+}
+
 fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);

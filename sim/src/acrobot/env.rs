@@ -5,10 +5,10 @@ use std::f64::consts::PI;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::env::{check_state, Env};
+use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, StateError};
 use crate::rk4::rk4_step;
-use crate::rng::env_rng;
+use crate::rng::{env_rng, reseed};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Link 1 mass (kg).
@@ -188,9 +188,7 @@ impl Env for Acrobot {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         for s in &mut self.state {
             let u: f64 = self.rng.random();
             *s = f64::from((-0.1 + 0.2 * u) as f32);
@@ -229,17 +227,9 @@ impl Env for Acrobot {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check_state(&self.spec, state)?;
-        let step = state[4];
-        if step < 0.0 || step.fract() != 0.0 {
-            return Err(StateError::Value {
-                name: "step".into(),
-                value: step,
-                expected: "a non-negative integer",
-            });
-        }
+        let steps = check_state_with_steps(&self.spec, state)?;
         self.state = [state[0], state[1], state[2], state[3]];
-        self.steps = step as usize;
+        self.steps = steps;
         Ok(())
     }
 }

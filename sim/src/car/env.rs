@@ -7,7 +7,7 @@ use super::config::{CarConfig, CarParams, MAX_DELAY_STEPS};
 use super::spline::{wrap_angle, Projection, SampledPath};
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, ConfigError, StateError};
-use crate::rng::{env_rng, standard_normal};
+use crate::rng::{env_rng, reseed, standard_normal, symmetric_uniform};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Car path tracking with the kinematic bicycle model of PythonRobotics' path-tracking
@@ -227,12 +227,10 @@ impl Env for Car {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         let p = &self.params;
-        let lateral = p.reset_lateral_m * (2.0 * self.rng.random::<f64>() - 1.0);
-        let heading = p.reset_heading_rad * (2.0 * self.rng.random::<f64>() - 1.0);
+        let lateral = symmetric_uniform(&mut self.rng, p.reset_lateral_m);
+        let heading = symmetric_uniform(&mut self.rng, p.reset_heading_rad);
         let v = p.target_speed_mps * self.rng.random::<f64>();
         let (x0, y0, yaw0) = self.path.pose(0);
         self.pose = [

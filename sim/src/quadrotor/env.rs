@@ -1,14 +1,13 @@
 //! [`Quadrotor`]: hover stabilisation from a perturbed start, and its `[env.quadrotor]` table.
 
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::model::{QuadrotorParams, STATE_DIM};
 use crate::car::wrap_angle;
-use crate::env::{check_state, Env};
+use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, ConfigError, StateError};
-use crate::rng::env_rng;
+use crate::rng::{env_rng, reseed, symmetric_uniform};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Quadrotor options: the `[env.quadrotor]` table.
@@ -231,9 +230,7 @@ impl Env for Quadrotor {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         let c = &self.config;
         let scales = [
             c.reset_position_m,
@@ -250,7 +247,7 @@ impl Env for Quadrotor {
             c.reset_rate_radps,
         ];
         for (s, scale) in self.state.iter_mut().zip(scales) {
-            *s = scale * (2.0 * self.rng.random::<f64>() - 1.0);
+            *s = symmetric_uniform(&mut self.rng, scale);
         }
         self.steps = 0;
         self.write_obs(obs_out);
@@ -296,17 +293,9 @@ impl Env for Quadrotor {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check_state(&self.spec, state)?;
-        let step = state[STATE_DIM];
-        if step < 0.0 || step.fract() != 0.0 {
-            return Err(StateError::Value {
-                name: "step".into(),
-                value: step,
-                expected: "a non-negative integer",
-            });
-        }
+        let steps = check_state_with_steps(&self.spec, state)?;
         self.state.copy_from_slice(&state[..STATE_DIM]);
-        self.steps = step as usize;
+        self.steps = steps;
         Ok(())
     }
 }

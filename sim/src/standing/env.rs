@@ -3,15 +3,14 @@
 
 use std::sync::Arc;
 
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::config::StandingConfig;
 use super::robot::Robot;
-use crate::env::{check_state, Env};
+use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::physics::{forward, step_n, Data, Model};
-use crate::rng::env_rng;
+use crate::rng::{env_rng, reseed, symmetric_uniform};
 use crate::spec::{ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Physics steps per control step (Gymnasium's `frame_skip`): `dt = 4 × 0.002 s = 0.008 s`.
@@ -233,16 +232,14 @@ impl Env for Standing {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         let eps = self.config.reset_noise;
         self.data.reset(&self.model);
         for q in self.data.qpos.iter_mut() {
-            *q += eps * (2.0 * self.rng.random::<f64>() - 1.0);
+            *q += symmetric_uniform(&mut self.rng, eps);
         }
         for v in self.data.qvel.iter_mut() {
-            *v += eps * (2.0 * self.rng.random::<f64>() - 1.0);
+            *v += symmetric_uniform(&mut self.rng, eps);
         }
         forward(&self.model, &mut self.data);
         self.steps = 0;
@@ -292,19 +289,11 @@ impl Env for Standing {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check_state(&self.spec, state)?;
+        let steps = check_state_with_steps(&self.spec, state)?;
         let nq = self.model.nq();
-        let step = state[2 * nq];
-        if step < 0.0 || step.fract() != 0.0 {
-            return Err(StateError::Value {
-                name: "step".into(),
-                value: step,
-                expected: "a non-negative integer",
-            });
-        }
         self.data.qpos.copy_from_slice(&state[..nq]);
         self.data.qvel.copy_from_slice(&state[nq..2 * nq]);
-        self.steps = step as usize;
+        self.steps = steps;
         forward(&self.model, &mut self.data);
         Ok(())
     }
