@@ -194,19 +194,23 @@ impl Car {
         self.hint = self.proj.index;
     }
 
-    fn write_obs(&mut self, obs_out: &mut [f32], noisy: bool) {
-        let o: &mut [f32; 4] = obs_out.try_into().expect("Car obs_out must have 4 entries");
+    /// The noise-free observation `(V_t − v, θ_e, d_e, v)`.
+    fn clean_obs(&self) -> [f64; 4] {
         let (theta_e, d_e) = self.errors();
         let v = self.pose[3];
-        let mut clean = [self.params.target_speed_mps - v, theta_e, d_e, v];
-        if noisy {
-            for (c, &std) in clean.iter_mut().zip(&self.config.obs_noise_std) {
-                if std > 0.0 {
-                    *c += std * standard_normal(&mut self.rng);
-                }
+        [self.params.target_speed_mps - v, theta_e, d_e, v]
+    }
+
+    /// Writes the observation with the configured sensor noise.
+    fn write_noisy_obs(&mut self, obs_out: &mut [f32]) {
+        let o: &mut [f32; 4] = obs_out.try_into().expect("Car obs_out must have 4 entries");
+        let mut obs = self.clean_obs();
+        for (c, &std) in obs.iter_mut().zip(&self.config.obs_noise_std) {
+            if std > 0.0 {
+                *c += std * standard_normal(&mut self.rng);
             }
         }
-        *o = clean.map(|c| c as f32);
+        *o = obs.map(|c| c as f32);
     }
 
     fn reward(&self, action: [f64; 2]) -> f64 {
@@ -243,7 +247,7 @@ impl Env for Car {
         self.hint = 0;
         self.delay = [[0.0; 2]; MAX_DELAY_STEPS];
         self.update_projection();
-        self.write_obs(obs_out, true);
+        self.write_noisy_obs(obs_out);
     }
 
     fn step(&mut self, action: &[f32], obs_out: &mut [f32]) -> Result<StepInfo, ActionError> {
@@ -275,7 +279,7 @@ impl Env for Car {
         let at_end = self.proj.s >= self.path.length() - self.params.path_ds_m;
         let truncated = at_end || self.steps >= self.spec.max_episode_steps;
         let task_reward = self.reward(u) as f32;
-        self.write_obs(obs_out, true);
+        self.write_noisy_obs(obs_out);
         Ok(StepInfo {
             task_reward,
             terminated,
@@ -285,14 +289,7 @@ impl Env for Car {
 
     fn observe_into(&self, obs_out: &mut [f32]) {
         let o: &mut [f32; 4] = obs_out.try_into().expect("Car obs_out must have 4 entries");
-        let (theta_e, d_e) = self.errors();
-        let v = self.pose[3];
-        *o = [
-            (self.params.target_speed_mps - v) as f32,
-            theta_e as f32,
-            d_e as f32,
-            v as f32,
-        ];
+        *o = self.clean_obs().map(|c| c as f32);
     }
 
     fn state_into(&self, out: &mut [f64]) {
