@@ -89,6 +89,25 @@ pub enum ConfigError {
     UnknownEnv(String),
 }
 
+impl ConfigError {
+    /// Checks each `(key, value)` with `ok`; the first that fails is a [`ConfigError::Field`]
+    /// naming the key, its value and `expected`.
+    pub(crate) fn check_fields<T: Copy + ToString>(
+        fields: &[(&'static str, T)],
+        ok: impl Fn(T) -> bool,
+        expected: &'static str,
+    ) -> Result<(), ConfigError> {
+        match fields.iter().find(|(_, value)| !ok(*value)) {
+            Some(&(field, value)) => Err(ConfigError::Field {
+                field,
+                value: value.to_string(),
+                expected,
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The buffers passed to [`crate::VecEnv::step`] or [`crate::VecEnv::reset`] have wrong sizes.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VecEnvError {

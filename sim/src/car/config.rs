@@ -62,13 +62,11 @@ impl CarConfig {
     /// # Errors
     /// [`ConfigError::Field`] naming the bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.delay_steps > MAX_DELAY_STEPS {
-            return Err(ConfigError::Field {
-                field: "car.delay_steps",
-                value: self.delay_steps.to_string(),
-                expected: "at most 16",
-            });
-        }
+        ConfigError::check_fields(
+            &[("car.delay_steps", self.delay_steps)],
+            |v| v <= MAX_DELAY_STEPS,
+            "at most 16",
+        )?;
         if self
             .obs_noise_std
             .iter()
@@ -80,28 +78,22 @@ impl CarConfig {
                 expected: "finite values >= 0",
             });
         }
-        for (field, v) in [
-            ("car.accel_bias_mps2", self.accel_bias_mps2),
-            ("car.steer_bias_rad", self.steer_bias_rad),
-        ] {
-            if !v.is_finite() {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a finite number",
-                });
-            }
+        ConfigError::check_fields(
+            &[
+                ("car.accel_bias_mps2", self.accel_bias_mps2),
+                ("car.steer_bias_rad", self.steer_bias_rad),
+            ],
+            f64::is_finite,
+            "a finite number",
+        )?;
+        match self.target_speed_mps {
+            Some(v) => ConfigError::check_fields(
+                &[("car.target_speed_mps", v)],
+                |v| v.is_finite() && v > 0.0,
+                "a speed > 0",
+            ),
+            None => Ok(()),
         }
-        if let Some(v) = self.target_speed_mps {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::Field {
-                    field: "car.target_speed_mps",
-                    value: v.to_string(),
-                    expected: "a speed > 0",
-                });
-            }
-        }
-        Ok(())
     }
 }
 

@@ -56,54 +56,37 @@ impl QuadrotorConfig {
     /// # Errors
     /// [`ConfigError::Field`] naming the bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = [
-            ("quadrotor.control_period_s", self.control_period_s),
-            ("quadrotor.target_height_m", self.target_height_m),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a number > 0",
-                });
-            }
-        }
-        let non_negative = [
-            ("quadrotor.reset_position_m", self.reset_position_m),
-            ("quadrotor.reset_velocity_mps", self.reset_velocity_mps),
-            ("quadrotor.reset_angle_rad", self.reset_angle_rad),
-            ("quadrotor.reset_rate_radps", self.reset_rate_radps),
-        ];
-        for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a number >= 0",
-                });
-            }
-        }
-        if !(self.speed_range_frac > 0.0 && self.speed_range_frac <= 1.0) {
-            return Err(ConfigError::Field {
-                field: "quadrotor.speed_range_frac",
-                value: self.speed_range_frac.to_string(),
-                expected: "in (0, 1]",
-            });
-        }
-        for (field, v) in [
-            ("quadrotor.substeps", self.substeps),
-            ("quadrotor.max_episode_steps", self.max_episode_steps),
-        ] {
-            if v == 0 {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "at least 1",
-                });
-            }
-        }
-        Ok(())
+        ConfigError::check_fields(
+            &[
+                ("quadrotor.control_period_s", self.control_period_s),
+                ("quadrotor.target_height_m", self.target_height_m),
+            ],
+            |v| v.is_finite() && v > 0.0,
+            "a number > 0",
+        )?;
+        ConfigError::check_fields(
+            &[
+                ("quadrotor.reset_position_m", self.reset_position_m),
+                ("quadrotor.reset_velocity_mps", self.reset_velocity_mps),
+                ("quadrotor.reset_angle_rad", self.reset_angle_rad),
+                ("quadrotor.reset_rate_radps", self.reset_rate_radps),
+            ],
+            |v| v.is_finite() && v >= 0.0,
+            "a number >= 0",
+        )?;
+        ConfigError::check_fields(
+            &[("quadrotor.speed_range_frac", self.speed_range_frac)],
+            |v| v > 0.0 && v <= 1.0,
+            "in (0, 1]",
+        )?;
+        ConfigError::check_fields(
+            &[
+                ("quadrotor.substeps", self.substeps),
+                ("quadrotor.max_episode_steps", self.max_episode_steps),
+            ],
+            |v| v > 0,
+            "at least 1",
+        )
     }
 }
 
@@ -303,6 +286,39 @@ impl Env for Quadrotor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn out_of_range_options_name_their_key() {
+        let bad = |c: QuadrotorConfig| c.validate().unwrap_err().to_string();
+        let d = QuadrotorConfig::default;
+        let err = bad(QuadrotorConfig {
+            target_height_m: 0.0,
+            ..d()
+        });
+        assert_eq!(
+            err,
+            "env.quadrotor.target_height_m = 0: expected a number > 0"
+        );
+        let err = bad(QuadrotorConfig {
+            reset_angle_rad: f64::NAN,
+            ..d()
+        });
+        assert!(err.contains("quadrotor.reset_angle_rad = NaN"), "{err}");
+        let err = bad(QuadrotorConfig {
+            speed_range_frac: 1.5,
+            ..d()
+        });
+        assert!(
+            err.contains("speed_range_frac = 1.5: expected in (0, 1]"),
+            "{err}"
+        );
+        let err = bad(QuadrotorConfig { substeps: 0, ..d() });
+        assert!(
+            err.contains("quadrotor.substeps = 0: expected at least 1"),
+            "{err}"
+        );
+        assert!(d().validate().is_ok());
+    }
 
     #[test]
     fn landscape_is_drawn_over_the_first_two_entries() {

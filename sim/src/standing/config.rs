@@ -52,7 +52,7 @@ impl StandingConfig {
     /// [`ConfigError::Field`] naming the bad key in `robot`'s table (`hopper.reset_noise`,
     /// `walker.max_episode_steps`, ...).
     pub fn validate(&self, robot: Robot) -> Result<(), ConfigError> {
-        let keys = match robot {
+        let [noise, height, angle, joint, velocity, ctrl, steps] = match robot {
             Robot::Hopper => [
                 "hopper.reset_noise",
                 "hopper.height_weight",
@@ -72,31 +72,19 @@ impl StandingConfig {
                 "walker.max_episode_steps",
             ],
         };
-        let values = [
-            self.reset_noise,
-            self.height_weight,
-            self.angle_weight,
-            self.joint_weight,
-            self.velocity_weight,
-            self.ctrl_weight,
-        ];
-        for (field, v) in keys.into_iter().zip(values) {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a finite number >= 0",
-                });
-            }
-        }
-        if self.max_episode_steps == 0 {
-            return Err(ConfigError::Field {
-                field: keys[6],
-                value: "0".into(),
-                expected: "at least 1",
-            });
-        }
-        Ok(())
+        ConfigError::check_fields(
+            &[
+                (noise, self.reset_noise),
+                (height, self.height_weight),
+                (angle, self.angle_weight),
+                (joint, self.joint_weight),
+                (velocity, self.velocity_weight),
+                (ctrl, self.ctrl_weight),
+            ],
+            |v| v.is_finite() && v >= 0.0,
+            "a finite number >= 0",
+        )?;
+        ConfigError::check_fields(&[(steps, self.max_episode_steps)], |v| v > 0, "at least 1")
     }
 }
 
