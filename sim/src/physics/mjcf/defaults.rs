@@ -86,6 +86,20 @@ impl Defaults {
             })
     }
 
+    /// The class element `n` takes defaults from: the one its attribute `attr` names
+    /// (`class`; a body's `childclass` for its children), else `inherited`.
+    pub(super) fn class_of(
+        &self,
+        n: Node,
+        attr: &str,
+        inherited: usize,
+    ) -> Result<usize, MjcfError> {
+        match n.attribute(attr) {
+            Some(name) => self.class_id(name),
+            None => Ok(inherited),
+        }
+    }
+
     /// The attribute from the element itself, else from its class chain.
     pub(super) fn get<'a>(
         &'a self,

@@ -55,10 +55,7 @@ pub(super) fn read_body_children(
                     Some(v) => quat_angle_y(child, v)?,
                     None => 0.0,
                 };
-                let child_class = match child.attribute("childclass") {
-                    Some(c) => ctx.defaults.class_id(c)?,
-                    None => class,
-                };
+                let child_class = ctx.defaults.class_of(child, "childclass", class)?;
                 model.bodies.push(Body {
                     name: child.attribute("name").unwrap_or("").to_string(),
                     parent: body,
@@ -138,10 +135,7 @@ pub(super) fn read_joint(
     class: usize,
 ) -> Result<Joint, MjcfError> {
     check_attrs(n, JOINT_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => class,
-    };
+    let class = ctx.defaults.class_of(n, "class", class)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let kind = match get("type").unwrap_or("hinge") {
@@ -236,10 +230,7 @@ pub(super) fn read_joint(
 
 pub(super) fn read_geom(ctx: &Ctx, n: Node, body: usize, class: usize) -> Result<Geom, MjcfError> {
     check_attrs(n, GEOM_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => class,
-    };
+    let class = ctx.defaults.class_of(n, "class", class)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let num = |attr: &str, default: f64| -> Result<f64, MjcfError> {
@@ -337,10 +328,7 @@ pub(super) fn read_geom(ctx: &Ctx, n: Node, body: usize, class: usize) -> Result
 
 pub(super) fn read_motor(ctx: &Ctx, n: Node, model: &Model) -> Result<Actuator, MjcfError> {
     check_attrs(n, MOTOR_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => 0,
-    };
+    let class = ctx.defaults.class_of(n, "class", 0)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let jname = get("joint").ok_or_else(|| bad(n, "joint", "", "a joint name"))?;
