@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{all_configs, build, random_action};
+use common::{all_configs, build, random_action, run_episode};
 use llpm_sim::{ActionError, AnyEnv, AnyExpert, Env, EnvName, Expert, TerminationMeaning};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -126,21 +126,12 @@ fn mean_return(
     episodes: u64,
     mut policy: impl FnMut(&AnyEnv, &[f32], &mut [f32]),
 ) -> (f64, f64) {
-    let spec = env.spec().clone();
-    let mut obs = vec![0.0f32; spec.obs_dim()];
-    let mut act = vec![0.0f32; spec.action_dim()];
     let (mut ret, mut len) = (0.0, 0.0);
     for seed in 0..episodes {
-        env.reset(Some(seed), &mut obs);
-        loop {
-            policy(env, &obs, &mut act);
-            let info = env.step(&act, &mut obs).unwrap();
+        run_episode(env, seed, &mut policy, |info| {
             ret += f64::from(info.task_reward);
             len += 1.0;
-            if info.terminated || info.truncated {
-                break;
-            }
-        }
+        });
     }
     (ret / episodes as f64, len / episodes as f64)
 }

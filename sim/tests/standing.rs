@@ -4,6 +4,9 @@
 //! `cargo test --release -p llpm-sim --test standing` (the 100-episode figures:
 //! `-- --ignored --nocapture`).
 
+mod common;
+
+use common::run_episode;
 use llpm_sim::{Env, Expert, Robot, Standing, StandingConfig, StandingExpert};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -31,23 +34,14 @@ fn run(
     mut policy: impl FnMut(&Standing, &[f32], &mut [f32]),
 ) -> Outcome {
     let n = (seeds.end - seeds.start) as f64;
-    let mut obs = vec![0.0f32; env.spec().obs_dim()];
-    let mut act = vec![0.0f32; env.spec().action_dim()];
     let (mut standing, mut ret, mut len) = (0.0, 0.0, 0.0);
     for seed in seeds {
-        env.reset(Some(seed), &mut obs);
-        loop {
-            policy(env, &obs, &mut act);
-            let info = env.step(&act, &mut obs).unwrap();
+        let last = run_episode(env, seed, &mut policy, |info| {
             ret += f64::from(info.task_reward);
             len += 1.0;
-            if info.terminated {
-                break;
-            }
-            if info.truncated {
-                standing += 1.0;
-                break;
-            }
+        });
+        if !last.terminated {
+            standing += 1.0;
         }
     }
     Outcome {

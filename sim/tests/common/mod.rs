@@ -1,7 +1,9 @@
 //! Shared helpers of the llpm-sim integration tests.
 #![allow(dead_code)]
 
-use llpm_sim::{ActionSpace, AnyEnv, CarConfig, CarParamSet, EnvConfig, EnvName, PathName};
+use llpm_sim::{
+    ActionSpace, AnyEnv, CarConfig, CarParamSet, Env, EnvConfig, EnvName, PathName, StepInfo,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -62,6 +64,27 @@ pub fn random_action(space: &ActionSpace, rng: &mut ChaCha8Rng, out: &mut [f32])
             for ((o, l), h) in out.iter_mut().zip(low).zip(high) {
                 *o = rng.random_range(*l..=*h);
             }
+        }
+    }
+}
+
+/// Runs one episode from `reset(Some(seed))` under `policy` (env, observation, action out),
+/// calling `each_step` after every step; returns the last step's result.
+pub fn run_episode<E: Env>(
+    env: &mut E,
+    seed: u64,
+    mut policy: impl FnMut(&E, &[f32], &mut [f32]),
+    mut each_step: impl FnMut(&StepInfo),
+) -> StepInfo {
+    let mut obs = vec![0.0f32; env.spec().obs_dim()];
+    let mut act = vec![0.0f32; env.spec().action_dim()];
+    env.reset(Some(seed), &mut obs);
+    loop {
+        policy(env, &obs, &mut act);
+        let info = env.step(&act, &mut obs).unwrap();
+        each_step(&info);
+        if info.terminated || info.truncated {
+            return info;
         }
     }
 }
