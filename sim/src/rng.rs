@@ -15,8 +15,8 @@ pub mod streams {
     /// `seed` draws from `(seed, ENV_STREAM, i)`; `llpm` episodes seed episode `k` the same
     /// way (`src/cli/episode.rs`).
     pub const ENV_STREAM: u64 = 1;
-    /// The random policy's actions in episode `k` of `llpm eval`/`llpm expert`
-    /// (`src/cli/episode.rs`, index `k`).
+    /// The random policy's actions in episode `k` (index `k`) of `llpm`'s episode runner
+    /// (`src/cli/episode.rs`): `llpm eval --policy random`, the random return of a score.
     pub const RANDOM_POLICY_STREAM: u64 = 2;
     /// The random actions of `llpm sim bench` (`src/cli/sim.rs`).
     pub const BENCH_ACTION_STREAM: u64 = 3;
