@@ -5,9 +5,10 @@ use std::f64::consts::PI;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::env::{check_state, Env};
+use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, StateError};
-use crate::rng::env_rng;
+use crate::rk4::rk4_step;
+use crate::rng::{env_rng, reseed};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Link 1 mass (kg).
@@ -81,6 +82,7 @@ impl Acrobot {
             dt_s: DT_S,
             max_episode_steps: MAX_EPISODE_STEPS,
             goal_obs: vec![-1.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            landscape_dims: (1, 3), // sin_theta1, sin_theta2
             termination: TerminationMeaning::Success,
         };
         Self {
@@ -110,15 +112,8 @@ impl Acrobot {
     pub fn next_state(state: &[f64; 4], torque: f64) -> [f64; 4] {
         let y0 = [state[0], state[1], state[2], state[3], torque];
         let dt = DT_S - 0.0;
-        let dt2 = dt / 2.0;
-        let k1 = dsdt(&y0);
-        let k2 = dsdt(&axpy(&y0, dt2, &k1));
-        let k3 = dsdt(&axpy(&y0, dt2, &k2));
-        let k4 = dsdt(&axpy(&y0, dt, &k3));
-        let mut ns = [0.0; 4];
-        for i in 0..4 {
-            ns[i] = y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let y = rk4_step(&y0, dt, dsdt);
+        let mut ns = [y[0], y[1], y[2], y[3]];
         ns[0] = wrap(ns[0], -PI, PI);
         ns[1] = wrap(ns[1], -PI, PI);
         ns[2] = bound(ns[2], -MAX_VEL_1, MAX_VEL_1);
@@ -168,14 +163,6 @@ fn dsdt(y: &[f64; 5]) -> [f64; 5] {
     [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
 }
 
-fn axpy(y: &[f64; 5], h: f64, k: &[f64; 5]) -> [f64; 5] {
-    let mut out = [0.0; 5];
-    for i in 0..5 {
-        out[i] = y[i] + h * k[i];
-    }
-    out
-}
-
 /// Gymnasium's `bound`: `min(max(x, m), big_m)` (Python's min/max, not `f64::clamp`, which
 /// would differ on NaN).
 #[allow(clippy::manual_clamp)]
@@ -201,9 +188,7 @@ impl Env for Acrobot {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         for s in &mut self.state {
             let u: f64 = self.rng.random();
             *s = f64::from((-0.1 + 0.2 * u) as f32);
@@ -242,17 +227,20 @@ impl Env for Acrobot {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check_state(&self.spec, state)?;
-        let step = state[4];
-        if step < 0.0 || step.fract() != 0.0 {
-            return Err(StateError::Value {
-                name: "step".into(),
-                value: step,
-                expected: "a non-negative integer",
-            });
-        }
+        let steps = check_state_with_steps(&self.spec, state)?;
         self.state = [state[0], state[1], state[2], state[3]];
-        self.steps = step as usize;
+        self.steps = steps;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_the_two_sines() {
+        let env = Acrobot::new();
+        assert_eq!(env.spec().landscape_names(), ("sin_theta1", "sin_theta2"));
     }
 }

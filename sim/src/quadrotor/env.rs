@@ -1,112 +1,14 @@
-//! [`Quadrotor`]: hover stabilisation from a perturbed start, and its `[env.quadrotor]` table.
+//! [`Quadrotor`]: hover stabilisation from a perturbed start.
 
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
+use super::config::QuadrotorConfig;
 use super::model::{QuadrotorParams, STATE_DIM};
 use crate::car::wrap_angle;
-use crate::env::{check_state, Env};
+use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, ConfigError, StateError};
-use crate::rng::env_rng;
+use crate::rng::{env_rng, reseed, symmetric_uniform};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
-
-/// Quadrotor options: the `[env.quadrotor]` table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct QuadrotorConfig {
-    /// Control period `Δt` (s): rotor speeds are held this long.
-    pub control_period_s: f64,
-    /// RK4 steps per control period (internal step `control_period_s / substeps`).
-    pub substeps: usize,
-    /// Time limit in control periods.
-    pub max_episode_steps: usize,
-    /// Action `±1` changes a rotor's speed by this fraction of the hover speed.
-    pub speed_range_frac: f64,
-    /// Reset: position offset per axis drawn from `U(−x, x)` (m).
-    pub reset_position_m: f64,
-    /// Reset: velocity per axis from `U(−x, x)` (m/s).
-    pub reset_velocity_mps: f64,
-    /// Reset: roll, pitch and yaw each from `U(−x, x)` (rad).
-    pub reset_angle_rad: f64,
-    /// Reset: body rates each from `U(−x, x)` (rad/s).
-    pub reset_rate_radps: f64,
-    /// Height of the hover target above the ground (m); below the ground is a crash.
-    pub target_height_m: f64,
-}
-
-impl Default for QuadrotorConfig {
-    fn default() -> Self {
-        Self {
-            control_period_s: 0.05,
-            substeps: 10,
-            max_episode_steps: 200,
-            speed_range_frac: 0.5,
-            reset_position_m: 1.0,
-            reset_velocity_mps: 0.5,
-            reset_angle_rad: 0.3,
-            reset_rate_radps: 0.3,
-            target_height_m: 2.0,
-        }
-    }
-}
-
-impl QuadrotorConfig {
-    /// Checks ranges.
-    ///
-    /// # Errors
-    /// [`ConfigError::Field`] naming the bad key.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = [
-            ("quadrotor.control_period_s", self.control_period_s),
-            ("quadrotor.target_height_m", self.target_height_m),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a number > 0",
-                });
-            }
-        }
-        let non_negative = [
-            ("quadrotor.reset_position_m", self.reset_position_m),
-            ("quadrotor.reset_velocity_mps", self.reset_velocity_mps),
-            ("quadrotor.reset_angle_rad", self.reset_angle_rad),
-            ("quadrotor.reset_rate_radps", self.reset_rate_radps),
-        ];
-        for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "a number >= 0",
-                });
-            }
-        }
-        if !(self.speed_range_frac > 0.0 && self.speed_range_frac <= 1.0) {
-            return Err(ConfigError::Field {
-                field: "quadrotor.speed_range_frac",
-                value: self.speed_range_frac.to_string(),
-                expected: "in (0, 1]",
-            });
-        }
-        for (field, v) in [
-            ("quadrotor.substeps", self.substeps),
-            ("quadrotor.max_episode_steps", self.max_episode_steps),
-        ] {
-            if v == 0 {
-                return Err(ConfigError::Field {
-                    field,
-                    value: v.to_string(),
-                    expected: "at least 1",
-                });
-            }
-        }
-        Ok(())
-    }
-}
 
 /// Bounds past which the quadrotor has crashed or diverged (termination, failure).
 const MAX_POSITION_ERROR_M: f64 = 5.0;
@@ -163,6 +65,7 @@ impl Quadrotor {
             dt_s: config.control_period_s,
             max_episode_steps: config.max_episode_steps,
             goal_obs: vec![0.0; STATE_DIM],
+            landscape_dims: (0, 1), // x, y
             termination: TerminationMeaning::Failure,
         };
         Ok(Self {
@@ -230,9 +133,7 @@ impl Env for Quadrotor {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs_out: &mut [f32]) {
-        if let Some(seed) = seed {
-            self.rng = env_rng(seed);
-        }
+        reseed(&mut self.rng, seed);
         let c = &self.config;
         let scales = [
             c.reset_position_m,
@@ -249,7 +150,7 @@ impl Env for Quadrotor {
             c.reset_rate_radps,
         ];
         for (s, scale) in self.state.iter_mut().zip(scales) {
-            *s = scale * (2.0 * self.rng.random::<f64>() - 1.0);
+            *s = symmetric_uniform(&mut self.rng, scale);
         }
         self.steps = 0;
         self.write_obs(obs_out);
@@ -295,17 +196,21 @@ impl Env for Quadrotor {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check_state(&self.spec, state)?;
-        let step = state[STATE_DIM];
-        if step < 0.0 || step.fract() != 0.0 {
-            return Err(StateError::Value {
-                name: "step".into(),
-                value: step,
-                expected: "a non-negative integer",
-            });
-        }
+        let steps = check_state_with_steps(&self.spec, state)?;
         self.state.copy_from_slice(&state[..STATE_DIM]);
-        self.steps = step as usize;
+        self.steps = steps;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landscape_is_drawn_over_the_first_two_entries() {
+        let env = Quadrotor::from_config(&QuadrotorConfig::default()).unwrap();
+        assert_eq!(env.spec().landscape_dims, (0, 1));
+        assert_eq!(env.spec().landscape_names(), ("x", "y"));
     }
 }

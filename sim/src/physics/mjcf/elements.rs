@@ -3,54 +3,17 @@
 
 use roxmltree::Node;
 
-use super::document::Ctx;
+use super::defaults::{Ctx, GEOM_ATTRS, JOINT_ATTRS, MOTOR_ATTRS};
 use super::values::{
     bad, check_attrs, elements, parse_arr, parse_bool_auto, parse_f64, parse_u32, parse_vec,
-    planar_point, quat_angle_y, rot, unsupported,
+    planar_point, quat_angle_y, unsupported,
 };
 use crate::physics::error::MjcfError;
 use crate::physics::model::{
     capsule_inertia, Actuator, Body, Geom, GeomShape, Joint, JointKind, Model,
 };
+use crate::physics::spatial::rot;
 
-pub(super) const JOINT_ATTRS: &[&str] = &[
-    "name",
-    "class",
-    "type",
-    "axis",
-    "pos",
-    "range",
-    "limited",
-    "damping",
-    "armature",
-    "stiffness",
-    "ref",
-    "springref",
-    "margin",
-    "solreflimit",
-    "solimplimit",
-];
-pub(super) const GEOM_ATTRS: &[&str] = &[
-    "name",
-    "class",
-    "type",
-    "size",
-    "fromto",
-    "pos",
-    "quat",
-    "density",
-    "friction",
-    "contype",
-    "conaffinity",
-    "condim",
-    "margin",
-    "solref",
-    "solimp",
-    "rgba",
-    "material",
-];
-pub(super) const MOTOR_ATTRS: &[&str] =
-    &["name", "class", "joint", "gear", "ctrlrange", "ctrllimited"];
 pub(super) const BODY_ATTRS: &[&str] = &["name", "pos", "quat", "childclass"];
 
 pub(super) fn read_body_children(
@@ -92,10 +55,7 @@ pub(super) fn read_body_children(
                     Some(v) => quat_angle_y(child, v)?,
                     None => 0.0,
                 };
-                let child_class = match child.attribute("childclass") {
-                    Some(c) => ctx.defaults.class_id(c)?,
-                    None => class,
-                };
+                let child_class = ctx.defaults.class_of(child, "childclass", class)?;
                 model.bodies.push(Body {
                     name: child.attribute("name").unwrap_or("").to_string(),
                     parent: body,
@@ -175,10 +135,7 @@ pub(super) fn read_joint(
     class: usize,
 ) -> Result<Joint, MjcfError> {
     check_attrs(n, JOINT_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => class,
-    };
+    let class = ctx.defaults.class_of(n, "class", class)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let kind = match get("type").unwrap_or("hinge") {
@@ -273,10 +230,7 @@ pub(super) fn read_joint(
 
 pub(super) fn read_geom(ctx: &Ctx, n: Node, body: usize, class: usize) -> Result<Geom, MjcfError> {
     check_attrs(n, GEOM_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => class,
-    };
+    let class = ctx.defaults.class_of(n, "class", class)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let num = |attr: &str, default: f64| -> Result<f64, MjcfError> {
@@ -374,10 +328,7 @@ pub(super) fn read_geom(ctx: &Ctx, n: Node, body: usize, class: usize) -> Result
 
 pub(super) fn read_motor(ctx: &Ctx, n: Node, model: &Model) -> Result<Actuator, MjcfError> {
     check_attrs(n, MOTOR_ATTRS)?;
-    let class = match n.attribute("class") {
-        Some(c) => ctx.defaults.class_id(c)?,
-        None => 0,
-    };
+    let class = ctx.defaults.class_of(n, "class", 0)?;
     let d = ctx.defaults;
     let get = |name: &str| d.get(n, class, name);
     let jname = get("joint").ok_or_else(|| bad(n, "joint", "", "a joint name"))?;
