@@ -12,15 +12,13 @@ use clap::ValueEnum;
 use llpm_nn::{Policy, PolicyScratch};
 use llpm_sim::{
     derive_seed, ActionSpace, AnyEnv, AnyExpert, Env, EnvSpec, Expert, TerminationMeaning,
-    ENV_STREAM,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// Seed stream of the random policy's RNG (the env uses [`ENV_STREAM`]).
-pub const RANDOM_POLICY_STREAM: u64 = 2;
+pub use llpm_sim::streams::{ENV_STREAM, RANDOM_POLICY_STREAM};
 
 /// The env seed of episode `k` of a run seeded with `seed`.
 pub fn episode_seed(seed: u64, k: usize) -> u64 {

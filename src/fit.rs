@@ -11,7 +11,7 @@ use llpm_sim::{AnyEnv, Env};
 
 use crate::config::{load_run_config, method_value_parser, Method};
 use crate::files::write_atomic;
-use crate::report::plots;
+use crate::report;
 use crate::train::build_reward;
 
 /// Fit a proxy model V(s) to expert observations; print a report and save it.
@@ -94,7 +94,7 @@ pub fn run(args: &FitArgs) -> Result<FitOutcome> {
     let mut png = None;
     if let RewardModel::Proxy(p) = &reward {
         let path = args.out.with_extension("png");
-        match plots::landscape_of_env(&p.model, &data, spec, &path) {
+        match report::landscape_of_env(&p.model, &data, spec, &path) {
             Ok(()) => png = Some(path),
             Err(err) => tracing::warn!("no landscape plot: {err:#}"),
         }

@@ -238,9 +238,6 @@ pub struct BenchArgs {
     threads: Option<usize>,
 }
 
-/// Seed stream of the bench's random actions.
-const BENCH_ACTION_STREAM: u64 = 3;
-
 /// Runs `llpm sim bench`, printing the step rates.
 ///
 /// # Errors
@@ -262,7 +259,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let (e, ad) = (args.envs, venv.spec().action_dim());
     let window = e * ad;
     let shifts = 61;
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(args.seed, BENCH_ACTION_STREAM, 0));
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(
+        args.seed,
+        llpm_sim::streams::BENCH_ACTION_STREAM,
+        0,
+    ));
     let mut actions = vec![0.0f32; window + shifts * ad];
     for a in actions.chunks_mut(ad) {
         random_action(&venv.spec().action_space, &mut rng, a);

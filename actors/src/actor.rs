@@ -31,9 +31,6 @@ pub enum ActorError {
     },
 }
 
-/// RNG stream of an actor's action sampling (env streams are the sim crate's).
-const ACTION_STREAM: u64 = 0x4143_5449_4f4e; // "ACTION"
-
 /// One actor: its envs, the policy and reward model of the current weights version, and
 /// the per-env state that carries over from one batch to the next.
 pub struct Actor {
@@ -74,7 +71,11 @@ impl Actor {
         vec_env.reset(&mut obs)?;
         Ok(Self {
             id,
-            rng: ChaCha8Rng::seed_from_u64(derive_seed(actor_seed, ACTION_STREAM, 0)),
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(
+                actor_seed,
+                llpm_sim::streams::ACTION_STREAM,
+                0,
+            )),
             policy_scratch: policy.scratch(envs),
             reward_scratch: reward.scratch(steps * envs),
             one_reward: reward.scratch(1),

@@ -57,8 +57,6 @@ pub struct PpoBenchArgs {
 
 /// Envs the update measurement collects on in parallel (`samples / ENVS` steps each).
 const ENVS: usize = 8;
-/// Seed stream of the bench's learner init.
-const BENCH_STREAM: u64 = 20;
 
 fn env_names() -> clap::builder::PossibleValuesParser {
     EnvName::ALL.map(EnvName::as_str).into()
@@ -206,7 +204,7 @@ impl UpdateBench {
             spec.obs_dim(),
             policy_action(&spec),
             config.clone(),
-            derive_seed(seed, BENCH_STREAM, 0),
+            derive_seed(seed, llpm_sim::streams::BENCH_STREAM, 0),
         );
         let mut actor = Actor::new(
             0,
@@ -264,7 +262,7 @@ impl IterationBench {
     ) -> Result<IterationBench> {
         anyhow::ensure!(e > 0 && t > 0, "[actors] envs and steps must be at least 1");
         let spec = llpm_sim::Env::spec(&llpm_sim::AnyEnv::from_config(env)?).clone();
-        let init = derive_seed(seed, BENCH_STREAM, 1);
+        let init = derive_seed(seed, llpm_sim::streams::BENCH_STREAM, 1);
         let ppo = Ppo::new(spec.obs_dim(), policy_action(&spec), config.clone(), init);
         let reward = || RewardModel::Task;
         let actors = (0..n)

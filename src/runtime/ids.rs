@@ -1,16 +1,13 @@
 //! Identities of a run and its actors: the run id (its key in service names and Zenoh keys)
 //! and the seeds of actor incarnations.
 
-/// RNG stream of a restarted actor's seed.
-const RESTART_STREAM: u64 = 0x5245_5354; // "REST"
-
 /// The seed an actor of incarnation `incarnation` builds its envs and sampler from: the run
 /// seed itself at first (so processes and threads match), derived streams after restarts
 /// and resumes (so a restarted actor does not replay its predecessor's episodes).
 pub fn actor_seed(seed: u64, incarnation: u32) -> u64 {
     match incarnation {
         0 => seed,
-        r => llpm_sim::derive_seed(seed, RESTART_STREAM, u64::from(r)),
+        r => llpm_sim::derive_seed(seed, llpm_sim::streams::RESTART_STREAM, u64::from(r)),
     }
 }
 

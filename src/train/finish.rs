@@ -15,11 +15,8 @@ use super::setup::{Plan, Setup};
 use crate::config::{RunConfig, Scores};
 use crate::episodes::EpisodeSummary;
 use crate::files::write_atomic;
-use crate::report::plots;
+use crate::report;
 use crate::runtime::Counters;
-
-/// RNG stream of the final evaluation's episodes.
-const EVAL_STREAM: u64 = 11;
 
 /// What a finished run reports (also `summary.json`).
 #[derive(Debug, Clone, Serialize)]
@@ -74,11 +71,11 @@ pub fn finish(
         env,
         policy,
         config.train.eval_episodes,
-        derive_seed(config.seed, EVAL_STREAM, 0),
+        derive_seed(config.seed, llpm_sim::streams::EVAL_STREAM, 0),
     )?;
     let eval = EpisodeSummary::of(spec, &episodes);
     let title = format!("{method} on {}, seed {}", spec.name, config.seed);
-    if let Err(err) = plots::learning_curve(
+    if let Err(err) = report::learning_curve(
         &dir.metrics(),
         &dir.join("plots/learning_curve.png"),
         &title,
@@ -87,7 +84,7 @@ pub fn finish(
     }
     if let RewardModel::Proxy(p) = setup.learner.reward() {
         let out = dir.join("plots/landscape.png");
-        if let Err(err) = plots::landscape_of_env(&p.model, dataset, spec, &out) {
+        if let Err(err) = report::landscape_of_env(&p.model, dataset, spec, &out) {
             tracing::warn!("no landscape plot: {err:#}");
         }
     }

@@ -6,17 +6,12 @@ use anyhow::{Context, Result};
 use llpm_learner::{load_checkpoint, DiscriminatorSpec, Learner, Ppo};
 use llpm_nn::{PolicyAction, TensorFile};
 use llpm_proxy::{BuiltReward, ExpertDataset, FitReport, FitTask, RewardModel, Terminal};
-use llpm_sim::{derive_seed, ActionSpace, EnvSpec, TerminationMeaning};
+use llpm_sim::{derive_seed, streams, ActionSpace, EnvSpec, TerminationMeaning};
 
 use super::checkpoint::CheckpointMeta;
 use super::evaluate::reference_scores;
 use super::run_dir::{Prepared, RunDir, Start};
 use crate::config::{RunConfig, Scores};
-
-/// RNG stream of the learner's initialisation and minibatch shuffling.
-const LEARNER_STREAM: u64 = 10;
-/// The GAIfO discriminator is seeded with the run seed xor this.
-const DISCRIMINATOR_SEED_XOR: u64 = 0x6a1f;
 
 /// How many iterations of how many steps a run trains for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,7 +75,7 @@ pub fn build_reward(
         &config.proxy,
         &config.gaifo,
         config.seed,
-        config.seed ^ DISCRIMINATOR_SEED_XOR,
+        config.seed ^ streams::GAIFO_DISCRIMINATOR_SEED_XOR,
     )
     .with_context(|| format!("fitting the {method} proxy"))
 }
@@ -170,7 +165,7 @@ fn learner(
     };
     let terminal_value = reward.terminal_value(terminal, ppo_config.gamma);
     let Some(dir) = resume_from else {
-        let seed = derive_seed(config.seed, LEARNER_STREAM, 0);
+        let seed = derive_seed(config.seed, streams::LEARNER_STREAM, 0);
         let ppo = Ppo::new(spec.obs_dim(), action, ppo_config, seed);
         return Ok((
             Learner::new(ppo, discriminator, reward, terminal_value),

@@ -1,0 +1,288 @@
+//! The landscape of a fitted proxy: V over two observation entries as a heat map with the
+//! expert trajectories on top.
+
+use std::path::Path;
+
+use anyhow::{ensure, Context, Result};
+use llpm_proxy::{ExpertDataset, ProxyModel};
+use llpm_sim::EnvSpec;
+use plotters::prelude::*;
+
+use super::draw::{
+    create_parent, ensure_font, finite_range, format_value, padded, FONT, TRAJ_COLOR,
+};
+
+/// Landscape image size in pixels (heat map and colour bar).
+const LANDSCAPE_SIZE: (u32, u32) = (1000, 820);
+/// Landscape grid cells per axis; V is evaluated once per cell, in one batch.
+const GRID: usize = 120;
+/// Padding of the landscape's range on each side, as a fraction of the expert data's span.
+const PAD: f64 = 0.2;
+
+/// Draws a heat map of `V` over observation dimensions `dims` (the others fixed at the goal
+/// `model.goal()`), over the expert data's range in those dimensions padded by 20%, with a
+/// colour bar of the V range, the expert trajectories on top as polylines (a dot at each
+/// start), and the goal marked. `names` label the two axes.
+///
+/// # Errors
+/// When the dataset's width differs from the model's, `dims` are equal or out of range, no
+/// font is found (the message lists the paths tried), or the PNG cannot be written.
+pub fn landscape(
+    model: &ProxyModel,
+    dataset: &ExpertDataset,
+    dims: (usize, usize),
+    names: (&str, &str),
+    out_png: &Path,
+) -> Result<()> {
+    let d = model.obs_dim();
+    ensure!(
+        dataset.obs_dim() == d,
+        "landscape: the expert data has {} observation columns, the proxy model {d}",
+        dataset.obs_dim()
+    );
+    ensure!(
+        dims.0 < d && dims.1 < d && dims.0 != dims.1,
+        "landscape: dims {dims:?} must be two different observation indices below {d}"
+    );
+    let goal = model.goal();
+    let x_range = expert_range(dataset, dims.0, goal[dims.0]);
+    let y_range = expert_range(dataset, dims.1, goal[dims.1]);
+    let values = grid_values(model, dims, x_range, y_range);
+    let (v_min, v_max) = finite_range(&values).unwrap_or((0.0, 1.0));
+    let v_max = if v_max > v_min { v_max } else { v_min + 1.0 };
+    ensure_font()?;
+    create_parent(out_png)?;
+
+    let root = BitMapBackend::new(out_png, LANDSCAPE_SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = format!(
+        "proxy V({}, {}), other entries at the goal",
+        names.0, names.1
+    );
+    let root = root.titled(&title, (FONT, 26))?;
+    let (map_area, bar_area) = root.split_horizontally(LANDSCAPE_SIZE.0 - 130);
+
+    let mut chart = ChartBuilder::on(&map_area)
+        .margin(15)
+        .x_label_area_size(55)
+        .y_label_area_size(75)
+        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(names.0)
+        .y_desc(names.1)
+        .x_label_formatter(&|v| format_value(*v))
+        .y_label_formatter(&|v| format_value(*v))
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 20))
+        .draw()?;
+
+    let cell = (
+        (x_range.1 - x_range.0) / GRID as f64,
+        (y_range.1 - y_range.0) / GRID as f64,
+    );
+    chart.draw_series(values.iter().enumerate().map(|(i, &v)| {
+        let (ix, iy) = (i % GRID, i / GRID);
+        let x0 = x_range.0 + ix as f64 * cell.0;
+        let y0 = y_range.0 + iy as f64 * cell.1;
+        let color = if v.is_finite() {
+            ViridisRGB::get_color_normalized(v as f64, v_min, v_max)
+        } else {
+            RGBColor(128, 128, 128)
+        };
+        Rectangle::new([(x0, y0), (x0 + cell.0, y0 + cell.1)], color.filled())
+    }))?;
+
+    let traj_style = TRAJ_COLOR.mix(0.85).stroke_width(2);
+    for k in 0..dataset.num_trajectories() {
+        let points: Vec<(f64, f64)> = dataset
+            .trajectory(k)
+            .chunks_exact(d)
+            .map(|s| (s[dims.0] as f64, s[dims.1] as f64))
+            .collect();
+        let series = chart.draw_series(LineSeries::new(points.iter().copied(), traj_style))?;
+        if k == 0 {
+            series
+                .label(format!(
+                    "expert trajectories ({})",
+                    dataset.num_trajectories()
+                ))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], traj_style));
+        }
+        chart.draw_series(
+            points
+                .first()
+                .map(|&p| Circle::new(p, 4, TRAJ_COLOR.filled())),
+        )?;
+    }
+    let g = (goal[dims.0] as f64, goal[dims.1] as f64);
+    chart
+        .draw_series([
+            Circle::new(g, 9, WHITE.filled()),
+            Circle::new(g, 9, BLACK.stroke_width(2)),
+        ])?
+        .label("goal s*")
+        .legend(|(x, y)| Circle::new((x + 12, y), 6, BLACK.stroke_width(2)));
+    chart.draw_series([Cross::new(g, 5, BLACK.stroke_width(2))])?;
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+
+    draw_colour_bar(&bar_area, v_min, v_max)?;
+    root.present()
+        .with_context(|| format!("writing {out_png:?}"))?;
+    Ok(())
+}
+
+/// [`landscape`] over the two observation entries the env's spec names for pictures
+/// (`EnvSpec::landscape_dims`), labelled with their names.
+pub fn landscape_of_env(
+    model: &ProxyModel,
+    dataset: &ExpertDataset,
+    spec: &EnvSpec,
+    out_png: &Path,
+) -> Result<()> {
+    ensure!(
+        spec.obs_dim() >= 2,
+        "a landscape needs two observation entries, {} has {}",
+        spec.name,
+        spec.obs_dim()
+    );
+    landscape(
+        model,
+        dataset,
+        spec.landscape_dims,
+        spec.landscape_names(),
+        out_png,
+    )
+}
+
+/// A vertical colour bar from `v_min` (bottom) to `v_max` (top), labelled `V`.
+fn draw_colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    v_min: f64,
+    v_max: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    const STEPS: usize = 200;
+    let mut bar = ChartBuilder::on(area)
+        .margin_top(5)
+        .margin_bottom(70)
+        .margin_left(10)
+        .caption("V", (FONT, 22))
+        .right_y_label_area_size(80)
+        .build_cartesian_2d(0.0..1.0, v_min..v_max)?
+        .set_secondary_coord(0.0..1.0, v_min..v_max);
+    bar.configure_mesh().disable_mesh().disable_axes().draw()?;
+    bar.configure_secondary_axes()
+        .y_label_formatter(&|v| format_value(*v))
+        .label_style((FONT, 15))
+        .draw()?;
+    let step = (v_max - v_min) / STEPS as f64;
+    bar.draw_series((0..STEPS).map(|i| {
+        let v0 = v_min + i as f64 * step;
+        let color = ViridisRGB::get_color_normalized(v0 + step / 2.0, v_min, v_max);
+        Rectangle::new([(0.0, v0), (1.0, v0 + step)], color.filled())
+    }))?;
+    Ok(())
+}
+
+/// `V` on a `GRID × GRID` grid of cell centres over the two ranges, the other observation
+/// entries at the goal: row-major `[iy][ix]`, one batched evaluation.
+fn grid_values(
+    model: &ProxyModel,
+    dims: (usize, usize),
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+) -> Vec<f32> {
+    let d = model.obs_dim();
+    let n = GRID * GRID;
+    let mut obs = Vec::with_capacity(n * d);
+    for iy in 0..GRID {
+        let y = y_range.0 + (iy as f64 + 0.5) / GRID as f64 * (y_range.1 - y_range.0);
+        for ix in 0..GRID {
+            let x = x_range.0 + (ix as f64 + 0.5) / GRID as f64 * (x_range.1 - x_range.0);
+            let start = obs.len();
+            obs.extend_from_slice(model.goal());
+            obs[start + dims.0] = x as f32;
+            obs[start + dims.1] = y as f32;
+        }
+    }
+    let mut values = vec![0.0; n];
+    model.values_into(&obs, &mut model.scratch(n), &mut values);
+    values
+}
+
+/// The range of column `dim` over the expert data and the goal value, padded by [`PAD`] of
+/// its span on each side (±1 when the span is 0).
+fn expert_range(dataset: &ExpertDataset, dim: usize, goal: f32) -> (f64, f64) {
+    let (lo, hi) = dataset
+        .observations()
+        .chunks_exact(dataset.obs_dim())
+        .map(|s| s[dim] as f64)
+        .fold((goal as f64, goal as f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    padded(lo, hi, PAD)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::draw::tests::assert_png;
+    use super::*;
+
+    /// Four-dimensional car-like data: three trajectories spiralling into the goal in
+    /// dims 1 and 2, and the quadratic proxy around that goal.
+    fn car_like() -> (ProxyModel, ExpertDataset) {
+        let goal = vec![0.0, 0.0, 0.0, 0.3];
+        let mut obs = Vec::new();
+        let lengths = vec![40, 40, 40];
+        for (k, &len) in lengths.iter().enumerate() {
+            let phase = k as f32 * 2.1;
+            for t in 0..len {
+                let r = 0.9f32.powi(t as i32);
+                let a = phase + 0.25 * t as f32;
+                obs.extend_from_slice(&[0.1 * r, 0.5 * r * a.cos(), 1.5 * r * a.sin(), 0.3]);
+            }
+        }
+        let model = ProxyModel::quadratic(goal, vec![1.0, 2.0, 0.7, 1.0], 1.0);
+        (model, ExpertDataset::new(obs, 4, lengths).unwrap())
+    }
+
+    #[test]
+    fn landscape_writes_a_png_of_the_quadratic_proxy() {
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("landscape.png");
+        let (model, data) = car_like();
+        landscape(&model, &data, (2, 1), ("d_e (m)", "θ_e (rad)"), &png).unwrap();
+        assert_png(&png, 20_000);
+    }
+
+    #[test]
+    fn landscape_rejects_bad_dims_and_widths() {
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("landscape.png");
+        let (model, data) = car_like();
+        for dims in [(1, 1), (0, 4)] {
+            let message = format!(
+                "{:#}",
+                landscape(&model, &data, dims, ("a", "b"), &png).unwrap_err()
+            );
+            assert!(message.contains("dims"), "{message}");
+        }
+        let narrow = ExpertDataset::new(vec![1.0, 0.0, 0.5, 0.0], 2, vec![2]).unwrap();
+        let message = format!(
+            "{:#}",
+            landscape(&model, &narrow, (0, 1), ("a", "b"), &png).unwrap_err()
+        );
+        assert!(message.contains("2 observation columns"), "{message}");
+        assert!(!png.exists());
+    }
+}
