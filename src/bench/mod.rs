@@ -4,3 +4,4 @@
 pub mod ppo;
 pub mod scale;
 pub mod transport;
+pub mod transport_child;

@@ -4,22 +4,22 @@
 //! while it waits idle. The sender is this executable run again as the hidden
 //! `llpm bench transport-child`; both processes stamp messages with the same wall clock.
 
-use std::convert::Infallible;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
 use llpm_transport::net::{NetSession, ZenohConfig};
 
+use super::transport_child::{now_ns, value, Shape};
 use crate::runtime::cpu::cpu_seconds;
-use llpm_transport::shm::{RolloutReceiver, RolloutSender, ServiceSizes, ShmNode};
-use llpm_transport::{decode_rollout, encode_rollout, RolloutHeader, RolloutLayout};
+use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode};
+use llpm_transport::{decode_rollout, RolloutHeader, RolloutLayout};
 
 /// Longest time without progress (a child starting, the next message arriving) before failing.
-const TIMEOUT: Duration = Duration::from_secs(60);
+pub(super) const TIMEOUT: Duration = Duration::from_secs(60);
 /// How long the learner sleeps per wait on the iceoryx2 event, as `llpm train` does.
 const WAIT: Duration = Duration::from_millis(200);
 /// How long to wait for late Zenoh messages after the child reports it has put them all.
@@ -42,78 +42,6 @@ pub struct TransportBenchArgs {
     /// Seconds of idle waiting over which the learner's CPU use is measured.
     #[arg(long, default_value_t = 2.0)]
     idle_secs: f64,
-}
-
-/// The sender of `llpm bench transport` (hidden): sends the bench's messages to the parent
-/// over iceoryx2, or over Zenoh with `--zenoh`, then waits until its stdin closes.
-#[derive(Debug, Clone, Args)]
-pub struct TransportChildArgs {
-    /// The parent's run string (service names and key expressions).
-    #[arg(long)]
-    run: String,
-    #[command(flatten)]
-    shape: Shape,
-    /// Publish over Zenoh, connecting to this endpoint (e.g. tcp/127.0.0.1:7447).
-    #[arg(long, value_name = "ENDPOINT")]
-    zenoh: Option<String>,
-}
-
-/// The batch shape and message counts, shared by the bench and its child.
-#[derive(Debug, Clone, Args)]
-struct Shape {
-    /// T: steps per env of the rollout batch.
-    #[arg(long, default_value_t = 2048)]
-    steps: usize,
-    /// E: envs of the rollout batch.
-    #[arg(long, default_value_t = 8)]
-    envs: usize,
-    /// Observation width.
-    #[arg(long, default_value_t = 11)]
-    obs_dim: usize,
-    /// Action width.
-    #[arg(long, default_value_t = 3)]
-    act_dim: usize,
-    /// Messages per measurement (latency and throughput each).
-    #[arg(long, default_value_t = 200)]
-    messages: usize,
-    /// Pause between two latency messages, in milliseconds.
-    #[arg(long, default_value_t = 5)]
-    gap_ms: u64,
-}
-
-impl Shape {
-    fn layout(&self) -> RolloutLayout {
-        RolloutLayout {
-            steps: self.steps,
-            envs: self.envs,
-            obs_dim: self.obs_dim,
-            act_dim: self.act_dim,
-        }
-    }
-
-    /// The same shape as command-line arguments for the child.
-    fn to_args(&self) -> Vec<String> {
-        [
-            ("--steps", self.steps as u64),
-            ("--envs", self.envs as u64),
-            ("--obs-dim", self.obs_dim as u64),
-            ("--act-dim", self.act_dim as u64),
-            ("--messages", self.messages as u64),
-            ("--gap-ms", self.gap_ms),
-        ]
-        .into_iter()
-        .flat_map(|(flag, v)| [flag.to_string(), v.to_string()])
-        .collect()
-    }
-
-    fn check(&self) -> Result<()> {
-        ensure!(
-            self.steps > 0 && self.envs > 0 && self.obs_dim > 0 && self.act_dim > 0,
-            "--steps, --envs, --obs-dim and --act-dim must be at least 1"
-        );
-        ensure!(self.messages >= 1, "--messages must be at least 1");
-        Ok(())
-    }
 }
 
 /// Runs `llpm bench transport`: prints one table row per path, then the idle CPU use.
@@ -152,107 +80,6 @@ pub fn run(args: TransportBenchArgs) -> Result<()> {
     println!("idle learner wait (iceoryx2 event, {secs:.1} s): CPU {shm_idle:.2} %");
     println!("idle learner wait (zenoh subscriber, {secs:.1} s): CPU {net_idle:.2} %");
     Ok(())
-}
-
-/// Runs `llpm bench transport-child`: the sending end of one measurement.
-pub fn run_child(args: TransportChildArgs) -> Result<()> {
-    let shape = &args.shape;
-    shape.check()?;
-    let layout = shape.layout();
-    let sent = match &args.zenoh {
-        None => {
-            let node = ShmNode::create(&format!("llpm-bench-sender-{}", args.run))
-                .context("creating the bench sender's iceoryx2 node")?;
-            let sender = RolloutSender::open(&node, &args.run, layout)
-                .context("opening the bench's rollout service (created by the parent)")?;
-            send_all(shape, |seq, stream_start| {
-                sender
-                    .send_with(|body| {
-                        fill_body(body, seq);
-                        Ok::<_, Infallible>(stamped_header(layout, seq, stream_start))
-                    })
-                    .with_context(|| format!("sending rollout {seq} over iceoryx2"))
-            })?
-        }
-        Some(endpoint) => {
-            let config = ZenohConfig {
-                connect: vec![endpoint.clone()],
-                ..ZenohConfig::default()
-            };
-            let session = NetSession::open(&config, &args.run).with_context(|| {
-                format!("opening the bench sender's Zenoh session to {endpoint}")
-            })?;
-            let publisher = session.rollout_publisher(0)?;
-            ensure!(
-                publisher.wait_for_subscribers(TIMEOUT),
-                "no subscriber of {} appeared within {TIMEOUT:?} (is the bench listening on {endpoint}?)",
-                publisher.key()
-            );
-            let mut body = vec![0.0; layout.body_len()];
-            let mut bytes = Vec::new();
-            send_all(shape, |seq, stream_start| {
-                fill_body(&mut body, seq);
-                encode_rollout(
-                    &stamped_header(layout, seq, stream_start),
-                    &body,
-                    &mut bytes,
-                );
-                publisher
-                    .put(&bytes)
-                    .with_context(|| format!("putting rollout {seq} over Zenoh"))
-            })?
-        }
-    };
-    // Tell the parent, then stay connected (and idle) until it closes our stdin.
-    println!("done {sent}");
-    let mut rest = Vec::new();
-    std::io::stdin()
-        .read_to_end(&mut rest)
-        .context("waiting for the bench to close the child's stdin")?;
-    Ok(())
-}
-
-/// Sends `messages` latency messages `gap_ms` apart, then `messages` back to back; `send` gets
-/// the sequence number and the stream's start time (0 for latency messages). Returns the count.
-fn send_all(shape: &Shape, mut send: impl FnMut(u64, u64) -> Result<()>) -> Result<u64> {
-    let n = shape.messages as u64;
-    for seq in 0..n {
-        send(seq, 0)?;
-        std::thread::sleep(Duration::from_millis(shape.gap_ms));
-    }
-    let stream_start = now_ns();
-    for seq in n..2 * n {
-        send(seq, stream_start)?;
-    }
-    Ok(2 * n)
-}
-
-/// A header for message `seq` carrying the bench's stamps: `policy_version` is the send time,
-/// `run_id` the start of the back-to-back stream (0 for latency messages), both in nanoseconds
-/// since the Unix epoch.
-fn stamped_header(layout: RolloutLayout, seq: u64, stream_start: u64) -> RolloutHeader {
-    let mut header = RolloutHeader::new(stream_start, 0, now_ns(), layout);
-    header.batch_seq = seq;
-    header
-}
-
-/// Wall-clock time in nanoseconds since the Unix epoch (the clock both processes share).
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
-/// The value the sender writes at `i` of message `seq`'s body.
-fn value(i: usize, seq: u64) -> f32 {
-    ((i as u64 + seq) % 4096) as f32
-}
-
-/// Writes every value of a body, as an actor does.
-fn fill_body(body: &mut [f32], seq: u64) {
-    for (i, v) in body.iter_mut().enumerate() {
-        *v = value(i, seq);
-    }
 }
 
 /// Reads every value of a received body (a wrapping sum of the bits, which the compiler
@@ -624,6 +451,7 @@ impl Drop for ChildGuard {
 
 #[cfg(test)]
 mod tests {
+    use super::super::transport_child::{fill_body, stamped_header};
     use super::*;
 
     #[test]

@@ -20,7 +20,7 @@ enum BenchCommand {
     Transport(llpm::bench::transport::TransportBenchArgs),
     /// The sending process of `bench transport` (started by it).
     #[command(hide = true)]
-    TransportChild(llpm::bench::transport::TransportChildArgs),
+    TransportChild(llpm::bench::transport_child::TransportChildArgs),
 }
 
 /// Runs `llpm bench ...`.
@@ -29,6 +29,6 @@ pub fn run(args: BenchArgs) -> Result<()> {
         BenchCommand::Ppo(a) => llpm::bench::ppo::run(a),
         BenchCommand::Scale(a) => llpm::bench::scale::run(a),
         BenchCommand::Transport(a) => llpm::bench::transport::run(a),
-        BenchCommand::TransportChild(a) => llpm::bench::transport::run_child(a),
+        BenchCommand::TransportChild(a) => llpm::bench::transport_child::run_child(a),
     }
 }
