@@ -4,7 +4,6 @@
 //! Every batch from a process is validated on receipt ([`RolloutBatch::parse`], version
 //! window, duplicate check); a bad one is counted, logged with its reason and dropped.
 
-use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -19,42 +18,12 @@ use llpm_transport::{
     decode_rollout, weights, RolloutBatch, RolloutExpect, RolloutHeader, WeightsKind,
 };
 
+use super::admission::{Admission, Refusal};
+use super::counters::Counters;
 use super::cpu::cpu_seconds;
 use super::supervisor::Supervisor;
 use super::{actor_seed, run_key, WeightsParts};
 use crate::config::RunConfig;
-
-/// Counts of the transport, for metrics and logs (cumulative over a run, across resumes).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Counters {
-    /// Batches received (local and remote).
-    pub received: u64,
-    /// Batches that went into a PPO update.
-    pub accepted: u64,
-    /// Of those, from remote actors.
-    pub accepted_remote: u64,
-    /// Of those, collected with an older policy version (only with `max_lag > 0`).
-    #[serde(default)]
-    pub accepted_lagged: u64,
-    /// Batches that failed validation (malformed, another run, duplicate, future version).
-    pub rejected: u64,
-    /// Batches older than the accepted version window (surplus of a previous version).
-    pub stale: u64,
-    /// Batches missing from an actor's sequence numbers (sent but never received); the
-    /// transport never drops a rollout, so anything but 0 is a bug or a killed sender.
-    #[serde(default)]
-    pub lost: u64,
-    /// Extra collection requests (after an actor died or batches stopped coming).
-    pub requests: u64,
-    /// Actor processes restarted.
-    pub restarts: u64,
-    /// Wall seconds the learner spent waiting for batches.
-    #[serde(default)]
-    pub wait_s: f64,
-    /// CPU seconds the learner process used meanwhile (all its threads).
-    #[serde(default)]
-    pub wait_cpu_s: f64,
-}
 
 /// Repeated requests without any batch after which the learner gives up.
 const MAX_STALLS: u32 = 3;
@@ -105,9 +74,7 @@ struct Processes {
     version: u64,
     request: u64,
     parts: WeightsParts,
-    seen: HashSet<(bool, u32, u32, u64)>,
-    /// Next expected batch sequence number per (remote, actor, incarnation).
-    next_seq: HashMap<(bool, u32, u32), u64>,
+    admission: Admission,
     stall_timeout: Duration,
     start_timeout: Duration,
     started: Instant,
@@ -131,7 +98,6 @@ pub struct Collector {
     counters: Counters,
     run_id: u64,
     version: u64,
-    max_lag: u64,
 }
 
 impl Collector {
@@ -152,7 +118,6 @@ impl Collector {
             counters: Counters::default(),
             run_id,
             version: 0,
-            max_lag: 0,
         }
     }
 
@@ -250,8 +215,7 @@ impl Collector {
                 version: 0,
                 request: 0,
                 parts,
-                seen: HashSet::new(),
-                next_seq: HashMap::new(),
+                admission: Admission::new(config.actors.max_lag),
                 stall_timeout: Duration::from_secs_f64(t.stall_timeout_s.max(0.1)),
                 start_timeout: Duration::from_secs_f64(t.start_timeout_s.max(1.0)),
                 started: Instant::now(),
@@ -261,7 +225,6 @@ impl Collector {
             counters: Counters::default(),
             run_id,
             version: 0,
-            max_lag: config.actors.max_lag,
         })
     }
 
@@ -319,6 +282,7 @@ impl Collector {
                     p.parts.set_reward(reward)?;
                 }
                 p.version = version;
+                p.admission.set_version(version);
                 p.request = 0;
                 p.send(WeightsKind::Weights)
             }
@@ -365,13 +329,7 @@ impl Collector {
             }
             Kind::Processes(p) => {
                 let (wall, cpu) = (Instant::now(), cpu_seconds().unwrap_or(0.0));
-                let filled = p.fill(
-                    need,
-                    expect,
-                    self.max_lag,
-                    &mut self.held,
-                    &mut self.counters,
-                );
+                let filled = p.fill(need, expect, &mut self.held, &mut self.counters);
                 self.counters.wait_s += wall.elapsed().as_secs_f64();
                 self.counters.wait_cpu_s += cpu_seconds().unwrap_or(0.0) - cpu;
                 filled?;
@@ -442,85 +400,54 @@ impl Processes {
         self.send(WeightsKind::Weights)
     }
 
-    /// Accepts `batch` if it is valid, of an accepted version and new; counts it either way.
+    /// Accepts `held` if [`Admission`] does (validating it first); counts and logs it either way.
     fn admit(
         &mut self,
         held: Held,
         remote: bool,
         expect: &RolloutExpect,
-        max_lag: u64,
         out: &mut Vec<Held>,
         counters: &mut Counters,
     ) {
-        counters.received += 1;
         let h = held.header();
+        let validation = RolloutBatch::parse(h, held.body(), expect)
+            .map(|_| ())
+            .map_err(|e| e.to_string());
+        let verdict = self.admission.admit(&h, remote, validation, counters);
         let source = if remote { "remote" } else { "local" };
-        let who = format!(
-            "{source} rollout of actor {} (incarnation {}, batch {}, version {})",
-            h.actor_id, h.incarnation, h.batch_seq, h.policy_version
-        );
-        if let Err(err) = RolloutBatch::parse(h, held.body(), expect) {
-            counters.rejected += 1;
-            tracing::warn!("dropped a {who}: {err}");
-            return;
-        }
-        if h.policy_version > self.version {
-            counters.rejected += 1;
+        if verdict.lost > 0 {
             tracing::warn!(
-                "dropped a {who}: policy version {} is ahead of the learner's {}",
-                h.policy_version,
-                self.version
+                "{} batch(es) of {source} actor {} (incarnation {}) never arrived",
+                verdict.lost,
+                h.actor_id,
+                h.incarnation
             );
-            return;
         }
-        {
-            // Gaps in a sender's sequence numbers are batches that never arrived.
-            let next = self
-                .next_seq
-                .entry((remote, h.actor_id, h.incarnation))
-                .or_insert(0);
-            if h.batch_seq > *next {
-                counters.lost += h.batch_seq - *next;
-                tracing::warn!(
-                    "{} batch(es) of {source} actor {} (incarnation {}) never arrived",
-                    h.batch_seq - *next,
-                    h.actor_id,
-                    h.incarnation
-                );
+        match verdict.outcome {
+            Ok(_) => {
+                self.any_accepted = true;
+                out.push(held);
             }
-            *next = (*next).max(h.batch_seq + 1);
-        }
-
-        if self.version - h.policy_version > max_lag {
-            counters.stale += 1;
-            tracing::debug!(
+            Err(Refusal::Stale) => tracing::debug!(
                 "stale rollout of actor {} (version {}, learner at {})",
                 h.actor_id,
                 h.policy_version,
                 self.version
-            );
-            return;
+            ),
+            Err(why) => tracing::warn!(
+                "dropped a {source} rollout of actor {} (incarnation {}, batch {}, version {}): {why}",
+                h.actor_id,
+                h.incarnation,
+                h.batch_seq,
+                h.policy_version
+            ),
         }
-        if !self
-            .seen
-            .insert((remote, h.actor_id, h.incarnation, h.batch_seq))
-        {
-            counters.rejected += 1;
-            tracing::warn!("dropped a duplicate {who}");
-            return;
-        }
-        counters.accepted += 1;
-        counters.accepted_remote += u64::from(remote);
-        counters.accepted_lagged += u64::from(h.policy_version < self.version);
-        self.any_accepted = true;
-        out.push(held);
     }
 
     fn fill(
         &mut self,
         need: usize,
         expect: &RolloutExpect,
-        max_lag: u64,
         held: &mut Vec<Held>,
         counters: &mut Counters,
     ) -> Result<()> {
@@ -537,7 +464,7 @@ impl Processes {
                 let Some(sample) = self.receiver.receive()? else {
                     break;
                 };
-                self.admit(Held::Shm(sample), false, expect, max_lag, held, counters);
+                self.admit(Held::Shm(sample), false, expect, held, counters);
             }
             while held.len() < need {
                 let Some(bytes) = self.remote.as_ref().and_then(|r| r.inbox.try_recv().ok()) else {
@@ -545,14 +472,9 @@ impl Processes {
                 };
                 let mut body = Vec::new();
                 match decode_rollout(&bytes, &mut body) {
-                    Ok(header) => self.admit(
-                        Held::Owned(header, body),
-                        true,
-                        expect,
-                        max_lag,
-                        held,
-                        counters,
-                    ),
+                    Ok(header) => {
+                        self.admit(Held::Owned(header, body), true, expect, held, counters)
+                    }
                     Err(err) => {
                         counters.received += 1;
                         counters.rejected += 1;
