@@ -9,6 +9,7 @@ pub mod record;
 pub mod rollout;
 pub mod shm;
 pub mod weights;
+mod wire;
 
 pub use error::WireError;
 pub use rollout::{

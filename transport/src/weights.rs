@@ -7,6 +7,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 use sha2::{Digest, Sha256};
 
+use crate::wire::{Preamble, Reader, Writer};
 use crate::WireError;
 
 /// Magic number of a weights header: `"LLWT"` read as a little-endian `u32`.
@@ -162,29 +163,12 @@ impl<'a> WeightsMsg<'a> {
         body: &'a [u8],
         run_id: Option<u64>,
     ) -> Result<Self, WireError> {
-        if header.magic != WEIGHTS_MAGIC {
-            return Err(WireError::Magic {
-                message: MESSAGE,
-                got: header.magic,
-                expected: WEIGHTS_MAGIC,
-            });
-        }
-        if header.format_version != WEIGHTS_FORMAT_VERSION {
-            return Err(WireError::Version {
-                message: MESSAGE,
-                got: header.format_version,
-                expected: WEIGHTS_FORMAT_VERSION,
-            });
-        }
-        if let Some(expected) = run_id {
-            if header.run_id != expected {
-                return Err(WireError::RunId {
-                    message: MESSAGE,
-                    got: header.run_id,
-                    expected,
-                });
-            }
-        }
+        let preamble = Preamble {
+            magic: header.magic,
+            format_version: header.format_version,
+            run_id: header.run_id,
+        };
+        preamble.check(MESSAGE, WEIGHTS_MAGIC, WEIGHTS_FORMAT_VERSION, run_id)?;
         let kind = match header.kind {
             1 => WeightsKind::Weights,
             2 => WeightsKind::Shutdown,
@@ -241,52 +225,6 @@ pub fn encode(header: &WeightsHeader, parts: [&[u8]; 3], out: &mut Vec<u8>) {
     out.extend_from_slice(&header.to_bytes());
     for part in parts {
         out.extend_from_slice(part);
-    }
-}
-
-pub(crate) struct Writer<'a>(pub &'a mut [u8], pub usize);
-
-impl Writer<'_> {
-    pub fn bytes(&mut self, b: &[u8]) {
-        self.0[self.1..self.1 + b.len()].copy_from_slice(b);
-        self.1 += b.len();
-    }
-    pub fn u32(&mut self, v: u32) {
-        self.bytes(&v.to_le_bytes());
-    }
-    pub fn u64(&mut self, v: u64) {
-        self.bytes(&v.to_le_bytes());
-    }
-}
-
-pub(crate) struct Reader<'a>(pub &'a [u8], pub usize);
-
-impl<'a> Reader<'a> {
-    /// A reader of a header of `len` bytes at the start of `bytes`, or a size error naming
-    /// `message` if `bytes` is shorter.
-    pub fn header(bytes: &'a [u8], len: usize, message: &'static str) -> Result<Self, WireError> {
-        if bytes.len() < len {
-            return Err(WireError::Size {
-                message,
-                field: "message length",
-                got: bytes.len(),
-                expected: len,
-            });
-        }
-        Ok(Reader(bytes, 0))
-    }
-
-    pub fn bytes<const N: usize>(&mut self) -> [u8; N] {
-        let mut out = [0u8; N];
-        out.copy_from_slice(&self.0[self.1..self.1 + N]);
-        self.1 += N;
-        out
-    }
-    pub fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.bytes())
-    }
-    pub fn u64(&mut self) -> u64 {
-        u64::from_le_bytes(self.bytes())
     }
 }
 
