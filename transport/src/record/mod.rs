@@ -1,0 +1,12 @@
+//! MCAP recorder: JSON messages on JSON-Schema channels in zstd chunks, indexed on finish or drop.
+//! Chunks are built in memory and written whole on each flush (at least every second), so a kill
+//! leaves whole chunks and at most one cut-off record: mcap's `MessageStream` (`IgnoreEndMagic`)
+//! and Python's `StreamReader` read all flushed messages (tools/mcap_check.py); `make_reader` not.
+
+mod clock;
+mod error;
+mod recorder;
+
+pub use clock::now_ns;
+pub use error::RecordError;
+pub use recorder::{ChannelId, Recorder};
