@@ -1,4 +1,8 @@
-//! Error types of llpm-transport.
+//! Error types of llpm-transport: what a message on the wire can get wrong ([`WireError`]), and
+//! what a medium can fail at, over all media ([`TransportError`], [`SendError`]).
+
+use crate::net::NetError;
+use crate::shm::ShmError;
 
 /// A message on the wire is malformed: it is counted, logged with this reason and dropped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -83,4 +87,45 @@ pub enum WireError {
         /// The part at fault.
         field: &'static str,
     },
+}
+
+/// Why a medium failed, over all media: iceoryx2, Zenoh, or an in-process peer that is gone.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// An iceoryx2 service or port failed.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+    /// The Zenoh layer failed.
+    #[error(transparent)]
+    Net(#[from] NetError),
+    /// The other end of an in-process channel (or the zenoh subscriber feeding a source) is
+    /// gone, and nothing it sent is left to read.
+    #[error("in-process transport: the {what} is gone")]
+    Closed {
+        /// The end that is gone, e.g. `rollout source`.
+        what: &'static str,
+    },
+}
+
+/// Why a rollout could not be sent.
+#[derive(Debug, thiserror::Error)]
+pub enum SendError<E> {
+    /// The medium failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The function writing the body failed (the loaned body is released unsent).
+    #[error("writing the rollout: {0}")]
+    Write(E),
+}
+
+impl<E> From<ShmError> for SendError<E> {
+    fn from(err: ShmError) -> Self {
+        Self::Transport(err.into())
+    }
+}
+
+impl<E> From<NetError> for SendError<E> {
+    fn from(err: NetError) -> Self {
+        Self::Transport(err.into())
+    }
 }

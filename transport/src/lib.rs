@@ -6,12 +6,13 @@
 mod error;
 pub mod net;
 pub mod record;
+pub mod roles;
 pub mod rollout;
 pub mod shm;
 pub mod weights;
 mod wire;
 
-pub use error::WireError;
+pub use error::{SendError, TransportError, WireError};
 pub use rollout::{
     decode_rollout, encode_rollout, RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader,
     RolloutLayout, EPISODE_RECORD,

@@ -37,14 +37,3 @@ pub(super) fn fail(
         reason: format!("{reason:?}"),
     }
 }
-
-/// Why a rollout could not be sent.
-#[derive(Debug, thiserror::Error)]
-pub enum SendError<E> {
-    /// The transport failed.
-    #[error(transparent)]
-    Shm(#[from] ShmError),
-    /// The function writing the body failed (the loaned sample is released unsent).
-    #[error("writing the rollout: {0}")]
-    Write(E),
-}

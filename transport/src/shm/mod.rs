@@ -14,7 +14,8 @@ mod node;
 mod rollouts;
 mod weights;
 
-pub use error::{SendError, ShmError};
+pub use crate::error::SendError;
+pub use error::ShmError;
 pub use node::{cleanup_dead_nodes, list_nodes, Cleanup, RunServices, ServiceSizes, ShmNode};
 pub use rollouts::{RolloutReceiver, RolloutSample, RolloutSender};
 pub use weights::{WeightsReceiver, WeightsSender};

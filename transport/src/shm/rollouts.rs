@@ -13,7 +13,9 @@ use iceoryx2::sample::Sample;
 use super::error::fail;
 use super::node::{listener, notifier, wait_on, EventService, PubSubService};
 use super::{RunServices, SendError, ServiceSizes, ShmError, ShmNode};
+use crate::roles::{HeldBatch, Incoming, RolloutSource, RolloutWriter};
 use crate::rollout::{RolloutHeader, RolloutLayout};
+use crate::TransportError;
 
 /// The rollout publish–subscribe service of a run.
 type RolloutService = PubSubService<f32, RolloutHeader>;
@@ -131,7 +133,8 @@ impl RolloutSender {
     /// buffer is full.
     ///
     /// # Errors
-    /// [`SendError::Write`] with `write`'s error, or [`SendError::Shm`].
+    /// [`SendError::Write`] with `write`'s error, or [`SendError::Transport`] with the
+    /// [`ShmError`].
     pub fn send_with<E>(
         &self,
         write: impl FnOnce(&mut [f32]) -> Result<RolloutHeader, E>,
@@ -148,6 +151,32 @@ impl RolloutSender {
         self.notifier
             .notify()
             .map_err(|e| fail(&self.names.rollouts_ready, "notifying")(&e))?;
+        Ok(())
+    }
+}
+
+impl RolloutWriter for RolloutSender {
+    fn send_with<E>(
+        &mut self,
+        write: impl FnOnce(&mut [f32]) -> Result<RolloutHeader, E>,
+    ) -> Result<(), SendError<E>> {
+        RolloutSender::send_with(self, write)
+    }
+}
+
+impl RolloutSource for RolloutReceiver {
+    fn remote(&self) -> bool {
+        false
+    }
+
+    fn try_next(&mut self) -> Result<Option<Incoming>, TransportError> {
+        Ok(self
+            .receive()?
+            .map(|sample| Incoming::Batch(HeldBatch::Shm(sample))))
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        RolloutReceiver::wait(self, timeout)?;
         Ok(())
     }
 }

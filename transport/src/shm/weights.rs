@@ -14,7 +14,9 @@ use iceoryx2::prelude::*;
 use super::error::fail;
 use super::node::{listener, notifier, wait_on, EventService, PubSubService};
 use super::{RunServices, ServiceSizes, ShmError, ShmNode};
+use crate::roles::{WeightsSink, WeightsSource};
 use crate::weights::WeightsHeader;
+use crate::{TransportError, WireError};
 
 /// The weights publish–subscribe service of a run.
 type WeightsService = PubSubService<u8, WeightsHeader>;
@@ -205,5 +207,31 @@ impl WeightsReceiver {
     /// [`ShmError::Service`] if the wait fails.
     pub fn wait(&self, timeout: Duration) -> Result<u64, ShmError> {
         wait_on(&self.listener, &self.names.weights_ready, timeout)
+    }
+}
+
+impl WeightsSink for WeightsSender {
+    fn publish(&mut self, header: &WeightsHeader, parts: [&[u8]; 3]) -> Result<(), TransportError> {
+        Ok(WeightsSender::publish(self, header, parts)?)
+    }
+
+    fn update_connections(&self) {
+        WeightsSender::update_connections(self);
+    }
+}
+
+impl WeightsSource for WeightsReceiver {
+    fn drain(
+        &mut self,
+        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+    ) -> Result<usize, TransportError> {
+        Ok(WeightsReceiver::drain(self, |header, body| {
+            visit(Ok((*header, body)))
+        })?)
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        WeightsReceiver::wait(self, timeout)?;
+        Ok(())
     }
 }
