@@ -100,7 +100,7 @@ pub enum TransportError {
     Net(#[from] NetError),
     /// The other end of an in-process channel (or the zenoh subscriber feeding a source) is
     /// gone, and nothing it sent is left to read.
-    #[error("in-process transport: the {what} is gone")]
+    #[error("transport: the {what} is gone")]
     Closed {
         /// The end that is gone, e.g. `rollout source`.
         what: &'static str,

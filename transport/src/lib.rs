@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 mod error;
+mod inbox;
 pub mod net;
 pub mod record;
 pub mod roles;

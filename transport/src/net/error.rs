@@ -66,6 +66,14 @@ pub enum NetError {
         /// Zenoh's error.
         reason: String,
     },
+    /// No subscriber matched a publisher within the wait (a put would have been lost).
+    #[error("zenoh: no subscriber on {key} within {waited:?}: is the learner of this run up and reachable?")]
+    NoSubscriber {
+        /// The publisher's key expression.
+        key: String,
+        /// How long it was waited for.
+        waited: std::time::Duration,
+    },
     /// A put failed (typically: the session is closed).
     #[error("zenoh: put on {key} failed: {reason}")]
     Put {

@@ -21,12 +21,15 @@ mod config;
 mod error;
 mod payload;
 mod ports;
+mod rollouts;
 mod session;
 mod weights;
 
+pub use crate::inbox::InboxCapacity;
 pub use config::ZenohConfig;
 pub use error::NetError;
 pub use payload::Payload;
 pub use ports::{BytesPublisher, Subscription};
+pub use rollouts::{NetRolloutSource, NetRolloutWriter};
 pub use session::NetSession;
-pub use weights::WeightsPublisher;
+pub use weights::{NetWeightsSource, WeightsPublisher};

@@ -68,6 +68,14 @@ impl NetSession {
         })
     }
 
+    /// Another handle on this session and run (no new connection).
+    pub(super) fn handle(&self) -> Self {
+        Self {
+            session: self.session.clone(),
+            prefix: self.prefix.clone(),
+        }
+    }
+
     /// Key expressions used: `llpm/<run>/weights`, `llpm/<run>/rollouts/<actor>`.
     pub fn weights_key(&self) -> String {
         format!("{}/weights", self.prefix)

@@ -1,16 +1,27 @@
-//! The learner's [`WeightsPublisher`]: puts on `llpm/<run>/weights` and answers queries on that
-//! key with the latest message put, so that late-joining actors catch up.
+//! The Zenoh weights roles: the learner's [`WeightsPublisher`] (puts on `llpm/<run>/weights` and
+//! answers queries on that key with the latest message put, so that late-joining actors catch
+//! up) and an actor's [`NetWeightsSource`] (the subscriber, and those queries).
 
 use std::fmt;
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use zenoh::bytes::ZBytes;
 use zenoh::key_expr::KeyExpr;
 use zenoh::query::Queryable;
 use zenoh::{Session, Wait};
 
-use super::{BytesPublisher, NetError};
+use super::{BytesPublisher, NetError, NetSession, Subscription};
+use crate::inbox::{inbox, Inbox, InboxCapacity};
+use crate::roles::{WeightsSink, WeightsSource};
+use crate::weights::{self, WEIGHTS_HEADER_BYTES};
+use crate::{TransportError, WeightsHeader, WireError};
+
+/// Silence after which a [`NetWeightsSource`] asks the learner's queryable, and the least time
+/// between two such queries.
+const FETCH_AFTER: Duration = Duration::from_secs(1);
+/// How long such a query waits for the learner's answer.
+const FETCH_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// The learner's weights publisher: publishes on `llpm/<run>/weights` and answers queries on that
 /// key with the latest message put. Dropping it undeclares both.
@@ -19,6 +30,8 @@ pub struct WeightsPublisher {
     _queryable: Queryable<()>,
     inner: BytesPublisher,
     latest: Arc<Mutex<Option<ZBytes>>>,
+    /// The last message encoded by [`WeightsSink::publish`].
+    encoded: Vec<u8>,
 }
 
 impl fmt::Debug for WeightsPublisher {
@@ -62,6 +75,7 @@ impl WeightsPublisher {
             _queryable: queryable,
             inner,
             latest,
+            encoded: Vec::new(),
         })
     }
 
@@ -86,5 +100,113 @@ impl WeightsPublisher {
     /// Waits until a weights subscriber is known or `timeout` passes; returns the final state.
     pub fn wait_for_subscribers(&self, timeout: Duration) -> bool {
         self.inner.wait_for_subscribers(timeout)
+    }
+}
+
+impl WeightsSink for WeightsPublisher {
+    fn publish(&mut self, header: &WeightsHeader, parts: [&[u8]; 3]) -> Result<(), TransportError> {
+        weights::encode(header, parts, &mut self.encoded);
+        Ok(self.put(&self.encoded)?)
+    }
+}
+
+/// An actor's weights source over Zenoh: the subscriber on `llpm/<run>/weights` (its callback
+/// copies each message into an inbox), and queries of the learner's queryable for the latest
+/// message, which a late joiner needs and a put that raced the subscriber's declaration lost.
+#[derive(Debug)]
+pub struct NetWeightsSource {
+    // Undeclared before the inbox goes.
+    _subscription: Subscription,
+    inbox: Inbox<Vec<u8>>,
+    session: NetSession,
+    /// The queryable's answer, handed out before what the inbox holds (which came later).
+    fetched: Option<Vec<u8>>,
+    /// When a message last came, from either; `None` before the first.
+    last_message: Option<Instant>,
+    /// When the queryable was last asked.
+    last_fetch: Option<Instant>,
+}
+
+impl NetWeightsSource {
+    /// Subscribes to the weights of the session's run, queueing up to `capacity` messages.
+    ///
+    /// # Errors
+    /// The declaration's [`NetError`].
+    pub fn open(session: &NetSession, capacity: InboxCapacity) -> Result<Self, NetError> {
+        let (tx, inbox) = inbox(capacity, "zenoh weights subscriber");
+        let subscription = session.subscribe_weights(move |payload| {
+            let _ = tx.send(payload.to_vec());
+        })?;
+        Ok(Self {
+            _subscription: subscription,
+            inbox,
+            session: session.handle(),
+            fetched: None,
+            last_message: None,
+            last_fetch: None,
+        })
+    }
+
+    /// Asks the learner's queryable for the latest weights, waiting up to `timeout`.
+    fn fetch(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.last_fetch = Some(Instant::now());
+        if let Some(bytes) = self.session.fetch_weights(timeout)? {
+            self.last_message = Some(Instant::now());
+            self.fetched = Some(bytes);
+        }
+        Ok(())
+    }
+}
+
+impl WeightsSource for NetWeightsSource {
+    fn drain(
+        &mut self,
+        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+    ) -> Result<usize, TransportError> {
+        let mut n = 0;
+        let mut next = self.fetched.take();
+        loop {
+            let bytes = match next.take() {
+                Some(bytes) => bytes,
+                None => match self.inbox.try_next()? {
+                    Some(bytes) => bytes,
+                    None => break,
+                },
+            };
+            self.last_message = Some(Instant::now());
+            visit(WeightsHeader::from_bytes(&bytes).map(|h| (h, &bytes[WEIGHTS_HEADER_BYTES..])));
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        if self.fetched.is_some() || self.inbox.has_pending() {
+            return Ok(());
+        }
+        let elapsed = |t: Option<Instant>| t.map_or(Duration::MAX, |t| t.elapsed());
+        match self.last_message {
+            // Nothing yet: a late joiner asks for the current weights all the wait long
+            // (the query repeats every 50 ms until the learner answers).
+            None => {
+                self.fetch(timeout)?;
+                if self.fetched.is_some() {
+                    return Ok(());
+                }
+                self.inbox.wait(Duration::ZERO)
+            }
+            // Silent for a while: a put may have been lost; ask, at most once per period.
+            Some(_)
+                if elapsed(self.last_message) > FETCH_AFTER
+                    && elapsed(self.last_fetch) > FETCH_AFTER =>
+            {
+                self.fetch(FETCH_TIMEOUT)?;
+                if self.fetched.is_some() {
+                    return Ok(());
+                }
+                self.inbox.wait(timeout)
+            }
+            Some(_) => self.inbox.wait(timeout),
+        }
     }
 }
