@@ -5,6 +5,7 @@
 
 mod error;
 mod inbox;
+pub mod inproc;
 pub mod net;
 pub mod record;
 pub mod roles;

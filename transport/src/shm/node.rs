@@ -281,3 +281,31 @@ pub fn cleanup_dead_nodes(config: &Config) -> Cleanup {
     }
     cleanup
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn service_sizes_double_the_actors_with_room_for_four_and_buffer_two_each() {
+        for (actors, max_actors, buffer) in
+            [(0, 4, 8), (1, 4, 8), (2, 4, 8), (3, 6, 12), (16, 32, 64)]
+        {
+            let sizes = ServiceSizes::for_actors(actors);
+            assert_eq!(
+                (sizes.max_actors, sizes.buffer),
+                (max_actors, buffer),
+                "{actors} actors"
+            );
+        }
+    }
+
+    #[test]
+    fn run_services_are_named_for_the_run() {
+        let names = RunServices::new("00ab");
+        assert_eq!(names.rollouts, "llpm/00ab/rollouts");
+        assert_eq!(names.rollouts_ready, "llpm/00ab/rollouts-ready");
+        assert_eq!(names.weights, "llpm/00ab/weights");
+        assert_eq!(names.weights_ready, "llpm/00ab/weights-ready");
+    }
+}
