@@ -11,8 +11,10 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use crate::inbox::{inbox, Inbox, InboxCapacity, InboxSender};
-use crate::roles::{HeldBatch, Incoming, RolloutSource, RolloutWriter, WeightsSink, WeightsSource};
-use crate::{RolloutHeader, RolloutLayout, SendError, TransportError, WeightsHeader, WireError};
+use crate::roles::{
+    DrainedWeights, HeldBatch, Incoming, RolloutSource, RolloutWriter, WeightsSink, WeightsSource,
+};
+use crate::{RolloutHeader, RolloutLayout, SendError, TransportError, WeightsHeader};
 
 /// An in-process rollout writer and the source its batches go to, for batches of `layout`.
 pub fn rollout_channel(layout: RolloutLayout) -> (InProcRolloutWriter, InProcRolloutSource) {
@@ -143,7 +145,7 @@ pub struct InProcWeightsSource {
 impl WeightsSource for InProcWeightsSource {
     fn drain(
         &mut self,
-        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+        visit: &mut dyn FnMut(DrainedWeights<'_>),
     ) -> Result<usize, TransportError> {
         let mut n = 0;
         loop {

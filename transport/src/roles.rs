@@ -125,6 +125,10 @@ pub trait WeightsSink {
     fn update_connections(&self) {}
 }
 
+/// One message as [`WeightsSource::drain`] hands it over: header and body (config, policy,
+/// reward model), or why its header could not be read.
+pub type DrainedWeights<'a> = Result<(WeightsHeader, &'a [u8]), WireError>;
+
 /// An actor's inlet for weights messages.
 pub trait WeightsSource {
     /// Hands every waiting message, oldest first, to `visit`: `Ok((header, body))`, or `Err`
@@ -134,10 +138,8 @@ pub trait WeightsSource {
     /// # Errors
     /// [`TransportError`] if receiving failed, or [`TransportError::Closed`] once the
     /// in-process sink is gone and nothing is left to read.
-    fn drain(
-        &mut self,
-        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
-    ) -> Result<usize, TransportError>;
+    fn drain(&mut self, visit: &mut dyn FnMut(DrainedWeights<'_>))
+        -> Result<usize, TransportError>;
 
     /// Sleeps until a message may have arrived or `timeout` passed. The Zenoh source also asks
     /// the learner's queryable for the latest weights: until the first message, and when
@@ -173,7 +175,7 @@ impl<S: WeightsSink + ?Sized> WeightsSink for Box<S> {
 impl<S: WeightsSource + ?Sized> WeightsSource for Box<S> {
     fn drain(
         &mut self,
-        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+        visit: &mut dyn FnMut(DrainedWeights<'_>),
     ) -> Result<usize, TransportError> {
         (**self).drain(visit)
     }

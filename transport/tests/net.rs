@@ -1,64 +1,16 @@
 //! Zenoh layer over real sockets on loopback. Every test takes its own free ports and its own run
 //! string, so tests running in parallel (threads or processes) never see each other.
 
+mod util;
+
 use std::net::TcpListener;
 use std::sync::mpsc::{channel, Receiver};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
-use llpm_transport::net::{NetError, NetSession, ZenohConfig};
+use llpm_transport::net::{NetError, NetSession, Subscription, ZenohConfig};
+use util::{config, endpoint, free_port, open, recv, run_id, wait_until, TIMEOUT};
 
-/// Generous bound on every wait; tests are fast when things work.
-const TIMEOUT: Duration = Duration::from_secs(20);
 const MIB: usize = 1 << 20;
-
-/// A port nobody listens on right now (zenoh cannot report the port it picked for `:0`).
-fn free_port() -> u16 {
-    let listener = TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0");
-    listener.local_addr().unwrap().port()
-}
-
-fn endpoint(port: u16) -> String {
-    format!("tcp/127.0.0.1:{port}")
-}
-
-/// A key-safe run string unique to this test and process.
-fn run_id(tag: &str) -> String {
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos();
-    format!("{tag}-{:x}-{:x}", std::process::id(), nanos as u64)
-}
-
-fn config(mode: &str, listen: &[String], connect: &[String]) -> ZenohConfig {
-    ZenohConfig {
-        mode: mode.to_owned(),
-        listen: listen.to_vec(),
-        connect: connect.to_vec(),
-        multicast_scouting: false,
-    }
-}
-
-fn open(mode: &str, listen: &[String], connect: &[String], run: &str) -> NetSession {
-    let c = config(mode, listen, connect);
-    NetSession::open(&c, run).unwrap_or_else(|e| panic!("open {c:?}: {e}"))
-}
-
-fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(
-            start.elapsed() < TIMEOUT,
-            "timed out after {TIMEOUT:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-fn recv<T>(rx: &Receiver<T>, what: &str) -> T {
-    rx.recv_timeout(TIMEOUT)
-        .unwrap_or_else(|e| panic!("timed out after {TIMEOUT:?} waiting for {what}: {e}"))
-}
 
 /// `len` bytes of a pattern that depends on `seed` and on the position.
 fn pattern(len: usize, seed: u32) -> Vec<u8> {
@@ -69,6 +21,31 @@ fn pattern(len: usize, seed: u32) -> Vec<u8> {
         v[..4].copy_from_slice(&seed.to_le_bytes());
     }
     v
+}
+
+/// What a rollout subscription received: the actor parsed from the key, and the bytes.
+type Rollouts = Receiver<(Option<u32>, Vec<u8>)>;
+
+/// A subscription to the run's rollouts and what it received.
+fn rollout_inbox(learner: &NetSession) -> (Subscription, Rollouts) {
+    let (tx, rx) = channel();
+    let sub = learner
+        .subscribe_rollouts(move |id, p| {
+            let _ = tx.send((id, p.to_vec()));
+        })
+        .unwrap();
+    (sub, rx)
+}
+
+/// A subscription to the run's weights and the messages it received.
+fn weights_inbox(actor: &NetSession) -> (Subscription, Receiver<Vec<u8>>) {
+    let (tx, rx) = channel();
+    let sub = actor
+        .subscribe_weights(move |p| {
+            let _ = tx.send(p.to_vec());
+        })
+        .unwrap();
+    (sub, rx)
 }
 
 /// First differing index, for readable failures on megabyte payloads.
@@ -141,12 +118,7 @@ fn net_remote_rollouts_all_arrive_in_order() {
     let learner = open("peer", &[endpoint(port)], &[], &run);
     let actor = open("peer", &[], &[endpoint(port)], &run);
 
-    let (tx, rx) = channel();
-    let _sub = learner
-        .subscribe_rollouts(move |id, payload| {
-            let _ = tx.send((id, payload.to_vec()));
-        })
-        .unwrap();
+    let (_sub, rx) = rollout_inbox(&learner);
     let publisher = actor.rollout_publisher(3).unwrap();
     assert_eq!(publisher.key(), format!("llpm/{run}/rollouts/3"));
     assert!(
@@ -182,12 +154,7 @@ fn net_through_a_router() {
 
     // Weights: learner -> router -> actor.
     let weights = learner.weights_publisher().unwrap();
-    let (wtx, wrx) = channel();
-    let _wsub = actor
-        .subscribe_weights(move |p| {
-            let _ = wtx.send(p.to_vec());
-        })
-        .unwrap();
+    let (_wsub, wrx) = weights_inbox(&actor);
     assert!(
         weights.wait_for_subscribers(TIMEOUT),
         "weights subscriber never matched through the router"
@@ -202,12 +169,7 @@ fn net_through_a_router() {
     assert_same(&fetched, &msg, "fetched weights");
 
     // Rollouts: actor -> router -> learner.
-    let (rtx, rrx) = channel();
-    let _rsub = learner
-        .subscribe_rollouts(move |id, p| {
-            let _ = rtx.send((id, p.to_vec()));
-        })
-        .unwrap();
+    let (_rsub, rrx) = rollout_inbox(&learner);
     let rollouts = actor.rollout_publisher(9).unwrap();
     assert!(
         rollouts.wait_for_subscribers(TIMEOUT),
@@ -279,30 +241,10 @@ fn net_runs_are_isolated() {
 
     let weights_a = learner_a.weights_publisher().unwrap();
     let weights_b = learner_b.weights_publisher().unwrap();
-    let (tx_a, rx_a) = channel();
-    let (tx_b, rx_b) = channel();
-    let _sub_a = actor_a
-        .subscribe_weights(move |p| {
-            let _ = tx_a.send(p.to_vec());
-        })
-        .unwrap();
-    let _sub_b = actor_b
-        .subscribe_weights(move |p| {
-            let _ = tx_b.send(p.to_vec());
-        })
-        .unwrap();
-    let (rtx_a, rrx_a) = channel();
-    let (rtx_b, rrx_b) = channel();
-    let _rsub_a = learner_a
-        .subscribe_rollouts(move |id, p| {
-            let _ = rtx_a.send((id, p.to_vec()));
-        })
-        .unwrap();
-    let _rsub_b = learner_b
-        .subscribe_rollouts(move |id, p| {
-            let _ = rtx_b.send((id, p.to_vec()));
-        })
-        .unwrap();
+    let (_sub_a, rx_a) = weights_inbox(&actor_a);
+    let (_sub_b, rx_b) = weights_inbox(&actor_b);
+    let (_rsub_a, rrx_a) = rollout_inbox(&learner_a);
+    let (_rsub_b, rrx_b) = rollout_inbox(&learner_b);
     let rollouts_a = actor_a.rollout_publisher(1).unwrap();
     assert!(
         weights_a.wait_for_subscribers(TIMEOUT),

@@ -13,9 +13,9 @@ use zenoh::{Session, Wait};
 
 use super::{BytesPublisher, NetError, NetSession, Subscription};
 use crate::inbox::{inbox, Inbox, InboxCapacity};
-use crate::roles::{WeightsSink, WeightsSource};
+use crate::roles::{DrainedWeights, WeightsSink, WeightsSource};
 use crate::weights::{self, WEIGHTS_HEADER_BYTES};
-use crate::{TransportError, WeightsHeader, WireError};
+use crate::{TransportError, WeightsHeader};
 
 /// Silence after which a [`NetWeightsSource`] asks the learner's queryable, and the least time
 /// between two such queries.
@@ -161,7 +161,7 @@ impl NetWeightsSource {
 impl WeightsSource for NetWeightsSource {
     fn drain(
         &mut self,
-        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+        visit: &mut dyn FnMut(DrainedWeights<'_>),
     ) -> Result<usize, TransportError> {
         let mut n = 0;
         let mut next = self.fetched.take();

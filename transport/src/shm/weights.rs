@@ -14,9 +14,9 @@ use iceoryx2::prelude::*;
 use super::error::fail;
 use super::node::{listener, notifier, wait_on, EventService, PubSubService};
 use super::{RunServices, ServiceSizes, ShmError, ShmNode};
-use crate::roles::{WeightsSink, WeightsSource};
+use crate::roles::{DrainedWeights, WeightsSink, WeightsSource};
 use crate::weights::WeightsHeader;
-use crate::{TransportError, WireError};
+use crate::TransportError;
 
 /// The weights publish–subscribe service of a run.
 type WeightsService = PubSubService<u8, WeightsHeader>;
@@ -223,7 +223,7 @@ impl WeightsSink for WeightsSender {
 impl WeightsSource for WeightsReceiver {
     fn drain(
         &mut self,
-        visit: &mut dyn FnMut(Result<(WeightsHeader, &[u8]), WireError>),
+        visit: &mut dyn FnMut(DrainedWeights<'_>),
     ) -> Result<usize, TransportError> {
         Ok(WeightsReceiver::drain(self, |header, body| {
             visit(Ok((*header, body)))
