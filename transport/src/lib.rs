@@ -1,5 +1,5 @@
-//! llpm-transport: the wire types and the channels between llpm's processes.
-//! iceoryx2 services carry rollouts and weights on one host, Zenoh across hosts, MCAP records both.
+//! llpm-transport: the wire types, the [`roles`] that carry them (rollout writer and source, weights
+//! sink and source) over iceoryx2 on one host, Zenoh across hosts or in-process, and MCAP records.
 //! A leaf: knows nothing of environments, networks or rewards.
 #![warn(missing_docs)]
 

@@ -10,11 +10,54 @@
 //! | [`WeightsSink`] | the learner | [`WeightsSender`](crate::shm::WeightsSender) | [`WeightsPublisher`](crate::net::WeightsPublisher) | [`InProcWeightsSink`](crate::inproc::InProcWeightsSink) |
 //! | [`WeightsSource`] | an actor | [`WeightsReceiver`](crate::shm::WeightsReceiver) | [`NetWeightsSource`](crate::net::NetWeightsSource) | [`InProcWeightsSource`](crate::inproc::InProcWeightsSource) |
 //!
-//! Every medium carries the same bytes and keeps the same promises: a rollout is never dropped
-//! silently, and a weights source created after a message was published still gets that last
-//! message (iceoryx2: history 1; Zenoh: the learner's queryable, asked by the source itself;
-//! in-process: the sink keeps it). Validation (run id, dimensions, checksum) is the caller's:
-//! sources hand over what arrived, decoded as far as the medium needs.
+//! Every medium carries the same bytes and keeps the same promises: a writer blocks rather than
+//! drop a rollout when the learner falls behind, and a weights source created after a message
+//! was published still gets that last message (iceoryx2: history 1; Zenoh: the learner's
+//! queryable, asked by the source itself; in-process: the sink keeps it). Validation (run id,
+//! dimensions, checksum) is the caller's: sources hand over what arrived, decoded as far as the
+//! medium needs.
+//!
+//! Where the media differ: only an in-process end (or a Zenoh source whose session closed) sees
+//! its peer go ([`TransportError::Closed`]); iceoryx2 and Zenoh ends outlive their peers. The
+//! iceoryx2 weights subscriber keeps the 4 newest messages, the Zenoh and in-process queues
+//! are unbounded ([`crate::net::InboxCapacity`]).
+//!
+//! # Examples
+//!
+//! An actor's send and the learner's receive, written once and run in-process:
+//!
+//! ```
+//! use std::time::Duration;
+//! use llpm_transport::inproc::rollout_channel;
+//! use llpm_transport::roles::{Incoming, RolloutSource, RolloutWriter};
+//! use llpm_transport::{RolloutHeader, RolloutLayout};
+//!
+//! fn send_one(writer: &mut impl RolloutWriter, layout: RolloutLayout) {
+//!     writer
+//!         .send_with(|body| {
+//!             body.fill(0.5);
+//!             Ok::<_, std::convert::Infallible>(RolloutHeader::new(1, 0, 0, layout))
+//!         })
+//!         .expect("send");
+//! }
+//!
+//! fn next(source: &mut impl RolloutSource) -> Incoming {
+//!     loop {
+//!         match source.try_next().expect("receive") {
+//!             Some(incoming) => return incoming,
+//!             None => source.wait(Duration::from_millis(200)).expect("wait"),
+//!         }
+//!     }
+//! }
+//!
+//! let layout = RolloutLayout { steps: 2, envs: 1, obs_dim: 3, act_dim: 1 };
+//! let (mut writer, mut source) = rollout_channel(layout);
+//! send_one(&mut writer, layout);
+//! let Incoming::Batch(batch) = next(&mut source) else { panic!("undecodable") };
+//! assert_eq!(batch.body().len(), layout.body_len());
+//! assert!(!source.remote());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 //!
 //! The concrete types keep their own methods (`receive`, `publish`, `drain` with a header
 //! reference, ...). Where a type has a method of a role's name, which of the two a call

@@ -16,7 +16,7 @@ pub fn encode_rollout(header: &RolloutHeader, body: &[f32], out: &mut Vec<u8>) {
 }
 
 /// Decodes [`encode_rollout`]'s bytes into a header and `body` (resized); the result still
-/// has to pass [`RolloutBatch::parse`].
+/// has to pass [`RolloutBatch::parse`](super::RolloutBatch::parse).
 ///
 /// # Errors
 /// [`WireError::Size`] for a message shorter than a header or a body that is not whole `f32`s.
