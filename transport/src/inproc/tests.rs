@@ -176,3 +176,14 @@ fn a_weights_source_sees_the_sink_go_after_its_last_message() {
     let err = source.wait(Duration::from_secs(1)).unwrap_err();
     assert!(err.to_string().contains("weights sink"), "{err}");
 }
+
+#[test]
+fn the_in_process_ends_can_move_to_actor_threads() {
+    fn send<T: Send>() {}
+    fn sync<T: Sync>() {}
+    send::<InProcRolloutWriter>();
+    send::<InProcRolloutSource>();
+    send::<InProcWeightsSource>();
+    send::<InProcWeightsSink>();
+    sync::<InProcWeightsSink>();
+}
