@@ -1,0 +1,308 @@
+//! The actor's loop, written once for every medium: take the newest valid weights message from
+//! a [`WeightsSource`], build the actor from the run config it carries (on the first), collect
+//! one batch per (version, request) — or up to `max_lag + 1` per version in lagged mode —
+//! into a [`RolloutWriter`], and record finished episodes to `actor-ID.mcap`.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use llpm_actors::Actor;
+use llpm_transport::record::{now_ns, ChannelId, Recorder};
+use llpm_transport::roles::{RolloutWriter, WeightsSource};
+use llpm_transport::{RolloutLayout, WeightsHeader, WeightsMsg, EPISODE_RECORD};
+use serde_json::json;
+
+use super::actor_seed;
+use super::weights_codec::{read_config, read_models};
+use super::weights_inbox::{Taken, WeightsInbox};
+use crate::files::fresh_path;
+
+/// How long one wait for weights lasts before the loop looks around again.
+const IDLE_WAIT: Duration = Duration::from_millis(200);
+
+/// Who an actor is and how it behaves when the learner is slow or silent.
+#[derive(Debug, Clone)]
+pub struct ActorSpec {
+    /// Actor id.
+    pub id: u32,
+    /// Restart count of this slot.
+    pub incarnation: u32,
+    /// The run.
+    pub run_id: u64,
+    /// Where `actor-<id>.mcap` goes.
+    pub log_dir: PathBuf,
+    /// How long to wait for the first weights; with `leave_when_silent`, also how long the
+    /// learner may stay silent before the actor leaves.
+    pub wait: Duration,
+    /// Leave when the learner is silent for `wait` (an actor nobody supervises).
+    pub leave_when_silent: bool,
+    /// Stop after this many batches (0: until the run ends).
+    pub max_batches: u64,
+}
+
+/// What an actor did, when it ends.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ActorReport {
+    /// Batches sent.
+    pub sent: u64,
+    /// Weights messages dropped as invalid.
+    pub rejected: u64,
+}
+
+/// Runs an actor until the learner's shutdown message, `stop` giving a reason to leave, the
+/// learner's silence (see [`ActorSpec::leave_when_silent`]) or `max_batches`. `open_writer`
+/// opens the rollout writer once the batch layout is known (from the first weights).
+///
+/// # Errors
+/// No weights within `wait`, an unusable weights message, or a transport failure.
+pub fn run_actor<S, W>(
+    spec: &ActorSpec,
+    source: &mut S,
+    open_writer: impl FnOnce(RolloutLayout) -> Result<W>,
+    stop: &dyn Fn() -> Option<String>,
+) -> Result<ActorReport>
+where
+    S: WeightsSource + ?Sized,
+    W: RolloutWriter,
+{
+    let id = spec.id;
+    let mut inbox = WeightsInbox::new(spec.run_id);
+    let mut state = State::new(spec);
+    let mut open_writer = Some(open_writer);
+    let start = Instant::now();
+    let mut last_message: Option<Instant> = None;
+    loop {
+        if let Some(why) = stop() {
+            tracing::info!("actor {id}: {why}, exiting");
+            break;
+        }
+        if spec.leave_when_silent && last_message.is_some_and(|t| t.elapsed() > spec.wait) {
+            tracing::warn!(
+                "actor {id}: no weights from the learner for {:?}, leaving",
+                spec.wait
+            );
+            break;
+        }
+        if last_message.is_none() && start.elapsed() > spec.wait {
+            bail!(
+                "actor {id}: no weights from the learner of run {:016x} within {:?}",
+                spec.run_id,
+                spec.wait
+            );
+        }
+        source.drain(&mut |drained| match inbox.offer(drained) {
+            Ok(()) => last_message = Some(Instant::now()),
+            Err(reason) => tracing::warn!("actor {id}: dropped a weights message: {reason}"),
+        })?;
+        let step = match inbox.take() {
+            Some(Taken::Shutdown) => break,
+            Some(Taken::Weights(header)) => state.apply(header, inbox.body(), &mut open_writer)?,
+            None => Step::Idle,
+        };
+        match step {
+            Step::Collect => state.collect()?,
+            // Lagged mode: keep collecting with the weights at hand, at most `max_lag + 1`
+            // batches per version (older ones would be dropped by the learner anyway).
+            Step::Idle if state.may_collect_again() => state.collect()?,
+            Step::Idle => source.wait(IDLE_WAIT)?,
+        }
+        if spec.max_batches > 0 && state.sent >= spec.max_batches {
+            tracing::info!("actor {id}: sent {} batches, leaving", state.sent);
+            break;
+        }
+    }
+    let report = ActorReport {
+        sent: state.sent,
+        rejected: inbox.rejected(),
+    };
+    state.finish()?;
+    tracing::debug!(
+        "actor {id}: sent {} batches, dropped {} bad weights messages",
+        report.sent,
+        report.rejected
+    );
+    Ok(report)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    Collect,
+    Idle,
+}
+
+/// The actor once built, with its writer and log.
+struct Collecting<W> {
+    actor: Actor,
+    writer: W,
+    recorder: Recorder,
+    episodes: ChannelId,
+    /// `[actors] max_lag` of the run.
+    max_lag: u64,
+}
+
+struct State<'a, W> {
+    spec: &'a ActorSpec,
+    collecting: Option<Collecting<W>>,
+    /// (version, request) of the last weights collected with.
+    last: Option<(u64, u64)>,
+    /// Batches sent with the current policy version.
+    with_version: u64,
+    sent: u64,
+    scratch: Vec<f32>,
+}
+
+impl<'a, W: RolloutWriter> State<'a, W> {
+    fn new(spec: &'a ActorSpec) -> Self {
+        Self {
+            spec,
+            collecting: None,
+            last: None,
+            with_version: 0,
+            sent: 0,
+            scratch: Vec::new(),
+        }
+    }
+
+    fn may_collect_again(&self) -> bool {
+        self.collecting
+            .as_ref()
+            .is_some_and(|c| c.max_lag > 0 && self.with_version <= c.max_lag)
+    }
+
+    /// Acts on validated weights: new models for a new version (the whole actor on the
+    /// first), then one batch per (version, request).
+    fn apply(
+        &mut self,
+        header: WeightsHeader,
+        body: &[u8],
+        open_writer: &mut Option<impl FnOnce(RolloutLayout) -> Result<W>>,
+    ) -> Result<Step> {
+        let key = (header.version, header.request);
+        if self.last == Some(key) {
+            return Ok(Step::Idle);
+        }
+        let msg = WeightsMsg::parse(header, body, Some(self.spec.run_id))?;
+        let new_version = self.last.is_none_or(|(v, _)| v != header.version);
+        if new_version || self.collecting.is_none() {
+            let (policy, reward) = read_models(&msg)?;
+            match &mut self.collecting {
+                Some(c) => c.actor.set_weights(policy, reward)?,
+                None => {
+                    let open = open_writer
+                        .take()
+                        .context("the rollout writer was opened")?;
+                    self.collecting = Some(self.build(&msg, policy, reward, open)?);
+                }
+            }
+            self.with_version = 0;
+        }
+        self.last = Some(key);
+        Ok(Step::Collect)
+    }
+
+    fn build(
+        &self,
+        msg: &WeightsMsg<'_>,
+        policy: llpm_nn::Policy,
+        reward: llpm_proxy::RewardModel,
+        open_writer: impl FnOnce(RolloutLayout) -> Result<W>,
+    ) -> Result<Collecting<W>> {
+        let config = read_config(msg)?;
+        let spec = self.spec;
+        let id = spec.id;
+        let actor = Actor::new(
+            id,
+            &config.env,
+            config.actors.envs_per_actor,
+            config.actors.steps_per_env,
+            actor_seed(config.seed, spec.incarnation),
+            policy,
+            reward,
+        )
+        .with_context(|| format!("actor {id}: building from the run config"))?;
+        let layout = actor.layout();
+        let writer = open_writer(layout)?;
+        std::fs::create_dir_all(&spec.log_dir)
+            .with_context(|| format!("creating the log directory {:?}", spec.log_dir))?;
+        // A restarted actor keeps its predecessor's log: one file per incarnation.
+        let name = match spec.incarnation {
+            0 => format!("actor-{id}.mcap"),
+            r => format!("actor-{id}-{r}.mcap"),
+        };
+        let mut recorder = Recorder::create(fresh_path(&spec.log_dir.join(name)), "llpm")?;
+        let episodes = recorder.channel(
+            &format!("/actor/{id}/episodes"),
+            "llpm.Episode",
+            &json!({
+                "type": "object",
+                "properties": {
+                    "policy_version": {"type": "integer"},
+                    "incarnation": {"type": "integer"},
+                    "task_return": {"type": "number"},
+                    "length": {"type": "number"},
+                    "reward_return": {"type": "number"}
+                }
+            }),
+        )?;
+        tracing::debug!(
+            "actor {id} (incarnation {}) collecting {} × {} steps of {}",
+            spec.incarnation,
+            layout.envs,
+            layout.steps,
+            config.env.name.as_str()
+        );
+        Ok(Collecting {
+            actor,
+            writer,
+            recorder,
+            episodes,
+            max_lag: config.actors.max_lag,
+        })
+    }
+
+    fn collect(&mut self) -> Result<()> {
+        let (Some(c), Some((version, _))) = (self.collecting.as_mut(), self.last) else {
+            return Ok(());
+        };
+        let (run_id, incarnation) = (self.spec.run_id, self.spec.incarnation);
+        let episodes = &mut self.scratch;
+        episodes.clear();
+        let actor = &mut c.actor;
+        c.writer
+            .send_with(|body| {
+                let mut header = actor.collect(run_id, version, body)?;
+                header.incarnation = incarnation;
+                let layout = header.layout();
+                let start = layout.body_len() - layout.episode_capacity() * EPISODE_RECORD;
+                let count = header.episode_count as usize * EPISODE_RECORD;
+                episodes.extend_from_slice(&body[start..start + count]);
+                Ok::<_, llpm_actors::ActorError>(header)
+            })
+            .map_err(|e| anyhow::anyhow!("actor {}: {e}", self.spec.id))?;
+        self.sent += 1;
+        self.with_version += 1;
+        let t = now_ns();
+        for e in episodes.chunks_exact(EPISODE_RECORD) {
+            c.recorder.write(
+                c.episodes,
+                t,
+                &json!({
+                    "policy_version": version,
+                    "incarnation": incarnation,
+                    "task_return": e[0],
+                    "length": e[1],
+                    "reward_return": e[2],
+                }),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        if let Some(c) = self.collecting {
+            c.recorder.finish()?;
+        }
+        Ok(())
+    }
+}

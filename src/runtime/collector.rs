@@ -1,0 +1,402 @@
+//! [`Collector`]: how the learner gets its rollout batches. The medium is chosen once, in
+//! [`Collector::start`]: `llpm actor` processes over iceoryx2 or actor threads over the
+//! in-process transport, plus remote actors over Zenoh when `[transport.zenoh]` is set. From
+//! then on there is one loop over [`RolloutSource`]s and [`WeightsSink`]s.
+//!
+//! Every batch is validated on receipt and judged by [`Admission`]; a bad one is counted,
+//! logged with its reason and dropped.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use llpm_nn::Policy;
+use llpm_proxy::RewardModel;
+use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
+use llpm_transport::net::{InboxCapacity, NetRolloutSource, NetSession};
+use llpm_transport::roles::{HeldBatch, Incoming, RolloutSource, WeightsSink};
+use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode, WeightsSender};
+use llpm_transport::{RolloutBatch, RolloutExpect, RolloutLayout, WeightsKind};
+
+use super::admission::{Admission, Refusal};
+use super::counters::Counters;
+use super::cpu::cpu_seconds;
+use super::local_actors::{ActorThreads, LocalActors};
+use super::supervisor::Supervisor;
+use super::{run_key, WeightsParts};
+use crate::config::RunConfig;
+
+/// Repeated requests without any batch after which the learner gives up.
+const MAX_STALLS: u32 = 3;
+
+/// The learner was asked to stop (SIGINT/SIGTERM).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted by a termination signal")]
+pub struct Interrupted;
+
+/// The learner's source of rollout batches and outlet of weights.
+pub struct Collector {
+    sources: Vec<Box<dyn RolloutSource>>,
+    sinks: Vec<Box<dyn WeightsSink>>,
+    local: Box<dyn LocalActors>,
+    /// The iceoryx2 node of a learner with actor processes: signals, dead-node cleanup.
+    node: Option<ShmNode>,
+    session: Option<NetSession>,
+    parts: WeightsParts,
+    admission: Admission,
+    counters: Counters,
+    held: Vec<HeldBatch>,
+    run_id: u64,
+    version: u64,
+    request: u64,
+    stall_timeout: Duration,
+    start_timeout: Duration,
+    started: Instant,
+    any_accepted: bool,
+}
+
+impl Collector {
+    /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
+    /// of this process — logging into `log_dir` with seeds of `first_incarnation`, and the
+    /// Zenoh session for remote actors if configured. The first weights are `policy` and
+    /// `reward`.
+    ///
+    /// # Errors
+    /// If a service, the Zenoh session, a process or a thread cannot be created.
+    pub fn start(
+        config: &RunConfig,
+        run_id: u64,
+        log_dir: PathBuf,
+        first_incarnation: u32,
+        policy: &Policy,
+        reward: &RewardModel,
+    ) -> Result<Self> {
+        let parts = WeightsParts::new(config, policy, reward)?;
+        let run = run_key(run_id);
+        let local = config.actors.local_actors();
+        let t = &config.transport;
+        let mut sources: Vec<Box<dyn RolloutSource>> = Vec::new();
+        let mut sinks: Vec<Box<dyn WeightsSink>> = Vec::new();
+        let (node, local_actors): (_, Box<dyn LocalActors>) = if config.actors.processes {
+            let node = ShmNode::create(&format!("llpm-learner-{run}"))?;
+            llpm_transport::shm::cleanup_dead_nodes(node.config());
+            let sizes = ServiceSizes::for_actors(local.max(config.actors.actors));
+            sources.push(Box::new(RolloutReceiver::create(&node, &run, sizes)?));
+            let bytes: usize = parts.slices().iter().map(|p| p.len()).sum();
+            let weights = WeightsSender::create(&node, &run, sizes, bytes.next_power_of_two())?;
+            sinks.push(Box::new(weights));
+            let supervisor = Supervisor::spawn(local, &run, log_dir, first_incarnation)?;
+            (Some(node), Box::new(supervisor))
+        } else {
+            let sink = InProcWeightsSink::new();
+            // The layout is the actors' to know; an in-process writer only needs a body size.
+            let layout = batch_layout(config, policy);
+            let (writer, source) = rollout_channel(layout);
+            let wait = Duration::from_secs_f64(t.start_timeout_s.max(1.0));
+            let threads = ActorThreads::spawn(
+                local,
+                run_id,
+                first_incarnation,
+                log_dir,
+                wait,
+                &sink,
+                &writer,
+            )?;
+            sources.push(Box::new(source));
+            sinks.push(Box::new(sink));
+            (None, Box::new(threads))
+        };
+        let session = match &t.zenoh {
+            Some(zc) => {
+                let session = NetSession::open(zc, &run)
+                    .with_context(|| format!("opening the learner's Zenoh session ({zc:?})"))?;
+                sinks.push(Box::new(session.weights_publisher()?));
+                sources.push(Box::new(NetRolloutSource::open(
+                    &session,
+                    InboxCapacity::Unbounded,
+                )?));
+                tracing::info!(
+                    "remote actors can join with `llpm actor --run {run} --zenoh <endpoint> --id <n>` (learner listens on {:?})",
+                    zc.listen
+                );
+                Some(session)
+            }
+            None => None,
+        };
+        Ok(Self {
+            sources,
+            sinks,
+            local: local_actors,
+            node,
+            session,
+            parts,
+            admission: Admission::new(config.actors.max_lag),
+            counters: Counters::default(),
+            held: Vec::new(),
+            run_id,
+            version: 0,
+            request: 0,
+            stall_timeout: Duration::from_secs_f64(t.stall_timeout_s.max(0.1)),
+            start_timeout: Duration::from_secs_f64(t.start_timeout_s.max(1.0)),
+            started: Instant::now(),
+            any_accepted: false,
+        })
+    }
+
+    /// The transport's counts so far.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Continues counting from `counters` (those of a checkpoint).
+    pub fn continue_counters(&mut self, counters: Counters) {
+        self.counters = counters;
+    }
+
+    /// The highest actor incarnation used so far.
+    pub fn max_incarnation(&self) -> u32 {
+        self.local.max_incarnation()
+    }
+
+    /// True once SIGINT or SIGTERM reached the process (learners with actor processes).
+    pub fn termination_requested(&self) -> bool {
+        self.node
+            .as_ref()
+            .is_some_and(ShmNode::termination_requested)
+    }
+
+    /// Hands weights version `version` to every actor; `reward_changed` says whether the
+    /// reward model part must be serialised again.
+    ///
+    /// # Errors
+    /// If the weights cannot be serialised or published.
+    pub fn publish(
+        &mut self,
+        version: u64,
+        policy: &Policy,
+        reward: &RewardModel,
+        reward_changed: bool,
+    ) -> Result<()> {
+        self.held.clear();
+        self.parts.set_policy(policy)?;
+        if reward_changed {
+            self.parts.set_reward(reward)?;
+        }
+        self.version = version;
+        self.admission.set_version(version);
+        self.request = 0;
+        self.send(WeightsKind::Weights)
+    }
+
+    /// Collects `need` accepted batches of the current version (or up to `max_lag` versions
+    /// older) and returns them validated, ordered by actor, incarnation and sequence number
+    /// so that a run is reproducible.
+    ///
+    /// # Errors
+    /// [`Interrupted`] on SIGINT/SIGTERM; a timeout if no actor delivers; transport failures.
+    pub fn gather(&mut self, need: usize, expect: &RolloutExpect) -> Result<Vec<RolloutBatch<'_>>> {
+        let (wall, cpu) = (Instant::now(), cpu_seconds().unwrap_or(0.0));
+        let filled = self.fill(need, expect);
+        self.counters.wait_s += wall.elapsed().as_secs_f64();
+        self.counters.wait_cpu_s += cpu_seconds().unwrap_or(0.0) - cpu;
+        filled?;
+        self.held.sort_by_key(|h| {
+            let hd = h.header();
+            (hd.actor_id, hd.incarnation, hd.batch_seq)
+        });
+        self.held
+            .iter()
+            .map(|h| RolloutBatch::parse(h.header(), h.body(), expect))
+            .collect::<Result<Vec<_>, _>>()
+            .context("a held rollout batch failed validation")
+    }
+
+    /// Tells every actor to finish, waits for the local ones (killing processes that do not
+    /// exit within `timeout`) and returns the final counts.
+    pub fn shutdown(mut self, timeout: Duration) -> Counters {
+        self.held.clear();
+        if let Err(err) = self.send(WeightsKind::Shutdown) {
+            tracing::warn!("sending the shutdown message: {err:#}");
+        }
+        let left = self.stop_actors(timeout);
+        if left > 0 {
+            tracing::warn!("{left} actor(s) did not exit within {timeout:?} and were stopped");
+        }
+        self.counters
+    }
+
+    /// Waits up to `timeout` for the local actors to end after a shutdown message. Meanwhile
+    /// it keeps taking (and dropping) rollouts, so that an actor blocked on a full buffer can
+    /// finish its send, and connects late subscribers so that a just-restarted actor also
+    /// sees the shutdown.
+    fn stop_actors(&mut self, timeout: Duration) -> usize {
+        let (sources, sinks) = (&mut self.sources, &self.sinks);
+        self.local.shutdown(timeout, &mut || {
+            for source in sources.iter_mut() {
+                while let Ok(Some(_)) = source.try_next() {}
+            }
+            for sink in sinks {
+                sink.update_connections();
+            }
+        })
+    }
+
+    fn send(&mut self, kind: WeightsKind) -> Result<()> {
+        let header = self
+            .parts
+            .header(self.run_id, self.version, self.request, kind);
+        for sink in &mut self.sinks {
+            sink.publish(&header, self.parts.slices())?;
+        }
+        Ok(())
+    }
+
+    /// Asks every actor for one more batch of the current version.
+    fn request_more(&mut self, why: &str) -> Result<()> {
+        self.request += 1;
+        self.counters.requests += 1;
+        tracing::warn!(
+            "{why}: asking the actors for more batches of version {} (request {})",
+            self.version,
+            self.request
+        );
+        self.send(WeightsKind::Weights)
+    }
+
+    /// Validates `held`, lets [`Admission`] judge it, and keeps it if accepted; logs why not.
+    fn admit(&mut self, held: HeldBatch, remote: bool, expect: &RolloutExpect) {
+        let h = held.header();
+        let validation = RolloutBatch::parse(h, held.body(), expect)
+            .map(|_| ())
+            .map_err(|e| e.to_string());
+        let verdict = self
+            .admission
+            .admit(&h, remote, validation, &mut self.counters);
+        let source = if remote { "remote" } else { "local" };
+        if verdict.lost > 0 {
+            tracing::warn!(
+                "{} batch(es) of {source} actor {} (incarnation {}) never arrived",
+                verdict.lost,
+                h.actor_id,
+                h.incarnation
+            );
+        }
+        match verdict.outcome {
+            Ok(_) => {
+                self.any_accepted = true;
+                self.held.push(held);
+            }
+            Err(Refusal::Stale) => tracing::debug!(
+                "stale rollout of actor {} (version {}, learner at {})",
+                h.actor_id,
+                h.policy_version,
+                self.version
+            ),
+            Err(why) => tracing::warn!(
+                "dropped a {source} rollout of actor {} (incarnation {}, batch {}, version {}): {why}",
+                h.actor_id,
+                h.incarnation,
+                h.batch_seq,
+                h.policy_version
+            ),
+        }
+    }
+
+    /// Takes what every source has waiting, until `need` batches are held.
+    fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
+        for i in 0..self.sources.len() {
+            while self.held.len() < need {
+                let remote = self.sources[i].remote();
+                match self.sources[i].try_next()? {
+                    Some(Incoming::Batch(held)) => self.admit(held, remote, expect),
+                    Some(Incoming::Undecodable(err)) => {
+                        self.counters.received += 1;
+                        self.counters.rejected += 1;
+                        let source = if remote { "remote" } else { "local" };
+                        tracing::warn!("dropped a {source} rollout: {err}");
+                    }
+                    None => break,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn fill(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
+        let mut last_progress = Instant::now();
+        let mut stalls = 0;
+        // One medium's wait cannot wake for another's message: poll often when there are two.
+        let wait = if self.sources.len() > 1 {
+            Duration::from_millis(20)
+        } else {
+            Duration::from_millis(200)
+        };
+        loop {
+            let before = self.held.len();
+            self.take_waiting(need, expect)?;
+            if self.held.len() >= need {
+                return Ok(());
+            }
+            if self.held.len() > before {
+                last_progress = Instant::now();
+                stalls = 0;
+            }
+            if self.termination_requested() {
+                return Err(Interrupted.into());
+            }
+            let restarts = self.local.poll()?;
+            if !restarts.is_empty() {
+                // Free the dead processes' ports and memory for their successors.
+                if let Some(node) = &self.node {
+                    llpm_transport::shm::cleanup_dead_nodes(node.config());
+                }
+                self.counters.restarts += restarts.len() as u64;
+                self.request_more(&format!("actor(s) {restarts:?} died"))?;
+                last_progress = Instant::now();
+            }
+            if !self.any_accepted && self.started.elapsed() > self.start_timeout {
+                bail!(
+                    "no actor delivered a rollout within {:?} of the start (transport.start_timeout_s); see the actors' log lines above",
+                    self.start_timeout
+                );
+            }
+            if self.any_accepted && last_progress.elapsed() > self.stall_timeout {
+                stalls += 1;
+                if stalls > MAX_STALLS {
+                    bail!(
+                        "no rollout arrived for {MAX_STALLS} × transport.stall_timeout_s ({:?}) although the actors were asked again each time: they are alive but stuck, or the remote actors left",
+                        self.stall_timeout
+                    );
+                }
+                self.request_more("no rollout arrived for transport.stall_timeout_s")?;
+                last_progress = Instant::now();
+            }
+            for sink in &self.sinks {
+                sink.update_connections();
+            }
+            self.sources[0].wait(wait)?;
+        }
+    }
+}
+
+impl Drop for Collector {
+    fn drop(&mut self) {
+        // Also on an error path: tell the actors (local and remote) that the run is over and
+        // give them a moment to finish their logs before the processes are killed.
+        let _ = self.send(WeightsKind::Shutdown);
+        self.stop_actors(Duration::from_secs(2));
+        if let Some(session) = &self.session {
+            tracing::debug!("closing Zenoh session {}", session.zid());
+        }
+    }
+}
+
+/// The batch layout of `config`'s actors for a policy of `policy`'s widths.
+fn batch_layout(config: &RunConfig, policy: &Policy) -> RolloutLayout {
+    RolloutLayout {
+        steps: config.actors.steps_per_env,
+        envs: config.actors.envs_per_actor,
+        obs_dim: policy.obs_dim(),
+        act_dim: policy.action.wire_dim(),
+    }
+}
