@@ -15,25 +15,26 @@ fn temp_path(name: &str) -> PathBuf {
     path
 }
 
-/// Fails (never skips) when python3 or its mcap package is missing.
+/// The tests' own Python environment, with the official mcap reader (see the root's
+/// `tests/util/python.rs`).
+#[path = "../../tests/util/python.rs"]
+mod python;
+
+/// Fails (never skips) when the tests' Python cannot import the mcap reader.
 fn require_python_mcap() {
-    let out = Command::new("python3")
+    let out = Command::new(python::python3())
         .args(["-c", "import mcap.reader, mcap.stream_reader"])
-        .output();
-    match out {
-        Ok(out) if out.status.success() => {}
-        Ok(out) => panic!(
-            "the Python mcap package is missing: run `python3 -m pip install mcap` ({})",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ),
-        Err(err) => {
-            panic!("python3 not found ({err}): install it, then `python3 -m pip install mcap`")
-        }
-    }
+        .output()
+        .expect("running the tests' python3");
+    assert!(
+        out.status.success(),
+        "the tests' Python has no mcap reader: {}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
 }
 
 fn check(file: &Path, args: &[&str]) -> Output {
-    Command::new("python3")
+    Command::new(python::python3())
         .arg(CHECK)
         .arg(file)
         .args(args)
