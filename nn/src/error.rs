@@ -83,3 +83,54 @@ pub enum TensorFileError {
         name: String,
     },
 }
+
+/// A file could not be written atomically (see [`crate::files::write_atomic`]); `path` is
+/// the file that was to be written, `action` the step that failed.
+#[derive(Debug, thiserror::Error)]
+#[error("{path:?}: {action}")]
+pub struct AtomicWriteError {
+    /// The file that was to be written (not its temporary file).
+    pub path: PathBuf,
+    /// What was being done (`"creating a temporary file beside it"`, `"writing"`, ...).
+    pub action: &'static str,
+    /// The underlying I/O error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// A CSV file could not be read, or a line or cell of it is not what was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    /// The file could not be read.
+    #[error("{path:?}: reading")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A line, or a cell of it, is malformed: `{path}: line L[, column C[ (`name`)]]: message`.
+    #[error("{path:?}: line {line}{}: {message}", column_text(*column, column_name.as_deref()))]
+    At {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: u64,
+        /// 1-based column number, when one cell is at fault.
+        column: Option<usize>,
+        /// The header's name of that column, when known.
+        column_name: Option<String>,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+}
+
+/// `, column C (`name`)`, `, column C` or nothing.
+fn column_text(column: Option<usize>, name: Option<&str>) -> String {
+    match (column, name) {
+        (Some(c), Some(name)) => format!(", column {c} (`{name}`)"),
+        (Some(c), None) => format!(", column {c}"),
+        (None, _) => String::new(),
+    }
+}

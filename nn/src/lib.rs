@@ -1,5 +1,5 @@
 //! llpm-nn: small, fast multilayer perceptrons on faer, in f32.
-//! Forward, backward, Adam, initialisation, running normaliser, policy heads, safetensors I/O.
+//! Forward, backward, Adam, init, normaliser, policy heads; safetensors I/O, files.
 //! A leaf: knows no reinforcement learning.
 //!
 //! Batches are flat row-major `[batch][features]` slices throughout (one sample after the
@@ -13,6 +13,7 @@ mod backward;
 mod categorical;
 mod clip;
 mod error;
+pub mod files;
 mod gaussian;
 mod init;
 mod mlp;

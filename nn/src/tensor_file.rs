@@ -5,14 +5,13 @@
 //! [`TensorFileError::Dtype`] naming the tensor.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use crate::error::TensorFileError;
+use crate::files::write_atomic;
 
 /// An f32 tensor: its shape and its values in row-major (C) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -274,64 +273,21 @@ impl TensorFile {
         Self::from_bytes(&bytes, &path.display().to_string())
     }
 
-    /// Writes the file to `path` atomically: to a temporary file in the same directory,
-    /// fsynced, then renamed over `path` (and the directory synced), so a reader sees the old
-    /// file or the new one, never a partial one.
+    /// Writes the file to `path` atomically ([`write_atomic`]: a temporary file in the same
+    /// directory, fsynced, then renamed over `path`), so a reader sees the old file or the new
+    /// one, never a partial one.
     ///
     /// # Errors
     /// [`TensorFileError::Io`] naming the path and the step that failed.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), TensorFileError> {
         let path = path.as_ref();
         let bytes = self.to_bytes()?;
-        write_atomically(path, &bytes)
+        write_atomic(path, |out| out.write_all(&bytes)).map_err(|e| TensorFileError::Io {
+            path: e.path,
+            action: e.action,
+            source: e.source,
+        })
     }
-}
-
-/// Counter making temporary names unique within the process.
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
-pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TensorFileError> {
-    let io = |action: &'static str, p: &Path| {
-        let p = p.to_path_buf();
-        move |source| TensorFileError::Io {
-            path: p,
-            action,
-            source,
-        }
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy())
-        .ok_or_else(|| TensorFileError::Io {
-            path: path.to_path_buf(),
-            action: "choosing a file name",
-            source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "path has no file name"),
-        })?;
-    let tmp = dir.join(format!(
-        ".{file_name}.tmp-{}-{}",
-        std::process::id(),
-        TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = (|| {
-        let mut f = File::create(&tmp).map_err(io("creating temporary file", &tmp))?;
-        f.write_all(bytes)
-            .map_err(io("writing temporary file", &tmp))?;
-        f.sync_all().map_err(io("syncing temporary file", &tmp))?;
-        std::fs::rename(&tmp, path).map_err(io("renaming temporary file onto", path))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result?;
-    // Make the rename durable; not all platforms can sync a directory, so this is best effort.
-    if let Ok(d) = File::open(&dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
 }
 
 /// Rewrites the JSON header of serialised safetensors with its keys sorted, in place.
