@@ -1,5 +1,5 @@
 //! llpm-nn: small, fast multilayer perceptrons on faer, in f32.
-//! Forward, backward, Adam, init, normaliser, policy heads; safetensors I/O, files.
+//! Forward, backward, Adam, init, normaliser, policy heads; safetensors, exact state, files.
 //! A leaf: knows no reinforcement learning.
 //!
 //! Batches are flat row-major `[batch][features]` slices throughout (one sample after the
@@ -23,6 +23,7 @@ mod running_norm;
 mod sampling;
 mod schedule;
 mod scratch;
+mod state;
 mod tensor_file;
 
 pub use activation::Activation;
@@ -39,4 +40,5 @@ pub use policy::{Policy, PolicyAction, PolicyScratch};
 pub use running_norm::RunningNorm;
 pub use schedule::LrSchedule;
 pub use scratch::MlpScratch;
+pub use state::{StateReader, StateWriter};
 pub use tensor_file::{Tensor, TensorFile};
