@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// An expert dataset could not be read, written or validated.
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
-    /// The file could not be opened, read or written.
+    /// The file could not be opened or read.
     #[error("{path:?}")]
     Io {
         /// The file.
@@ -13,6 +13,9 @@ pub enum DatasetError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// The file could not be written (atomically: a file already there is left as it was).
+    #[error(transparent)]
+    Write(#[from] llpm_nn::files::AtomicWriteError),
     /// The file is not a valid NPZ (zip) archive.
     #[error("{path:?}: not a valid NPZ archive: {reason}")]
     Zip {

@@ -3,7 +3,6 @@
 //! Depends on llpm-nn only: knows nothing of simulators or transport.
 #![warn(missing_docs)]
 
-mod atomic;
 mod config;
 pub mod dataset;
 mod error;

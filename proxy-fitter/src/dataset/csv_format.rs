@@ -1,82 +1,78 @@
 //! CSV expert files: a header `traj,<obs names…>`, then one row per observation whose
-//! first cell is the trajectory index; rows of one trajectory are contiguous.
+//! first cell is the trajectory index; rows of one trajectory are contiguous. Read with
+//! [`CsvTable`]: blank lines and `#` comment lines are skipped, cells trimmed.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::Path;
 
-use crate::atomic::write_atomic;
+use llpm_nn::files::{write_atomic, CsvError, CsvTable};
+
 use crate::DatasetError;
 
 /// Reads a CSV expert file into (observations row-major, obs_dim, trajectory lengths).
 pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), DatasetError> {
-    let io = |source| DatasetError::Io {
+    let csv_err = |line: u64, column: usize, reason: String| DatasetError::Csv {
         path: path.into(),
-        source,
-    };
-    let csv_err = |line: usize, column: usize, reason: String| DatasetError::Csv {
-        path: path.into(),
-        line,
+        line: line as usize,
         column,
         reason,
     };
-    let reader = BufReader::new(std::fs::File::open(path).map_err(io)?);
-    let mut lines = reader.lines().enumerate();
-    let header = loop {
-        match lines.next() {
-            None => {
-                return Err(csv_err(
-                    1,
-                    0,
-                    "file is empty (expected a header `traj,...`)".into(),
-                ))
-            }
-            Some((_, line)) => {
-                let line = line.map_err(io)?;
-                if !line.trim().is_empty() {
-                    break line;
-                }
-            }
-        }
-    };
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    if names[0] != "traj" {
+    let table = CsvTable::read(path).map_err(|e| match e {
+        CsvError::Io { path, source } => DatasetError::Io { path, source },
+        CsvError::At {
+            line,
+            column,
+            message,
+            ..
+        } => csv_err(line, column.unwrap_or(0), message),
+    })?;
+    let Some(header) = table.header() else {
         return Err(csv_err(
             1,
+            0,
+            "file is empty (expected a header `traj,...`)".into(),
+        ));
+    };
+    let first = header.get(0).unwrap_or_default();
+    if first != "traj" {
+        return Err(csv_err(
+            header.line(),
             1,
-            format!("first column is `{}`, expected `traj`", names[0]),
+            format!("first column is `{first}`, expected `traj`"),
         ));
     }
-    let obs_dim = names.len() - 1;
+    let obs_dim = header.len() - 1;
     if obs_dim == 0 {
-        return Err(csv_err(1, 0, "header has no observation columns".into()));
+        return Err(csv_err(
+            header.line(),
+            0,
+            "header has no observation columns".into(),
+        ));
     }
     let mut observations = Vec::new();
     let mut lengths: Vec<usize> = Vec::new();
     let mut current: Option<i64> = None;
     let mut seen = std::collections::BTreeSet::new();
-    for (index, line) in lines {
-        let line = line.map_err(io)?;
-        let number = index + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        if cells.len() != obs_dim + 1 {
+    for row in table.rows() {
+        let number = row.line();
+        if row.len() != obs_dim + 1 {
             return Err(csv_err(
                 number,
                 0,
                 format!(
                     "{} cells, expected {} (traj + {obs_dim} observations)",
-                    cells.len(),
+                    row.len(),
                     obs_dim + 1
                 ),
             ));
         }
-        let traj: i64 = cells[0].parse().map_err(|_| {
+        let mut cells = row.cells();
+        let traj_cell = cells.next().unwrap_or_default();
+        let traj: i64 = traj_cell.parse().map_err(|_| {
             csv_err(
                 number,
                 1,
-                format!("`{}` is not an integer trajectory index", cells[0]),
+                format!("`{traj_cell}` is not an integer trajectory index"),
             )
         })?;
         if current != Some(traj) {
@@ -91,7 +87,7 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
             lengths.push(0);
         }
         *lengths.last_mut().expect("pushed above") += 1;
-        for (col, cell) in cells[1..].iter().enumerate() {
+        for (col, cell) in cells.enumerate() {
             let value: f32 = cell
                 .parse()
                 .map_err(|_| csv_err(number, col + 2, format!("`{cell}` is not a number")))?;
@@ -99,7 +95,11 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
         }
     }
     if lengths.is_empty() {
-        return Err(csv_err(2, 0, "no data rows after the header".into()));
+        return Err(csv_err(
+            header.line() + 1,
+            0,
+            "no data rows after the header".into(),
+        ));
     }
     Ok((observations, obs_dim, lengths))
 }
@@ -112,8 +112,7 @@ pub(crate) fn write(
     traj_lengths: &[usize],
     names: &[String],
 ) -> Result<(), DatasetError> {
-    write_atomic(path, |file| {
-        let mut out = std::io::BufWriter::new(file);
+    write_atomic(path, |out| {
         write!(out, "traj")?;
         for name in names {
             write!(out, ",{name}")?;
@@ -129,10 +128,7 @@ pub(crate) fn write(
                 writeln!(out)?;
             }
         }
-        out.flush()
-    })
-    .map_err(|source| DatasetError::Io {
-        path: path.into(),
-        source,
-    })
+        Ok(())
+    })?;
+    Ok(())
 }

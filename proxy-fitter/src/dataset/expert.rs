@@ -196,7 +196,7 @@ impl ExpertDataset {
     /// Writes the dataset atomically in `format`; `names` label the CSV columns.
     ///
     /// # Errors
-    /// [`DatasetError::Io`] when the file cannot be written.
+    /// [`DatasetError::Write`] when the file cannot be written.
     pub fn write(
         &self,
         path: impl AsRef<Path>,
@@ -402,6 +402,33 @@ mod tests {
             assert!(err.contains(expected), "{text:?}: {err}");
             assert!(err.contains("bad.csv"), "{err}");
         }
+    }
+
+    #[test]
+    fn csv_comments_blank_lines_and_a_byte_order_mark_are_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("e.csv");
+        let text = "\u{feff}# expert run 3\ntraj, a, b\n\n0, -1, -0.75\n0,-0.5,-0.25\n0,0,0.25\n0,0.5,0.75\n  # next\n1,1,1.25\n2,1.5,1.75\n\n2,2,2.25";
+        std::fs::write(&path, text).unwrap();
+        assert_eq!(ExpertDataset::read(&path).unwrap(), sample());
+        std::fs::write(&path, "# header below\ntraj,a\n0,1\n0,x\n").unwrap();
+        let err = ExpertDataset::read(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("line 4, column 2: `x` is not a number"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_failed_write_names_the_file_and_leaves_nothing_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, format) in [("d.npz", DatasetFormat::Npz), ("d.csv", DatasetFormat::Csv)] {
+            let path = dir.path().join("missing").join(name);
+            let err = sample().write(&path, format, &[]).unwrap_err();
+            assert!(matches!(err, DatasetError::Write(_)), "{err}");
+            assert!(err.to_string().contains(name), "{err}");
+        }
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 
     #[test]

@@ -5,8 +5,9 @@ use std::fs::File;
 use std::io::{Read, Write};
 use std::path::Path;
 
+use llpm_nn::files::write_atomic;
+
 use super::npy::{self, NpyArray};
-use crate::atomic::write_atomic;
 use crate::DatasetError;
 
 /// Reads the two arrays of an NPZ expert file.
@@ -85,9 +86,6 @@ pub(crate) fn write(
         }
         zip.finish().map_err(std::io::Error::other)?;
         Ok(())
-    })
-    .map_err(|source| DatasetError::Io {
-        path: path.into(),
-        source,
-    })
+    })?;
+    Ok(())
 }
