@@ -48,7 +48,8 @@ impl PolicyAction {
         }
     }
 
-    fn to_text(self) -> String {
+    /// The action space as files name it: `continuous:{act_dim}` or `discrete:{n}`.
+    pub fn to_text(self) -> String {
         match self {
             PolicyAction::Continuous { act_dim } => format!("continuous:{act_dim}"),
             PolicyAction::Discrete { n } => format!("discrete:{n}"),

@@ -1,7 +1,10 @@
 //! GAIfO: a discriminator `D(s, s') = σ(z(s, s'))` trained to tell expert transitions (label
 //! 1) from the learner's (label 0), and the reward `−log(1 − D) = softplus(z)`.
 
-use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp, MlpScratch, TensorFile};
+use llpm_nn::{
+    clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp, MlpScratch, StateReader, StateWriter,
+    TensorFile, TensorFileError,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -227,31 +230,20 @@ impl Discriminator {
     /// `prefix`: tensors `{prefix}params` (the network, layout of [`Mlp::params`]),
     /// `{prefix}obs_mean`, `{prefix}obs_inv_std`, `{prefix}adam.m`, `{prefix}adam.v`, and
     /// metadata `{prefix}obs_dim`, `{prefix}hidden`, `{prefix}adam.t` and `{prefix}rng.seed`
-    /// (hex), `{prefix}rng.stream`, `{prefix}rng.word_pos` (the sampler's exact position).
+    /// (hex), `{prefix}rng.stream`, `{prefix}rng.word_pos` (the sampler's exact position),
+    /// written by a [`StateWriter`].
     ///
     /// # Errors
-    /// [`ProxyError::File`] if a name is taken.
-    pub fn write_state(&self, file: &mut TensorFile, prefix: &str) -> Result<(), ProxyError> {
-        let d = self.obs_dim();
-        let n = self.reward.net.num_params();
-        let t = |name: &str| format!("{prefix}{name}");
-        file.insert(&t("params"), vec![n], self.reward.net.params().to_vec())?;
-        file.insert(&t("obs_mean"), vec![d], self.reward.mean.clone())?;
-        file.insert(&t("obs_inv_std"), vec![d], self.reward.inv_std.clone())?;
-        file.insert(&t("adam.m"), vec![n], self.adam.first_moment().to_vec())?;
-        file.insert(&t("adam.v"), vec![n], self.adam.second_moment().to_vec())?;
-        file.set_metadata(&t("obs_dim"), &d.to_string());
-        file.set_metadata(&t("hidden"), &format!("{:?}", self.config.hidden));
-        file.set_metadata(&t("adam.t"), &self.adam.steps().to_string());
-        let seed: String = self
-            .rng
-            .get_seed()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
-        file.set_metadata(&t("rng.seed"), &seed);
-        file.set_metadata(&t("rng.stream"), &self.rng.get_stream().to_string());
-        file.set_metadata(&t("rng.word_pos"), &self.rng.get_word_pos().to_string());
+    /// [`TensorFileError::Duplicate`] if a name is taken.
+    pub fn write_state(&self, file: &mut TensorFile, prefix: &str) -> Result<(), TensorFileError> {
+        let mut w = StateWriter::new(file, prefix);
+        w.vector("params", self.reward.net.params())?;
+        w.vector("obs_mean", &self.reward.mean)?;
+        w.vector("obs_inv_std", &self.reward.inv_std)?;
+        w.adam("adam", &self.adam)?;
+        w.number("obs_dim", self.obs_dim());
+        w.text("hidden", &format!("{:?}", self.config.hidden));
+        w.rng("rng", &self.rng);
         Ok(())
     }
 
@@ -261,72 +253,36 @@ impl Discriminator {
     /// expert data stay this discriminator's; nothing changes on error.
     ///
     /// # Errors
-    /// [`ProxyError::Metadata`] for a missing or malformed entry or a network of other
+    /// [`TensorFileError::Metadata`] for a missing or malformed entry or a network of other
     /// sizes than this discriminator's (observation width, hidden widths),
-    /// [`ProxyError::File`] for a missing or misshapen tensor; both name the file.
-    pub fn read_state(&mut self, file: &TensorFile, prefix: &str) -> Result<(), ProxyError> {
-        let d = self.obs_dim();
-        let n = self.reward.net.num_params();
-        let t = |name: &str| format!("{prefix}{name}");
-        let bad = |key: &str, reason: String| ProxyError::Metadata {
-            source_name: file.source_name().to_string(),
-            key: key.to_string(),
-            reason,
-        };
-        let text = |key: &str| file.metadata(key).ok_or_else(|| bad(key, "missing".into()));
-        let expect = |name: &str, expected: String| -> Result<(), ProxyError> {
-            let key = t(name);
-            let found = text(&key)?;
+    /// [`TensorFileError::MissingTensor`] or [`TensorFileError::Shape`] for a missing or
+    /// misshapen tensor; all name the file and the entry.
+    pub fn read_state(&mut self, file: &TensorFile, prefix: &str) -> Result<(), TensorFileError> {
+        let r = StateReader::new(file, prefix);
+        let expect = |name: &str, expected: String| {
+            let found = r.text(name)?;
             if found == expected {
                 Ok(())
             } else {
-                Err(bad(
-                    &key,
+                Err(r.error(
+                    name,
                     format!("the state is for {found}, this discriminator has {expected}"),
                 ))
             }
         };
-        expect("obs_dim", d.to_string())?;
+        expect("obs_dim", self.obs_dim().to_string())?;
         expect("hidden", format!("{:?}", self.config.hidden))?;
-        fn number<T: std::str::FromStr>(
-            text: &str,
-            key: &str,
-            bad: impl Fn(&str, String) -> ProxyError,
-        ) -> Result<T, ProxyError> {
-            text.parse()
-                .map_err(|_| bad(key, format!("`{text}` is not a valid number")))
-        }
-        let steps: u64 = number(text(&t("adam.t"))?, &t("adam.t"), bad)?;
-        let stream: u64 = number(text(&t("rng.stream"))?, &t("rng.stream"), bad)?;
-        let word_pos: u128 = number(text(&t("rng.word_pos"))?, &t("rng.word_pos"), bad)?;
-        let seed_key = t("rng.seed");
-        let seed_text = text(&seed_key)?;
-        let mut seed = [0u8; 32];
-        let hex_ok = seed_text.len() == 64
-            && seed_text.is_ascii()
-            && seed.iter_mut().enumerate().all(|(i, b)| {
-                u8::from_str_radix(&seed_text[2 * i..2 * i + 2], 16)
-                    .map(|v| *b = v)
-                    .is_ok()
-            });
-        if !hex_ok {
-            return Err(bad(&seed_key, "expected 64 hexadecimal digits".into()));
-        }
-        let tensor = |name: &str, len: usize| -> Result<Vec<f32>, ProxyError> {
-            Ok(file.tensor_with_shape(&t(name), &[len])?.to_vec())
-        };
-        let params = tensor("params", n)?;
-        let mean = tensor("obs_mean", d)?;
-        let inv_std = tensor("obs_inv_std", d)?;
-        let m = tensor("adam.m", n)?;
-        let v = tensor("adam.v", n)?;
-        let mut rng = ChaCha8Rng::from_seed(seed);
-        rng.set_stream(stream);
-        rng.set_word_pos(word_pos);
-        self.reward.net.set_params(&params);
+        let n = self.reward.net.num_params();
+        let d = self.obs_dim();
+        let adam = r.adam("adam", &self.adam)?;
+        let rng = r.rng("rng")?;
+        let params = r.vector("params", n)?;
+        let mean = r.vector("obs_mean", d)?.to_vec();
+        let inv_std = r.vector("obs_inv_std", d)?.to_vec();
+        self.reward.net.set_params(params);
         self.reward.mean = mean;
         self.reward.inv_std = inv_std;
-        self.adam = Adam::from_state(self.adam.config().clone(), steps, m, v);
+        self.adam = adam;
         self.rng = rng;
         Ok(())
     }
