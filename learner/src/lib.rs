@@ -13,4 +13,4 @@ pub use checkpoint::{
 };
 pub use config::PpoConfig;
 pub use gae::{gae_into, GaeInput};
-pub use ppo::{Ppo, PpoState, UpdateStats};
+pub use ppo::{Ppo, PpoState, PpoStats, UpdateStats};

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::save::checkpoint_file;
 use crate::config::PpoConfig;
-use crate::ppo::{Ppo, UpdateStats};
+use crate::ppo::{Ppo, PpoStats};
 use llpm_transport::{RolloutBatch, RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout};
 use rand::Rng;
 
@@ -96,7 +96,7 @@ pub(super) fn iterate(
     ppo: &mut Ppo,
     mut disc: Option<&mut Discriminator>,
     range: std::ops::Range<u64>,
-) -> Vec<(UpdateStats, Option<GaifoStats>)> {
+) -> Vec<(PpoStats, Option<GaifoStats>)> {
     let expect = RolloutExpect {
         run_id: 1,
         obs_dim: OBS,
@@ -127,7 +127,7 @@ pub(super) fn state_bytes(ppo: &Ppo, disc: Option<&Discriminator>) -> Vec<u8> {
         .unwrap()
 }
 
-pub(super) fn stats_bits(stats: &[(UpdateStats, Option<GaifoStats>)]) -> Vec<Vec<u64>> {
+pub(super) fn stats_bits(stats: &[(PpoStats, Option<GaifoStats>)]) -> Vec<Vec<u64>> {
     stats
         .iter()
         .map(|(u, g)| {

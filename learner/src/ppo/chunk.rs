@@ -1,0 +1,210 @@
+//! One chunk of a minibatch: the clipped surrogate, entropy bonus and value loss of its
+//! samples, and their gradients. Chunks run in parallel; their gradients add up to the
+//! minibatch's.
+
+use llpm_nn::{Categorical, DiagGaussian, Mlp, MlpScratch, Policy, PolicyAction};
+
+use super::samples::Samples;
+use super::stats::LossStats;
+use crate::config::PpoConfig;
+
+/// Gradients of the three parameter groups: actor network, log-std, critic.
+#[derive(Debug)]
+pub(super) struct Grads {
+    /// Of the actor network's parameters.
+    pub actor: Vec<f32>,
+    /// Of the log-std.
+    pub log_std: Vec<f32>,
+    /// Of the critic's parameters.
+    pub critic: Vec<f32>,
+}
+
+impl Grads {
+    /// Zero gradients for `policy` and `critic`.
+    pub fn zeros(policy: &Policy, critic: &Mlp) -> Self {
+        Self {
+            actor: vec![0.0; policy.net.num_params()],
+            log_std: vec![0.0; policy.log_std.len()],
+            critic: vec![0.0; critic.num_params()],
+        }
+    }
+
+    /// Sets every gradient to 0.
+    pub fn clear(&mut self) {
+        self.actor.fill(0.0);
+        self.log_std.fill(0.0);
+        self.critic.fill(0.0);
+    }
+
+    /// Adds `other` element by element.
+    pub fn add(&mut self, other: &Grads) {
+        for (acc, x) in [
+            (&mut self.actor, &other.actor),
+            (&mut self.log_std, &other.log_std),
+            (&mut self.critic, &other.critic),
+        ] {
+            for (a, &v) in acc.iter_mut().zip(x) {
+                *a += v;
+            }
+        }
+    }
+}
+
+/// What a chunk needs to know of its minibatch.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct MinibatchInfo {
+    /// Samples in the minibatch (each weighs `1 / size`).
+    pub size: usize,
+    /// Subtracted from the advantages (0 without advantage normalisation).
+    pub adv_mean: f32,
+    /// Divides the centred advantages (1 without advantage normalisation).
+    pub adv_std: f32,
+}
+
+/// Per-chunk buffers and gradients, reused across minibatches.
+#[derive(Debug)]
+pub(super) struct Chunk {
+    x: Vec<f32>,
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    d_logp: Vec<f32>,
+    ent: Vec<f32>,
+    d_ent: Vec<f32>,
+    d_out: Vec<f32>,
+    d_v: Vec<f32>,
+    actor: MlpScratch,
+    critic: MlpScratch,
+    /// The chunk's share of the minibatch gradient, after [`Chunk::compute`].
+    pub grads: Grads,
+    /// The chunk's share of the minibatch stats, after [`Chunk::compute`].
+    pub stats: LossStats,
+}
+
+impl Chunk {
+    /// Buffers for up to `size` samples of `policy` and `critic`.
+    pub fn new(size: usize, policy: &Policy, critic: &Mlp) -> Self {
+        let d = policy.obs_dim();
+        Self {
+            x: vec![0.0; size * d],
+            act: vec![0.0; size * policy.action.wire_dim()],
+            logp: vec![0.0; size],
+            d_logp: vec![0.0; size],
+            ent: vec![0.0; size],
+            d_ent: vec![0.0; size],
+            d_out: vec![0.0; size * policy.action.head_dim()],
+            d_v: vec![0.0; size],
+            actor: policy.net.scratch(size),
+            critic: critic.scratch(size),
+            grads: Grads::zeros(policy, critic),
+            stats: LossStats::default(),
+        }
+    }
+
+    /// Most samples the chunk holds.
+    pub fn capacity(&self) -> usize {
+        self.logp.len()
+    }
+
+    /// Gradients of the minibatch loss restricted to the samples `idx`, each sample weighted
+    /// `1 / info.size` so that the chunks' gradients add up to the minibatch's.
+    pub fn compute(
+        &mut self,
+        policy: &Policy,
+        critic: &Mlp,
+        s: &Samples,
+        idx: &[usize],
+        info: MinibatchInfo,
+        cfg: &PpoConfig,
+    ) {
+        self.grads.clear();
+        self.stats = LossStats::default();
+        let c = idx.len();
+        if c == 0 {
+            return;
+        }
+        let d = policy.obs_dim();
+        let w = policy.action.wire_dim();
+        let head_dim = policy.action.head_dim();
+        for (j, &i) in idx.iter().enumerate() {
+            self.x[j * d..(j + 1) * d].copy_from_slice(&s.obs[i * d..(i + 1) * d]);
+            self.act[j * w..(j + 1) * w].copy_from_slice(&s.act[i * w..(i + 1) * w]);
+        }
+        let (x, act) = (&self.x[..c * d], &self.act[..c * w]);
+        let inv_m = 1.0 / info.size as f32;
+
+        // Policy: clipped surrogate and entropy bonus.
+        let out = policy.net.forward(x, c, &mut self.actor);
+        let (logp, d_logp) = (&mut self.logp[..c], &mut self.d_logp[..c]);
+        let d_out = &mut self.d_out[..c * head_dim];
+        d_out.fill(0.0);
+        match policy.action {
+            PolicyAction::Continuous { act_dim } => {
+                DiagGaussian::new(act_dim).log_prob_into(out, &policy.log_std, act, logp)
+            }
+            PolicyAction::Discrete { n } => Categorical::new(n).log_prob_into(out, act, logp),
+        }
+        for (j, &i) in idx.iter().enumerate() {
+            let a = (s.adv[i] - info.adv_mean) / info.adv_std;
+            let log_ratio = logp[j] - s.logp[i];
+            let r = log_ratio.exp();
+            let rc = r.clamp(1.0 - cfg.clip, 1.0 + cfg.clip);
+            let (unclipped, clipped) = (-a * r, -a * rc);
+            self.stats.pg_loss += unclipped.max(clipped) * inv_m;
+            d_logp[j] = if unclipped >= clipped {
+                -a * r * inv_m
+            } else {
+                0.0
+            };
+            self.stats.approx_kl += ((r - 1.0) - log_ratio) * inv_m;
+            if (r - 1.0).abs() > cfg.clip {
+                self.stats.clip_frac += inv_m;
+            }
+        }
+        match policy.action {
+            PolicyAction::Continuous { act_dim } => {
+                let head = DiagGaussian::new(act_dim);
+                let g_log_std = &mut self.grads.log_std;
+                head.log_prob_backward(out, &policy.log_std, act, d_logp, d_out, g_log_std);
+                let entropy = head.entropy(&policy.log_std);
+                self.stats.entropy += entropy * c as f32 * inv_m;
+                head.entropy_backward(-cfg.ent_coef * c as f32 * inv_m, g_log_std);
+            }
+            PolicyAction::Discrete { n } => {
+                let head = Categorical::new(n);
+                head.log_prob_backward(out, act, d_logp, d_out);
+                let ent = &mut self.ent[..c];
+                head.entropy_into(out, ent);
+                self.stats.entropy += ent.iter().sum::<f32>() * inv_m;
+                let d_ent = &mut self.d_ent[..c];
+                d_ent.fill(-cfg.ent_coef * inv_m);
+                head.entropy_backward(out, d_ent, d_out);
+            }
+        }
+        policy
+            .net
+            .backward(x, d_out, &mut self.actor, &mut self.grads.actor, None);
+
+        // Critic: (optionally clipped) squared error.
+        let v = critic.forward(x, c, &mut self.critic);
+        let d_v = &mut self.d_v[..c];
+        for (j, &i) in idx.iter().enumerate() {
+            let (ret, old) = (s.ret[i], s.value[i]);
+            let err = v[j] - ret;
+            let (loss, grad) = if cfg.clip_value_loss {
+                let delta = (v[j] - old).clamp(-cfg.clip, cfg.clip);
+                let err_c = old + delta - ret;
+                let inside = (v[j] - old).abs() < cfg.clip;
+                if err * err >= err_c * err_c {
+                    (0.5 * err * err, err)
+                } else {
+                    (0.5 * err_c * err_c, if inside { err_c } else { 0.0 })
+                }
+            } else {
+                (0.5 * err * err, err)
+            };
+            self.stats.v_loss += loss * inv_m;
+            d_v[j] = cfg.vf_coef * grad * inv_m;
+        }
+        critic.backward(x, d_v, &mut self.critic, &mut self.grads.critic, None);
+    }
+}

@@ -1,0 +1,128 @@
+//! PPO's gradients against finite differences, and chunked against unchunked.
+
+use super::*;
+
+fn samples(n: usize, d: usize, w: usize, discrete: bool) -> Samples {
+    let f = |i: usize, k: f32| ((i as f32 * 12.9898 + k).sin() * 43758.547).fract();
+    Samples {
+        obs: (0..n * d).map(|i| f(i, 1.0) * 2.0 - 1.0).collect(),
+        act: (0..n * w)
+            .map(|i| {
+                if discrete {
+                    (i % 3) as f32
+                } else {
+                    f(i, 2.0) * 2.0 - 1.0
+                }
+            })
+            .collect(),
+        logp: (0..n).map(|i| -1.0 - f(i, 3.0)).collect(),
+        adv: (0..n).map(|i| f(i, 4.0) * 2.0 - 1.0).collect(),
+        ret: (0..n).map(|i| f(i, 5.0)).collect(),
+        value: (0..n).map(|i| f(i, 6.0) * 0.8).collect(),
+    }
+}
+
+/// The minibatch loss recomputed from scratch in f64-accumulated f32, for finite differences.
+fn total_loss(ppo: &mut Ppo, s: &Samples, idx: &[usize], info: MinibatchInfo) -> f32 {
+    let chunk = &mut ppo.chunks[0];
+    chunk.compute(&ppo.policy, &ppo.critic, s, idx, info, &ppo.config);
+    let c = &ppo.config;
+    chunk.stats.pg_loss + c.vf_coef * chunk.stats.v_loss - c.ent_coef * chunk.stats.entropy
+}
+
+/// Parameter `p` of the actor (0), the log-std (1) or the critic (2).
+fn param_mut(ppo: &mut Ppo, which: usize, p: usize) -> &mut f32 {
+    match which {
+        0 => &mut ppo.policy.net.params_mut()[p],
+        1 => &mut ppo.policy.log_std[p],
+        _ => &mut ppo.critic.params_mut()[p],
+    }
+}
+
+fn check_gradients(action: PolicyAction) {
+    let config = PpoConfig {
+        hidden: vec![8],
+        minibatch_size: 6,
+        chunk_size: 6,
+        ent_coef: 0.05,
+        clip: 0.3,
+        ..PpoConfig::default()
+    };
+    let discrete = matches!(action, PolicyAction::Discrete { .. });
+    let mut ppo = Ppo::new(3, action, config, 11);
+    ppo.policy.log_std.iter_mut().for_each(|l| *l = -0.3);
+    let s = samples(6, 3, action.wire_dim(), discrete);
+    let idx: Vec<usize> = (0..6).collect();
+    let info = MinibatchInfo {
+        size: 6,
+        adv_mean: 0.1,
+        adv_std: 0.7,
+    };
+    total_loss(&mut ppo, &s, &idx, info);
+    let (ga, gl, gc) = (
+        ppo.chunks[0].grads.actor.clone(),
+        ppo.chunks[0].grads.log_std.clone(),
+        ppo.chunks[0].grads.critic.clone(),
+    );
+    let h = 1e-2f32;
+    let mut checked = 0;
+    for which in 0..3 {
+        let len = [ga.len(), gl.len(), gc.len()][which];
+        for p in (0..len).step_by(3) {
+            let orig = *param_mut(&mut ppo, which, p);
+            *param_mut(&mut ppo, which, p) = orig + h;
+            let lp = total_loss(&mut ppo, &s, &idx, info) as f64;
+            *param_mut(&mut ppo, which, p) = orig - h;
+            let lm = total_loss(&mut ppo, &s, &idx, info) as f64;
+            *param_mut(&mut ppo, which, p) = orig;
+            let fd = (lp - lm) / (2.0 * h as f64);
+            let g = [&ga, &gl, &gc][which][p] as f64;
+            assert!(
+                (fd - g).abs() < 2e-3 + 5e-2 * g.abs(),
+                "{action:?} part {which} param {p}: fd {fd} vs analytic {g}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 10);
+}
+
+#[test]
+fn ppo_loss_gradient_matches_finite_differences_continuous() {
+    check_gradients(PolicyAction::Continuous { act_dim: 2 });
+}
+
+#[test]
+fn ppo_loss_gradient_matches_finite_differences_discrete() {
+    check_gradients(PolicyAction::Discrete { n: 3 });
+}
+
+#[test]
+fn chunked_gradient_equals_single_chunk_gradient() {
+    let s = samples(32, 3, 2, false);
+    let action = PolicyAction::Continuous { act_dim: 2 };
+    let run = |chunk_size| {
+        let config = PpoConfig {
+            hidden: vec![8],
+            minibatch_size: 32,
+            chunk_size,
+            ..PpoConfig::default()
+        };
+        let mut ppo = Ppo::new(3, action, config, 2);
+        ppo.samples = Samples {
+            obs: s.obs.clone(),
+            act: s.act.clone(),
+            logp: s.logp.clone(),
+            adv: s.adv.clone(),
+            ret: s.ret.clone(),
+            value: s.value.clone(),
+        };
+        ppo.index = (0..32).collect();
+        ppo.minibatch_step(0, 32);
+        ppo.grads.actor.clone()
+    };
+    let (one, four) = (run(32), run(8));
+    for (a, b) in one.iter().zip(&four) {
+        assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+}
