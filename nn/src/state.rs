@@ -380,9 +380,13 @@ mod tests {
         ));
     }
 
+    fn f64_vectors() -> impl Strategy<Value = Vec<f64>> {
+        prop::collection::vec(any::<f64>(), 0..8)
+    }
+
     proptest! {
         #[test]
-        fn any_f64_reads_back_to_the_same_bits(values in prop::collection::vec(any::<f64>(), 0..8)) {
+        fn any_f64_reads_back_to_the_same_bits(values in f64_vectors()) {
             let mut file = TensorFile::new();
             StateWriter::new(&mut file, "").f64s("x", &values);
             let back = StateReader::new(&file, "").f64s("x", values.len()).unwrap();

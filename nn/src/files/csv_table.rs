@@ -249,7 +249,12 @@ mod tests {
 
     #[test]
     fn header_and_rows_keep_their_lines_past_comments_blanks_and_a_bom() {
-        let text = "\u{feff}# comment, with \"a quote\n  a ,b,\"c, d\"\n\n   \n  # indented\n1, 2 ,3\r\n4,5\n";
+        let text = concat!(
+            "\u{feff}# comment, with \"a quote\n",
+            "  a ,b,\"c, d\"\n\n   \n",
+            "  # indented\n",
+            "1, 2 ,3\r\n4,5\n"
+        );
         let t = read(text.as_bytes()).unwrap();
         let header = t.header().unwrap();
         assert_eq!((header.line(), cells(header)), (2, vec!["a", "b", "c, d"]));

@@ -408,7 +408,11 @@ mod tests {
     fn csv_comments_blank_lines_and_a_byte_order_mark_are_skipped() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("e.csv");
-        let text = "\u{feff}# expert run 3\ntraj, a, b\n\n0, -1, -0.75\n0,-0.5,-0.25\n0,0,0.25\n0,0.5,0.75\n  # next\n1,1,1.25\n2,1.5,1.75\n\n2,2,2.25";
+        let text = concat!(
+            "\u{feff}# expert run 3\ntraj, a, b\n\n",
+            "0, -1, -0.75\n0,-0.5,-0.25\n0,0,0.25\n0,0.5,0.75\n",
+            "  # next\n1,1,1.25\n2,1.5,1.75\n\n2,2,2.25"
+        );
         std::fs::write(&path, text).unwrap();
         assert_eq!(ExpertDataset::read(&path).unwrap(), sample());
         std::fs::write(&path, "# header below\ntraj,a\n0,1\n0,x\n").unwrap();
