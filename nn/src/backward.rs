@@ -139,7 +139,7 @@ impl Mlp {
 
 #[cfg(test)]
 mod tests {
-    use crate::mlp::tests::{close, random_mlp, random_vec, reference_loss};
+    use crate::mlp::tests::{central_difference, close, random_mlp, random_vec, reference_loss};
     use crate::Activation;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -161,33 +161,15 @@ mod tests {
         let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
         let h = 1e-5;
         let mut any_nonzero = false;
-        for k in 0..p64.len() {
-            let (mut plus, mut minus) = (p64.clone(), p64.clone());
-            plus[k] += h;
-            minus[k] -= h;
-            let fd = (reference_loss(&mlp, &plus, &x64, &c, batch)
-                - reference_loss(&mlp, &minus, &x64, &c, batch))
-                / (2.0 * h);
+        for (k, &g) in grad.iter().enumerate() {
+            let fd = central_difference(|p| reference_loss(&mlp, p, &x64, &c, batch), &p64, k, h);
             any_nonzero |= fd.abs() > 1e-3;
-            assert!(
-                close(grad[k], fd),
-                "{acts:?} param {k}: got {} fd {fd}",
-                grad[k]
-            );
+            assert!(close(g, fd), "{acts:?} param {k}: got {g} fd {fd}");
         }
         assert!(any_nonzero);
-        for k in 0..x64.len() {
-            let (mut plus, mut minus) = (x64.clone(), x64.clone());
-            plus[k] += h;
-            minus[k] -= h;
-            let fd = (reference_loss(&mlp, &p64, &plus, &c, batch)
-                - reference_loss(&mlp, &p64, &minus, &c, batch))
-                / (2.0 * h);
-            assert!(
-                close(d_x[k], fd),
-                "{acts:?} input {k}: got {} fd {fd}",
-                d_x[k]
-            );
+        for (k, &g) in d_x.iter().enumerate() {
+            let fd = central_difference(|x| reference_loss(&mlp, &p64, x, &c, batch), &x64, k, h);
+            assert!(close(g, fd), "{acts:?} input {k}: got {g} fd {fd}");
         }
     }
 

@@ -199,6 +199,8 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    use crate::mlp::tests::central_difference;
+
     fn ref_log_softmax(row: &[f64]) -> Vec<f64> {
         let max = row.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let lse = row.iter().map(|l| (l - max).exp()).sum::<f64>().ln() + max;
@@ -252,16 +254,10 @@ mod tests {
         };
         let l64: Vec<f64> = LOGITS.iter().map(|&l| l as f64).collect();
         let h = 1e-6;
-        for k in 0..8 {
-            let (mut p, mut q) = (l64.clone(), l64.clone());
-            p[k] += h;
-            q[k] -= h;
-            let fd = (loss(&p) - loss(&q)) / (2.0 * h);
-            assert!(
-                (d[k] as f64 - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-                "logit {k}: {} vs {fd}",
-                d[k]
-            );
+        for (k, &g) in d.iter().enumerate() {
+            let fd = central_difference(loss, &l64, k, h);
+            let ok = (g as f64 - fd).abs() < 1e-5 * (1.0 + fd.abs());
+            assert!(ok, "logit {k}: {g} vs {fd}");
         }
     }
 

@@ -177,6 +177,8 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    use crate::mlp::tests::central_difference;
+
     fn ref_log_prob(mean: &[f64], log_std: &[f64], action: &[f64]) -> f64 {
         (0..mean.len())
             .map(|i| {
@@ -223,27 +225,14 @@ mod tests {
                 .sum()
         };
         let h = 1e-6;
-        for k in 0..6 {
-            let (mut p, mut q) = (m64.clone(), m64.clone());
-            p[k] += h;
-            q[k] -= h;
-            let fd = (loss(&p, &ls64) - loss(&q, &ls64)) / (2.0 * h);
-            assert!(
-                (d_mean[k] as f64 - fd).abs() < 1e-4 * (1.0 + fd.abs()),
-                "mean {k}: {} vs {fd}",
-                d_mean[k]
-            );
+        let ok = |g: f32, fd: f64| (g as f64 - fd).abs() < 1e-4 * (1.0 + fd.abs());
+        for (k, &g) in d_mean.iter().enumerate() {
+            let fd = central_difference(|m| loss(m, &ls64), &m64, k, h);
+            assert!(ok(g, fd), "mean {k}: {g} vs {fd}");
         }
-        for k in 0..2 {
-            let (mut p, mut q) = (ls64.clone(), ls64.clone());
-            p[k] += h;
-            q[k] -= h;
-            let fd = (loss(&m64, &p) - loss(&m64, &q)) / (2.0 * h);
-            assert!(
-                (d_ls[k] as f64 - fd).abs() < 1e-4 * (1.0 + fd.abs()),
-                "log_std {k}: {} vs {fd}",
-                d_ls[k]
-            );
+        for (k, &g) in d_ls.iter().enumerate() {
+            let fd = central_difference(|ls| loss(&m64, ls), &ls64, k, h);
+            assert!(ok(g, fd), "log_std {k}: {g} vs {fd}");
         }
         // Entropy: dH/d log_std_i = 1, scaled by d_entropy, added.
         let mut d = [0.5f32, 0.5];

@@ -411,6 +411,19 @@ pub(crate) mod tests {
         (got as f64 - want).abs() <= 2e-4 + 2e-3 * want.abs()
     }
 
+    /// `(f(x + h·e_k) − f(x − h·e_k)) / 2h`: the central difference of `f` along `x[k]`.
+    pub(crate) fn central_difference(
+        f: impl Fn(&[f64]) -> f64,
+        x: &[f64],
+        k: usize,
+        h: f64,
+    ) -> f64 {
+        let (mut plus, mut minus) = (x.to_vec(), x.to_vec());
+        plus[k] += h;
+        minus[k] -= h;
+        (f(&plus) - f(&minus)) / (2.0 * h)
+    }
+
     #[test]
     fn forward_matches_f64_reference() {
         use Activation::*;
