@@ -14,7 +14,7 @@ pub enum TensorFileError {
     Io {
         /// The file the operation was about.
         path: PathBuf,
-        /// What was being done (`"reading"`, `"writing temporary file"`, ...).
+        /// What was being done (`"reading"`, `"renaming the temporary file onto it"`, ...).
         action: &'static str,
         /// The underlying I/O error.
         #[source]
