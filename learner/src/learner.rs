@@ -7,7 +7,7 @@ use llpm_nn::Policy;
 use llpm_proxy::{Discriminator, GaifoStats, RewardModel};
 use llpm_transport::{RolloutBatch, EPISODE_RECORD};
 
-use crate::ppo::{Ppo, UpdateStats};
+use crate::ppo::{Ppo, PpoStats};
 
 /// The episodes that ended in one iteration's batches.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -54,7 +54,7 @@ impl EpisodeStats {
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct IterationStats {
     /// The PPO update.
-    pub ppo: UpdateStats,
+    pub ppo: PpoStats,
     /// The discriminator update, for GAIfO.
     pub discriminator: Option<GaifoStats>,
     /// The episodes that ended in the batches.
