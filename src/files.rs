@@ -1,43 +1,12 @@
-//! Files the CLI reads and writes itself: atomic writes, and numeric CSV tables read against
-//! expected column names with errors that name the file, line and column.
+//! Files the system reads and writes itself: numeric CSV tables read against expected column
+//! names with errors that name the file, line and column (on [`llpm_nn::files::CsvTable`]),
+//! and fresh names for logs. Atomic writes are [`llpm_nn::files::write_atomic`].
 
-use std::io::Write;
 use std::path::Path;
 
-use anyhow::{anyhow, bail, Context, Error, Result};
-
-/// Writes `path` atomically: `fill` writes into a temp file in the same directory, which is
-/// then renamed over `path`.
-pub fn write_atomic(
-    path: &Path,
-    fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> Result<()>,
-) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("creating a temporary file in {dir:?} for {path:?}"))?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        fill(&mut w).with_context(|| format!("writing {path:?}"))?;
-        w.flush().with_context(|| format!("writing {path:?}"))?;
-    }
-    #[cfg(unix)]
-    {
-        // A temp file is private (0600); the result gets the usual mode of a new file.
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .with_context(|| format!("setting the permissions of {path:?}"))?;
-    }
-    tmp.as_file()
-        .sync_all()
-        .with_context(|| format!("syncing {path:?}"))?;
-    tmp.persist(path)
-        .with_context(|| format!("renaming the temporary file to {path:?}"))?;
-    Ok(())
-}
+use anyhow::{anyhow, Error, Result};
+pub use llpm_nn::files::write_atomic;
+use llpm_nn::files::CsvTable;
 
 /// A numeric CSV table, its columns put in the order of the names asked for.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,100 +46,65 @@ pub fn csv_error(
 /// of finite numbers, one per header column. Blank lines and lines starting with `#` are
 /// skipped; cells are trimmed.
 ///
+/// # Errors
 /// Errors name the file, the line and (for a cell) the column: an empty file, an unknown,
 /// duplicate or missing column, a row of the wrong width, a cell that is not a finite number.
 pub fn read_numeric_csv(path: &Path, names: &[String], prefix: &str) -> Result<NumericCsv> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
-    let mut records = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
-        .map(|(i, l)| {
-            (
-                i as u64 + 1,
-                l.split(',').map(str::trim).collect::<Vec<_>>(),
-            )
-        });
+    let table = CsvTable::read(path)?;
     let expected = names.join(", ");
-    let Some((header_line, header)) = records.next() else {
-        bail!(csv_error(
-            path,
-            1,
-            None,
-            format!("the file is empty, expected a header naming the columns {expected}")
-        ));
+    let Some(header) = table.header() else {
+        return Err(table
+            .line_error(
+                1,
+                format!("the file is empty, expected a header naming the columns {expected}"),
+            )
+            .into());
     };
+    let header_line = header.line();
     let mut columns: Vec<Option<usize>> = vec![None; names.len()];
     let mut order = Vec::with_capacity(header.len());
-    for (c, &cell) in header.iter().enumerate() {
+    for (c, cell) in header.cells().enumerate() {
         let bare = cell.strip_prefix(prefix).unwrap_or(cell);
         let Some(j) = names.iter().position(|n| n == bare) else {
-            bail!(csv_error(
-                path,
-                header_line,
-                Some((c + 1, cell)),
-                format!("unknown column, expected the columns {expected}")
-            ));
+            let message = format!("unknown column, expected the columns {expected}");
+            return Err(table.cell_error(header_line, c, message).into());
         };
         if columns[j].is_some() {
-            bail!(csv_error(
-                path,
-                header_line,
-                Some((c + 1, cell)),
-                "column named twice"
-            ));
+            return Err(table
+                .cell_error(header_line, c, "column named twice")
+                .into());
         }
         columns[j] = Some(c + 1);
         order.push(j);
     }
     if let Some(j) = columns.iter().position(Option::is_none) {
-        bail!(csv_error(
-            path,
-            header_line,
-            None,
-            format!(
-                "missing column `{}` (the header names {}; expected {expected})",
-                names[j],
-                header.join(", ")
-            )
-        ));
+        let cells: Vec<&str> = header.cells().collect();
+        let message = format!(
+            "missing column `{}` (the header names {}; expected {expected})",
+            names[j],
+            cells.join(", ")
+        );
+        return Err(table.line_error(header_line, message).into());
     }
     let columns: Vec<usize> = columns.into_iter().map(|c| c.unwrap_or(0)).collect();
-
     let (mut values, mut lines) = (Vec::new(), Vec::new());
     let mut row = vec![0.0f64; names.len()];
-    for (line, record) in records {
+    for record in table.rows() {
         if record.len() != header.len() {
-            bail!(csv_error(
-                path,
-                line,
-                None,
-                format!(
-                    "{} cells, expected {} (one per header column: {})",
-                    record.len(),
-                    header.len(),
-                    header.join(", ")
-                )
-            ));
+            let cells: Vec<&str> = header.cells().collect();
+            let message = format!(
+                "{} cells, expected {} (one per header column: {})",
+                record.len(),
+                header.len(),
+                cells.join(", ")
+            );
+            return Err(table.line_error(record.line(), message).into());
         }
-        for (c, (cell, &j)) in record.iter().zip(&order).enumerate() {
-            let at = Some((c + 1, header[c]));
-            let value: f64 = cell
-                .parse()
-                .map_err(|_| csv_error(path, line, at, format!("`{cell}` is not a number")))?;
-            if !value.is_finite() {
-                bail!(csv_error(
-                    path,
-                    line,
-                    at,
-                    format!("`{cell}` is not a finite number")
-                ));
-            }
-            row[j] = value;
+        for (c, &j) in order.iter().enumerate() {
+            row[j] = table.finite_f64(record, c)?;
         }
         values.extend_from_slice(&row);
-        lines.push(line);
+        lines.push(record.line());
     }
     Ok(NumericCsv {
         values,
@@ -253,18 +187,6 @@ mod tests {
             "{e}"
         );
         assert!(e.contains("t.csv"), "{e}");
-    }
-
-    #[test]
-    fn atomic_write_replaces_the_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("x.txt");
-        std::fs::write(&path, "old").unwrap();
-        write_atomic(&path, |w| Ok(write!(w, "new")?)).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new");
-        assert!(write_atomic(&path, |_| bail!("no")).is_err());
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]

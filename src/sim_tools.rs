@@ -136,7 +136,7 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
             args.actions
         );
     }
-    write_atomic(&args.out, |w| Ok(w.write_all(trace.as_bytes())?))?;
+    write_atomic(&args.out, |w| w.write_all(trace.as_bytes()))?;
     if let Some(path) = &args.save_state {
         write_atomic(path, |w| {
             writeln!(w, "{}", spec.state_names.join(","))?;

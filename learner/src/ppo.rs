@@ -21,8 +21,8 @@ use rayon::prelude::*;
 use crate::config::PpoConfig;
 use chunk::{Chunk, Grads, MinibatchInfo};
 use samples::Samples;
-use stats::{explained_variance, LossStats};
 pub use stats::PpoStats;
+use stats::{explained_variance, LossStats};
 
 /// The PPO learner: policy, critic, their optimizers, and all reused buffers.
 #[derive(Debug)]

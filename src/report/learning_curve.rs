@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use anyhow::{bail, ensure, Context, Result};
+use llpm_nn::files::CsvTable;
 use plotters::prelude::*;
 
 use super::draw::{
@@ -65,16 +66,14 @@ struct Metrics {
 }
 
 fn read_metrics(path: &Path, wanted: &[&str]) -> Result<Metrics> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
-    let mut lines = text.lines().enumerate();
-    let Some((_, header)) = lines.next() else {
+    let table = CsvTable::read(path)?;
+    let Some(header) = table.header() else {
         bail!("{path:?}: empty, expected a header line starting `iteration,env_steps,`");
     };
-    let header: Vec<&str> = header.split(',').map(str::trim).collect();
     let column = |name: &str| {
         header
-            .iter()
-            .position(|&h| h == name)
+            .cells()
+            .position(|h| h == name)
             .with_context(|| format!("{path:?}: no `{name}` column in the header"))
     };
     let steps_col = column("env_steps")?;
@@ -85,26 +84,25 @@ fn read_metrics(path: &Path, wanted: &[&str]) -> Result<Metrics> {
 
     let mut points = vec![Vec::new(); cols.len()];
     let (mut steps_min, mut steps_max) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (index, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    for row in table.rows() {
         ensure!(
-            fields.len() == header.len(),
-            "{path:?} line {}: {} fields, expected {} as in the header",
-            index + 1,
-            fields.len(),
-            header.len()
-        );
-        let value = |col: usize| -> Result<f64> {
-            fields[col].parse::<f64>().with_context(|| {
+            row.len() == header.len(),
+            table.line_error(
+                row.line(),
                 format!(
-                    "{path:?} line {}, column `{}`: {:?} is not a number",
-                    index + 1,
-                    header[col],
-                    fields[col]
+                    "{} fields, expected {} as in the header",
+                    row.len(),
+                    header.len()
                 )
+            )
+        );
+        // NaN is how a row says "no value": parsed, then skipped.
+        let value = |col: usize| -> Result<f64> {
+            let cell = row.get(col).unwrap_or_default();
+            cell.parse::<f64>().map_err(|_| {
+                table
+                    .cell_error(row.line(), col, format!("`{cell}` is not a number"))
+                    .into()
             })
         };
         let steps = value(steps_col)?;

@@ -103,9 +103,9 @@ pub fn finish(
         transport: trained.counters,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&dir.join("summary.json"), |w| {
+    write_atomic(dir.join("summary.json"), |w| {
         w.write_all(json.as_bytes())?;
-        Ok(w.write_all(b"\n")?)
+        w.write_all(b"\n")
     })?;
     Ok(summary)
 }

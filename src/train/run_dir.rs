@@ -106,7 +106,7 @@ pub fn prepare(config: &RunConfig, start: &Start, dir: &RunDir) -> Result<Prepar
     }
     if let Start::New(_) = start {
         let resolved = toml::to_string(config).context("serialising the resolved config")?;
-        write_atomic(&dir.config(), |w| Ok(w.write_all(resolved.as_bytes())?))?;
+        write_atomic(dir.config(), |w| w.write_all(resolved.as_bytes()))?;
     }
     let env = AnyEnv::from_config(&config.env).context("building the env")?;
     let spec = env.spec().clone();

@@ -24,7 +24,6 @@ pub struct PpoStats {
     pub samples: usize,
 }
 
-
 /// The loss terms and diagnostics of one minibatch, each a mean over its samples; a chunk
 /// holds its samples' share (each sample weighted `1 / minibatch size`), so that the chunks'
 /// stats add up to the minibatch's.
