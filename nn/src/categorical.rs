@@ -62,15 +62,22 @@ impl Categorical {
         logits.len() / self.n
     }
 
+    /// Whether `action` is a class index of this head: an integer in `0..n`.
+    pub fn is_class_index(&self, action: f32) -> bool {
+        action >= 0.0 && action.fract() == 0.0 && (action as usize) < self.n
+    }
+
+    /// The class of `action`, or `None` (after a debug assertion) for anything that is not
+    /// a class index: callers then write NaN or skip, never clamp to a valid class.
     #[track_caller]
-    fn index(&self, action: f32) -> usize {
-        let k = action as usize;
-        assert!(
-            action >= 0.0 && k as f32 == action && k < self.n,
+    fn index(&self, action: f32) -> Option<usize> {
+        let valid = self.is_class_index(action);
+        debug_assert!(
+            valid,
             "action {action} is not a class index below {}",
             self.n
         );
-        k
+        valid.then_some(action as usize)
     }
 
     /// Draws one class per sample by inverting the softmax CDF with one uniform draw.
@@ -98,8 +105,11 @@ impl Categorical {
 
     /// `log_prob[b] = logits[b][a_b] − ln Σ_k exp(logits[b][k])`.
     ///
+    /// Every action must be a class index ([`Categorical::is_class_index`]); one that is not
+    /// gets a NaN log-probability (and fails a debug assertion), never a clamped class.
+    ///
     /// # Panics
-    /// If the lengths disagree or an action is not a class index.
+    /// If the lengths disagree (and, in debug builds, if an action is not a class index).
     pub fn log_prob_into(&self, logits: &[f32], action: &[f32], log_prob: &mut [f32]) {
         let batch = self.batch_of(logits);
         assert_eq!(action.len(), batch, "action length");
@@ -110,7 +120,10 @@ impl Categorical {
             .zip(log_prob.iter_mut())
         {
             let (max, lse) = log_sum_exp(row);
-            *lp = row[self.index(a)] - max - lse;
+            *lp = match self.index(a) {
+                Some(k) => row[k] - max - lse,
+                None => f32::NAN,
+            };
         }
     }
 
@@ -136,8 +149,11 @@ impl Categorical {
     /// Gradient of `Σ_b d_log_prob[b] · log_prob[b]`: adds
     /// `d_log_prob[b] · (onehot(a_b) − softmax(logits[b]))` to `d_logits`.
     ///
+    /// A sample whose action is not a class index adds nothing (and fails a debug
+    /// assertion), as its log-probability is NaN.
+    ///
     /// # Panics
-    /// If the lengths disagree or an action is not a class index.
+    /// If the lengths disagree (and, in debug builds, if an action is not a class index).
     pub fn log_prob_backward(
         &self,
         logits: &[f32],
@@ -155,11 +171,14 @@ impl Categorical {
             .zip(d_log_prob)
             .zip(d_logits.chunks_exact_mut(self.n))
         {
+            let Some(k) = self.index(a) else {
+                continue;
+            };
             let (max, lse) = log_sum_exp(row);
             for (d, &l) in d_row.iter_mut().zip(row) {
                 *d -= g * (l - max - lse).exp();
             }
-            d_row[self.index(a)] += g;
+            d_row[k] += g;
         }
     }
 
@@ -283,8 +302,25 @@ mod tests {
     }
 
     #[test]
+    #[cfg(debug_assertions)]
     #[should_panic(expected = "not a class index")]
-    fn out_of_range_action_panics() {
+    fn an_out_of_range_action_is_caught_by_debug_builds() {
         Categorical::new(2).log_prob_into(&[0.0, 0.0], &[2.0], &mut [0.0]);
+    }
+
+    #[test]
+    #[cfg(not(debug_assertions))]
+    fn an_out_of_range_action_has_a_nan_log_prob_and_no_gradient() {
+        let head = Categorical::new(2);
+        for bad in [2.0, -1.0, 0.5, f32::NAN, f32::INFINITY, 1e30] {
+            assert!(!head.is_class_index(bad), "{bad}");
+            let mut lp = [0.0f32];
+            head.log_prob_into(&[0.0, 1.0], &[bad], &mut lp);
+            assert!(lp[0].is_nan(), "{bad}: {lp:?}");
+            let mut d = [0.0f32; 2];
+            head.log_prob_backward(&[0.0, 1.0], &[bad], &[1.0], &mut d);
+            assert_eq!(d, [0.0, 0.0], "{bad}");
+        }
+        assert!(head.is_class_index(1.0) && head.is_class_index(0.0));
     }
 }

@@ -64,7 +64,18 @@ pub enum TensorFileError {
         /// The shape expected.
         expected: Vec<usize>,
     },
-    /// A metadata entry is missing or cannot be parsed.
+    /// A tensor holds a value out of range (not finite, negative where a variance is
+    /// expected, ...).
+    #[error("{source_name}: tensor `{name}`: {reason}")]
+    Value {
+        /// File path or buffer name.
+        source_name: String,
+        /// The tensor.
+        name: String,
+        /// Which entry is wrong and what was expected.
+        reason: String,
+    },
+    /// A metadata entry is missing or cannot be parsed, or holds a value out of range.
     #[error("{source_name}: metadata `{key}`: {reason}")]
     Metadata {
         /// File path or buffer name.

@@ -60,7 +60,10 @@ mod tests {
             let err = check_layer_sizes(&bad).unwrap_err();
             assert!(err.contains("expected"), "{bad:?}: {err}");
         }
-        assert_eq!(first_non_finite(&[0.0, 1.0, f32::NAN]).map(|p| p.0), Some(2));
+        assert_eq!(
+            first_non_finite(&[0.0, 1.0, f32::NAN]).map(|p| p.0),
+            Some(2)
+        );
         assert_eq!(first_non_finite(&[0.0, -1e30]), None);
     }
 }

@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::activation::Activation;
 use crate::error::TensorFileError;
+use crate::limits::check_layer_sizes;
 use crate::mlp::Mlp;
 use crate::tensor_file::TensorFile;
 
@@ -80,7 +81,9 @@ impl TensorFile {
     /// same names and metadata).
     ///
     /// # Errors
-    /// [`TensorFileError::Metadata`] if `{prefix}mlp` is missing or malformed;
+    /// [`TensorFileError::Metadata`] if `{prefix}mlp` is missing or malformed, or describes a
+    /// network beyond [`MAX_LAYERS`](crate::MAX_LAYERS) layers of
+    /// [`MAX_LAYER_WIDTH`](crate::MAX_LAYER_WIDTH) (checked before anything is allocated);
     /// [`TensorFileError::MissingTensor`] / [`TensorFileError::Shape`] if a layer's tensor is
     /// absent or disagrees with the sizes.
     pub fn mlp(&self, prefix: &str) -> Result<Mlp, TensorFileError> {
@@ -99,11 +102,7 @@ impl TensorFile {
             ))
         })?;
         let sizes = &meta.layer_sizes;
-        if sizes.len() < 2 || sizes.contains(&0) {
-            return Err(meta_error(format!(
-                "layer_sizes {sizes:?}: expected at least two positive sizes"
-            )));
-        }
+        check_layer_sizes(sizes).map_err(meta_error)?;
         if meta.activations.len() != sizes.len() - 1 {
             return Err(meta_error(format!(
                 "{} activations for {} layers",
@@ -111,14 +110,37 @@ impl TensorFile {
                 sizes.len() - 1
             )));
         }
-        let mut mlp = Mlp::new(sizes, &meta.activations);
-        for l in 0..mlp.num_layers() {
-            let (inp, out) = (sizes[l], sizes[l + 1]);
+        // Every tensor is checked against the sizes before anything is allocated, so the
+        // network never holds more values than the file does.
+        let mut layers = Vec::with_capacity(sizes.len() - 1);
+        for (l, pair) in sizes.windows(2).enumerate() {
+            let (inp, out) = (pair[0], pair[1]);
             let w = self.tensor_with_shape(&format!("{prefix}{}.weight", 2 * l), &[out, inp])?;
             let b = self.tensor_with_shape(&format!("{prefix}{}.bias", 2 * l), &[out])?;
+            layers.push((w, b));
+        }
+        let mut mlp = Mlp::new(sizes, &meta.activations);
+        for (l, (w, b)) in layers.into_iter().enumerate() {
             let (w_range, b_range) = (mlp.weight_range(l), mlp.bias_range(l));
             mlp.params_mut()[w_range].copy_from_slice(w);
             mlp.params_mut()[b_range].copy_from_slice(b);
+        }
+        Ok(mlp)
+    }
+
+    /// The MLP stored under `prefix`, as [`TensorFile::mlp`], with every parameter finite:
+    /// for networks that will run (a policy, a reward model).
+    ///
+    /// # Errors
+    /// As [`TensorFile::mlp`], and [`TensorFileError::Value`] naming the first tensor that
+    /// holds a NaN or an infinity.
+    pub fn finite_mlp(&self, prefix: &str) -> Result<Mlp, TensorFileError> {
+        let mlp = self.mlp(prefix)?;
+        for l in 0..mlp.num_layers() {
+            for (kind, range) in [("weight", mlp.weight_range(l)), ("bias", mlp.bias_range(l))] {
+                let name = format!("{prefix}{}.{kind}", 2 * l);
+                self.check_finite(&name, &mlp.params()[range])?;
+            }
         }
         Ok(mlp)
     }
@@ -418,6 +440,32 @@ mod tests {
         )
         .unwrap_err();
         assert!(matches!(err, TensorFileError::Duplicate { .. }));
+    }
+
+    #[test]
+    fn layer_sizes_that_overflow_or_ask_for_terabytes_are_refused_before_allocating() {
+        let mlp = Mlp::new(&[3, 4, 1], &[Activation::Tanh, Activation::Identity]);
+        let mut file = TensorFile::new();
+        file.insert_mlp("", &mlp).unwrap();
+        let huge: [&[usize]; 5] = [
+            &[1 << 63, 3, 1],       // the parameter count overflows usize
+            &[1 << 20, 1 << 20, 1], // 4 TiB of parameters
+            &[3, 0, 1],
+            &[3, crate::MAX_LAYER_WIDTH + 1, 1],
+            &[3; crate::MAX_LAYERS + 2],
+        ];
+        for sizes in huge {
+            let acts = vec!["tanh"; sizes.len() - 1];
+            let meta = serde_json::json!({"layer_sizes": sizes, "activations": acts});
+            let mut bad = file.clone();
+            bad.set_metadata("mlp", &meta.to_string());
+            let result = std::panic::catch_unwind(|| bad.mlp(""));
+            let err = result.expect("no panic").unwrap_err().to_string();
+            assert!(
+                err.contains("metadata `mlp`: layer_sizes"),
+                "{sizes:?}: {err}"
+            );
+        }
     }
 
     proptest! {

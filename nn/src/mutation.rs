@@ -71,8 +71,8 @@ const INTERESTING_WORDS: [u64; 9] = [
 /// let valid = b"{\"shape\": [3, 4]}";
 /// let mutated = m.bytes(valid);
 /// assert_eq!(Mutator::new(7).bytes(valid), mutated);
-/// let text = m.text("layer_sizes [3, 64, 1]");
-/// assert!(text.starts_with("layer_sizes"));
+/// let text = m.text("[3, 64, 1]");
+/// assert_ne!(text, "[3, 64, 1]");
 /// ```
 #[derive(Debug, Clone)]
 pub struct Mutator {
@@ -252,9 +252,7 @@ mod tests {
         let mut file = TensorFile::new();
         file.insert("t", vec![2], vec![1.0, 2.0]).unwrap();
         file.set_metadata("k", "[1, 2]");
-        let edited = (0..50)
-            .filter(|_| a.tensor_file(&file) != file)
-            .count();
+        let edited = (0..50).filter(|_| a.tensor_file(&file) != file).count();
         assert!(edited > 25, "{edited}");
     }
 }

@@ -241,6 +241,57 @@ impl RunningNorm {
     }
 }
 
+/// Largest sample count a file may claim: 2^53, below which every count is exact in f64
+/// (a learner at a million steps per second reaches it after 285 years).
+pub(crate) const MAX_COUNT: u64 = 1 << 53;
+
+/// Which part of stored statistics is out of range, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum BadPart {
+    Count,
+    Mean,
+    M2,
+    Epsilon,
+}
+
+/// Checks statistics read from a file before they become a [`RunningNorm`]: `count` at most
+/// [`MAX_COUNT`], means finite, `M2` finite and ≥ 0, `0 < epsilon ≤ 1`. Statistics that pass
+/// normalise every finite observation to a finite value or a clamped one, never NaN from
+/// the statistics themselves.
+pub(crate) fn check_parts(
+    count: u64,
+    mean: &[f64],
+    m2: &[f64],
+    epsilon: f64,
+) -> Result<(), (BadPart, String)> {
+    if count > MAX_COUNT {
+        return Err((BadPart::Count, format!("{count}, expected at most 2^53")));
+    }
+    if let Some((i, v)) = mean.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err((
+            BadPart::Mean,
+            format!("entry {i} is {v}, expected a finite mean"),
+        ));
+    }
+    if let Some((i, v)) = m2
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err((
+            BadPart::M2,
+            format!("entry {i} is {v}, expected a finite value ≥ 0"),
+        ));
+    }
+    if !(epsilon > 0.0 && epsilon <= 1.0) {
+        return Err((
+            BadPart::Epsilon,
+            format!("{epsilon}, expected 0 < epsilon ≤ 1"),
+        ));
+    }
+    Ok(())
+}
+
 /// Chan et al.: statistics of A ∪ B from those of A (`n_a`, in place) and B.
 fn chan_merge(
     n_a: u64,

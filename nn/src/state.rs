@@ -10,7 +10,12 @@ use std::str::FromStr;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::running_norm::{check_parts, BadPart};
 use crate::{Adam, RunningNorm, TensorFile, TensorFileError};
+
+/// Most optimiser steps (or updates) a state may claim: 2^48, far beyond any run, so that
+/// counting on never overflows.
+pub const MAX_STEPS: u64 = 1 << 48;
 
 /// Writes state entries named `{prefix}{name}` into a [`TensorFile`].
 ///
@@ -176,6 +181,18 @@ impl<'a> StateReader<'a> {
         self.file.tensor_with_shape(&self.key(name), &[len])
     }
 
+    /// The values of the 1-D tensor `{prefix}{name}`, checked to have `len` of them, every
+    /// one finite.
+    ///
+    /// # Errors
+    /// [`TensorFileError::MissingTensor`], [`TensorFileError::Shape`], or
+    /// [`TensorFileError::Value`] naming the tensor and its first non-finite entry.
+    pub fn finite_vector(&self, name: &str, len: usize) -> Result<&'a [f32], TensorFileError> {
+        let values = self.vector(name, len)?;
+        self.file.check_finite(&self.key(name), values)?;
+        Ok(values)
+    }
+
     /// The value of the scalar (0-D) tensor `{prefix}{name}`.
     ///
     /// # Errors
@@ -232,7 +249,8 @@ impl<'a> StateReader<'a> {
     /// The RNG written by [`StateWriter::rng`] as `name`, at the exact position it was.
     ///
     /// # Errors
-    /// [`TensorFileError::Metadata`] for a missing or malformed entry.
+    /// [`TensorFileError::Metadata`] for a missing or malformed entry, or a word position
+    /// beyond the generator's stream (2^68).
     pub fn rng(&self, name: &str) -> Result<ChaCha8Rng, TensorFileError> {
         let seed_name = format!("{name}.seed");
         let text = self.text(&seed_name)?;
@@ -249,7 +267,14 @@ impl<'a> StateReader<'a> {
         }
         let mut rng = ChaCha8Rng::from_seed(seed);
         rng.set_stream(self.number(&format!("{name}.stream"))?);
-        rng.set_word_pos(self.number(&format!("{name}.word_pos"))?);
+        let pos_name = format!("{name}.word_pos");
+        let word_pos: u128 = self.number(&pos_name)?;
+        if word_pos >= 1 << 68 {
+            let reason =
+                format!("{word_pos}, expected a position below 2^68 (2^64 blocks of 16 words)");
+            return Err(self.error(&pos_name, reason));
+        }
+        rng.set_word_pos(word_pos);
         Ok(rng)
     }
 
@@ -258,24 +283,46 @@ impl<'a> StateReader<'a> {
     ///
     /// # Errors
     /// [`TensorFileError::MissingTensor`] or [`TensorFileError::Shape`] for a moment
-    /// vector, [`TensorFileError::Metadata`] for the step count.
+    /// vector, [`TensorFileError::Value`] for a non-finite moment or a negative second
+    /// moment, [`TensorFileError::Metadata`] for a step count that is malformed or above
+    /// [`MAX_STEPS`].
     pub fn adam(&self, name: &str, like: &Adam) -> Result<Adam, TensorFileError> {
         let n = like.first_moment().len();
-        let m = self.vector(&format!("{name}.m"), n)?.to_vec();
-        let v = self.vector(&format!("{name}.v"), n)?.to_vec();
-        let t = self.number(&format!("{name}.t"))?;
+        let m = self.finite_vector(&format!("{name}.m"), n)?.to_vec();
+        let v_name = format!("{name}.v");
+        let v = self.finite_vector(&v_name, n)?.to_vec();
+        if let Some(i) = v.iter().position(|&x| x < 0.0) {
+            let reason = format!("entry {i} is {}, expected a second moment ≥ 0", v[i]);
+            return Err(self.file.value_error(&self.key(&v_name), reason));
+        }
+        let t_name = format!("{name}.t");
+        let t: u64 = self.number(&t_name)?;
+        if t > MAX_STEPS {
+            return Err(self.error(&t_name, format!("{t} steps, expected at most 2^48")));
+        }
         Ok(Adam::from_state(like.config().clone(), t, m, v))
     }
 
     /// The running statistics of `dim` features written by [`StateWriter::running_norm`].
     ///
     /// # Errors
-    /// [`TensorFileError::Metadata`] for a missing or malformed entry.
+    /// [`TensorFileError::Metadata`] for a missing or malformed entry, or statistics out of
+    /// range (a count above 2^53, a non-finite mean, a negative or non-finite `M2`, an
+    /// epsilon outside (0, 1]).
     pub fn running_norm(&self, name: &str, dim: usize) -> Result<RunningNorm, TensorFileError> {
         let count = self.number(&format!("{name}.count"))?;
         let mean = self.f64s(&format!("{name}.mean"), dim)?;
         let m2 = self.f64s(&format!("{name}.m2"), dim)?;
         let epsilon = self.f64s(&format!("{name}.epsilon"), 1)?;
+        if let Err((part, reason)) = check_parts(count, &mean, &m2, epsilon[0]) {
+            let entry = match part {
+                BadPart::Count => "count",
+                BadPart::Mean => "mean",
+                BadPart::M2 => "m2",
+                BadPart::Epsilon => "epsilon",
+            };
+            return Err(self.error(&format!("{name}.{entry}"), reason));
+        }
         Ok(RunningNorm::from_parts(count, mean, m2).with_epsilon(epsilon[0]))
     }
 }
@@ -378,6 +425,48 @@ mod tests {
             r.scalar("params"),
             Err(TensorFileError::Shape { .. })
         ));
+    }
+
+    #[test]
+    fn out_of_range_state_is_an_error_naming_the_entry() {
+        let cases = [
+            ("p.adam.t", "18446744073709551615"),
+            ("p.rng.word_pos", "340282366920938463463374607431768211455"),
+            ("p.norm.count", "18446744073709551615"),
+            ("p.norm.mean", "7ff8000000000000 0000000000000000"),
+            ("p.norm.m2", "bff0000000000000 0000000000000000"),
+            ("p.norm.epsilon", "bff0000000000000"),
+            ("p.norm.epsilon", "0000000000000000"),
+        ];
+        for (key, value) in cases {
+            let (mut file, ..) = sample();
+            file.set_metadata(key, value);
+            let r = StateReader::new(&file, "p.");
+            let fresh = Adam::new(AdamConfig::default(), 3);
+            let err = r
+                .adam("adam", &fresh)
+                .and_then(|_| r.rng("rng"))
+                .and_then(|_| r.running_norm("norm", 2))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(&format!("`{key}`")), "{key} = {value}: {err}");
+        }
+        for (name, value) in [("p.adam.m", f32::NAN), ("p.adam.v", -1.0)] {
+            let (file, ..) = sample();
+            let mut edited = TensorFile::new();
+            for n in file.names() {
+                let t = file.tensor(n).unwrap();
+                let mut data = t.data.clone();
+                if n == name {
+                    data[0] = value;
+                }
+                edited.insert(n, t.shape.clone(), data).unwrap();
+            }
+            let r = StateReader::new(&edited, "p.");
+            let err = r.adam("adam", &Adam::new(AdamConfig::default(), 3));
+            let err = err.unwrap_err().to_string();
+            assert!(err.contains(&format!("`{name}`")), "{name}: {err}");
+        }
     }
 
     fn f64_vectors() -> impl Strategy<Value = Vec<f64>> {

@@ -12,6 +12,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use crate::error::TensorFileError;
 use crate::files::write_atomic;
+use crate::limits::first_non_finite;
 
 /// An f32 tensor: its shape and its values in row-major (C) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -166,6 +167,28 @@ impl TensorFile {
             });
         }
         Ok(&tensor.data)
+    }
+
+    /// Checks that every value of the tensor called `name` (given as `values`) is finite.
+    ///
+    /// # Errors
+    /// [`TensorFileError::Value`] naming the file, the tensor and its first non-finite entry.
+    pub fn check_finite(&self, name: &str, values: &[f32]) -> Result<(), TensorFileError> {
+        match first_non_finite(values) {
+            None => Ok(()),
+            Some((i, v)) => {
+                Err(self.value_error(name, format!("entry {i} is {v}, expected a finite value")))
+            }
+        }
+    }
+
+    /// A [`TensorFileError::Value`] about tensor `name` of this file.
+    pub fn value_error(&self, name: &str, reason: impl Into<String>) -> TensorFileError {
+        TensorFileError::Value {
+            source_name: self.source_name.clone(),
+            name: name.to_string(),
+            reason: reason.into(),
+        }
     }
 
     /// The safetensors bytes of this file (for a weights message, or [`TensorFile::save`]).

@@ -1,5 +1,7 @@
 //! The action space a policy acts in, and how files name it.
 
+use crate::limits::MAX_LAYER_WIDTH;
+
 /// The action space a policy acts in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PolicyAction {
@@ -43,7 +45,7 @@ impl PolicyAction {
 
     pub(crate) fn from_text(text: &str) -> Option<Self> {
         let (kind, n) = text.split_once(':')?;
-        let n: usize = n.parse().ok().filter(|&n| n > 0)?;
+        let n: usize = n.parse().ok().filter(|&n| n > 0 && n <= MAX_LAYER_WIDTH)?;
         match kind {
             "continuous" => Some(PolicyAction::Continuous { act_dim: n }),
             "discrete" => Some(PolicyAction::Discrete { n }),

@@ -6,7 +6,8 @@ use std::path::Path;
 use super::acting::OBS_EPS;
 use super::{Policy, PolicyAction};
 use crate::error::TensorFileError;
-use crate::running_norm::RunningNorm;
+use crate::limits::{MAX_ABS_LOG_STD, MAX_LAYER_WIDTH};
+use crate::running_norm::{check_parts, BadPart, RunningNorm};
 use crate::tensor_file::TensorFile;
 
 impl Policy {
@@ -36,11 +37,16 @@ impl Policy {
         Ok(())
     }
 
-    /// Reads a policy written by [`Policy::write_to`].
+    /// Reads a policy written by [`Policy::write_to`], checking every entry, so that the
+    /// policy returned can act on any observations without a panic.
     ///
     /// # Errors
-    /// A [`TensorFileError`] naming the file and the tensor or metadata key at fault, for
-    /// a missing entry, a wrong shape, or a network that does not fit the action space.
+    /// A [`TensorFileError`] naming the file and the tensor or metadata key at fault: a
+    /// missing entry, a wrong shape, a network beyond [`MAX_LAYERS`](crate::MAX_LAYERS) ×
+    /// [`MAX_LAYER_WIDTH`](crate::MAX_LAYER_WIDTH) or that does not fit the action space, a
+    /// non-finite parameter, a log-std beyond ±[`MAX_ABS_LOG_STD`], a clip that is not
+    /// positive and finite, or normaliser statistics out of range (a count above 2^53,
+    /// non-finite means, negative or non-finite variances, an epsilon outside (0, 1]).
     pub fn read_from(file: &TensorFile) -> Result<Self, TensorFileError> {
         let bad = |key: &str, reason: String| TensorFileError::Metadata {
             source_name: file.source_name().to_string(),
@@ -58,7 +64,7 @@ impl Policy {
         let action = PolicyAction::from_text(action_text).ok_or_else(|| {
             bad(
                 "llpm.action",
-                format!("`{action_text}`, expected `continuous:N` or `discrete:N`"),
+                format!("`{action_text}`, expected `continuous:N` or `discrete:N` with N in 1..={MAX_LAYER_WIDTH}"),
             )
         })?;
         let number = |key: &str| -> Result<f64, TensorFileError> {
@@ -67,9 +73,21 @@ impl Policy {
                 .map_err(|_| bad(key, "not a number".into()))
         };
         let obs_clip = number("llpm.obs_clip")? as f32;
+        if !(obs_clip.is_finite() && obs_clip > 0.0) {
+            return Err(bad(
+                "llpm.obs_clip",
+                format!("{obs_clip}, expected a finite clip > 0"),
+            ));
+        }
         let obs_eps = number("llpm.obs_eps")?;
-        let count = number("llpm.obs_count")? as u64;
-        let net = file.mlp("")?;
+        let count_text = text("llpm.obs_count")?;
+        let count: u64 = count_text.parse().map_err(|_| {
+            bad(
+                "llpm.obs_count",
+                format!("`{count_text}`, expected a whole number ≥ 0"),
+            )
+        })?;
+        let net = file.finite_mlp("")?;
         if net.output_dim() != action.head_dim() {
             return Err(bad(
                 "llpm.action",
@@ -83,7 +101,18 @@ impl Policy {
         let d = net.input_dim();
         let log_std = match action {
             PolicyAction::Continuous { act_dim } => {
-                file.tensor_with_shape("log_std", &[act_dim])?.to_vec()
+                let log_std = file.tensor_with_shape("log_std", &[act_dim])?;
+                if let Some(i) = log_std
+                    .iter()
+                    .position(|v| v.is_nan() || v.abs() > MAX_ABS_LOG_STD)
+                {
+                    let reason = format!(
+                        "entry {i} is {}, expected a value in ±{MAX_ABS_LOG_STD}",
+                        log_std[i]
+                    );
+                    return Err(file.value_error("log_std", reason));
+                }
+                log_std.to_vec()
             }
             PolicyAction::Discrete { .. } => Vec::new(),
         };
@@ -103,15 +132,37 @@ impl Policy {
             }
             Ok(Some(values))
         };
-        let obs_norm = match (exact("llpm.obs_mean_f64")?, exact("llpm.obs_m2_f64")?) {
-            (Some(mean), Some(m2)) => RunningNorm::from_parts(count, mean, m2),
-            _ => RunningNorm::from_mean_var(count, mean, var),
+        let (mean_key, m2_key) = ("llpm.obs_mean_f64", "llpm.obs_m2_f64");
+        let (mean, m2, keys) = match (exact(mean_key)?, exact(m2_key)?) {
+            (Some(mean), Some(m2)) => (mean, m2, [mean_key, m2_key]),
+            _ => {
+                file.check_finite("obs_mean", mean)?;
+                if let Some(i) = var.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+                    let reason = format!("entry {i} is {}, expected a finite variance ≥ 0", var[i]);
+                    return Err(file.value_error("obs_var", reason));
+                }
+                let m2 = var.iter().map(|&v| v as f64 * count as f64).collect();
+                (
+                    mean.iter().map(|&m| m as f64).collect(),
+                    m2,
+                    ["obs_mean", "obs_var"],
+                )
+            }
         };
+        if let Err((part, reason)) = check_parts(count, &mean, &m2, obs_eps) {
+            let key = match part {
+                BadPart::Count => "llpm.obs_count",
+                BadPart::Mean => keys[0],
+                BadPart::M2 => keys[1],
+                BadPart::Epsilon => "llpm.obs_eps",
+            };
+            return Err(bad(key, reason));
+        }
         Ok(Self {
             net,
             log_std,
             action,
-            obs_norm: obs_norm.with_epsilon(obs_eps),
+            obs_norm: RunningNorm::from_parts(count, mean, m2).with_epsilon(obs_eps),
             obs_clip,
         })
     }

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::activation::Activation;
+use crate::error::TensorFileError;
 use crate::tensor_file::TensorFile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -113,4 +114,107 @@ fn sampled_discrete_actions_are_valid_indices() {
     );
     assert!(a.iter().all(|&x| x == 0.0 || x == 1.0 || x == 2.0));
     assert!(l.iter().all(|&x| x <= 0.0 && x > -5.0));
+}
+
+/// The file of `policy` with metadata `key` set to `value`.
+fn file_with(policy: &Policy, key: &str, value: &str) -> TensorFile {
+    let mut file = TensorFile::new();
+    policy.write_to(&mut file).unwrap();
+    file.set_metadata(key, value);
+    file
+}
+
+/// Reads `file` and, if that succeeds, samples and takes the mode on a batch.
+fn read_and_act(file: &TensorFile) -> Result<(), TensorFileError> {
+    let policy = Policy::read_from(file)?;
+    let d = policy.obs_dim();
+    let obs: Vec<f32> = (0..4 * d).map(|k| (k as f32 * 0.9).sin() * 1e3).collect();
+    let w = policy.action.wire_dim();
+    let (mut a, mut l) = (vec![0.0; 4 * w], vec![0.0; 4]);
+    let mut scratch = policy.scratch(4);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    policy.act_into(&obs, &mut scratch, Some(&mut rng), &mut a, &mut l);
+    policy.act_into(&obs, &mut scratch, None::<&mut ChaCha8Rng>, &mut a, &mut l);
+    Ok(())
+}
+
+#[test]
+fn hostile_normaliser_and_action_metadata_are_errors_naming_the_key() {
+    let cases = [
+        ("llpm.obs_clip", "-1"),
+        ("llpm.obs_clip", "NaN"),
+        ("llpm.obs_clip", "inf"),
+        ("llpm.obs_clip", "0"),
+        ("llpm.obs_eps", "-1"),
+        ("llpm.obs_eps", "NaN"),
+        ("llpm.obs_eps", "0"),
+        ("llpm.obs_count", "-5"),
+        ("llpm.obs_count", "NaN"),
+        ("llpm.obs_count", "1.5"),
+        ("llpm.obs_mean_f64", "NaN,0,0,0"),
+        ("llpm.obs_mean_f64", "inf,0,0,0"),
+        ("llpm.obs_m2_f64", "-1,0,0,0"),
+        ("llpm.obs_m2_f64", "1e309,0,0,0"),
+        ("llpm.action", "continuous:18446744073709551616"),
+        ("llpm.action", "continuous:4097"),
+        ("llpm.action", "discrete:0"),
+    ];
+    let policy = &policies()[0];
+    for (key, value) in cases {
+        let file = file_with(policy, key, value);
+        let result = std::panic::catch_unwind(|| read_and_act(&file));
+        let err = match result {
+            Ok(Err(e)) => e.to_string(),
+            other => panic!("{key} = {value}: expected an error, got {other:?}"),
+        };
+        assert!(err.contains(key), "{key} = {value}: {err}");
+    }
+}
+
+#[test]
+fn non_finite_or_huge_tensors_are_errors_naming_the_tensor() {
+    let cont = &policies()[0];
+    let mut base = TensorFile::new();
+    cont.write_to(&mut base).unwrap();
+    // The f32 statistics are read when the exact f64 ones are absent.
+    let mut plain = TensorFile::new();
+    for name in base.names() {
+        let t = base.tensor(name).unwrap();
+        plain.insert(name, t.shape.clone(), t.data.clone()).unwrap();
+    }
+    for (k, v) in base.metadata_map() {
+        if !k.ends_with("_f64") {
+            plain.set_metadata(k, v);
+        }
+    }
+    let cases = [
+        ("log_std", f32::NAN),
+        ("log_std", 1e4),
+        ("log_std", -21.0),
+        ("0.weight", f32::INFINITY),
+        ("2.bias", f32::NAN),
+        ("obs_mean", f32::NAN),
+        ("obs_var", -1.0),
+        ("obs_var", f32::INFINITY),
+    ];
+    for (name, value) in cases {
+        let mut file = TensorFile::new();
+        for n in plain.names() {
+            let t = plain.tensor(n).unwrap();
+            let mut data = t.data.clone();
+            if n == name {
+                data[0] = value;
+            }
+            file.insert(n, t.shape.clone(), data).unwrap();
+        }
+        for (k, v) in plain.metadata_map() {
+            file.set_metadata(k, v);
+        }
+        let result = std::panic::catch_unwind(|| read_and_act(&file));
+        let err = match result {
+            Ok(Err(e)) => e.to_string(),
+            other => panic!("{name}[0] = {value}: expected an error, got {other:?}"),
+        };
+        assert!(err.contains(&format!("`{name}`")), "{name}: {err}");
+    }
 }
