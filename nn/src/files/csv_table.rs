@@ -83,7 +83,15 @@ impl CsvTable {
             path: path.to_path_buf(),
             source,
         })?;
-        let text = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(&bytes);
+        Self::parse(&bytes, path)
+    }
+
+    /// Parses the contents of a CSV file already in memory; `path` names it in errors.
+    ///
+    /// # Errors
+    /// [`CsvError::At`] naming the line (and cell) that is not valid UTF-8 or not valid CSV.
+    pub fn parse(bytes: &[u8], path: &Path) -> Result<Self, CsvError> {
+        let text = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
         let mut table = Self {
             path: path.to_path_buf(),
             header: None,

@@ -7,17 +7,22 @@ use std::path::Path;
 
 use llpm_nn::files::{write_atomic, CsvError, CsvTable};
 
+use super::MAX_DATASET_VALUES;
 use crate::DatasetError;
 
-/// Reads a CSV expert file into (observations row-major, obs_dim, trajectory lengths).
-pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), DatasetError> {
+/// Parses a CSV expert file's bytes into (observations row-major, obs_dim, trajectory lengths):
+/// every value a finite f32, at most [`MAX_DATASET_VALUES`] of them.
+pub(crate) fn parse(
+    bytes: &[u8],
+    path: &Path,
+) -> Result<(Vec<f32>, usize, Vec<usize>), DatasetError> {
     let csv_err = |line: u64, column: usize, reason: String| DatasetError::Csv {
         path: path.into(),
         line: line as usize,
         column,
         reason,
     };
-    let table = CsvTable::read(path).map_err(|e| match e {
+    let table = CsvTable::parse(bytes, path).map_err(|e| match e {
         CsvError::Io { path, source } => DatasetError::Io { path, source },
         CsvError::At {
             line,
@@ -87,10 +92,21 @@ pub(crate) fn read(path: &Path) -> Result<(Vec<f32>, usize, Vec<usize>), Dataset
             lengths.push(0);
         }
         *lengths.last_mut().expect("pushed above") += 1;
+        if observations.len() + obs_dim > MAX_DATASET_VALUES {
+            return Err(csv_err(
+                number,
+                0,
+                "more than 2^28 observation values (the most a dataset may hold)".into(),
+            ));
+        }
         for (col, cell) in cells.enumerate() {
             let value: f32 = cell
                 .parse()
                 .map_err(|_| csv_err(number, col + 2, format!("`{cell}` is not a number")))?;
+            if !value.is_finite() {
+                let reason = format!("`{cell}` is not a finite f32 number");
+                return Err(csv_err(number, col + 2, reason));
+            }
             observations.push(value);
         }
     }

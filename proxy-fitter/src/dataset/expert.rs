@@ -76,7 +76,10 @@ impl ExpertDataset {
             )));
         }
         let rows = observations.len() / obs_dim;
-        let total: usize = traj_lengths.iter().sum();
+        let total = traj_lengths
+            .iter()
+            .try_fold(0usize, |sum, &l| sum.checked_add(l))
+            .ok_or_else(|| invalid("`traj_lengths` adds up to more than usize::MAX".into()))?;
         if total != rows {
             return Err(invalid(format!(
                 "`traj_lengths` adds up to {total}, but `observations` has {rows} rows"
@@ -123,18 +126,33 @@ impl ExpertDataset {
         } else {
             path.to_path_buf()
         };
-        match format_of(&file) {
-            Some(DatasetFormat::Npz) => Self::read_npz(&file),
-            Some(DatasetFormat::Csv) => {
-                let (obs, dim, lengths) = csv_format::read(&file)?;
-                Self::validated(obs, dim, lengths, &file)
+        let Some(format) = format_of(&file) else {
+            return Err(DatasetError::UnknownFormat { path: file });
+        };
+        let bytes = std::fs::read(&file).map_err(|source| DatasetError::Io {
+            path: file.clone(),
+            source,
+        })?;
+        Self::parse(&bytes, &file, format)
+    }
+
+    /// Parses the contents of an expert file in `format`; `file` names it in errors.
+    pub(crate) fn parse(
+        bytes: &[u8],
+        file: &Path,
+        format: DatasetFormat,
+    ) -> Result<Self, DatasetError> {
+        match format {
+            DatasetFormat::Npz => Self::parse_npz(bytes, file),
+            DatasetFormat::Csv => {
+                let (obs, dim, lengths) = csv_format::parse(bytes, file)?;
+                Self::validated(obs, dim, lengths, file)
             }
-            None => Err(DatasetError::UnknownFormat { path: file }),
         }
     }
 
-    fn read_npz(file: &Path) -> Result<Self, DatasetError> {
-        let (obs, lengths) = npz::read(file)?;
+    fn parse_npz(bytes: &[u8], file: &Path) -> Result<Self, DatasetError> {
+        let (obs, lengths) = npz::parse(bytes, file)?;
         let bad = |name: &str, reason: String| DatasetError::BadArray {
             path: file.into(),
             name: name.into(),

@@ -1,4 +1,7 @@
-//! The `.npy` array format (version 1.0–3.0): just what expert datasets need.
+//! The `.npy` array format (version 1.0–3.0): just what expert datasets need, with every
+//! size checked before anything is allocated.
+
+use super::MAX_DATASET_VALUES;
 
 /// Element types read from `.npy` files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,7 +41,8 @@ pub(crate) struct NpyArray {
 
 const MAGIC: &[u8] = b"\x93NUMPY";
 
-/// Decodes a `.npy` file's bytes; the error says what is wrong.
+/// Decodes a `.npy` file's bytes; the error says what is wrong. An array of more than
+/// [`MAX_DATASET_VALUES`] values is refused before its data is read.
 pub(crate) fn decode(bytes: &[u8]) -> Result<NpyArray, String> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err("not a .npy array (bad magic)".into());
@@ -73,7 +77,15 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<NpyArray, String> {
         other => return Err(format!("bad fortran_order `{other}`")),
     };
     let shape = parse_shape(header)?;
-    let count: usize = shape.iter().product();
+    let count = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .filter(|&n| n <= MAX_DATASET_VALUES)
+        .ok_or_else(|| {
+            format!(
+                "shape {shape:?} holds more than 2^28 values (the most a dataset array may hold)"
+            )
+        })?;
     let body = &bytes[start + header_len..];
     let need = count * dtype.size();
     if body.len() < need {
@@ -120,8 +132,11 @@ fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
 fn parse_shape(header: &str) -> Result<Vec<usize>, String> {
     let at = header.find("'shape'").ok_or("header lacks `shape`")?;
     let rest = &header[at..];
-    let open = rest.find('(').ok_or("bad shape")?;
-    let close = rest.find(')').ok_or("bad shape")?;
+    let open = rest.find('(').ok_or("bad shape: no `(`")?;
+    let close = rest[open..]
+        .find(')')
+        .map(|len| open + len)
+        .ok_or("bad shape: no `)` after the `(`")?;
     rest[open + 1..close]
         .split(',')
         .map(str::trim)

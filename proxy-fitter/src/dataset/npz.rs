@@ -1,28 +1,44 @@
 //! NPZ expert files: a zip of `observations.npy` (f32 `[N, obs_dim]`) and
 //! `traj_lengths.npy` (i64 `[K]`), as `numpy.savez` writes them.
 
-use std::fs::File;
-use std::io::{Read, Write};
+use std::io::{Cursor, Read, Write};
 use std::path::Path;
 
 use llpm_nn::files::write_atomic;
 
 use super::npy::{self, NpyArray};
+use super::MAX_DATASET_VALUES;
 use crate::DatasetError;
 
-/// Reads the two arrays of an NPZ expert file.
-pub(crate) fn read(path: &Path) -> Result<(NpyArray, NpyArray), DatasetError> {
-    let file = File::open(path).map_err(|source| DatasetError::Io {
-        path: path.into(),
-        source,
-    })?;
+/// Most bytes one `.npy` entry may decompress to: [`MAX_DATASET_VALUES`] f64 values and a
+/// header of up to 1 MiB.
+const MAX_ENTRY_BYTES: u64 = (1 << 20) + 8 * MAX_DATASET_VALUES as u64;
+
+/// Parses the two arrays of an NPZ expert file's bytes; `path` names it in errors.
+pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<(NpyArray, NpyArray), DatasetError> {
+    parse_limited(bytes, path, MAX_ENTRY_BYTES)
+}
+
+/// [`parse`], with entries that decompress to more than `limit` bytes refused; the size an
+/// entry declares is not trusted for more than a first allocation of at most 1 MiB.
+pub(crate) fn parse_limited(
+    bytes: &[u8],
+    path: &Path,
+    limit: u64,
+) -> Result<(NpyArray, NpyArray), DatasetError> {
+    let file = Cursor::new(bytes);
     let zip_err = |e: zip::result::ZipError| DatasetError::Zip {
         path: path.into(),
         reason: e.to_string(),
     };
     let mut archive = zip::ZipArchive::new(file).map_err(zip_err)?;
     let mut load = |name: &str| -> Result<NpyArray, DatasetError> {
-        let mut entry = match archive.by_name(&format!("{name}.npy")) {
+        let bad = |reason: String| DatasetError::BadArray {
+            path: path.into(),
+            name: name.into(),
+            reason,
+        };
+        let entry = match archive.by_name(&format!("{name}.npy")) {
             Ok(e) => e,
             Err(zip::result::ZipError::FileNotFound) => {
                 return Err(DatasetError::MissingArray {
@@ -32,19 +48,18 @@ pub(crate) fn read(path: &Path) -> Result<(NpyArray, NpyArray), DatasetError> {
             }
             Err(e) => return Err(zip_err(e)),
         };
-        let mut bytes = Vec::with_capacity(entry.size() as usize);
+        let first = entry.size().min(limit).min(1 << 20);
+        let mut bytes = Vec::with_capacity(first as usize);
         entry
+            .take(limit.saturating_add(1))
             .read_to_end(&mut bytes)
-            .map_err(|e| DatasetError::BadArray {
-                path: path.into(),
-                name: name.into(),
-                reason: format!("cannot be read: {e}"),
-            })?;
-        npy::decode(&bytes).map_err(|reason| DatasetError::BadArray {
-            path: path.into(),
-            name: name.into(),
-            reason,
-        })
+            .map_err(|e| bad(format!("cannot be read: {e}")))?;
+        if bytes.len() as u64 > limit {
+            return Err(bad(format!(
+                "decompresses to more than {limit} bytes (at most {limit} are read)"
+            )));
+        }
+        npy::decode(&bytes).map_err(bad)
     };
     let obs = load("observations")?;
     let lengths = load("traj_lengths")?;
