@@ -2,6 +2,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::config_checks::{batch, hidden, in_range, lr};
+use crate::error::ProxyConfigError;
+use crate::reward::MAX_TRANSFORM_PARAM;
+
+/// Most fitting updates a `[proxy]` table may ask for.
+pub const MAX_FIT_UPDATES: usize = 100_000_000;
+
 /// Which model turns expert states into a Lyapunov-like landscape `V(s)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -130,6 +137,213 @@ impl Default for ProxyConfig {
             batch_size: 256,
             updates: 3000,
             quadratic_scale: QuadraticScale::InverseStd,
+        }
+    }
+}
+
+impl ProxyConfig {
+    /// Checks the table: hidden widths as a stored network allows (at most 15 layers of 1
+    /// to 4096), `c`, `beta1`, `settle_radius`, `quadratic_prior` finite and ≥ 0, `beta2` in
+    /// [0, 1e6], `k` and `v_clip` in (0, 1e6], `epsilon` in (0, 1], `lr` in (0, 1],
+    /// `batch_size` 1 to 2^20, `sos_dim` at most 4096, `updates` at most 10^8. A table that
+    /// passes builds a fit and a reward transform that cannot panic.
+    ///
+    /// # Errors
+    /// A [`ProxyConfigError`] naming the first key out of range, its value and what was
+    /// expected.
+    pub fn validate(&self) -> Result<(), ProxyConfigError> {
+        let err = |field, value: String, expected| ProxyConfigError {
+            field,
+            value,
+            expected,
+        };
+        if let Some(expected) = hidden(&self.hidden) {
+            return Err(err("hidden", format!("{:?}", self.hidden), expected));
+        }
+        let non_negative = "expected a finite value ≥ 0";
+        let floats = [
+            (
+                "c",
+                self.c,
+                in_range(self.c, 0.0, false, f32::MAX),
+                non_negative,
+            ),
+            (
+                "beta1",
+                self.beta1,
+                in_range(self.beta1, 0.0, false, f32::MAX),
+                non_negative,
+            ),
+            (
+                "beta2",
+                self.beta2,
+                in_range(self.beta2, 0.0, false, MAX_TRANSFORM_PARAM),
+                "expected a value in [0, 1e6]",
+            ),
+            (
+                "k",
+                self.k,
+                in_range(self.k, 0.0, true, MAX_TRANSFORM_PARAM),
+                "expected a value in (0, 1e6]",
+            ),
+            (
+                "epsilon",
+                self.epsilon,
+                in_range(self.epsilon, 0.0, true, 1.0),
+                "expected a value in (0, 1]",
+            ),
+            (
+                "v_clip",
+                self.v_clip,
+                in_range(self.v_clip, 0.0, true, MAX_TRANSFORM_PARAM),
+                "expected a value in (0, 1e6]",
+            ),
+            (
+                "settle_radius",
+                self.settle_radius,
+                in_range(self.settle_radius, 0.0, false, f32::MAX),
+                non_negative,
+            ),
+            (
+                "quadratic_prior",
+                self.quadratic_prior,
+                in_range(self.quadratic_prior, 0.0, false, f32::MAX),
+                non_negative,
+            ),
+        ];
+        for (field, value, ok, expected) in floats {
+            if !ok {
+                return Err(err(field, value.to_string(), expected));
+            }
+        }
+        if let Some(expected) = lr(self.lr) {
+            return Err(err("lr", self.lr.to_string(), expected));
+        }
+        if let Some(expected) = batch(self.batch_size) {
+            return Err(err("batch_size", self.batch_size.to_string(), expected));
+        }
+        if self.sos_dim > llpm_nn::MAX_LAYER_WIDTH {
+            return Err(err(
+                "sos_dim",
+                self.sos_dim.to_string(),
+                "expected at most 4096",
+            ));
+        }
+        if self.updates > MAX_FIT_UPDATES {
+            return Err(err(
+                "updates",
+                self.updates.to_string(),
+                "expected at most 100000000 (10^8)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn out_of_range_values_are_refused_naming_the_key() {
+        assert!(ProxyConfig::default().validate().is_ok());
+        let d = ProxyConfig::default;
+        let cases = [
+            (
+                ProxyConfig {
+                    hidden: vec![0],
+                    ..d()
+                },
+                "hidden = [0]",
+            ),
+            (
+                ProxyConfig {
+                    hidden: vec![64; 16],
+                    ..d()
+                },
+                "hidden = [",
+            ),
+            (ProxyConfig { c: -1.0, ..d() }, "c = -1"),
+            (
+                ProxyConfig {
+                    beta1: f32::NAN,
+                    ..d()
+                },
+                "beta1 = NaN",
+            ),
+            (ProxyConfig { beta2: -0.1, ..d() }, "beta2 = -0.1"),
+            (ProxyConfig { k: 0.0, ..d() }, "k = 0"),
+            (
+                ProxyConfig {
+                    epsilon: 0.0,
+                    ..d()
+                },
+                "epsilon = 0",
+            ),
+            (
+                ProxyConfig {
+                    v_clip: -1.0,
+                    ..d()
+                },
+                "v_clip = -1",
+            ),
+            (
+                ProxyConfig {
+                    v_clip: f32::INFINITY,
+                    ..d()
+                },
+                "v_clip = inf",
+            ),
+            (
+                ProxyConfig {
+                    settle_radius: f32::NAN,
+                    ..d()
+                },
+                "settle_radius = NaN",
+            ),
+            (
+                ProxyConfig {
+                    quadratic_prior: -1.0,
+                    ..d()
+                },
+                "quadratic_prior = -1",
+            ),
+            (ProxyConfig { lr: 0.0, ..d() }, "lr = 0"),
+            (
+                ProxyConfig {
+                    batch_size: 0,
+                    ..d()
+                },
+                "batch_size = 0",
+            ),
+            (
+                ProxyConfig {
+                    batch_size: 1 << 40,
+                    ..d()
+                },
+                "batch_size = 1099511627776",
+            ),
+            (
+                ProxyConfig {
+                    sos_dim: 1 << 20,
+                    ..d()
+                },
+                "sos_dim = 1048576",
+            ),
+            (
+                ProxyConfig {
+                    updates: usize::MAX,
+                    ..d()
+                },
+                "updates = 18446744073709551615",
+            ),
+        ];
+        for (config, needle) in cases {
+            let err = config.validate().unwrap_err().to_string();
+            assert!(
+                err.starts_with("[proxy] ") && err.contains(needle),
+                "{needle}: {err}"
+            );
         }
     }
 }

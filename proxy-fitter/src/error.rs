@@ -126,3 +126,37 @@ pub enum ProxyError {
         descending: f32,
     },
 }
+
+/// A `[proxy]` value out of range (see [`ProxyConfig::validate`](crate::ProxyConfig::validate)).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("[proxy] {field} = {value}: {expected}")]
+pub struct ProxyConfigError {
+    /// The key.
+    pub field: &'static str,
+    /// Its value, as text.
+    pub value: String,
+    /// What is expected.
+    pub expected: &'static str,
+}
+
+impl From<ProxyConfigError> for ProxyError {
+    fn from(e: ProxyConfigError) -> Self {
+        ProxyError::Config {
+            field: e.field,
+            value: e.value,
+            expected: e.expected,
+        }
+    }
+}
+
+/// A `[gaifo]` value out of range (see [`GaifoConfig::validate`](crate::GaifoConfig::validate)).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("[gaifo] {field} = {value}: {expected}")]
+pub struct GaifoConfigError {
+    /// The key.
+    pub field: &'static str,
+    /// Its value, as text.
+    pub value: String,
+    /// What is expected.
+    pub expected: &'static str,
+}

@@ -115,7 +115,9 @@ fn median(values: &mut [f32]) -> f32 {
 /// Every random choice (initialisation, minibatches) comes from `seed`.
 ///
 /// # Errors
-/// [`ProxyError::Config`] for out-of-range settings or a goal of the wrong width;
+/// [`ProxyError::Config`] for out-of-range settings (a config that fails
+/// [`ProxyConfig::validate`], a control period that is not positive) or a goal of the wrong
+/// width;
 /// [`ProxyError::Degenerate`] when the fitted V is constant on expert states, not larger
 /// anywhere along the trajectories than at the goal, or does not decrease along most expert
 /// transitions.
@@ -124,8 +126,16 @@ pub fn fit_proxy(
     config: &ProxyConfig,
     seed: u64,
 ) -> Result<(ProxyModel, FitReport), ProxyError> {
+    config.validate()?;
     let data = task.dataset;
     let d = data.obs_dim();
+    if !(task.dt_s.is_finite() && task.dt_s > 0.0) {
+        return Err(ProxyError::Config {
+            field: "dt_s",
+            value: task.dt_s.to_string(),
+            expected: "the env's control period: finite and > 0",
+        });
+    }
     if task.goal.len() != d {
         return Err(ProxyError::Config {
             field: "goal",

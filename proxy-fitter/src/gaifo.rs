@@ -7,38 +7,13 @@ use llpm_nn::{
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
+use crate::gaifo_config::GaifoConfig;
 
 /// Logits are clamped to `±LOGIT_CLIP`, so the reward lies in `[softplus(−c), softplus(c)]`.
 pub const LOGIT_CLIP: f32 = 10.0;
-
-/// GAIfO hyperparameters: the `[gaifo]` table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GaifoConfig {
-    /// Hidden widths of the discriminator.
-    pub hidden: Vec<usize>,
-    /// Adam learning rate.
-    pub lr: f32,
-    /// Discriminator updates per PPO iteration.
-    pub updates_per_iteration: usize,
-    /// Expert and learner transitions per discriminator update (each).
-    pub batch_size: usize,
-}
-
-impl Default for GaifoConfig {
-    fn default() -> Self {
-        Self {
-            hidden: vec![64, 64],
-            lr: 3e-4,
-            updates_per_iteration: 10,
-            batch_size: 256,
-        }
-    }
-}
 
 fn softplus(z: f32) -> f32 {
     if z > 0.0 {
@@ -68,7 +43,8 @@ pub struct GaifoScratch {
 }
 
 impl GaifoReward {
-    fn obs_dim(&self) -> usize {
+    /// Observation width (the network sees `2 · obs_dim` inputs: `s` and `s'`).
+    pub fn obs_dim(&self) -> usize {
         self.mean.len()
     }
 
@@ -132,16 +108,34 @@ impl GaifoReward {
         Ok(())
     }
 
-    /// Reads a discriminator written by [`GaifoReward::write_to`].
+    /// Reads a discriminator written by [`GaifoReward::write_to`], checking it: a network
+    /// of `2·obs_dim → 1` (`obs_dim ≥ 1`) with finite parameters, finite normaliser.
     ///
     /// # Errors
-    /// [`ProxyError::File`] for missing or misshapen tensors.
+    /// [`ProxyError::File`] for missing, misshapen or non-finite tensors,
+    /// [`ProxyError::Metadata`] (`d.mlp`) for a network of another shape.
     pub fn read_from(file: &TensorFile) -> Result<Self, ProxyError> {
-        let net = file.mlp("d.")?;
-        let d = net.input_dim() / 2;
+        let net = file.finite_mlp("d.")?;
+        let inputs = net.input_dim();
+        if inputs < 2 || inputs % 2 != 0 || net.output_dim() != 1 {
+            return Err(ProxyError::Metadata {
+                source_name: file.source_name().to_string(),
+                key: "d.mlp".into(),
+                reason: format!(
+                    "network maps {inputs} → {}, expected 2·obs_dim → 1",
+                    net.output_dim()
+                ),
+            });
+        }
+        let d = inputs / 2;
+        let vec_of = |name: &str| -> Result<Vec<f32>, ProxyError> {
+            let values = file.tensor_with_shape(name, &[d])?;
+            file.check_finite(name, values)?;
+            Ok(values.to_vec())
+        };
         Ok(Self {
-            mean: file.tensor_with_shape("d.obs_mean", &[d])?.to_vec(),
-            inv_std: file.tensor_with_shape("d.obs_inv_std", &[d])?.to_vec(),
+            mean: vec_of("d.obs_mean")?,
+            inv_std: vec_of("d.obs_inv_std")?,
             net,
         })
     }
@@ -177,6 +171,10 @@ pub struct Discriminator {
 
 impl Discriminator {
     /// A fresh discriminator on the expert transitions of `dataset`, initialised from `seed`.
+    ///
+    /// # Panics
+    /// If `config` does not pass [`GaifoConfig::validate`] (a hidden width of 0); it never
+    /// panics on one that does.
     pub fn new(dataset: &ExpertDataset, config: GaifoConfig, seed: u64) -> Self {
         let d = dataset.obs_dim();
         let (mean, inv_std) = crate::fit::expert_normalizer(dataset);
@@ -276,9 +274,9 @@ impl Discriminator {
         let d = self.obs_dim();
         let adam = r.adam("adam", &self.adam)?;
         let rng = r.rng("rng")?;
-        let params = r.vector("params", n)?;
-        let mean = r.vector("obs_mean", d)?.to_vec();
-        let inv_std = r.vector("obs_inv_std", d)?.to_vec();
+        let params = r.finite_vector("params", n)?;
+        let mean = r.finite_vector("obs_mean", d)?.to_vec();
+        let inv_std = r.finite_vector("obs_inv_std", d)?.to_vec();
         self.reward.net.set_params(params);
         self.reward.mean = mean;
         self.reward.inv_std = inv_std;

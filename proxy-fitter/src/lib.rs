@@ -4,24 +4,30 @@
 #![warn(missing_docs)]
 
 mod config;
+mod config_checks;
 pub mod dataset;
 mod error;
 mod fit;
 mod gaifo;
+mod gaifo_config;
 mod loss;
 mod method;
 mod model;
 mod reward;
 mod reward_model;
+#[cfg(test)]
+mod robustness;
 mod spans;
 
-pub use config::{ProxyConfig, ProxyMethod, QuadraticScale, RewardShape};
+pub use config::{ProxyConfig, ProxyMethod, QuadraticScale, RewardShape, MAX_FIT_UPDATES};
+pub use config_checks::MAX_BATCH_SIZE;
 pub use dataset::{DatasetFormat, ExpertDataset};
-pub use error::{DatasetError, ProxyError};
+pub use error::{DatasetError, GaifoConfigError, ProxyConfigError, ProxyError};
 pub use fit::{fit_proxy, FitReport, FitTask, LossTermsReport};
-pub use gaifo::{Discriminator, GaifoConfig, GaifoReward, GaifoScratch, GaifoStats, LOGIT_CLIP};
+pub use gaifo::{Discriminator, GaifoReward, GaifoScratch, GaifoStats, LOGIT_CLIP};
+pub use gaifo_config::{GaifoConfig, MAX_GAIFO_UPDATES};
 pub use loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
 pub use method::{build_reward, BuiltReward, Method, UnknownMethod};
 pub use model::{ProxyModel, ProxyScratch};
-pub use reward::{ProxyReward, ProxyRewardScratch, RewardTransform};
+pub use reward::{ProxyReward, ProxyRewardScratch, RewardTransform, MAX_TRANSFORM_PARAM};
 pub use reward_model::{RewardModel, RewardScratch, Terminal};

@@ -6,7 +6,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ProxyConfig, ProxyMethod};
 use crate::error::ProxyError;
 use crate::fit::{fit_proxy, FitReport, FitTask};
-use crate::gaifo::{Discriminator, GaifoConfig};
+use crate::gaifo::Discriminator;
+use crate::gaifo_config::GaifoConfig;
 use crate::reward::{ProxyReward, RewardTransform};
 use crate::reward_model::RewardModel;
 

@@ -1,7 +1,7 @@
 //! [`ProxyModel`]: the landscape `V(s)` — an MLP on normalised observations, or a quadratic
 //! form — evaluated in batches, saved as safetensors.
 
-use llpm_nn::{Mlp, MlpScratch, TensorFile};
+use llpm_nn::{Mlp, MlpScratch, TensorFile, MAX_LAYER_WIDTH};
 
 use crate::config::ProxyMethod;
 use crate::error::ProxyError;
@@ -242,58 +242,82 @@ impl ProxyModel {
         Ok(())
     }
 
-    /// Reads a model written by [`ProxyModel::write_to`].
+    /// Reads a model written by [`ProxyModel::write_to`], checking every entry, so that the
+    /// model returned evaluates any batch of observations without a panic.
     ///
     /// # Errors
-    /// [`ProxyError::File`] for a missing or misshapen tensor, [`ProxyError::Metadata`] for a
-    /// missing or unparsable metadata entry; both name the file.
+    /// [`ProxyError::File`] for a missing, misshapen or non-finite tensor (a goal of 1 to
+    /// [`MAX_LAYER_WIDTH`] entries, finite normaliser, weights and network parameters),
+    /// [`ProxyError::Metadata`] for a missing or unparsable metadata entry, a scale that is
+    /// not finite and positive, a prior that is not finite and ≥ 0, or a network that does
+    /// not fit the goal; both name the file.
     pub fn read_from(file: &TensorFile) -> Result<Self, ProxyError> {
+        let meta_err = |key: &str, reason: String| ProxyError::Metadata {
+            source_name: file.source_name().to_string(),
+            key: key.to_string(),
+            reason,
+        };
         let meta = |key: &str| {
-            file.metadata(key).ok_or_else(|| ProxyError::Metadata {
-                source_name: file.source_name().to_string(),
-                key: key.to_string(),
-                reason: "missing".to_string(),
-            })
+            file.metadata(key)
+                .ok_or_else(|| meta_err(key, "missing".into()))
         };
         let method_name = meta("v.method")?;
-        let method = ProxyMethod::from_name(method_name).ok_or_else(|| ProxyError::Metadata {
-            source_name: file.source_name().to_string(),
-            key: "v.method".into(),
-            reason: format!("`{method_name}` is not llpm, llpm-paper, lyap-risk or quadratic"),
+        let method = ProxyMethod::from_name(method_name).ok_or_else(|| {
+            meta_err(
+                "v.method",
+                format!("`{method_name}` is not llpm, llpm-paper, lyap-risk or quadratic"),
+            )
         })?;
-        let scale: f32 = meta("v.scale")?.parse().map_err(|_| ProxyError::Metadata {
-            source_name: file.source_name().to_string(),
-            key: "v.scale".into(),
-            reason: "not a number".into(),
-        })?;
-        let goal = file.tensor("v.goal")?.data.clone();
-        let d = goal.len();
-        let vec_of = |name: &str| -> Result<Vec<f32>, ProxyError> {
-            Ok(file.tensor_with_shape(name, &[d])?.to_vec())
+        let number = |key: &str, text: &str, positive: bool| -> Result<f32, ProxyError> {
+            let x: f32 = text
+                .parse()
+                .map_err(|_| meta_err(key, "not a number".into()))?;
+            let ok = x.is_finite() && (x > 0.0 || (!positive && x == 0.0));
+            if !ok {
+                let expected = if positive { "> 0" } else { "≥ 0" };
+                return Err(meta_err(
+                    key,
+                    format!("{x}, expected a finite value {expected}"),
+                ));
+            }
+            Ok(x)
         };
+        let scale = number("v.scale", meta("v.scale")?, true)?;
+        let goal = file.tensor("v.goal")?;
+        let d = goal.data.len();
+        if goal.shape != [d] || d == 0 || d > MAX_LAYER_WIDTH {
+            return Err(ProxyError::File(file.value_error(
+                "v.goal",
+                format!(
+                    "shape {:?}, expected [d] with d in 1..={MAX_LAYER_WIDTH}",
+                    goal.shape
+                ),
+            )));
+        }
+        let vec_of = |name: &str| -> Result<Vec<f32>, ProxyError> {
+            let values = file.tensor_with_shape(name, &[d])?;
+            file.check_finite(name, values)?;
+            Ok(values.to_vec())
+        };
+        let goal = vec_of("v.goal")?;
         let mut model = if method == ProxyMethod::Quadratic {
             ProxyModel::quadratic(goal, vec_of("v.quad_weights")?, scale)
         } else {
-            let net = file.mlp("v.")?;
+            let net = file.finite_mlp("v.")?;
             let prior = match file.metadata("v.sos_prior") {
                 None => 0.0,
-                Some(text) => text.parse().map_err(|_| ProxyError::Metadata {
-                    source_name: file.source_name().to_string(),
-                    key: "v.sos_prior".into(),
-                    reason: "not a number".into(),
-                })?,
+                Some(text) => number("v.sos_prior", text, false)?,
             };
             let sos = file.metadata("v.sos_prior").is_some();
             if net.input_dim() != d || (net.output_dim() == 1) == sos {
-                return Err(ProxyError::Metadata {
-                    source_name: file.source_name().to_string(),
-                    key: "v.mlp".into(),
-                    reason: format!(
+                return Err(meta_err(
+                    "v.mlp",
+                    format!(
                         "network maps {} → {}, expected {d} → 1 (scalar) or {d} → m > 1 (with v.sos_prior)",
                         net.input_dim(),
                         net.output_dim()
                     ),
-                });
+                ));
             }
             ProxyModel::mlp(
                 method,

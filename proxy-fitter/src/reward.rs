@@ -6,6 +6,11 @@
 use crate::config::{ProxyConfig, RewardShape};
 use crate::model::{ProxyModel, ProxyScratch};
 
+/// Largest `k`, `β2`, `v_clip` or `Δt` (in seconds) a reward transform may have, in a file
+/// or in the `[proxy]` table: 1e6, far beyond any useful value, so that rewards and terminal
+/// values stay finite.
+pub const MAX_TRANSFORM_PARAM: f32 = 1e6;
+
 /// The reward transform's parameters (the reward half of [`ProxyConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardTransform {
@@ -34,6 +39,34 @@ impl RewardTransform {
             v_clip: config.v_clip,
             dt_s: dt_s as f32,
         }
+    }
+
+    /// What is out of range, if anything: `k`, `ε`, `v_clip` and `Δt` finite and > 0, `β2`
+    /// finite and ≥ 0, `ε` at most 1 and the others at most [`MAX_TRANSFORM_PARAM`]. A
+    /// transform that passes never panics, and its rewards (for any V that is not NaN) and
+    /// terminal values `r/(1 − γ)` are finite: |r| ≤ 104 + 1e6.
+    pub(crate) fn problem(&self) -> Option<String> {
+        let named = [
+            ("k", self.k, true, MAX_TRANSFORM_PARAM),
+            ("epsilon", self.epsilon, true, 1.0),
+            ("beta2", self.beta2, false, MAX_TRANSFORM_PARAM),
+            ("v_clip", self.v_clip, true, MAX_TRANSFORM_PARAM),
+            ("dt_s", self.dt_s, true, MAX_TRANSFORM_PARAM),
+        ];
+        for (name, x, positive, max) in named {
+            let low_ok = x > 0.0 || (!positive && x == 0.0);
+            if !(low_ok && x <= max) {
+                let low = if positive { "0 <" } else { "0 ≤" };
+                return Some(format!("{name} = {x}, expected {low} {name} ≤ {max:e}"));
+            }
+        }
+        let (lo, hi) = (self.min_reward(), self.max_reward());
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Some(format!(
+                "the rewards span [{lo}, {hi}], expected finite bounds"
+            ));
+        }
+        None
     }
 
     /// `g(x)` for a clamped `x`.

@@ -41,6 +41,15 @@ pub enum RewardScratch {
 }
 
 impl RewardModel {
+    /// The observation width the model takes; `None` for the task reward, which takes none.
+    pub fn obs_dim(&self) -> Option<usize> {
+        match self {
+            RewardModel::Task => None,
+            RewardModel::Proxy(p) => Some(p.model.obs_dim()),
+            RewardModel::Gaifo(g) => Some(g.obs_dim()),
+        }
+    }
+
     /// Buffers for batches of up to `max_batch` transitions.
     pub fn scratch(&self, max_batch: usize) -> RewardScratch {
         match self {
@@ -127,7 +136,10 @@ impl RewardModel {
         Ok(())
     }
 
-    /// Reads a model written by [`RewardModel::write_to`].
+    /// Reads a model written by [`RewardModel::write_to`], checking every entry (see
+    /// [`ProxyModel::read_from`] and [`GaifoReward::read_from`]; a proxy's transform
+    /// parameters must be finite, `k`, `ε`, `v_clip` and `Δt` positive, `β2` ≥ 0), so that
+    /// the model returned computes rewards and terminal values without a panic.
     ///
     /// # Errors
     /// [`ProxyError`] naming the file and entry at fault.
@@ -147,16 +159,25 @@ impl RewardModel {
                     _ => return Err(meta_err("reward.shape", "expected `log` or `exp`")),
                 };
                 let p = file.tensor_with_shape("reward.params", &[5])?;
+                let transform = RewardTransform {
+                    shape,
+                    k: p[0],
+                    epsilon: p[1],
+                    beta2: p[2],
+                    v_clip: p[3],
+                    dt_s: p[4],
+                };
+                if let Some(reason) = transform.problem() {
+                    return Err(file
+                        .value_error(
+                            "reward.params",
+                            format!("[k, epsilon, beta2, v_clip, dt_s]: {reason}"),
+                        )
+                        .into());
+                }
                 Ok(RewardModel::Proxy(ProxyReward {
                     model: ProxyModel::read_from(file)?,
-                    transform: RewardTransform {
-                        shape,
-                        k: p[0],
-                        epsilon: p[1],
-                        beta2: p[2],
-                        v_clip: p[3],
-                        dt_s: p[4],
-                    },
+                    transform,
                 }))
             }
             _ => Err(meta_err(
