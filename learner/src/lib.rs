@@ -12,7 +12,7 @@ pub mod ppo;
 pub use checkpoint::{
     load_checkpoint, save_checkpoint, Checkpoint, CheckpointError, DiscriminatorSpec,
 };
-pub use config::PpoConfig;
+pub use config::{PpoConfig, PpoConfigError, MAX_EPOCHS, MAX_MINIBATCH};
 pub use gae::{gae_into, GaeInput};
 pub use learner::{EpisodeStats, IterationStats, Learner};
 pub use ppo::{Ppo, PpoState, PpoStats};

@@ -75,6 +75,10 @@ const VALUE_BATCH: usize = 1024;
 
 impl Ppo {
     /// A fresh learner for `obs_dim` observations and `action`, initialised from `seed`.
+    ///
+    /// # Panics
+    /// If `config` does not pass [`PpoConfig::validate`] (a hidden width of 0), or `obs_dim`
+    /// or the action's width is 0; it never panics otherwise, nor do its updates.
     pub fn new(obs_dim: usize, action: PolicyAction, config: PpoConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut policy = Policy::new(obs_dim, action, &config.hidden, Activation::Tanh, &mut rng);

@@ -159,6 +159,11 @@ impl<'a> StateReader<'a> {
         Self { file, prefix }
     }
 
+    /// The file the entries are read from.
+    pub fn file(&self) -> &'a TensorFile {
+        self.file
+    }
+
     /// The full name of entry `name`: `{prefix}{name}`.
     pub fn key(&self, name: &str) -> String {
         format!("{}{name}", self.prefix)

@@ -35,6 +35,17 @@ pub enum CheckpointError {
         /// The value asked for.
         expected: String,
     },
+    /// The learner (or discriminator) asked for cannot be built: its configuration does not
+    /// validate ([`PpoConfig::validate`](crate::PpoConfig::validate),
+    /// [`GaifoConfig::validate`](llpm_proxy::GaifoConfig::validate)), or its observation or
+    /// action width is 0 or above [`llpm_nn::MAX_LAYER_WIDTH`].
+    #[error("checkpoint {}: the learner asked for is invalid: {reason}", path.display())]
+    Invalid {
+        /// The checkpoint.
+        path: PathBuf,
+        /// The configuration error, or the width out of range.
+        reason: String,
+    },
     /// A discriminator was asked for, but the checkpoint holds none.
     #[error("checkpoint {}: holds no discriminator state, but one was asked for", path.display())]
     NoDiscriminator {

@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-use llpm_nn::{PolicyAction, StateReader, TensorFile, TensorFileError};
+use llpm_nn::{
+    PolicyAction, StateReader, TensorFile, TensorFileError, MAX_ABS_LOG_STD, MAX_LAYER_WIDTH,
+    MAX_STEPS,
+};
 use llpm_proxy::{Discriminator, ExpertDataset, GaifoConfig};
 
 use super::seal::checksum;
@@ -43,7 +46,11 @@ pub struct Checkpoint {
 /// # Errors
 /// A [`CheckpointError`] naming the file and the entry at fault: unreadable, truncated or
 /// corrupted file, another kind of file, a learner of other shapes than asked for, a
-/// missing or misshapen tensor, or a discriminator asked for but absent.
+/// missing or misshapen tensor, state out of range (even under a valid checksum, which
+/// anyone can recompute: non-finite parameters or moments, counts beyond 2^48, an RNG
+/// position beyond its stream, normaliser statistics out of range), a discriminator asked
+/// for but absent, or a learner asked for that cannot be built
+/// ([`CheckpointError::Invalid`]).
 pub fn load_checkpoint(
     path: &Path,
     obs_dim: usize,
@@ -56,7 +63,34 @@ pub fn load_checkpoint(
         action: "reading the checkpoint",
         source,
     })?;
-    let file = TensorFile::from_bytes(&bytes, &format!("checkpoint {}", path.display()))?;
+    parse_checkpoint(&bytes, path, obs_dim, action, config, disc)
+}
+
+/// [`load_checkpoint`] of a file's bytes already in memory; `path` names it in errors.
+pub(super) fn parse_checkpoint(
+    bytes: &[u8],
+    path: &Path,
+    obs_dim: usize,
+    action: PolicyAction,
+    config: PpoConfig,
+    disc: Option<DiscriminatorSpec<'_>>,
+) -> Result<Checkpoint, CheckpointError> {
+    let invalid = |reason: String| CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason,
+    };
+    config.validate().map_err(|e| invalid(e.to_string()))?;
+    if let Some(spec) = &disc {
+        spec.config.validate().map_err(|e| invalid(e.to_string()))?;
+    }
+    let widths = [("obs_dim", obs_dim), ("action", action.head_dim())];
+    for (what, width) in widths {
+        if !(1..=MAX_LAYER_WIDTH).contains(&width) {
+            let reason = format!("{what} of width {width}, expected 1 to {MAX_LAYER_WIDTH}");
+            return Err(invalid(reason));
+        }
+    }
+    let file = TensorFile::from_bytes(bytes, &format!("checkpoint {}", path.display()))?;
     let top = StateReader::new(&file, "");
     if top.text(KIND_KEY)? != KIND {
         return Err(top
@@ -115,20 +149,43 @@ pub fn load_checkpoint(
     })
 }
 
-/// `template` (a fresh learner's state, giving the shapes) with every part read from `r`.
+/// `template` (a fresh learner's state, giving the shapes) with every part read from `r`,
+/// each checked as [`Policy::read_from`](llpm_nn::Policy::read_from) checks a policy file:
+/// finite parameters, a log-std within ±[`MAX_ABS_LOG_STD`], a clip finite and > 0, an
+/// update count of at most [`MAX_STEPS`], and the optimiser, RNG and normaliser state as
+/// [`StateReader`] checks them.
 fn read_ppo_state(r: StateReader<'_>, template: PpoState) -> Result<PpoState, TensorFileError> {
     let mut s = template;
-    let actor = r.vector("actor.params", s.policy.net.num_params())?;
+    let actor = r.finite_vector("actor.params", s.policy.net.num_params())?;
     s.policy.net.set_params(actor);
-    s.policy.log_std = r.vector("log_std", s.policy.log_std.len())?.to_vec();
-    s.policy.obs_clip = r.scalar("obs_clip")?;
-    let critic = r.vector("critic.params", s.critic.num_params())?;
+    let log_std = r.vector("log_std", s.policy.log_std.len())?;
+    if let Some(i) = log_std
+        .iter()
+        .position(|v| v.is_nan() || v.abs() > MAX_ABS_LOG_STD)
+    {
+        let reason = format!(
+            "entry {i} is {}, expected a value in ±{MAX_ABS_LOG_STD}",
+            log_std[i]
+        );
+        return Err(r.file().value_error(&r.key("log_std"), reason));
+    }
+    s.policy.log_std = log_std.to_vec();
+    let obs_clip = r.scalar("obs_clip")?;
+    if !(obs_clip.is_finite() && obs_clip > 0.0) {
+        let reason = format!("{obs_clip}, expected a finite clip > 0");
+        return Err(r.file().value_error(&r.key("obs_clip"), reason));
+    }
+    s.policy.obs_clip = obs_clip;
+    let critic = r.finite_vector("critic.params", s.critic.num_params())?;
     s.critic.set_params(critic);
     s.adam_actor = r.adam("adam_actor", &s.adam_actor)?;
     s.adam_log_std = r.adam("adam_log_std", &s.adam_log_std)?;
     s.adam_critic = r.adam("adam_critic", &s.adam_critic)?;
     s.rng = r.rng("rng")?;
     s.updates = r.number("updates")?;
+    if s.updates > MAX_STEPS {
+        return Err(r.error("updates", format!("{}, expected at most 2^48", s.updates)));
+    }
     s.policy.obs_norm = r.running_norm("obs_norm", s.policy.obs_dim())?;
     Ok(s)
 }

@@ -5,4 +5,5 @@ mod broken;
 mod failed_save;
 mod fixtures;
 mod format;
+mod hostile;
 mod resume;
