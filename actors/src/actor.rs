@@ -8,6 +8,12 @@ use llpm_transport::{RolloutBatchMut, RolloutHeader, RolloutLayout, EPISODE_RECO
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::{check_body, ActorsConfigError, MAX_ENVS_PER_ACTOR, MAX_STEPS_PER_ENV};
+
+/// Most values the buffers of one network's pass over a whole batch may hold (2^28 f32,
+/// 1 GiB): a weights message cannot make an actor allocate more.
+pub const MAX_SCRATCH_VALUES: usize = 1 << 28;
+
 /// Why an actor could not be built or could not step.
 #[derive(Debug, thiserror::Error)]
 pub enum ActorError {
@@ -17,6 +23,27 @@ pub enum ActorError {
     /// An env rejected an action or a buffer.
     #[error(transparent)]
     Env(#[from] VecEnvError),
+    /// The sizes asked for are out of range (envs, steps, or the rollout body they make).
+    #[error(transparent)]
+    Sizes(#[from] ActorsConfigError),
+    /// The reward model takes observations of another width than the env's.
+    #[error("the reward model takes {reward_obs} observations, the env has {env_obs}")]
+    RewardShape {
+        /// The reward model's observation width.
+        reward_obs: usize,
+        /// The env's observation width.
+        env_obs: usize,
+    },
+    /// A network's buffers for a whole batch would exceed [`MAX_SCRATCH_VALUES`].
+    #[error("the {what}'s buffers for {rows} rows would hold more than 2^28 values (widths {sizes:?}): fewer envs or steps, or a smaller network")]
+    TooLarge {
+        /// `"policy"` or `"reward model"`.
+        what: &'static str,
+        /// Rows the buffers are for.
+        rows: usize,
+        /// The network's widths.
+        sizes: Vec<usize>,
+    },
     /// The policy does not fit the env.
     #[error("policy maps {policy_obs} observations to {policy_act} action entries, the env has {env_obs} and {env_act}")]
     Shape {
@@ -53,7 +80,10 @@ impl Actor {
     /// sampler draw from streams derived from `(seed, id)`.
     ///
     /// # Errors
-    /// [`ActorError`] for an invalid env config or a policy of the wrong shape.
+    /// [`ActorError`] for an invalid env config, `envs` or `steps` out of range (as
+    /// [`ActorsConfig::validate`](crate::ActorsConfig::validate) bounds them, checked before
+    /// anything is allocated) or a rollout body beyond the transport's limit, a policy or
+    /// reward model that does not fit the env, or networks whose buffers would be too large.
     pub fn new(
         id: u32,
         env: &EnvConfig,
@@ -63,10 +93,36 @@ impl Actor {
         policy: Policy,
         reward: RewardModel,
     ) -> Result<Self, ActorError> {
+        let bounds = [
+            (
+                "envs_per_actor",
+                envs,
+                MAX_ENVS_PER_ACTOR,
+                "expected 1 to 4096",
+            ),
+            (
+                "steps_per_env",
+                steps,
+                MAX_STEPS_PER_ENV,
+                "expected 1 to 1000000",
+            ),
+        ];
+        for (field, value, max, expected) in bounds {
+            if !(1..=max).contains(&value) {
+                let value = value.to_string();
+                return Err(ActorsConfigError {
+                    field,
+                    value,
+                    expected,
+                }
+                .into());
+            }
+        }
         let actor_seed = derive_seed(seed, u64::from(id), 0);
         let mut vec_env = VecEnv::from_config(env, envs, actor_seed)?;
         let spec = vec_env.spec().clone();
-        check_shape(&spec, &policy)?;
+        check_body(steps, envs, spec.obs_dim(), spec.action_dim())?;
+        check_models(&spec, &policy, &reward, envs, steps)?;
         let mut obs = vec![0.0; envs * spec.obs_dim()];
         vec_env.reset(&mut obs)?;
         Ok(Self {
@@ -105,14 +161,22 @@ impl Actor {
         }
     }
 
-    /// Replaces the policy and the reward model (a new weights version).
+    /// Replaces the policy and the reward model (a new weights version); buffers are made
+    /// anew only when a network's widths change.
     ///
     /// # Errors
-    /// [`ActorError::Shape`] if the policy does not fit the env.
+    /// [`ActorError::Shape`] if the policy does not fit the env,
+    /// [`ActorError::RewardShape`] if the reward model does not, [`ActorError::TooLarge`]
+    /// if a network's buffers would be too large; the actor is left as it was.
     pub fn set_weights(&mut self, policy: Policy, reward: RewardModel) -> Result<(), ActorError> {
-        check_shape(self.envs.spec(), &policy)?;
-        if std::mem::discriminant(&reward) != std::mem::discriminant(&self.reward) {
-            self.reward_scratch = reward.scratch(self.steps * self.envs.num_envs());
+        let envs = self.envs.num_envs();
+        check_models(self.envs.spec(), &policy, &reward, envs, self.steps)?;
+        if policy.net.sizes() != self.policy.net.sizes() {
+            self.policy_scratch = policy.scratch(envs);
+        }
+        let same_kind = std::mem::discriminant(&reward) == std::mem::discriminant(&self.reward);
+        if !same_kind || reward.network_sizes() != self.reward.network_sizes() {
+            self.reward_scratch = reward.scratch(self.steps * envs);
             self.one_reward = reward.scratch(1);
         }
         self.policy = policy;
@@ -226,6 +290,46 @@ impl std::fmt::Debug for Actor {
             .field("batches", &self.batches)
             .finish()
     }
+}
+
+/// Checks that `policy` and `reward` fit the env of `spec`, and that their buffers for
+/// `envs` (policy) and `envs × steps` (reward) rows stay within [`MAX_SCRATCH_VALUES`].
+fn check_models(
+    spec: &EnvSpec,
+    policy: &Policy,
+    reward: &RewardModel,
+    envs: usize,
+    steps: usize,
+) -> Result<(), ActorError> {
+    check_shape(spec, policy)?;
+    if let Some(reward_obs) = reward.obs_dim() {
+        if reward_obs != spec.obs_dim() {
+            return Err(ActorError::RewardShape {
+                reward_obs,
+                env_obs: spec.obs_dim(),
+            });
+        }
+    }
+    let rows = envs * steps; // both bounded: at most 2^12 · 10^6
+    let nets = [
+        ("policy", Some(policy.net.sizes()), envs),
+        ("reward model", reward.network_sizes(), rows),
+    ];
+    for (what, sizes, rows) in nets {
+        let Some(sizes) = sizes else { continue };
+        // Each layer's output, two gradient buffers of the widest, and the inputs: at most
+        // three values per width and row.
+        let values = sizes
+            .iter()
+            .try_fold(0usize, |n, &w| n.checked_add(w))
+            .and_then(|n| n.checked_mul(3))
+            .and_then(|n| n.checked_mul(rows));
+        if values.is_none_or(|n| n > MAX_SCRATCH_VALUES) {
+            let sizes = sizes.to_vec();
+            return Err(ActorError::TooLarge { what, rows, sizes });
+        }
+    }
+    Ok(())
 }
 
 fn check_shape(spec: &EnvSpec, policy: &Policy) -> Result<(), ActorError> {

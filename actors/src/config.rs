@@ -2,6 +2,43 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Most actors (batches per iteration) and local actors a table may ask for.
+pub const MAX_ACTORS: usize = 4096;
+
+/// Most envs one actor may step together (`envs_per_actor`).
+pub const MAX_ENVS_PER_ACTOR: usize = 4096;
+
+/// Most steps per env in one rollout batch (`steps_per_env`).
+pub const MAX_STEPS_PER_ENV: usize = 1_000_000;
+
+/// Most policy versions a batch may lag (`max_lag`).
+pub const MAX_LAG: u64 = 1000;
+
+/// Largest rollout body, in bytes: the transport's limit of 256 MiB of f32 (2^26 values).
+pub const MAX_ROLLOUT_BODY_BYTES: usize = 256 << 20;
+
+/// The number of f32 values of a rollout body of `steps` × `envs` with these widths (the
+/// arrays of `llpm_transport::RolloutLayout`), computed with checked arithmetic: `None` if
+/// it overflows `usize`.
+pub fn rollout_body_len(
+    steps: usize,
+    envs: usize,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Option<usize> {
+    let te = steps.checked_mul(envs)?;
+    let obs = steps
+        .checked_add(1)?
+        .checked_mul(envs)?
+        .checked_mul(obs_dim)?;
+    // act, logp, reward, task_reward, terminated, truncated, final_obs, episodes[3]
+    let per_step = act_dim
+        .checked_add(5)?
+        .checked_add(obs_dim)?
+        .checked_add(3)?;
+    obs.checked_add(te.checked_mul(per_step)?)
+}
+
 /// How experience is collected: the `[actors]` table. One iteration collects
 /// `actors × envs_per_actor × steps_per_env` env steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,25 +109,101 @@ impl ActorsConfig {
         self.batches_per_iteration() * self.envs_per_actor * self.steps_per_env
     }
 
-    /// Checks the table.
+    /// Checks the table: `actors` and `local` at most [`MAX_ACTORS`], `envs_per_actor` 1 to
+    /// [`MAX_ENVS_PER_ACTOR`], `steps_per_env` 1 to [`MAX_STEPS_PER_ENV`], `max_lag` at
+    /// most [`MAX_LAG`], and a rollout body of at most [`MAX_ROLLOUT_BODY_BYTES`] even for
+    /// one observation and one action entry ([`ActorsConfig::check_body`] checks the env's
+    /// real widths). An actor builds itself from a run config that may come from the
+    /// network: a table that passes cannot ask it for an absurd allocation.
     ///
     /// # Errors
     /// An [`ActorsConfigError`] naming the first key out of range.
     pub fn validate(&self) -> Result<(), ActorsConfigError> {
-        let at_least_one = |field, value: usize| {
-            if value == 0 {
-                Err(ActorsConfigError {
-                    field,
-                    value: value.to_string(),
-                    expected: "expected at least 1",
-                })
-            } else {
-                Ok(())
-            }
+        let err = |field, value: String, expected| ActorsConfigError {
+            field,
+            value,
+            expected,
         };
-        at_least_one("envs_per_actor", self.envs_per_actor)?;
-        at_least_one("steps_per_env", self.steps_per_env)
+        let sizes = [
+            (
+                "actors",
+                self.actors,
+                0,
+                MAX_ACTORS,
+                "expected at most 4096 (0: one per core)",
+            ),
+            (
+                "local",
+                self.local,
+                0,
+                MAX_ACTORS,
+                "expected at most 4096 (0: `actors`)",
+            ),
+            (
+                "envs_per_actor",
+                self.envs_per_actor,
+                1,
+                MAX_ENVS_PER_ACTOR,
+                "expected 1 to 4096",
+            ),
+            (
+                "steps_per_env",
+                self.steps_per_env,
+                1,
+                MAX_STEPS_PER_ENV,
+                "expected 1 to 1000000",
+            ),
+        ];
+        for (field, value, min, max, expected) in sizes {
+            if !(min..=max).contains(&value) {
+                let expected = if value == 0 {
+                    "expected at least 1"
+                } else {
+                    expected
+                };
+                return Err(err(field, value.to_string(), expected));
+            }
+        }
+        if self.max_lag > MAX_LAG {
+            return Err(err(
+                "max_lag",
+                self.max_lag.to_string(),
+                "expected at most 1000",
+            ));
+        }
+        self.check_body(1, 1)
     }
+
+    /// Checks that a rollout body of this table's `steps_per_env` × `envs_per_actor` for an
+    /// env of `obs_dim` observations and `act_dim` action entries fits the transport: at
+    /// most [`MAX_ROLLOUT_BODY_BYTES`], computed with checked arithmetic.
+    ///
+    /// # Errors
+    /// An [`ActorsConfigError`] about `steps_per_env` with the body's size.
+    pub fn check_body(&self, obs_dim: usize, act_dim: usize) -> Result<(), ActorsConfigError> {
+        check_body(self.steps_per_env, self.envs_per_actor, obs_dim, act_dim)
+    }
+}
+
+/// [`ActorsConfig::check_body`] for `steps` × `envs`.
+pub(crate) fn check_body(
+    steps: usize,
+    envs: usize,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<(), ActorsConfigError> {
+    let len = rollout_body_len(steps, envs, obs_dim, act_dim);
+    if len.is_some_and(|n| n <= MAX_ROLLOUT_BODY_BYTES / 4) {
+        return Ok(());
+    }
+    let size = len.map_or("more than usize::MAX".to_string(), |n| format!("{n}"));
+    Err(ActorsConfigError {
+        field: "steps_per_env",
+        value: format!(
+            "{steps} (× envs_per_actor = {envs}, obs_dim {obs_dim}, act_dim {act_dim}: a rollout body of {size} f32 values)"
+        ),
+        expected: "a rollout body of at most 256 MiB (2^26 f32 values): fewer steps or envs",
+    })
 }
 
 #[cfg(test)]
@@ -114,5 +227,74 @@ mod tests {
         };
         assert_eq!(sized.steps_per_iteration(), 30);
         assert_eq!(sized.local_actors(), 3);
+    }
+
+    #[test]
+    fn sizes_from_a_remote_run_config_are_bounded() {
+        let d = ActorsConfig::default;
+        let cases = [
+            (
+                ActorsConfig {
+                    envs_per_actor: 1_000_000_000_000,
+                    ..d()
+                },
+                "envs_per_actor = 1000000000000",
+            ),
+            (
+                ActorsConfig {
+                    steps_per_env: usize::MAX,
+                    ..d()
+                },
+                "steps_per_env = 18446744073709551615",
+            ),
+            (
+                ActorsConfig {
+                    actors: 1 << 40,
+                    ..d()
+                },
+                "actors = 1099511627776",
+            ),
+            (ActorsConfig { local: 5000, ..d() }, "local = 5000"),
+            (
+                ActorsConfig {
+                    max_lag: u64::MAX,
+                    ..d()
+                },
+                "max_lag = 18446744073709551615",
+            ),
+            (
+                ActorsConfig {
+                    envs_per_actor: 4096,
+                    steps_per_env: 1_000_000,
+                    ..d()
+                },
+                "a rollout body of",
+            ),
+        ];
+        for (config, needle) in cases {
+            let err = config.validate().unwrap_err().to_string();
+            assert!(
+                err.starts_with("[actors] ") && err.contains(needle),
+                "{needle}: {err}"
+            );
+        }
+        // Hopper-sized widths with the defaults fit; the largest single-env batch fits too.
+        assert!(d().check_body(11, 3).is_ok());
+        let long = ActorsConfig {
+            envs_per_actor: 1,
+            steps_per_env: 1_000_000,
+            ..d()
+        };
+        assert!(long.validate().is_ok() && long.check_body(30, 4).is_err());
+        // The body length agrees with the transport's layout.
+        let layout = llpm_transport::RolloutLayout {
+            steps: 7,
+            envs: 3,
+            obs_dim: 5,
+            act_dim: 2,
+        };
+        assert_eq!(rollout_body_len(7, 3, 5, 2), Some(layout.body_len()));
+        assert_eq!(rollout_body_len(usize::MAX, 2, 1, 1), None);
+        assert_eq!(MAX_ROLLOUT_BODY_BYTES / 4, 1 << 26);
     }
 }

@@ -5,6 +5,11 @@
 
 mod actor;
 mod config;
+#[cfg(test)]
+mod robustness;
 
-pub use actor::{Actor, ActorError};
-pub use config::{ActorsConfig, ActorsConfigError};
+pub use actor::{Actor, ActorError, MAX_SCRATCH_VALUES};
+pub use config::{
+    rollout_body_len, ActorsConfig, ActorsConfigError, MAX_ACTORS, MAX_ENVS_PER_ACTOR, MAX_LAG,
+    MAX_ROLLOUT_BODY_BYTES, MAX_STEPS_PER_ENV,
+};

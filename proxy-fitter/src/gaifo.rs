@@ -48,6 +48,11 @@ impl GaifoReward {
         self.mean.len()
     }
 
+    /// The discriminator network (`2 · obs_dim → 1`).
+    pub fn net(&self) -> &Mlp {
+        &self.net
+    }
+
     /// Buffers for batches of up to `max_batch` transitions.
     pub fn scratch(&self, max_batch: usize) -> GaifoScratch {
         GaifoScratch {

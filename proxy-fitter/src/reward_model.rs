@@ -50,6 +50,17 @@ impl RewardModel {
         }
     }
 
+    /// The widths of the model's network, input to output; `None` for the task reward and
+    /// a quadratic proxy, which have none. Two models of the same kind and widths can share
+    /// a [`RewardScratch`].
+    pub fn network_sizes(&self) -> Option<&[usize]> {
+        match self {
+            RewardModel::Task => None,
+            RewardModel::Proxy(p) => p.model.net.as_ref().map(|n| n.sizes()),
+            RewardModel::Gaifo(g) => Some(g.net().sizes()),
+        }
+    }
+
     /// Buffers for batches of up to `max_batch` transitions.
     pub fn scratch(&self, max_batch: usize) -> RewardScratch {
         match self {
