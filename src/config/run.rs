@@ -80,6 +80,9 @@ impl RunConfig {
     pub fn validate(&self) -> Result<()> {
         self.env.validate().context("invalid [env] table")?;
         self.actors.validate()?;
+        self.ppo.validate()?;
+        self.proxy.validate()?;
+        self.gaifo.validate()?;
         Ok(())
     }
 }
