@@ -174,6 +174,24 @@ fn a_misspelt_config_key_fails_naming_it() {
         .to_string();
     assert!(err.contains("lrr") && err.contains("ppo"), "{err}");
     assert!(!sb.join("bad/metrics.csv").exists(), "no training started");
+    // Values that would panic later fail validation, naming the table and key.
+    for (set, named) in [
+        ("ppo.minibatch_size=0", "[ppo] minibatch_size = 0"),
+        ("ppo.clip=-1", "[ppo] clip = -1"),
+        (
+            "actors.envs_per_actor=1000000000000",
+            "[actors] envs_per_actor",
+        ),
+    ] {
+        let err = train(&sb, "car", "llpm", 1, "bad2", &["--set", set])
+            .failed()
+            .to_string();
+        assert!(err.contains(named), "{set}: {err}");
+        assert!(
+            !sb.join("bad2/metrics.csv").exists(),
+            "{set}: no training started"
+        );
+    }
 }
 
 #[test]
