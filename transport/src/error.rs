@@ -49,6 +49,20 @@ pub enum WireError {
         /// Value expected.
         expected: usize,
     },
+    /// A header size lies outside the range a receiver accepts (see the rollout limits).
+    #[error("{message}: {field} is {got}, expected {low}..={high}")]
+    Limit {
+        /// Message kind.
+        message: &'static str,
+        /// The header field or derived size at fault.
+        field: &'static str,
+        /// Value found.
+        got: u64,
+        /// Least value accepted.
+        low: u64,
+        /// Greatest value accepted.
+        high: u64,
+    },
     /// A value that must be finite is NaN or infinite.
     #[error("{message}: `{array}` entry {index} is {value} (expected a finite value)")]
     NotFinite {
@@ -72,6 +86,43 @@ pub enum WireError {
         index: usize,
         /// The value.
         value: f32,
+    },
+    /// A finite value lies outside its documented bound.
+    #[error(
+        "{message}: `{array}` entry {index} is {value:e} (expected a value in [{low:e}, {high:e}])"
+    )]
+    OutOfRange {
+        /// Message kind.
+        message: &'static str,
+        /// The array holding it.
+        array: &'static str,
+        /// Flat index within the array.
+        index: usize,
+        /// The value.
+        value: f32,
+        /// Least value accepted.
+        low: f32,
+        /// Greatest value accepted.
+        high: f32,
+    },
+    /// A value that must be a whole number in a range (an action index, an episode length)
+    /// is not one, or lies outside the range.
+    #[error(
+        "{message}: `{array}` entry {index} is {value} (expected an integer in {low}..={high})"
+    )]
+    Integer {
+        /// Message kind.
+        message: &'static str,
+        /// The array holding it.
+        array: &'static str,
+        /// Flat index within the array.
+        index: usize,
+        /// The value.
+        value: f32,
+        /// Least value accepted.
+        low: u64,
+        /// Greatest value accepted.
+        high: u64,
     },
     /// The SHA-256 of the body does not match the header's.
     #[error("{message}: SHA-256 of the body does not match the header")]

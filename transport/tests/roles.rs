@@ -31,6 +31,10 @@ const EXPECT: RolloutExpect = RolloutExpect {
     run_id: RUN_ID,
     obs_dim: 2,
     act_dim: 1,
+    steps: 4,
+    envs: 3,
+    discrete_actions: None,
+    max_episode_steps: 1000,
 };
 const BATCHES: u64 = 3;
 /// Each role's own wait, as the actor and learner loops use it.

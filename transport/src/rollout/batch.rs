@@ -1,6 +1,7 @@
 //! [`RolloutBatch`]: a received rollout, validated ([`RolloutBatch::parse`]) and read in place.
 
 use super::header::{MESSAGE, ROLLOUT_FORMAT_VERSION, ROLLOUT_MAGIC};
+use super::values::{self, Arrays};
 use super::{RolloutHeader, RolloutLayout, EPISODE_RECORD};
 use crate::wire::Preamble;
 use crate::WireError;
@@ -10,26 +11,68 @@ use crate::WireError;
 pub struct RolloutBatch<'a> {
     header: RolloutHeader,
     layout: RolloutLayout,
+    offsets: [usize; 10],
     body: &'a [f32],
 }
 
-/// What a receiver expects of a rollout before it accepts it.
+/// What a receiver expects of a rollout before it accepts it: the run and its shape. A
+/// batch must have exactly this shape, so that no cheap small batch can stand in for an
+/// actor's share of an iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RolloutExpect {
     /// The run the receiver serves.
     pub run_id: u64,
     /// The env's observation width.
     pub obs_dim: usize,
-    /// The env's action width.
+    /// The env's action width (1 for a discrete action index).
     pub act_dim: usize,
+    /// `T`: steps per env in one actor batch (`actors.steps_per_env`).
+    pub steps: usize,
+    /// `E`: envs in one actor batch (`actors.envs_per_actor`).
+    pub envs: usize,
+    /// The number of discrete actions `n` (each action an integer in `0..n`), or `None` for
+    /// a continuous action space.
+    pub discrete_actions: Option<usize>,
+    /// The env's `max_episode_steps`: no episode record is longer.
+    pub max_episode_steps: usize,
 }
 
 impl<'a> RolloutBatch<'a> {
-    /// Validates a header and body: magic, version, run id, dimensions, body length, finite
-    /// values and 0/1 flags.
+    /// Validates a header and body: magic, version, run id, reserved field, sizes within the
+    /// [limits](super::limits) and equal to `expect`'s, body length, then every value in one
+    /// pass: observations, rewards and log-probabilities finite and within their bounds,
+    /// discrete actions integers in `0..n`, flags 0 or 1, one episode record per ended
+    /// episode and each record's length an integer in `1..=max_episode_steps`.
     ///
     /// # Errors
-    /// A [`WireError`] naming the first field or value at fault.
+    /// A [`WireError`] naming the first field or value at fault, what was found and what
+    /// was expected.
+    ///
+    /// # Examples
+    /// ```
+    /// use llpm_transport::{RolloutBatch, RolloutExpect, RolloutHeader, RolloutLayout};
+    ///
+    /// let layout = RolloutLayout { steps: 2, envs: 1, obs_dim: 3, act_dim: 1 };
+    /// let expect = RolloutExpect {
+    ///     run_id: 7,
+    ///     obs_dim: 3,
+    ///     act_dim: 1,
+    ///     steps: 2,
+    ///     envs: 1,
+    ///     discrete_actions: Some(3),
+    ///     max_episode_steps: 500,
+    /// };
+    /// let header = RolloutHeader::new(7, 0, 1, layout);
+    /// let body = vec![0.0; layout.body_len()];
+    /// let batch = RolloutBatch::parse(header, &body, &expect)?;
+    /// assert_eq!(batch.obs().len(), 3 * 3);
+    ///
+    /// let mut bad = body.clone();
+    /// bad[9] = 3.0; // the first action: 3 is not one of 0, 1, 2
+    /// let err = RolloutBatch::parse(header, &bad, &expect).unwrap_err();
+    /// assert!(err.to_string().contains("`act` entry 0 is 3"));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn parse(
         header: RolloutHeader,
         body: &'a [f32],
@@ -58,71 +101,44 @@ impl<'a> RolloutBatch<'a> {
                 })
             }
         };
-        size("obs_dim", header.obs_dim as usize, expect.obs_dim)?;
-        size("act_dim", header.act_dim as usize, expect.act_dim)?;
+        size("reserved", header.reserved as usize, 0)?;
         let layout = header.layout();
-        if layout.steps == 0 || layout.envs == 0 {
-            return Err(WireError::Size {
-                message: MESSAGE,
-                field: "steps × envs",
-                got: 0,
-                expected: 1,
-            });
-        }
-        size("body length", body.len(), layout.body_len())?;
-        if header.episode_count as usize > layout.episode_capacity() {
-            return Err(WireError::Size {
+        let body_len = layout.check()?;
+        size("obs_dim", layout.obs_dim, expect.obs_dim)?;
+        size("act_dim", layout.act_dim, expect.act_dim)?;
+        size("steps", layout.steps, expect.steps)?;
+        size("envs", layout.envs, expect.envs)?;
+        size("body length", body.len(), body_len)?;
+        let capacity = layout.episode_capacity();
+        let episode_count = header.episode_count as usize;
+        if episode_count > capacity {
+            return Err(WireError::Limit {
                 message: MESSAGE,
                 field: "episode_count",
-                got: header.episode_count as usize,
-                expected: layout.episode_capacity(),
+                got: episode_count as u64,
+                low: 0,
+                high: capacity as u64,
             });
         }
         let batch = Self {
             header,
             layout,
+            offsets: layout.offsets(),
             body,
         };
-        batch.check_values()?;
+        let arrays = Arrays {
+            obs: batch.array(0),
+            act: batch.array(1),
+            logp: batch.array(2),
+            reward: batch.array(3),
+            task_reward: batch.array(4),
+            terminated: batch.array(5),
+            truncated: batch.array(6),
+            final_obs: batch.array(7),
+            episodes: batch.array(8),
+        };
+        values::check(&arrays, episode_count, expect)?;
         Ok(batch)
-    }
-
-    fn check_values(&self) -> Result<(), WireError> {
-        const NAMES: [&str; 9] = [
-            "obs",
-            "act",
-            "logp",
-            "reward",
-            "task_reward",
-            "terminated",
-            "truncated",
-            "final_obs",
-            "episodes",
-        ];
-        let mut rest = self.body;
-        for (array, len) in NAMES.into_iter().zip(self.layout.lengths()) {
-            let (values, tail) = rest.split_at(len);
-            rest = tail;
-            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
-                return Err(WireError::NotFinite {
-                    message: MESSAGE,
-                    array,
-                    index,
-                    value: values[index],
-                });
-            }
-            if array == "terminated" || array == "truncated" {
-                if let Some(index) = values.iter().position(|&v| v != 0.0 && v != 1.0) {
-                    return Err(WireError::Flag {
-                        message: MESSAGE,
-                        array,
-                        index,
-                        value: values[index],
-                    });
-                }
-            }
-        }
-        Ok(())
     }
 
     /// The header.
@@ -136,9 +152,7 @@ impl<'a> RolloutBatch<'a> {
     }
 
     fn array(&self, index: usize) -> &'a [f32] {
-        let lengths = self.layout.lengths();
-        let start: usize = lengths[..index].iter().sum();
-        &self.body[start..start + lengths[index]]
+        &self.body[self.offsets[index]..self.offsets[index + 1]]
     }
 
     /// `obs[T+1][E][obs_dim]`: `obs[t]` is the observation the action at `t` was chosen on.

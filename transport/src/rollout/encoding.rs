@@ -1,7 +1,8 @@
 //! A rollout on Zenoh: one byte string, the header then the body's `f32`s, all little-endian.
 
-use super::header::MESSAGE;
+use super::header::{MESSAGE, ROLLOUT_FORMAT_VERSION, ROLLOUT_MAGIC};
 use super::{RolloutHeader, ROLLOUT_HEADER_BYTES};
+use crate::wire::Preamble;
 use crate::WireError;
 
 /// Encodes a rollout as one byte string for Zenoh: header, then the body's `f32`s, all
@@ -18,17 +19,32 @@ pub fn encode_rollout(header: &RolloutHeader, body: &[f32], out: &mut Vec<u8>) {
 /// Decodes [`encode_rollout`]'s bytes into a header and `body` (resized); the result still
 /// has to pass [`RolloutBatch::parse`](super::RolloutBatch::parse).
 ///
+/// Before `body` is touched, the header's magic and format version are checked, its sizes
+/// are held to the [limits](super::limits) and the message must be exactly as long as
+/// they say, so nothing is allocated that the header's checked sizes and the bytes
+/// received do not both justify.
+///
 /// # Errors
-/// [`WireError::Size`] for a message shorter than a header or a body that is not whole `f32`s.
+/// [`WireError::Size`] for a message shorter than a header or whose body is not the length
+/// the header gives, [`WireError::Magic`] or [`WireError::Version`] for another message
+/// kind, [`WireError::Limit`] for header sizes out of range.
 pub fn decode_rollout(bytes: &[u8], body: &mut Vec<f32>) -> Result<RolloutHeader, WireError> {
     let header = RolloutHeader::from_bytes(bytes)?;
+    let preamble = Preamble {
+        magic: header.magic,
+        format_version: header.format_version,
+        run_id: header.run_id,
+    };
+    preamble.check(MESSAGE, ROLLOUT_MAGIC, ROLLOUT_FORMAT_VERSION, None)?;
+    let body_len = header.layout().check()?;
     let rest = &bytes[ROLLOUT_HEADER_BYTES..];
-    if !rest.len().is_multiple_of(4) {
+    // `check` bounds `body_len` by MAX_BODY_BYTES / 4, so the product cannot overflow.
+    if rest.len() != body_len * 4 {
         return Err(WireError::Size {
             message: MESSAGE,
-            field: "body bytes (a multiple of 4)",
+            field: "body bytes",
             got: rest.len(),
-            expected: rest.len() / 4 * 4,
+            expected: body_len * 4,
         });
     }
     body.clear();
@@ -58,16 +74,18 @@ mod tests {
         assert_eq!(decode_rollout(&bytes, &mut back).unwrap(), header);
         assert_eq!(back, body);
         assert!(RolloutBatch::parse(header, &back, &EXPECT).is_ok());
-        // A cut inside the header or mid-float is a size error; a cut at a float boundary
-        // decodes but fails the body length check.
-        for cut in [0, ROLLOUT_HEADER_BYTES - 1, bytes.len() - 2] {
-            assert!(matches!(
-                decode_rollout(&bytes[..cut], &mut back),
-                Err(WireError::Size { .. })
-            ));
+        // A cut anywhere, or one byte more, is a size error.
+        for len in [
+            0,
+            ROLLOUT_HEADER_BYTES - 1,
+            ROLLOUT_HEADER_BYTES,
+            bytes.len() - 4,
+        ] {
+            let err = decode_rollout(&bytes[..len], &mut back).unwrap_err();
+            assert!(matches!(err, WireError::Size { .. }), "{err}");
         }
-        let h = decode_rollout(&bytes[..bytes.len() - 4], &mut back).unwrap();
-        let err = RolloutBatch::parse(h, &back, &EXPECT).unwrap_err();
-        assert!(err.to_string().contains("body length"), "{err}");
+        bytes.push(0);
+        let err = decode_rollout(&bytes, &mut back).unwrap_err();
+        assert!(err.to_string().contains("body bytes is"), "{err}");
     }
 }

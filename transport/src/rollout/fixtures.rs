@@ -28,4 +28,8 @@ pub(crate) const EXPECT: RolloutExpect = RolloutExpect {
     run_id: 9,
     obs_dim: 4,
     act_dim: 1,
+    steps: 3,
+    envs: 2,
+    discrete_actions: None,
+    max_episode_steps: 500,
 };
