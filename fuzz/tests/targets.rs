@@ -1,0 +1,55 @@
+//! Every target, 2,000 inputs with seed 0, through the `llpm-fuzz` binary.
+//!
+//! The targets in this crate's own scope (`rollout`, `rollout-header`) must find nothing.
+//! The others (`policy`, `npz`) decode files other crates own; their findings are printed
+//! but do not fail the test yet: move each into `STRICT` once its decoder is fixed.
+
+use std::process::Command;
+
+use llpm_fuzz::targets::NAMES;
+
+/// Targets whose every panic, abort or hang fails this test.
+const STRICT: [&str; 2] = ["rollout", "rollout-header"];
+
+#[test]
+fn every_target_runs_2000_inputs_and_the_strict_ones_find_nothing() {
+    let crashes = tempfile::tempdir().expect("a temp dir");
+    for name in NAMES {
+        let out = Command::new(env!("CARGO_BIN_EXE_llpm-fuzz"))
+            .args(["--target", name, "--inputs", "2000", "--seed", "0"])
+            .arg("--crashes")
+            .arg(crashes.path())
+            .output()
+            .expect("llpm-fuzz runs");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let summary = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{name} [")))
+            .unwrap_or_else(|| {
+                panic!(
+                    "{name}: no summary; stderr: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            });
+        println!("{summary}");
+        let count = |key: &str| -> u64 {
+            summary
+                .split_whitespace()
+                .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
+                .and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("{name}: no {key} in `{summary}`"))
+        };
+        assert_eq!(count("inputs"), 2000, "{summary}");
+        let findings = count("panics") + count("died") + count("hangs");
+        if STRICT.contains(&name) {
+            assert_eq!(
+                findings,
+                0,
+                "{summary}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        } else if findings > 0 {
+            println!("  ({name} is not strict yet: {findings} findings, not a failure)");
+        }
+    }
+}
