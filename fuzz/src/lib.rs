@@ -6,6 +6,7 @@
 pub mod crash;
 pub mod driver;
 pub mod mutate;
+pub mod safetensors;
 pub mod target;
 pub mod targets;
 

@@ -118,6 +118,11 @@ impl Mutator {
     }
 
     fn mutate(&self, rng: &mut ChaCha8Rng, out: &mut Vec<u8>) {
+        if let Some(structured) = self.shape.structured {
+            if rng.random_bool(0.5) {
+                return structured(rng, out);
+            }
+        }
         let len = out.len();
         match rng.random_range(0..14) {
             0 if len > 0 => {
@@ -291,6 +296,7 @@ mod tests {
             fields: vec![Field::new(0, 4), Field::new(4, 8)],
             f32_body: Some(12),
             tokens: vec![b"key".to_vec()],
+            structured: None,
         };
         let m = Mutator::new(vec![vec![7; 40], vec![1; 64]], shape, 3);
         let (mut a, mut b) = (Vec::new(), Vec::new());

@@ -1,6 +1,8 @@
 //! [`Target`]: one decoder under test, with the valid inputs its mutations start from and the
 //! [`Shape`] of those inputs that the mutator aims at.
 
+use rand_chacha::ChaCha8Rng;
+
 /// Why a target rejected an input: the decoder's own error (counted, never a failure).
 pub type Rejection = Box<dyn std::error::Error>;
 
@@ -37,6 +39,9 @@ pub struct Shape {
     pub f32_body: Option<usize>,
     /// Byte strings worth inserting or writing over (keys, type names, numbers as text).
     pub tokens: Vec<Vec<u8>>,
+    /// A mutation that knows the format (e.g. [`crate::safetensors::mutate`]), drawn as
+    /// often as all the byte-level ones together.
+    pub structured: Option<fn(&mut ChaCha8Rng, &mut Vec<u8>)>,
 }
 
 /// A little-endian integer field of an input.

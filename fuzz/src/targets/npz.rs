@@ -78,6 +78,7 @@ impl Target for Npz {
             fields: [14, 18, 22].map(|at| Field::new(at, 4)).to_vec(),
             f32_body: None,
             tokens: tokens.iter().map(|t| t.to_vec()).collect(),
+            structured: None,
         }
     }
 

@@ -108,6 +108,7 @@ impl Target for PolicyTarget {
             fields: vec![Field::new(0, 8)],
             f32_body: None,
             tokens: tokens.iter().map(|t| t.as_bytes().to_vec()).collect(),
+            structured: Some(crate::safetensors::mutate),
         }
     }
 

@@ -115,6 +115,7 @@ pub(super) fn header_shape() -> Shape {
         fields,
         f32_body: Some(ROLLOUT_HEADER_BYTES),
         tokens: Vec::new(),
+        structured: None,
     }
 }
 
