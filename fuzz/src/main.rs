@@ -37,6 +37,9 @@ struct Args {
     /// Print how often each rejection reason came up.
     #[arg(long)]
     reasons: bool,
+    /// Write the target's seed inputs into this directory (`<target>-seed-<k>.bin`) and stop.
+    #[arg(long)]
+    write_seeds: Option<PathBuf>,
     /// Run this one saved input in-process and print what the target made of it.
     #[arg(long)]
     replay: Option<PathBuf>,
@@ -75,6 +78,14 @@ fn run(args: &Args) -> Result<ExitCode, String> {
                 targets::NAMES.join(", ")
             )
         })?;
+        if let Some(dir) = &args.write_seeds {
+            let io = |e: std::io::Error| format!("{}: {e}", dir.display());
+            std::fs::create_dir_all(dir).map_err(io)?;
+            for (k, seed) in target.seeds().iter().enumerate() {
+                std::fs::write(dir.join(format!("{name}-seed-{k}.bin")), seed).map_err(io)?;
+            }
+            return Ok(ExitCode::SUCCESS);
+        }
         if let Some(file) = &args.replay {
             let outcome = driver::replay(target.as_mut(), file, args.mem_mib)
                 .map_err(|e| format!("{}: {e}", file.display()))?;
