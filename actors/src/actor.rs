@@ -378,6 +378,10 @@ mod tests {
                     run_id: 7,
                     obs_dim: 6,
                     act_dim: 1,
+                    steps: layout.steps,
+                    envs: layout.envs,
+                    discrete_actions: Some(3),
+                    max_episode_steps: 500,
                 },
             )
             .unwrap();

@@ -1,5 +1,6 @@
 //! The `[actors]` table.
 
+use llpm_transport::RolloutLayout;
 use serde::{Deserialize, Serialize};
 
 /// Most actors (batches per iteration) and local actors a table may ask for.
@@ -14,30 +15,8 @@ pub const MAX_STEPS_PER_ENV: usize = 1_000_000;
 /// Most policy versions a batch may lag (`max_lag`).
 pub const MAX_LAG: u64 = 1000;
 
-/// Largest rollout body, in bytes: the transport's limit of 256 MiB of f32 (2^26 values).
-pub const MAX_ROLLOUT_BODY_BYTES: usize = 256 << 20;
-
-/// The number of f32 values of a rollout body of `steps` × `envs` with these widths (the
-/// arrays of `llpm_transport::RolloutLayout`), computed with checked arithmetic: `None` if
-/// it overflows `usize`.
-pub fn rollout_body_len(
-    steps: usize,
-    envs: usize,
-    obs_dim: usize,
-    act_dim: usize,
-) -> Option<usize> {
-    let te = steps.checked_mul(envs)?;
-    let obs = steps
-        .checked_add(1)?
-        .checked_mul(envs)?
-        .checked_mul(obs_dim)?;
-    // act, logp, reward, task_reward, terminated, truncated, final_obs, episodes[3]
-    let per_step = act_dim
-        .checked_add(5)?
-        .checked_add(obs_dim)?
-        .checked_add(3)?;
-    obs.checked_add(te.checked_mul(per_step)?)
-}
+/// Largest rollout body, in bytes: the transport's limit (256 MiB of f32, 2^26 values).
+pub const MAX_ROLLOUT_BODY_BYTES: usize = llpm_transport::rollout::limits::MAX_BODY_BYTES;
 
 /// How experience is collected: the `[actors]` table. One iteration collects
 /// `actors × envs_per_actor × steps_per_env` env steps.
@@ -185,22 +164,25 @@ impl ActorsConfig {
     }
 }
 
-/// [`ActorsConfig::check_body`] for `steps` × `envs`.
+/// [`ActorsConfig::check_body`] for `steps` × `envs`: the transport's own check of a
+/// layout ([`RolloutLayout::check`]), so that a batch an actor may make is one a learner
+/// accepts.
 pub(crate) fn check_body(
     steps: usize,
     envs: usize,
     obs_dim: usize,
     act_dim: usize,
 ) -> Result<(), ActorsConfigError> {
-    let len = rollout_body_len(steps, envs, obs_dim, act_dim);
-    if len.is_some_and(|n| n <= MAX_ROLLOUT_BODY_BYTES / 4) {
-        return Ok(());
-    }
-    let size = len.map_or("more than usize::MAX".to_string(), |n| format!("{n}"));
-    Err(ActorsConfigError {
+    let layout = RolloutLayout {
+        steps,
+        envs,
+        obs_dim,
+        act_dim,
+    };
+    layout.check().map(|_| ()).map_err(|e| ActorsConfigError {
         field: "steps_per_env",
         value: format!(
-            "{steps} (× envs_per_actor = {envs}, obs_dim {obs_dim}, act_dim {act_dim}: a rollout body of {size} f32 values)"
+            "{steps} (× envs_per_actor = {envs}, obs_dim {obs_dim}, act_dim {act_dim}): {e}"
         ),
         expected: "a rollout body of at most 256 MiB (2^26 f32 values): fewer steps or envs",
     })
@@ -286,15 +268,6 @@ mod tests {
             ..d()
         };
         assert!(long.validate().is_ok() && long.check_body(30, 4).is_err());
-        // The body length agrees with the transport's layout.
-        let layout = llpm_transport::RolloutLayout {
-            steps: 7,
-            envs: 3,
-            obs_dim: 5,
-            act_dim: 2,
-        };
-        assert_eq!(rollout_body_len(7, 3, 5, 2), Some(layout.body_len()));
-        assert_eq!(rollout_body_len(usize::MAX, 2, 1, 1), None);
         assert_eq!(MAX_ROLLOUT_BODY_BYTES / 4, 1 << 26);
     }
 }

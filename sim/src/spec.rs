@@ -32,6 +32,14 @@ impl ActionSpace {
         }
     }
 
+    /// The number of discrete actions `n`, or `None` for a continuous space.
+    pub fn discrete_n(&self) -> Option<usize> {
+        match self {
+            ActionSpace::Discrete { n } => Some(*n),
+            ActionSpace::Continuous { .. } => None,
+        }
+    }
+
     /// Checks an action against this space without changing it.
     ///
     /// # Errors

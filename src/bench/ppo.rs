@@ -181,11 +181,16 @@ fn policy_action(spec: &EnvSpec) -> PolicyAction {
     }
 }
 
-fn expect(spec: &EnvSpec) -> RolloutExpect {
+/// What a learner expects of the batch that `header` heads (the bench made it itself).
+fn expect(spec: &EnvSpec, header: &RolloutHeader) -> RolloutExpect {
     RolloutExpect {
         run_id: 1,
         obs_dim: spec.obs_dim(),
         act_dim: spec.action_dim(),
+        steps: header.steps as usize,
+        envs: header.envs as usize,
+        discrete_actions: spec.action_space.discrete_n(),
+        max_episode_steps: spec.max_episode_steps,
     }
 }
 
@@ -227,7 +232,7 @@ impl UpdateBench {
 
     /// One warm-up update, then the median seconds of `n` updates.
     fn median_seconds(&mut self, n: usize) -> f64 {
-        let batch = RolloutBatch::parse(self.header, &self.body, &expect(&self.spec))
+        let batch = RolloutBatch::parse(self.header, &self.body, &expect(&self.spec, &self.header))
             .expect("the bench's own batch validates");
         let batches = [batch];
         self.ppo.update(&batches, 0.0, 0.0);
@@ -294,11 +299,10 @@ impl IterationBench {
                 .map(|h| h.join().expect("actor thread panicked"))
                 .collect::<Result<Vec<_>, _>>()
         })?;
-        let expect = expect(&self.spec);
         let batches = headers
             .into_iter()
             .zip(&self.bodies)
-            .map(|(h, body)| RolloutBatch::parse(h, body, &expect))
+            .map(|(h, body)| RolloutBatch::parse(h, body, &expect(&self.spec, &h)))
             .collect::<Result<Vec<_>, _>>()?;
         let collect_s = start.elapsed().as_secs_f64();
         let start = Instant::now();

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use llpm_learner::IterationStats;
+use llpm_sim::EnvSpec;
 use llpm_transport::RolloutExpect;
 
 use super::checkpoint::{self, CheckpointMeta};
@@ -38,18 +39,22 @@ pub fn iterate(
     dir: &RunDir,
     plan: Plan,
     setup: &mut Setup,
-    obs_dim: usize,
-    act_dim: usize,
+    spec: &EnvSpec,
 ) -> Result<Trained> {
     let learner = &mut setup.learner;
     let resumed = setup.resumed.as_ref();
     let first_it = resumed.map_or(0, |m| m.iterations_done);
     let first_incarnation = resumed.map_or(0, |m| m.max_incarnation + 1);
     let run_id = new_run_id();
+    // Every batch must have exactly the run's shape, whoever sent it.
     let expect = RolloutExpect {
         run_id,
-        obs_dim,
-        act_dim,
+        obs_dim: spec.obs_dim(),
+        act_dim: spec.action_dim(),
+        steps: config.actors.steps_per_env,
+        envs: config.actors.envs_per_actor,
+        discrete_actions: spec.action_space.discrete_n(),
+        max_episode_steps: spec.max_episode_steps,
     };
     let mut collector = Collector::start(
         config,

@@ -34,7 +34,6 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     let prepared = run_dir::prepare(config, start, &dir)?;
     let mut setup = setup::setup(config, start, &dir, &prepared)?;
     let plan = Plan::of(config);
-    let (obs_dim, act_dim) = (prepared.spec.obs_dim(), prepared.spec.action_dim());
-    let trained = iterate::iterate(config, &dir, plan, &mut setup, obs_dim, act_dim)?;
+    let trained = iterate::iterate(config, &dir, plan, &mut setup, &prepared.spec)?;
     finish::finish(config, &dir, &prepared, plan, setup, trained)
 }

@@ -8,6 +8,10 @@ use super::samples::Samples;
 use super::stats::LossStats;
 use crate::config::PpoConfig;
 
+/// Bound on `|log π(a|s) − log π_old(a|s)|` in the surrogate: the ratio stays within
+/// `e^±20` (about 5·10^8), finite in `f32` with room for the sums over a minibatch.
+pub(crate) const MAX_LOG_RATIO: f32 = 20.0;
+
 /// Gradients of the three parameter groups: actor network, log-std, critic.
 #[derive(Debug)]
 pub(super) struct Grads {
@@ -145,7 +149,10 @@ impl Chunk {
         }
         for (j, &i) in idx.iter().enumerate() {
             let a = (s.adv[i] - info.adv_mean) / info.adv_std;
-            let log_ratio = logp[j] - s.logp[i];
+            // Clamped so that a forged behaviour log-probability (within the transport's
+            // bounds) cannot make the ratio, the loss or the gradient infinite; an honest
+            // ratio is within e^±1 by far, so training is unchanged.
+            let log_ratio = (logp[j] - s.logp[i]).clamp(-MAX_LOG_RATIO, MAX_LOG_RATIO);
             let r = log_ratio.exp();
             let rc = r.clamp(1.0 - cfg.clip, 1.0 + cfg.clip);
             let (unclipped, clipped) = (-a * r, -a * rc);

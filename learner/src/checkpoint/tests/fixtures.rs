@@ -1,7 +1,7 @@
 //! What the checkpoint tests share: a small learner and discriminator, rollouts and GAIfO
 //! transitions made from seeds, and the bits to compare.
 
-use llpm_nn::PolicyAction;
+use llpm_nn::{Policy, PolicyAction};
 use llpm_proxy::{Discriminator, ExpertDataset, GaifoConfig, GaifoStats};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -53,6 +53,7 @@ pub(super) fn rollout(ppo: &Ppo, k: u64) -> (RolloutHeader, Vec<f32>) {
         b.act,
         b.logp,
     );
+    let mut ended = 0;
     for i in 0..te {
         b.reward[i] = rng.random_range(-1.0..1.0);
         b.task_reward[i] = b.reward[i];
@@ -63,9 +64,32 @@ pub(super) fn rollout(ppo: &Ppo, k: u64) -> (RolloutHeader, Vec<f32>) {
             for v in &mut b.final_obs[i * OBS..(i + 1) * OBS] {
                 *v = rng.random_range(-2.0..2.0);
             }
+        } else {
+            continue;
         }
+        // The transport wants one episode record (task return, length, return) per end.
+        b.episodes[ended * 3..ended * 3 + 3].copy_from_slice(&[b.reward[i], 1.0, b.reward[i]]);
+        ended += 1;
     }
-    (RolloutHeader::new(1, 0, k, layout), body)
+    let mut header = RolloutHeader::new(1, 0, k, layout);
+    header.episode_count = ended as u32;
+    (header, body)
+}
+
+/// What the learner expects of [`rollout`]'s batches for `policy`.
+pub(super) fn expect(policy: &Policy) -> RolloutExpect {
+    RolloutExpect {
+        run_id: 1,
+        obs_dim: OBS,
+        act_dim: policy.action.wire_dim(),
+        steps: 16,
+        envs: 4,
+        discrete_actions: match policy.action {
+            PolicyAction::Discrete { n } => Some(n),
+            PolicyAction::Continuous { .. } => None,
+        },
+        max_episode_steps: 1000,
+    }
 }
 
 /// GAIfO "learner transitions" of iteration `k`.
@@ -97,11 +121,7 @@ pub(super) fn iterate(
     mut disc: Option<&mut Discriminator>,
     range: std::ops::Range<u64>,
 ) -> Vec<(PpoStats, Option<GaifoStats>)> {
-    let expect = RolloutExpect {
-        run_id: 1,
-        obs_dim: OBS,
-        act_dim: ppo.policy.action.wire_dim(),
-    };
+    let expect = expect(&ppo.policy);
     range
         .map(|k| {
             let gaifo = disc.as_deref_mut().map(|d| {

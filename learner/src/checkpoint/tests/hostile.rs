@@ -18,7 +18,7 @@ use crate::checkpoint::seal::seal;
 use crate::checkpoint::{Checkpoint, CheckpointError, DiscriminatorSpec};
 use crate::config::PpoConfig;
 use crate::ppo::Ppo;
-use llpm_transport::{RolloutBatch, RolloutExpect};
+use llpm_transport::RolloutBatch;
 
 const PATH: &str = "hostile.safetensors";
 
@@ -62,11 +62,7 @@ fn resume(mut ck: Checkpoint) {
     if let Some(d) = &mut ck.disc {
         d.update(&s, &n);
     }
-    let expect = RolloutExpect {
-        run_id: 1,
-        obs_dim: OBS,
-        act_dim: ck.ppo.policy.action.wire_dim(),
-    };
+    let expect = expect(&ck.ppo.policy);
     let (header, body) = rollout(&ck.ppo, 7);
     if let Ok(batch) = RolloutBatch::parse(header, &body, &expect) {
         ck.ppo.update(&[batch], 0.0, 0.5);
