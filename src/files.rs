@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use anyhow::{anyhow, Error, Result};
-pub use llpm_nn::files::write_atomic;
 use llpm_nn::files::CsvTable;
+pub use llpm_nn::files::{write_atomic, write_atomic_private};
 
 /// A numeric CSV table, its columns put in the order of the names asked for.
 #[derive(Debug, Clone, PartialEq)]

@@ -207,6 +207,8 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
         &["--set", "actors.local=1", "--set", &listen],
     ));
     let run_id = learner.run_id();
+    // The learner wrote the public key of the run's signing key before it started.
+    let key = sb.join("run/weights.pub");
     let actor = sb.spawn_llpm(&[
         "actor",
         "--run",
@@ -219,10 +221,17 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
         "remote",
         "--wait-s",
         "10",
+        "--trust-key",
+        key.to_str().unwrap(),
     ]);
     learner.finish(TIMEOUT).ok();
     let actor_out = actor.finish(Duration::from_secs(30));
     actor_out.ok();
+    assert!(
+        !actor_out.stderr.contains("unauthenticated") && !actor_out.stderr.contains("dropped"),
+        "the actor verified every message:\n{}",
+        actor_out.stderr
+    );
     let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
     let remote = column(&header, &rows, "batches_remote")[iterations - 1];
     assert!(remote >= 1.0, "the remote actor contributed no batch");
@@ -230,6 +239,92 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
     assert!(
         counts["/actor/7/episodes"].as_u64().unwrap_or(0) > 0,
         "{counts}"
+    );
+}
+
+#[test]
+fn a_remote_actor_takes_weights_signed_by_the_key_it_trusts_and_no_others() {
+    let sb = Sandbox::new();
+    // The learner signs with a key made by `llpm keygen`; actor 5 trusts its public half,
+    // actor 6 trusts another key.
+    for key in ["learner.key", "other.key"] {
+        sb.llpm(&["keygen", key]).ok();
+    }
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
+    let signing = format!(
+        "transport.signing_key={:?}",
+        sb.join("learner.key").to_str().unwrap()
+    );
+    let iterations = 8;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &[
+            "--set",
+            "actors.local=1",
+            "--set",
+            &listen,
+            "--set",
+            &signing,
+        ],
+    ));
+    let run_id = learner.run_id();
+    let actor = |id: &str, key: &str| {
+        sb.spawn_llpm(&[
+            "actor",
+            "--run",
+            &run_id,
+            "--zenoh",
+            &endpoint,
+            "--id",
+            id,
+            "--log-dir",
+            "remote",
+            "--wait-s",
+            "8",
+            "--trust-key",
+            key,
+        ])
+    };
+    let trusting = actor("5", "learner.key.pub");
+    let other = actor("6", "other.key.pub");
+    let out = learner.finish(TIMEOUT);
+    out.ok();
+    let (trusting, other) = (trusting.finish(TIMEOUT), other.finish(TIMEOUT));
+    trusting.ok();
+    assert_eq!(
+        std::fs::read_to_string(sb.join("run/weights.pub")).unwrap(),
+        std::fs::read_to_string(sb.join("learner.key.pub")).unwrap(),
+        "the run names the key it signs with"
+    );
+    assert!(
+        other.stderr.contains("dropped a weights message")
+            && other
+                .stderr
+                .contains("signature is not by the learner's key"),
+        "actor 6 names the signature it refused:\n{}",
+        other.stderr
+    );
+    assert!(
+        other.stderr.contains("no weights from the learner"),
+        "actor 6 never acted on the learner's weights:\n{}",
+        other.stderr
+    );
+    assert!(
+        !sb.join("remote/actor-6.mcap").exists() || {
+            let counts = mcap_check(&sb.join("remote/actor-6.mcap"), &[]);
+            counts["/actor/6/episodes"].as_u64().unwrap_or(0) == 0
+        }
+    );
+    let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    let remote = column(&header, &rows, "batches_remote")[iterations - 1];
+    assert!(
+        remote >= 1.0,
+        "actor 5 contributed no batch:\n{}",
+        out.stderr
     );
 }
 
@@ -378,9 +473,11 @@ fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
         "truncation:\n{}",
         out.stderr
     );
+    // Anyone can compute a SHA-256, so the signature is what refuses the forgery.
     assert!(
-        out.stderr
-            .contains("dropped a weights message: WeightsMsg: SHA-256"),
+        out.stderr.contains(
+            "dropped a weights message: WeightsMsg: the signature is not by the learner's key"
+        ),
         "the actors name the bad weights:\n{}",
         out.stderr
     );

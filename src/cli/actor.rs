@@ -9,6 +9,7 @@ use clap::Args;
 use llpm_transport::net::ZenohConfig;
 
 use llpm::runtime::actor_process::{self, ActorOptions, Link};
+use llpm::runtime::keys;
 
 /// Join a running `llpm train` as an actor: fetch the current weights, step the envs,
 /// send rollout batches; leave at any time (Ctrl-C).
@@ -46,6 +47,11 @@ pub struct ActorArgs {
     /// Leave after sending this many batches (0: stay until the run ends).
     #[arg(long, default_value_t = 0)]
     pub max_batches: u64,
+    /// Accept only weights signed by this key: 64 hex digits, or a file holding them (the
+    /// learner writes `weights.pub` into its run directory; `llpm keygen` writes KEY.pub).
+    /// Repeatable. Without it, weights are unauthenticated (logged as a warning).
+    #[arg(long, value_name = "KEY")]
+    pub trust_key: Vec<String>,
 }
 
 /// Runs `llpm actor`.
@@ -68,5 +74,6 @@ pub fn run(args: ActorArgs) -> Result<()> {
         link,
         wait: Duration::from_secs_f64(args.wait_s.max(0.0)),
         max_batches: args.max_batches,
+        trust: keys::trust_of(&args.trust_key)?,
     })
 }

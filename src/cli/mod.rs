@@ -41,11 +41,25 @@ pub enum Command {
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
     Router(llpm::runtime::router::RouterArgs),
+    /// Write a weights-signing key pair: KEY (secret, for `[transport] signing_key`) and
+    /// KEY.pub (for `llpm actor --trust-key`).
+    Keygen(KeygenArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
     /// (rollout latency and throughput over iceoryx2 and Zenoh against memcpy).
     Bench(bench::BenchArgs),
+}
+
+/// `llpm keygen KEY [--force]`.
+#[derive(Debug, clap::Args)]
+pub struct KeygenArgs {
+    /// Where to write the secret key; the public key goes to KEY.pub.
+    pub key: std::path::PathBuf,
+    /// Replace an existing key (every actor and car that trusts the old one must be told the
+    /// new one).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs one subcommand.
@@ -64,6 +78,16 @@ pub fn run(command: Command) -> Result<()> {
         Command::Train(args) => train::run(args)?,
         Command::Actor(args) => actor::run(args)?,
         Command::Router(args) => llpm::runtime::router::run(args)?,
+        Command::Keygen(args) => {
+            let public = llpm::runtime::keys::write_new_key_pair(&args.key, args.force)?;
+            println!(
+                "wrote the secret key {} (mode 600) and the public key {}\npublic key: {public}\nlearner: [transport] signing_key = {:?}\nactors:  llpm actor ... --trust-key {}",
+                args.key.display(),
+                llpm::runtime::keys::public_key_path(&args.key).display(),
+                args.key.display(),
+                llpm::runtime::keys::public_key_path(&args.key).display(),
+            );
+        }
         Command::Sim(args) => sim::run(args)?,
         Command::Bench(args) => bench::run(args)?,
     }

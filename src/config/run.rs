@@ -99,6 +99,11 @@ pub struct TransportConfig {
     pub stall_timeout_s: f64,
     /// Seconds an actor process may take to deliver its first batch before the run fails.
     pub start_timeout_s: f64,
+    /// The secret key file (`llpm keygen`) that signs the weights; absent, the learner makes
+    /// a key for the run alone and writes its public half to `weights.pub` in the run
+    /// directory (see `--trust-key` of `llpm actor`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub signing_key: Option<std::path::PathBuf>,
 }
 
 impl Default for TransportConfig {
@@ -107,6 +112,7 @@ impl Default for TransportConfig {
             zenoh: None,
             stall_timeout_s: 30.0,
             start_timeout_s: 120.0,
+            signing_key: None,
         }
     }
 }

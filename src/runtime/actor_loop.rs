@@ -10,6 +10,7 @@ use anyhow::{bail, Context, Result};
 use llpm_actors::Actor;
 use llpm_transport::record::{now_ns, ChannelId, Recorder};
 use llpm_transport::roles::{RolloutWriter, WeightsSource};
+use llpm_transport::signing::Trust;
 use llpm_transport::{RolloutLayout, WeightsHeader, WeightsMsg, EPISODE_RECORD};
 use serde_json::json;
 
@@ -39,6 +40,8 @@ pub struct ActorSpec {
     pub leave_when_silent: bool,
     /// Stop after this many batches (0: until the run ends).
     pub max_batches: u64,
+    /// Whose weights to accept: the learner's key, or (a remote actor told no key) anyone.
+    pub trust: Trust,
 }
 
 /// What an actor did, when it ends.
@@ -67,7 +70,7 @@ where
     W: RolloutWriter,
 {
     let id = spec.id;
-    let mut inbox = WeightsInbox::new(spec.run_id);
+    let mut inbox = WeightsInbox::new(spec.run_id, spec.trust.clone());
     let mut state = State::new(spec);
     let mut open_writer = Some(open_writer);
     let start = Instant::now();

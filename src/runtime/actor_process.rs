@@ -10,6 +10,7 @@ use llpm_transport::net::{
     InboxCapacity, NetRolloutWriter, NetSession, NetWeightsSource, ZenohConfig,
 };
 use llpm_transport::shm::{RolloutSender, ShmNode, WeightsReceiver};
+use llpm_transport::signing::Trust;
 
 use super::actor_loop::{run_actor, ActorSpec};
 use super::parse_run_key;
@@ -42,6 +43,8 @@ pub struct ActorOptions {
     pub wait: Duration,
     /// Stop after this many batches (0: until the run ends).
     pub max_batches: u64,
+    /// Whose weights to accept (`--trust-key`).
+    pub trust: Trust,
 }
 
 /// Runs an actor until the learner shuts the run down, the learner dies, or a signal.
@@ -59,7 +62,13 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         wait: opts.wait,
         leave_when_silent: opts.parent_pid.is_none(),
         max_batches: opts.max_batches,
+        trust: opts.trust.clone(),
     };
+    if opts.trust == Trust::Anyone {
+        tracing::warn!(
+            "actor {id}: no --trust-key: weights are unauthenticated, so anyone who reaches this actor can make it run their policy or leave (pass the learner's key, e.g. --trust-key RUN_DIR/weights.pub)"
+        );
+    }
     // The node also installs the SIGINT/SIGTERM handling that `termination_requested` reads.
     let node = ShmNode::create(&format!("llpm-actor-{id}-{}", opts.run))?;
     let stop = || {

@@ -16,6 +16,7 @@ use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
 use llpm_transport::net::{InboxCapacity, NetRolloutSource, NetSession};
 use llpm_transport::roles::{HeldBatch, Incoming, RolloutSource, WeightsSink};
 use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode, WeightsSender};
+use llpm_transport::signing::{Trust, WeightsSigner};
 use llpm_transport::{RolloutBatch, RolloutExpect, RolloutLayout, WeightsKind};
 
 use super::admission::{Admission, Refusal};
@@ -43,6 +44,7 @@ pub struct Collector {
     node: Option<ShmNode>,
     session: Option<NetSession>,
     parts: WeightsParts,
+    signer: WeightsSigner,
     admission: Admission,
     counters: Counters,
     held: Vec<HeldBatch>,
@@ -59,7 +61,8 @@ impl Collector {
     /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
     /// of this process — logging into `log_dir` with seeds of `first_incarnation`, and the
     /// Zenoh session for remote actors if configured. The first weights are `policy` and
-    /// `reward`.
+    /// `reward`; every weights message is signed by `signer`, whose public key the local
+    /// actors are given to trust.
     ///
     /// # Errors
     /// If a service, the Zenoh session, a process or a thread cannot be created.
@@ -70,8 +73,10 @@ impl Collector {
         first_incarnation: u32,
         policy: &Policy,
         reward: &RewardModel,
+        signer: WeightsSigner,
     ) -> Result<Self> {
         let parts = WeightsParts::new(config, policy, reward)?;
+        let trust = Trust::key(signer.public());
         let run = run_key(run_id);
         let local = config.actors.local_actors();
         let t = &config.transport;
@@ -85,7 +90,8 @@ impl Collector {
             let bytes: usize = parts.slices().iter().map(|p| p.len()).sum();
             let weights = WeightsSender::create(&node, &run, sizes, bytes.next_power_of_two())?;
             sinks.push(Box::new(weights));
-            let supervisor = Supervisor::spawn(local, &run, log_dir, first_incarnation)?;
+            let supervisor =
+                Supervisor::spawn(local, &run, log_dir, first_incarnation, signer.public())?;
             (Some(node), Box::new(supervisor))
         } else {
             let sink = InProcWeightsSink::new();
@@ -99,6 +105,7 @@ impl Collector {
                 first_incarnation,
                 log_dir,
                 wait,
+                &trust,
                 &sink,
                 &writer,
             )?;
@@ -130,6 +137,7 @@ impl Collector {
             node,
             session,
             parts,
+            signer,
             admission: Admission::new(config.actors.max_lag),
             counters: Counters::default(),
             held: Vec::new(),
@@ -242,9 +250,10 @@ impl Collector {
     }
 
     fn send(&mut self, kind: WeightsKind) -> Result<()> {
-        let header = self
+        let mut header = self
             .parts
             .header(self.run_id, self.version, self.request, kind);
+        self.signer.sign(&mut header);
         for sink in &mut self.sinks {
             sink.publish(&header, self.parts.slices())?;
         }

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
 use llpm_transport::inproc::{InProcRolloutWriter, InProcWeightsSink};
+use llpm_transport::signing::Trust;
 
 use super::actor_loop::{run_actor, ActorReport, ActorSpec};
 use super::supervisor::Supervisor;
@@ -53,13 +54,15 @@ pub struct ActorThreads {
 
 impl ActorThreads {
     /// Starts actors `0..n` of run `run_id` (seeds of `incarnation`), each getting weights
-    /// from `sink` and writing batches with a clone of `writer`; they log into `log_dir`.
+    /// from `sink` (signed by a key of `trust`) and writing batches with a clone of `writer`;
+    /// they log into `log_dir`.
     pub fn spawn(
         n: usize,
         run_id: u64,
         incarnation: u32,
         log_dir: PathBuf,
         wait: Duration,
+        trust: &Trust,
         sink: &InProcWeightsSink,
         writer: &InProcRolloutWriter,
     ) -> Result<Self> {
@@ -74,6 +77,7 @@ impl ActorThreads {
                 wait,
                 leave_when_silent: false,
                 max_batches: 0,
+                trust: trust.clone(),
             };
             let (mut source, writer, stop) = (sink.source(), writer.clone(), Arc::clone(&stop));
             let handle = std::thread::Builder::new()

@@ -9,6 +9,7 @@ mod collector;
 mod counters;
 pub mod cpu;
 mod ids;
+pub mod keys;
 mod local_actors;
 pub mod router;
 mod supervisor;

@@ -6,6 +6,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use llpm_transport::signing::PublicKey;
 
 /// One actor slot and its current process.
 #[derive(Debug)]
@@ -28,21 +29,31 @@ pub struct Supervisor {
     exe: PathBuf,
     run: String,
     log_dir: PathBuf,
+    /// The learner's public key, which the actors trust (hex).
+    trust_key: String,
     slots: Vec<Slot>,
 }
 
 impl Supervisor {
     /// Spawns actors `0..n` of run `run`, logging MCAP into `log_dir`; `first_incarnation`
-    /// is 0 for a new run (a resumed run starts above the incarnations it used before).
+    /// is 0 for a new run (a resumed run starts above the incarnations it used before). The
+    /// actors accept weights signed by `trust_key` only.
     ///
     /// # Errors
     /// If the llpm executable cannot be found or a process cannot be spawned.
-    pub fn spawn(n: usize, run: &str, log_dir: PathBuf, first_incarnation: u32) -> Result<Self> {
+    pub fn spawn(
+        n: usize,
+        run: &str,
+        log_dir: PathBuf,
+        first_incarnation: u32,
+        trust_key: PublicKey,
+    ) -> Result<Self> {
         let exe = std::env::current_exe().context("finding the llpm executable to spawn actors")?;
         let mut sup = Self {
             exe,
             run: run.to_string(),
             log_dir,
+            trust_key: trust_key.to_string(),
             slots: Vec::new(),
         };
         for id in 0..n as u32 {
@@ -64,6 +75,7 @@ impl Supervisor {
             .args(["--id", &id.to_string()])
             .args(["--incarnation", &incarnation.to_string()])
             .args(["--parent-pid", &std::process::id().to_string()])
+            .args(["--trust-key", &self.trust_key])
             .arg("--log-dir")
             .arg(&self.log_dir)
             .stdin(Stdio::null())

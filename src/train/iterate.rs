@@ -2,6 +2,7 @@
 //! one version's batches from the actors, runs the learner's step, and records the metrics;
 //! a checkpoint follows every `train.checkpoint_every` iterations and SIGINT/SIGTERM.
 
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -16,9 +17,9 @@ use super::record::TrainRecorder;
 use super::run_dir::RunDir;
 use super::setup::{Plan, Setup};
 use crate::config::{RunConfig, Scores};
-use crate::files::fresh_path;
+use crate::files::{fresh_path, write_atomic};
 use crate::progress;
-use crate::runtime::{new_run_id, run_key, Collector, Counters, Interrupted};
+use crate::runtime::{keys, new_run_id, run_key, Collector, Counters, Interrupted};
 
 /// What stage 3 leaves for the last.
 #[derive(Debug, Clone, Copy)]
@@ -56,6 +57,14 @@ pub fn iterate(
         discrete_actions: spec.action_space.discrete_n(),
         max_episode_steps: spec.max_episode_steps,
     };
+    let signer = keys::learner_signer(config.transport.signing_key.as_deref())?;
+    let public = signer.public();
+    let key_file = dir.join("weights.pub");
+    write_atomic(&key_file, |w| writeln!(w, "{public}"))?;
+    tracing::info!(
+        "weights are signed by key {public} (written to {}; remote actors pass it as --trust-key)",
+        key_file.display()
+    );
     let mut collector = Collector::start(
         config,
         run_id,
@@ -63,6 +72,7 @@ pub fn iterate(
         first_incarnation,
         learner.policy(),
         learner.reward(),
+        signer,
     )
     .context("starting the actors")?;
     let how = if config.actors.processes {

@@ -130,6 +130,14 @@ pub enum WireError {
         /// Message kind.
         message: &'static str,
     },
+    /// No trusted key made the message's signature.
+    #[error("{message}: the signature is not by the learner's key (checked against {trusted} trusted key(s))")]
+    Signature {
+        /// Message kind.
+        message: &'static str,
+        /// How many keys were tried.
+        trusted: usize,
+    },
     /// A text part is not UTF-8.
     #[error("{message}: `{field}` is not UTF-8")]
     Utf8 {

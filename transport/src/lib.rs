@@ -11,6 +11,7 @@ pub mod record;
 pub mod roles;
 pub mod rollout;
 pub mod shm;
+pub mod signing;
 pub mod weights;
 mod wire;
 

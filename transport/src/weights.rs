@@ -1,5 +1,6 @@
 //! `WeightsMsg`: one weights version from the learner to the actors — the resolved run
-//! config (TOML), the policy and the reward model (both safetensors), with a SHA-256 over them.
+//! config (TOML), the policy and the reward model (both safetensors), with a SHA-256 over them
+//! and the learner's ed25519 signature over the header ([`crate::signing`]).
 //!
 //! On iceoryx2 the [`WeightsHeader`] is the user header and the three parts, back to back, are
 //! the `[u8]` payload; on Zenoh the same header is encoded in front of them ([`encode`]).
@@ -7,13 +8,14 @@
 use iceoryx2::prelude::ZeroCopySend;
 use sha2::{Digest, Sha256};
 
+use crate::signing::SIGNATURE_BYTES;
 use crate::wire::{Preamble, Reader, Writer};
 use crate::WireError;
 
 /// Magic number of a weights header: `"LLWT"` read as a little-endian `u32`.
 pub const WEIGHTS_MAGIC: u32 = u32::from_le_bytes(*b"LLWT");
-/// Format version of the weights message.
-pub const WEIGHTS_FORMAT_VERSION: u32 = 1;
+/// Format version of the weights message (2: with a signature).
+pub const WEIGHTS_FORMAT_VERSION: u32 = 2;
 /// Upper bound on one weights message body, to reject absurd headers before allocating.
 pub const MAX_WEIGHTS_BYTES: u64 = 1 << 30;
 
@@ -31,8 +33,8 @@ pub enum WeightsKind {
 
 /// The fixed-size header of a weights message.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("llpm::WeightsHeader")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("llpm::WeightsHeaderV2")]
 pub struct WeightsHeader {
     /// [`WEIGHTS_MAGIC`].
     pub magic: u32,
@@ -57,13 +59,37 @@ pub struct WeightsHeader {
     pub reward_len: u64,
     /// SHA-256 of the body (config, policy, reward).
     pub sha256: [u8; 32],
+    /// ed25519 signature of the learner over the fields above (see [`crate::signing`]);
+    /// zero until [`WeightsSigner::sign`](crate::signing::WeightsSigner::sign).
+    pub signature: [u8; SIGNATURE_BYTES],
 }
 
+impl Default for WeightsHeader {
+    fn default() -> Self {
+        Self {
+            magic: 0,
+            format_version: 0,
+            run_id: 0,
+            version: 0,
+            request: 0,
+            kind: 0,
+            reserved: 0,
+            config_len: 0,
+            policy_len: 0,
+            reward_len: 0,
+            sha256: [0; 32],
+            signature: [0; SIGNATURE_BYTES],
+        }
+    }
+}
+
+/// Bytes of an encoded [`WeightsHeader`] up to its signature: what the signature covers.
+pub const WEIGHTS_SIGNED_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 + 4 + 8 + 8 + 8 + 32;
 /// Bytes of an encoded [`WeightsHeader`].
-pub const WEIGHTS_HEADER_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 + 4 + 8 + 8 + 8 + 32;
+pub const WEIGHTS_HEADER_BYTES: usize = WEIGHTS_SIGNED_BYTES + SIGNATURE_BYTES;
 
 impl WeightsHeader {
-    /// The header of a message with these parts; the hash is computed here.
+    /// The header of a message with these parts, unsigned; the hash is computed here.
     pub fn new(
         run_id: u64,
         version: u64,
@@ -87,6 +113,7 @@ impl WeightsHeader {
             policy_len: parts[1].len() as u64,
             reward_len: parts[2].len() as u64,
             sha256: hash.finalize().into(),
+            signature: [0; SIGNATURE_BYTES],
         }
     }
 
@@ -112,6 +139,7 @@ impl WeightsHeader {
         w.u64(self.policy_len);
         w.u64(self.reward_len);
         w.bytes(&self.sha256);
+        w.bytes(&self.signature);
         out
     }
 
@@ -133,6 +161,7 @@ impl WeightsHeader {
             policy_len: r.u64(),
             reward_len: r.u64(),
             sha256: r.bytes(),
+            signature: r.bytes(),
         })
     }
 }
@@ -154,7 +183,8 @@ pub struct WeightsMsg<'a> {
 
 impl<'a> WeightsMsg<'a> {
     /// Validates magic, version, run id (when `run_id` is given), kind, part lengths against
-    /// the body, the SHA-256 and the config's UTF-8.
+    /// the body, the SHA-256 and the config's UTF-8. The signature is the receiver's to check
+    /// first, with [`Trust::verify`](crate::signing::Trust::verify).
     ///
     /// # Errors
     /// A [`WireError`] naming the field at fault.

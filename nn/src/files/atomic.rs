@@ -35,7 +35,26 @@ pub fn write_atomic(
     path: impl AsRef<Path>,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), AtomicWriteError> {
-    let path = path.as_ref();
+    write_atomic_with_mode(path.as_ref(), 0o644, fill)
+}
+
+/// [`write_atomic`] for a secret (a private key): the temporary file is created with the
+/// permissions `0o600` (on unix), so that no other user can read it at any moment.
+///
+/// # Errors
+/// As [`write_atomic`].
+pub fn write_atomic_private(
+    path: impl AsRef<Path>,
+    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), AtomicWriteError> {
+    write_atomic_with_mode(path.as_ref(), 0o600, fill)
+}
+
+fn write_atomic_with_mode(
+    path: &Path,
+    mode: u32,
+    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), AtomicWriteError> {
     let error = |action: &'static str| {
         move |source| AtomicWriteError {
             path: path.to_path_buf(),
@@ -59,7 +78,16 @@ pub fn write_atomic(
         std::process::id(),
         TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
-    let file = File::create(&tmp).map_err(error("creating a temporary file beside it"))?;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(mode);
+    }
+    let file = options
+        .open(&tmp)
+        .map_err(error("creating a temporary file beside it"))?;
     let result = (|| {
         let mut out = BufWriter::new(file);
         fill(&mut out).map_err(error("writing"))?;
@@ -69,9 +97,9 @@ pub fn write_atomic(
             .map_err(|e| error("writing")(e.into_error()))?;
         #[cfg(unix)]
         {
-            // The usual mode of a new file, whatever the process's umask made of it.
+            // Exactly `mode`, whatever the process's umask made of it.
             use std::os::unix::fs::PermissionsExt;
-            file.set_permissions(std::fs::Permissions::from_mode(0o644))
+            file.set_permissions(std::fs::Permissions::from_mode(mode))
                 .map_err(error("setting the permissions of the temporary file"))?;
         }
         file.sync_all()
@@ -117,6 +145,27 @@ mod tests {
             let mode = std::fs::metadata(&path).unwrap().permissions().mode();
             assert_eq!(mode & 0o777, 0o644);
         }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_private_file_is_never_readable_by_others() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("key");
+        write_atomic_private(&path, |w| {
+            // The temporary file, while being written, is already private.
+            let tmp = names_in(dir.path());
+            let tmp = dir
+                .path()
+                .join(tmp.iter().find(|n| n.starts_with(".key.tmp")).unwrap());
+            let mode = std::fs::metadata(tmp).unwrap().permissions().mode();
+            assert_eq!(mode & 0o077, 0, "temporary file mode {mode:o}");
+            write!(w, "secret")
+        })
+        .unwrap();
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
     }
 
     #[test]
