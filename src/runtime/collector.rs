@@ -19,6 +19,7 @@ use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode, WeightsSender}
 use llpm_transport::signing::{Trust, WeightsSigner};
 use llpm_transport::{RolloutBatch, RolloutExpect, RolloutLayout, WeightsKind};
 
+use super::actor_loop::ActorSpec;
 use super::admission::{Admission, Refusal};
 use super::counters::Counters;
 use super::cpu::cpu_seconds;
@@ -99,16 +100,17 @@ impl Collector {
             let layout = batch_layout(config, policy);
             let (writer, source) = rollout_channel(layout);
             let wait = Duration::from_secs_f64(t.start_timeout_s.max(1.0));
-            let threads = ActorThreads::spawn(
-                local,
+            let like = ActorSpec {
+                id: 0,
+                incarnation: first_incarnation,
                 run_id,
-                first_incarnation,
                 log_dir,
                 wait,
-                &trust,
-                &sink,
-                &writer,
-            )?;
+                leave_when_silent: false,
+                max_batches: 0,
+                trust,
+            };
+            let threads = ActorThreads::spawn(local, &like, &sink, &writer)?;
             sources.push(Box::new(source));
             sinks.push(Box::new(sink));
             (None, Box::new(threads))

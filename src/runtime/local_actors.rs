@@ -1,7 +1,6 @@
 //! [`LocalActors`]: the learner's own actors, as `llpm actor` processes ([`Supervisor`]) or as
 //! threads of the learner ([`ActorThreads`]); both run the same actor loop.
 
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -9,7 +8,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
 use llpm_transport::inproc::{InProcRolloutWriter, InProcWeightsSink};
-use llpm_transport::signing::Trust;
 
 use super::actor_loop::{run_actor, ActorReport, ActorSpec};
 use super::supervisor::Supervisor;
@@ -53,16 +51,11 @@ pub struct ActorThreads {
 }
 
 impl ActorThreads {
-    /// Starts actors `0..n` of run `run_id` (seeds of `incarnation`), each getting weights
-    /// from `sink` (signed by a key of `trust`) and writing batches with a clone of `writer`;
-    /// they log into `log_dir`.
+    /// Starts actors `0..n`, each `like` but for its id, getting weights from `sink` and
+    /// writing batches with a clone of `writer`.
     pub fn spawn(
         n: usize,
-        run_id: u64,
-        incarnation: u32,
-        log_dir: PathBuf,
-        wait: Duration,
-        trust: &Trust,
+        like: &ActorSpec,
         sink: &InProcWeightsSink,
         writer: &InProcRolloutWriter,
     ) -> Result<Self> {
@@ -71,13 +64,7 @@ impl ActorThreads {
         for id in 0..n as u32 {
             let spec = ActorSpec {
                 id,
-                incarnation,
-                run_id,
-                log_dir: log_dir.clone(),
-                wait,
-                leave_when_silent: false,
-                max_batches: 0,
-                trust: trust.clone(),
+                ..like.clone()
             };
             let (mut source, writer, stop) = (sink.source(), writer.clone(), Arc::clone(&stop));
             let handle = std::thread::Builder::new()
@@ -94,7 +81,7 @@ impl ActorThreads {
         Ok(Self {
             handles,
             stop,
-            incarnation,
+            incarnation: like.incarnation,
         })
     }
 
