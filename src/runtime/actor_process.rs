@@ -15,6 +15,13 @@ use llpm_transport::signing::Trust;
 use super::actor_loop::{run_actor, ActorSpec};
 use super::parse_run_key;
 
+/// A remote actor's queue of weights messages: the 4 newest (only the newest is used), each
+/// at most 64 MiB (a policy of llpm's sizes is well under 1 MiB).
+const WEIGHTS_INBOX: InboxCapacity = InboxCapacity::Bounded {
+    messages: 4,
+    message_bytes: 64 << 20,
+};
+
 /// Where an actor process gets its weights from and sends its batches to.
 #[derive(Debug, Clone)]
 pub enum Link {
@@ -96,7 +103,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         Link::Zenoh(zc) => {
             let session = NetSession::open(zc, &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
-            let mut source = NetWeightsSource::open(&session, InboxCapacity::Unbounded)?;
+            let mut source = NetWeightsSource::open(&session, WEIGHTS_INBOX)?;
             let open = |layout| {
                 NetRolloutWriter::open(&session, id, layout, opts.wait)
                     .with_context(|| format!("actor {id}: reaching the learner"))

@@ -15,6 +15,7 @@ use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
 use llpm_transport::net::{InboxCapacity, NetRolloutSource, NetSession};
 use llpm_transport::roles::{HeldBatch, Incoming, RolloutSource, WeightsSink};
+use llpm_transport::rollout::ROLLOUT_HEADER_BYTES;
 use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode, WeightsSender};
 use llpm_transport::signing::{Trust, WeightsSigner};
 use llpm_transport::{RolloutBatch, RolloutExpect, RolloutLayout, WeightsKind};
@@ -56,6 +57,8 @@ pub struct Collector {
     start_timeout: Duration,
     started: Instant,
     any_accepted: bool,
+    /// Remote rollouts the bounded Zenoh queue dropped, as last logged.
+    dropped_unread: u64,
 }
 
 impl Collector {
@@ -120,10 +123,8 @@ impl Collector {
                 let session = NetSession::open(zc, &run)
                     .with_context(|| format!("opening the learner's Zenoh session ({zc:?})"))?;
                 sinks.push(Box::new(session.weights_publisher()?));
-                sources.push(Box::new(NetRolloutSource::open(
-                    &session,
-                    InboxCapacity::Unbounded,
-                )?));
+                let capacity = remote_rollout_capacity(config, policy);
+                sources.push(Box::new(NetRolloutSource::open(&session, capacity)?));
                 tracing::info!(
                     "remote actors can join with `llpm actor --run {run} --zenoh <endpoint> --id <n>` (learner listens on {:?})",
                     zc.listen
@@ -150,6 +151,7 @@ impl Collector {
             start_timeout: Duration::from_secs_f64(t.start_timeout_s.max(1.0)),
             started: Instant::now(),
             any_accepted: false,
+            dropped_unread: 0,
         })
     }
 
@@ -330,6 +332,14 @@ impl Collector {
                 }
             }
         }
+        let dropped: u64 = self.sources.iter().map(|s| s.dropped()).sum();
+        if dropped > self.dropped_unread {
+            tracing::warn!(
+                "{} remote rollout(s) dropped unread (the queue was full, or a message longer than the run's batch): {dropped} so far",
+                dropped - self.dropped_unread
+            );
+            self.dropped_unread = dropped;
+        }
         Ok(())
     }
 
@@ -399,6 +409,17 @@ impl Drop for Collector {
         if let Some(session) = &self.session {
             tracing::debug!("closing Zenoh session {}", session.zid());
         }
+    }
+}
+
+/// The queue of remote rollouts: messages of exactly the run's batch size, four per batch
+/// an iteration takes (and at least 64), so that a flood, or a fleet far larger than the run
+/// needs, costs a bounded amount of memory while the learner is busy with an update.
+fn remote_rollout_capacity(config: &RunConfig, policy: &Policy) -> InboxCapacity {
+    let body_bytes = batch_layout(config, policy).body_len().saturating_mul(4);
+    InboxCapacity::Bounded {
+        messages: (4 * config.actors.batches_per_iteration()).max(64),
+        message_bytes: ROLLOUT_HEADER_BYTES.saturating_add(body_bytes),
     }
 }
 

@@ -62,10 +62,7 @@ impl ActorThreads {
         let stop = Arc::new(AtomicBool::new(false));
         let mut handles = Vec::with_capacity(n);
         for id in 0..n as u32 {
-            let spec = ActorSpec {
-                id,
-                ..like.clone()
-            };
+            let spec = ActorSpec { id, ..like.clone() };
             let (mut source, writer, stop) = (sink.source(), writer.clone(), Arc::clone(&stop));
             let handle = std::thread::Builder::new()
                 .name(format!("actor-{id}"))

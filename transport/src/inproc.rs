@@ -10,7 +10,7 @@
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
-use crate::inbox::{inbox, Inbox, InboxCapacity, InboxSender};
+use crate::inbox::{inbox, Inbox, InboxCapacity, InboxSender, Overflow};
 use crate::roles::{
     DrainedWeights, HeldBatch, Incoming, RolloutSource, RolloutWriter, WeightsSink, WeightsSource,
 };
@@ -18,7 +18,11 @@ use crate::{RolloutHeader, RolloutLayout, SendError, TransportError, WeightsHead
 
 /// An in-process rollout writer and the source its batches go to, for batches of `layout`.
 pub fn rollout_channel(layout: RolloutLayout) -> (InProcRolloutWriter, InProcRolloutSource) {
-    let (tx, inbox) = inbox(InboxCapacity::Unbounded, "in-process rollout writers");
+    let (tx, inbox) = inbox(
+        InboxCapacity::Unbounded,
+        Overflow::DropNewest,
+        "in-process rollout writers",
+    );
     let writer = InProcRolloutWriter {
         tx,
         body_len: layout.body_len(),
@@ -103,7 +107,11 @@ impl InProcWeightsSink {
 
     /// A new source: it gets the last message published so far, if any, then every later one.
     pub fn source(&self) -> InProcWeightsSource {
-        let (tx, inbox) = inbox(InboxCapacity::Unbounded, "in-process weights sink");
+        let (tx, inbox) = inbox(
+            InboxCapacity::Unbounded,
+            Overflow::DropOldest,
+            "in-process weights sink",
+        );
         let mut subscribers = self.lock();
         if let Some(last) = &subscribers.last {
             // The inbox is alive: it is in this function.

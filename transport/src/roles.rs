@@ -19,8 +19,9 @@
 //!
 //! Where the media differ: only an in-process end (or a Zenoh source whose session closed) sees
 //! its peer go ([`TransportError::Closed`]); iceoryx2 and Zenoh ends outlive their peers. The
-//! iceoryx2 weights subscriber keeps the 4 newest messages, the Zenoh and in-process queues
-//! are unbounded ([`crate::net::InboxCapacity`]).
+//! iceoryx2 weights subscriber keeps the 4 newest messages; the Zenoh queues are bounded by
+//! their owner ([`crate::net::InboxCapacity`]: rollouts beyond the bound are dropped as they
+//! arrive, weights drop the oldest waiting) and the in-process queues are unbounded.
 //!
 //! # Examples
 //!
@@ -152,6 +153,12 @@ pub trait RolloutSource {
     /// # Errors
     /// As [`Self::try_next`].
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError>;
+
+    /// Messages this source dropped unread so far, its queue being full or a message too
+    /// long (only bounded Zenoh sources drop).
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// The learner's outlet for weights messages.
@@ -192,6 +199,12 @@ pub trait WeightsSource {
     /// # Errors
     /// As [`Self::drain`].
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError>;
+
+    /// Messages this source dropped unread so far (only bounded Zenoh sources drop: the
+    /// oldest waiting when full, or one too long).
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 impl<S: RolloutSource + ?Sized> RolloutSource for Box<S> {

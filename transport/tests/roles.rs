@@ -221,3 +221,65 @@ fn a_zenoh_rollout_writer_needs_the_learner() {
         "{err}"
     );
 }
+
+#[test]
+fn a_zenoh_flood_is_held_to_the_bound_and_the_newest_weights_survive() {
+    let run = run_id("flood");
+    let (learner, actor) = learner_and_actor(&run);
+    let capacity = InboxCapacity::Bounded {
+        messages: 8,
+        message_bytes: 1000,
+    };
+    let rollouts = NetRolloutSource::open(&learner, capacity).expect("sub");
+    let raw = actor.rollout_publisher(9).expect("raw publisher");
+    assert!(raw.wait_for_subscribers(TIMEOUT));
+    // 100 small messages and 10 too long for the bound, while nobody reads.
+    for i in 0..110usize {
+        let len = if i % 11 == 10 { 5000 } else { 500 };
+        raw.put(&vec![i as u8; len]).expect("put");
+    }
+    let mut rollouts = rollouts;
+    let start = Instant::now();
+    while rollouts.dropped() < 102 {
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "only {} of the 110 messages counted as dropped within {TIMEOUT:?}",
+            rollouts.dropped()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // The first 8 small ones stayed (rollouts drop the newest); nothing else is queued.
+    let kept = receive(&mut rollouts, 8);
+    assert_eq!(kept.len(), 8);
+    assert_eq!(rollouts.dropped(), 102);
+    assert!(matches!(rollouts.try_next(), Ok(None)));
+
+    // Weights drop the oldest: of 20 versions sent unread, the last 4 are kept.
+    let mut weights = NetWeightsSource::open(
+        &actor,
+        InboxCapacity::Bounded {
+            messages: 4,
+            message_bytes: 1 << 20,
+        },
+    )
+    .expect("join the weights");
+    let mut sink = learner.weights_publisher().expect("weights publisher");
+    std::thread::sleep(Duration::from_millis(300));
+    for version in 1..=20 {
+        publish(&mut sink, version);
+    }
+    let start = Instant::now();
+    while weights.dropped() < 16 {
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "only {} of 16 old versions dropped within {TIMEOUT:?}",
+            weights.dropped()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut versions = Vec::new();
+    weights
+        .drain(&mut |m| versions.push(m.expect("valid").0.version))
+        .expect("drain");
+    assert_eq!(versions, [17, 18, 19, 20]);
+}

@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use super::{BytesPublisher, NetError, NetSession, Subscription};
-use crate::inbox::{inbox, Inbox, InboxCapacity};
+use crate::inbox::{inbox, Inbox, InboxCapacity, Overflow};
 use crate::roles::{HeldBatch, Incoming, RolloutSource, RolloutWriter};
 use crate::{
     decode_rollout, encode_rollout, RolloutHeader, RolloutLayout, SendError, TransportError,
@@ -79,9 +79,14 @@ impl NetRolloutSource {
     /// # Errors
     /// The declaration's [`NetError`].
     pub fn open(session: &NetSession, capacity: InboxCapacity) -> Result<Self, NetError> {
-        let (tx, inbox) = inbox(capacity, "zenoh rollout subscriber");
+        let (tx, inbox) = inbox(capacity, Overflow::DropNewest, "zenoh rollout subscriber");
         let subscription = session.subscribe_rollouts(move |_actor, payload| {
-            let _ = tx.send(payload.to_vec());
+            // Measured before it is copied: an oversized message costs nothing.
+            if capacity.admits_len(payload.len()) {
+                let _ = tx.send(payload.to_vec());
+            } else {
+                tx.count_dropped();
+            }
         })?;
         Ok(Self {
             _subscription: subscription,
@@ -108,5 +113,9 @@ impl RolloutSource for NetRolloutSource {
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.inbox.wait(timeout)
+    }
+
+    fn dropped(&self) -> u64 {
+        self.inbox.dropped()
     }
 }

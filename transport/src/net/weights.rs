@@ -12,7 +12,7 @@ use zenoh::query::Queryable;
 use zenoh::{Session, Wait};
 
 use super::{BytesPublisher, NetError, NetSession, Subscription};
-use crate::inbox::{inbox, Inbox, InboxCapacity};
+use crate::inbox::{inbox, Inbox, InboxCapacity, Overflow};
 use crate::roles::{DrainedWeights, WeightsSink, WeightsSource};
 use crate::weights::{self, WEIGHTS_HEADER_BYTES};
 use crate::{TransportError, WeightsHeader};
@@ -133,9 +133,13 @@ impl NetWeightsSource {
     /// # Errors
     /// The declaration's [`NetError`].
     pub fn open(session: &NetSession, capacity: InboxCapacity) -> Result<Self, NetError> {
-        let (tx, inbox) = inbox(capacity, "zenoh weights subscriber");
+        let (tx, inbox) = inbox(capacity, Overflow::DropOldest, "zenoh weights subscriber");
         let subscription = session.subscribe_weights(move |payload| {
-            let _ = tx.send(payload.to_vec());
+            if capacity.admits_len(payload.len()) {
+                let _ = tx.send(payload.to_vec());
+            } else {
+                tx.count_dropped();
+            }
         })?;
         Ok(Self {
             _subscription: subscription,
@@ -208,5 +212,9 @@ impl WeightsSource for NetWeightsSource {
             }
             Some(_) => self.inbox.wait(timeout),
         }
+    }
+
+    fn dropped(&self) -> u64 {
+        self.inbox.dropped()
     }
 }
