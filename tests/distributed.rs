@@ -624,7 +624,11 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     let iterations = 400;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
-    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    let mut run = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &["--actors", "2", "--set", "actors.on_failure=\"fail\""],
+    ));
     wait_rows(&dir, 2, &mut run);
     let mut killed = std::collections::HashSet::new();
     let start = Instant::now();
@@ -646,6 +650,53 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
         err.contains("times within 60s") && err.contains("giving up"),
         "after {} kills:\n{err}",
         killed.len()
+    );
+}
+
+#[test]
+fn a_slot_that_keeps_dying_is_retired_and_the_living_actor_makes_up_its_batches() {
+    let sb = Sandbox::new();
+    let iterations = 150;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("run");
+    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    wait_rows(&dir, 2, &mut run);
+    let first = run.children();
+    assert_eq!(first.len(), 2, "two actor processes: {first:?}");
+    // Kill slot 0's process and each of its successors; the other slot's stays.
+    let survivor = first[1];
+    let mut killed = std::collections::HashSet::new();
+    let start = Instant::now();
+    while !run.stderr().contains("retiring it") {
+        assert!(
+            run.is_running() && start.elapsed() < Duration::from_secs(60),
+            "slot 0 not retired after {} kills:\n{}",
+            killed.len(),
+            run.stderr()
+        );
+        let victim = run
+            .children()
+            .into_iter()
+            .find(|p| *p != survivor && !killed.contains(p));
+        if let Some(pid) = victim {
+            util::kill(pid, "KILL");
+            killed.insert(pid);
+        }
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let out = run.finish(TIMEOUT);
+    out.ok();
+    assert_eq!(killed.len(), 6, "5 restarts, then retired:\n{}", out.stderr);
+    assert!(
+        out.stderr.contains("restarting it in 250ms") && out.stderr.contains("restarting it in 2s"),
+        "restarts back off:\n{}",
+        out.stderr
+    );
+    // Every iteration still trained on its 2 batches, the later ones all from slot 1.
+    let (header, rows) = check_counts(&dir, iterations, 2);
+    assert_eq!(
+        column(&header, &rows, "actor_restarts")[iterations - 1],
+        5.0
     );
 }
 

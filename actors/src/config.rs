@@ -39,6 +39,22 @@ pub struct ActorsConfig {
     /// collect without waiting for each new version; PPO's ratio uses the behaviour
     /// log-probabilities carried in the batch.
     pub max_lag: u64,
+    /// What a local actor slot that keeps dying (5 times within 60 s; it is restarted with
+    /// a growing back-off until then) does to the run: `"retire"` (default) stops restarting
+    /// it and the living actors make up its batches — the run fails only when every slot
+    /// is retired; `"fail"` ends the run at once.
+    pub on_failure: OnActorFailure,
+}
+
+/// `[actors] on_failure`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnActorFailure {
+    /// Stop restarting the slot; the run goes on with the others.
+    #[default]
+    Retire,
+    /// End the run with an error naming the slot.
+    Fail,
 }
 
 impl Default for ActorsConfig {
@@ -50,6 +66,7 @@ impl Default for ActorsConfig {
             processes: true,
             local: 0,
             max_lag: 0,
+            on_failure: OnActorFailure::Retire,
         }
     }
 }

@@ -59,6 +59,11 @@ pub struct Collector {
     any_accepted: bool,
     /// Remote rollouts the bounded Zenoh queue dropped, as last logged.
     dropped_unread: u64,
+    /// Local actor slots started, and of those retired (they died too often).
+    local_slots: usize,
+    retired: usize,
+    /// Batches accepted since the last weights message (version or request).
+    accepted_since_send: usize,
 }
 
 impl Collector {
@@ -94,8 +99,14 @@ impl Collector {
             let bytes: usize = parts.slices().iter().map(|p| p.len()).sum();
             let weights = WeightsSender::create(&node, &run, sizes, bytes.next_power_of_two())?;
             sinks.push(Box::new(weights));
-            let supervisor =
-                Supervisor::spawn(local, &run, log_dir, first_incarnation, signer.public())?;
+            let supervisor = Supervisor::spawn(
+                local,
+                &run,
+                log_dir,
+                first_incarnation,
+                signer.public(),
+                config.actors.on_failure,
+            )?;
             (Some(node), Box::new(supervisor))
         } else {
             let sink = InProcWeightsSink::new();
@@ -152,6 +163,9 @@ impl Collector {
             started: Instant::now(),
             any_accepted: false,
             dropped_unread: 0,
+            local_slots: local,
+            retired: 0,
+            accepted_since_send: 0,
         })
     }
 
@@ -261,18 +275,24 @@ impl Collector {
         for sink in &mut self.sinks {
             sink.publish(&header, self.parts.slices())?;
         }
+        self.accepted_since_send = 0;
         Ok(())
     }
 
     /// Asks every actor for one more batch of the current version.
     fn request_more(&mut self, why: &str) -> Result<()> {
-        self.request += 1;
-        self.counters.requests += 1;
         tracing::warn!(
             "{why}: asking the actors for more batches of version {} (request {})",
             self.version,
-            self.request
+            self.request + 1
         );
+        self.ask_again()
+    }
+
+    /// [`Self::request_more`] without the warning.
+    fn ask_again(&mut self) -> Result<()> {
+        self.request += 1;
+        self.counters.requests += 1;
         self.send(WeightsKind::Weights)
     }
 
@@ -297,6 +317,7 @@ impl Collector {
         match verdict.outcome {
             Ok(_) => {
                 self.any_accepted = true;
+                self.accepted_since_send += 1;
                 self.held.push(held);
             }
             Err(Refusal::Stale) => tracing::debug!(
@@ -365,14 +386,34 @@ impl Collector {
             if self.termination_requested() {
                 return Err(Interrupted.into());
             }
-            let restarts = self.local.poll()?;
-            if !restarts.is_empty() {
+            // With slots retired, the living actors' one batch each falls short: ask them
+            // again as soon as they all delivered (synchronous runs; lagged actors go on
+            // collecting by themselves).
+            let living = self.local_slots - self.retired;
+            if self.retired > 0 && self.accepted_since_send >= living {
+                tracing::debug!(
+                    "{} slot(s) retired: asking the living actors again",
+                    self.retired
+                );
+                self.ask_again()?;
+                continue;
+            }
+            let changes = self.local.poll()?;
+            self.retired += changes.retired.len();
+            if !changes.is_empty() {
                 // Free the dead processes' ports and memory for their successors.
                 if let Some(node) = &self.node {
                     llpm_transport::shm::cleanup_dead_nodes(node.config());
                 }
-                self.counters.restarts += restarts.len() as u64;
-                self.request_more(&format!("actor(s) {restarts:?} died"))?;
+                self.counters.restarts += changes.restarted.len() as u64;
+                // The successors, and with a slot retired the living actors, make up the
+                // batches the dead ones did not send.
+                let why = if changes.retired.is_empty() {
+                    format!("actor(s) {:?} died", changes.restarted)
+                } else {
+                    format!("actor slot(s) {:?} retired", changes.retired)
+                };
+                self.request_more(&why)?;
                 last_progress = Instant::now();
             }
             if !self.any_accepted && self.started.elapsed() > self.start_timeout {

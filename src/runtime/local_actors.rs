@@ -10,16 +10,16 @@ use anyhow::{bail, Result};
 use llpm_transport::inproc::{InProcRolloutWriter, InProcWeightsSink};
 
 use super::actor_loop::{run_actor, ActorReport, ActorSpec};
-use super::supervisor::Supervisor;
+use super::supervisor::{SlotChanges, Supervisor};
 
 /// The actors a learner starts itself.
 pub trait LocalActors {
-    /// Restarts (or reports) the actors that ended since the last call; returns the ids of
-    /// those restarted.
+    /// Restarts (or reports) the actors that ended since the last call; returns the slots
+    /// restarted and retired.
     ///
     /// # Errors
-    /// If an actor cannot be replaced, or keeps dying.
-    fn poll(&mut self) -> Result<Vec<u32>>;
+    /// If an actor cannot be replaced, or keeps dying and the run cannot go on without it.
+    fn poll(&mut self) -> Result<SlotChanges>;
 
     /// The highest incarnation in use.
     fn max_incarnation(&self) -> u32;
@@ -30,7 +30,7 @@ pub trait LocalActors {
 }
 
 impl LocalActors for Supervisor {
-    fn poll(&mut self) -> Result<Vec<u32>> {
+    fn poll(&mut self) -> Result<SlotChanges> {
         Supervisor::poll(self)
     }
 
@@ -99,14 +99,14 @@ impl ActorThreads {
 }
 
 impl LocalActors for ActorThreads {
-    fn poll(&mut self) -> Result<Vec<u32>> {
+    fn poll(&mut self) -> Result<SlotChanges> {
         if let Some((id, result)) = self.join_finished().into_iter().next() {
             match result {
                 Err(err) => return Err(err.context(format!("actor thread {id} failed"))),
                 Ok(_) => bail!("actor thread {id} ended before the run did"),
             }
         }
-        Ok(Vec::new())
+        Ok(SlotChanges::default())
     }
 
     fn max_incarnation(&self) -> u32 {

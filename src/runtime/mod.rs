@@ -22,6 +22,6 @@ pub use collector::{Collector, Interrupted};
 pub use counters::Counters;
 pub use ids::{actor_seed, new_run_id, parse_run_key, run_key};
 pub use local_actors::{ActorThreads, LocalActors};
-pub use supervisor::Supervisor;
+pub use supervisor::{SlotChanges, Supervisor};
 pub use weights_codec::WeightsParts;
 pub use weights_inbox::{Taken, WeightsInbox};

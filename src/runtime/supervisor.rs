@@ -1,27 +1,68 @@
 //! [`Supervisor`]: the learner's local `llpm actor` child processes — spawned, watched,
-//! restarted when one dies, and killed when the supervisor is dropped.
+//! restarted with a back-off when one dies, retired when one keeps dying, and killed when the
+//! supervisor is dropped.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use llpm_actors::OnActorFailure;
 use llpm_transport::signing::PublicKey;
+
+/// What an actor slot is doing.
+#[derive(Debug)]
+enum SlotState {
+    /// Its process runs.
+    Running(Child),
+    /// Its process died; a successor starts at `at` (the back-off).
+    Waiting {
+        /// When to start the successor.
+        at: Instant,
+    },
+    /// It died too often and is not restarted any more.
+    Retired,
+}
 
 /// One actor slot and its current process.
 #[derive(Debug)]
 struct Slot {
     id: u32,
     incarnation: u32,
-    child: Option<Child>,
-    /// When this slot's recent restarts happened.
-    restarts: Vec<Instant>,
+    state: SlotState,
+    /// When this slot's recent deaths happened.
+    deaths: Vec<Instant>,
 }
 
-/// A slot that dies this many times within [`RESTART_WINDOW`] fails the run: the actor
-/// cannot start (a bad config, a missing library), and restarting it forever would hide that.
+/// A slot that dies this many times within [`RESTART_WINDOW`] is given up on (retired or
+/// failing the run, as `[actors] on_failure` says): the actor cannot start (a bad config, a
+/// missing library), and restarting it forever would hide that.
 const MAX_RESTARTS: usize = 5;
 const RESTART_WINDOW: Duration = Duration::from_secs(60);
+/// The wait before restarting a slot after its `n`-th recent death: none after the first
+/// (a killed actor comes back at once), then 0.25 s doubling (0.25, 0.5, 1, 2 s).
+fn backoff(recent_deaths: usize) -> Duration {
+    match recent_deaths {
+        0 | 1 => Duration::ZERO,
+        n => Duration::from_millis(250 << (n - 2).min(4)),
+    }
+}
+
+/// What changed among the slots since the last [`Supervisor::poll`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SlotChanges {
+    /// Slots whose successor process was started.
+    pub restarted: Vec<u32>,
+    /// Slots given up on.
+    pub retired: Vec<u32>,
+}
+
+impl SlotChanges {
+    /// Whether nothing changed.
+    pub fn is_empty(&self) -> bool {
+        self.restarted.is_empty() && self.retired.is_empty()
+    }
+}
 
 /// The local actor processes of a run.
 #[derive(Debug)]
@@ -31,6 +72,7 @@ pub struct Supervisor {
     log_dir: PathBuf,
     /// The learner's public key, which the actors trust (hex).
     trust_key: String,
+    on_failure: OnActorFailure,
     slots: Vec<Slot>,
 }
 
@@ -47,6 +89,7 @@ impl Supervisor {
         log_dir: PathBuf,
         first_incarnation: u32,
         trust_key: PublicKey,
+        on_failure: OnActorFailure,
     ) -> Result<Self> {
         let exe = std::env::current_exe().context("finding the llpm executable to spawn actors")?;
         let mut sup = Self {
@@ -54,6 +97,7 @@ impl Supervisor {
             run: run.to_string(),
             log_dir,
             trust_key: trust_key.to_string(),
+            on_failure,
             slots: Vec::new(),
         };
         for id in 0..n as u32 {
@@ -61,8 +105,8 @@ impl Supervisor {
             sup.slots.push(Slot {
                 id,
                 incarnation: first_incarnation,
-                child: Some(child),
-                restarts: Vec::new(),
+                state: SlotState::Running(child),
+                deaths: Vec::new(),
             });
         }
         Ok(sup)
@@ -83,38 +127,87 @@ impl Supervisor {
             .with_context(|| format!("spawning actor {id} ({:?} actor)", self.exe))
     }
 
-    /// Restarts every actor that exited since the last call; returns their ids.
+    /// Notes every actor that exited since the last call, restarts those whose back-off is
+    /// over, and gives up on slots that died [`MAX_RESTARTS`] times within
+    /// [`RESTART_WINDOW`].
     ///
     /// # Errors
-    /// If a replacement cannot be spawned, or a slot died [`MAX_RESTARTS`] times within
-    /// [`RESTART_WINDOW`].
-    pub fn poll(&mut self) -> Result<Vec<u32>> {
-        let mut restarted = Vec::new();
+    /// If a replacement cannot be spawned; if a slot is given up on with `on_failure =
+    /// "fail"`, or the last living slot is.
+    pub fn poll(&mut self) -> Result<SlotChanges> {
+        let mut changes = SlotChanges::default();
+        let now = Instant::now();
         for i in 0..self.slots.len() {
-            let status = match self.slots[i].child.as_mut().map(Child::try_wait) {
-                Some(Ok(Some(status))) => describe(status),
-                Some(Ok(None)) => continue,
-                Some(Err(err)) => format!("unknown ({err})"),
-                None => "not running".into(),
+            let slot = &mut self.slots[i];
+            let status = match &mut slot.state {
+                SlotState::Retired => continue,
+                SlotState::Waiting { at } if *at > now => continue,
+                SlotState::Waiting { .. } => None,
+                SlotState::Running(child) => match child.try_wait() {
+                    Ok(None) => continue,
+                    Ok(Some(status)) => Some(describe(status)),
+                    Err(err) => Some(format!("unknown ({err})")),
+                },
             };
-            let (id, incarnation) = (self.slots[i].id, self.slots[i].incarnation + 1);
-            let now = Instant::now();
-            let recent = &mut self.slots[i].restarts;
-            recent.retain(|t| now.duration_since(*t) < RESTART_WINDOW);
-            if recent.len() >= MAX_RESTARTS {
-                anyhow::bail!(
-                    "actor {id} died {} times within {RESTART_WINDOW:?} (last: {status}); giving up — its log lines above say why",
-                    recent.len() + 1
+            let id = slot.id;
+            if let Some(status) = status {
+                slot.deaths
+                    .retain(|t| now.duration_since(*t) < RESTART_WINDOW);
+                slot.deaths.push(now);
+                let deaths = slot.deaths.len();
+                if deaths > MAX_RESTARTS {
+                    slot.state = SlotState::Retired;
+                    self.give_up(id, deaths, &status)?;
+                    changes.retired.push(id);
+                    continue;
+                }
+                let wait = backoff(deaths);
+                tracing::warn!(
+                    "actor {id} died ({status}); restarting it {}(incarnation {})",
+                    if wait.is_zero() {
+                        String::new()
+                    } else {
+                        format!("in {wait:?} ")
+                    },
+                    slot.incarnation + 1
                 );
+                if !wait.is_zero() {
+                    slot.state = SlotState::Waiting { at: now + wait };
+                    continue;
+                }
             }
-            recent.push(now);
-            tracing::warn!("actor {id} died ({status}); restarting it (incarnation {incarnation})");
+            let incarnation = self.slots[i].incarnation + 1;
             let child = self.start(id, incarnation)?;
-            self.slots[i].child = Some(child);
+            self.slots[i].state = SlotState::Running(child);
             self.slots[i].incarnation = incarnation;
-            restarted.push(id);
+            changes.restarted.push(id);
         }
-        Ok(restarted)
+        Ok(changes)
+    }
+
+    /// Retires slot `id` after `deaths` recent deaths, or fails as the policy says.
+    fn give_up(&self, id: u32, deaths: usize, status: &str) -> Result<()> {
+        let why =
+            format!("actor {id} died {deaths} times within {RESTART_WINDOW:?} (last: {status})");
+        if self.on_failure == OnActorFailure::Fail {
+            anyhow::bail!(
+                "{why}; giving up ([actors] on_failure = \"fail\") — its log lines above say why"
+            );
+        }
+        let living = self
+            .slots
+            .iter()
+            .filter(|s| !matches!(s.state, SlotState::Retired))
+            .count();
+        if living == 0 {
+            anyhow::bail!(
+                "{why}, and every other actor slot was retired before: giving up — their log lines above say why"
+            );
+        }
+        tracing::error!(
+            "{why}; retiring it: the {living} living actor slot(s) make up its batches ([actors] on_failure = \"fail\" would end the run)"
+        );
+        Ok(())
     }
 
     /// The highest incarnation in use.
@@ -130,9 +223,14 @@ impl Supervisor {
             meanwhile();
             let mut running = 0;
             for slot in &mut self.slots {
-                match slot.child.as_mut().map(Child::try_wait) {
-                    Some(Ok(None)) => running += 1,
-                    _ => slot.child = None,
+                let alive = match &mut slot.state {
+                    SlotState::Running(child) => matches!(child.try_wait(), Ok(None)),
+                    SlotState::Waiting { .. } | SlotState::Retired => false,
+                };
+                if alive {
+                    running += 1;
+                } else {
+                    slot.state = SlotState::Retired;
                 }
             }
             if running == 0 {
@@ -149,7 +247,9 @@ impl Supervisor {
     fn kill_all(&mut self) -> usize {
         let mut killed = 0;
         for slot in &mut self.slots {
-            if let Some(mut child) = slot.child.take() {
+            if let SlotState::Running(mut child) =
+                std::mem::replace(&mut slot.state, SlotState::Retired)
+            {
                 if matches!(child.try_wait(), Ok(None)) {
                     let _ = child.kill();
                     killed += 1;
