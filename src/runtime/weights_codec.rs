@@ -34,25 +34,35 @@ impl WeightsParts {
         Ok(parts)
     }
 
-    /// Replaces the policy part.
+    /// Replaces the policy part, once it reads back as an actor reads it: a policy that
+    /// went non-finite or out of bounds in an update is never published.
     ///
     /// # Errors
-    /// If it cannot be serialised.
+    /// If it cannot be serialised, or an actor would refuse it (the part is then unchanged).
     pub fn set_policy(&mut self, policy: &Policy) -> Result<()> {
         let mut file = TensorFile::new();
         policy.write_to(&mut file)?;
-        self.policy = file.to_bytes()?;
+        let bytes = file.to_bytes()?;
+        TensorFile::from_bytes(&bytes, "the updated policy")
+            .and_then(|f| Policy::read_from(&f))
+            .context("the PPO update left a policy that no actor would accept (not published; the last checkpoint holds the last good one)")?;
+        self.policy = bytes;
         Ok(())
     }
 
-    /// Replaces the reward-model part.
+    /// Replaces the reward-model part, once it reads back as an actor reads it.
     ///
     /// # Errors
-    /// If it cannot be serialised.
+    /// If it cannot be serialised, or an actor would refuse it (the part is then unchanged).
     pub fn set_reward(&mut self, reward: &RewardModel) -> Result<()> {
         let mut file = TensorFile::new();
         reward.write_to(&mut file)?;
-        self.reward = file.to_bytes()?;
+        let bytes = file.to_bytes()?;
+        let read = TensorFile::from_bytes(&bytes, "the updated reward model")
+            .context("the updated reward model")?;
+        RewardModel::read_from(&read)
+            .context("the update left a reward model that no actor would accept (not published)")?;
+        self.reward = bytes;
         Ok(())
     }
 
@@ -93,4 +103,28 @@ pub fn read_models(msg: &WeightsMsg<'_>) -> Result<(Policy, RewardModel)> {
         .context("weights message: bad reward model")?;
     let reward = RewardModel::read_from(&file).context("weights message: bad reward model")?;
     Ok((policy, reward))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use llpm_nn::{Activation, PolicyAction};
+    use rand::SeedableRng;
+
+    #[test]
+    fn a_non_finite_policy_is_never_published() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let action = PolicyAction::Continuous { act_dim: 2 };
+        let mut policy = Policy::new(3, action, &[8], Activation::Tanh, &mut rng);
+        let mut parts = WeightsParts::default();
+        parts.set_policy(&policy).unwrap();
+        let good = parts.policy.clone();
+        policy.log_std[0] = f32::NAN;
+        let err = format!("{:#}", parts.set_policy(&policy).unwrap_err());
+        assert!(
+            err.contains("not published") && err.contains("log_std"),
+            "{err}"
+        );
+        assert_eq!(parts.policy, good, "the last good policy part is kept");
+    }
 }
