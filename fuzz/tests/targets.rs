@@ -1,15 +1,15 @@
 //! Every target, 2,000 inputs with seed 0, through the `llpm-fuzz` binary.
 //!
-//! The targets in this crate's own scope (`rollout`, `rollout-header`) must find nothing.
-//! The others (`policy`, `npz`) decode files other crates own; their findings are printed
-//! but do not fail the test yet: move each into `STRICT` once its decoder is fixed.
+//! Every target listed in `STRICT` (all of them, now that the decoders they found panics in
+//! are fixed) must find nothing; a new target may start outside it while its findings are
+//! being fixed.
 
 use std::process::Command;
 
 use llpm_fuzz::targets::NAMES;
 
 /// Targets whose every panic, abort or hang fails this test.
-const STRICT: [&str; 2] = ["rollout", "rollout-header"];
+const STRICT: [&str; 5] = ["rollout", "rollout-header", "policy", "npz", "weights"];
 
 #[test]
 fn every_target_runs_2000_inputs_and_the_strict_ones_find_nothing() {
@@ -52,4 +52,35 @@ fn every_target_runs_2000_inputs_and_the_strict_ones_find_nothing() {
             println!("  ({name} is not strict yet: {findings} findings, not a failure)");
         }
     }
+}
+
+#[test]
+fn every_kept_regression_replays_without_a_panic_or_an_abort() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("regressions");
+    let mut replayed = 0;
+    for entry in std::fs::read_dir(&dir).expect("fuzz/regressions") {
+        let path = entry.expect("a directory entry").path();
+        if path.extension().is_none_or(|e| e != "bin") {
+            continue;
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_llpm-fuzz"))
+            .arg("--replay")
+            .arg(&path)
+            .output()
+            .expect("llpm-fuzz runs");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && (stdout.contains("rejected") || stdout.contains("accepted")),
+            "{}: {:?}\n{stdout}\n{}",
+            path.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        replayed += 1;
+    }
+    assert!(
+        replayed >= 8,
+        "only {replayed} regressions in {}",
+        dir.display()
+    );
 }

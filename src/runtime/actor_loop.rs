@@ -14,8 +14,7 @@ use llpm_transport::signing::Trust;
 use llpm_transport::{RolloutLayout, WeightsHeader, WeightsMsg, EPISODE_RECORD};
 use serde_json::json;
 
-use super::actor_seed;
-use super::weights_codec::{read_config, read_models};
+use super::weights_codec::{build_actor, read_models};
 use super::weights_inbox::{Taken, WeightsInbox};
 use crate::files::fresh_path;
 
@@ -188,14 +187,16 @@ impl<'a, W: RolloutWriter> State<'a, W> {
         let msg = WeightsMsg::parse(header, body, Some(self.spec.run_id))?;
         let new_version = self.last.is_none_or(|(v, _)| v != header.version);
         if new_version || self.collecting.is_none() {
-            let (policy, reward) = read_models(&msg)?;
             match &mut self.collecting {
-                Some(c) => c.actor.set_weights(policy, reward)?,
+                Some(c) => {
+                    let (policy, reward) = read_models(&msg)?;
+                    c.actor.set_weights(policy, reward)?
+                }
                 None => {
                     let open = open_writer
                         .take()
                         .context("the rollout writer was opened")?;
-                    self.collecting = Some(self.build(&msg, policy, reward, open)?);
+                    self.collecting = Some(self.build(&msg, open)?);
                 }
             }
             self.with_version = 0;
@@ -207,23 +208,11 @@ impl<'a, W: RolloutWriter> State<'a, W> {
     fn build(
         &self,
         msg: &WeightsMsg<'_>,
-        policy: llpm_nn::Policy,
-        reward: llpm_proxy::RewardModel,
         open_writer: impl FnOnce(RolloutLayout) -> Result<W>,
     ) -> Result<Collecting<W>> {
-        let config = read_config(msg)?;
         let spec = self.spec;
         let id = spec.id;
-        let actor = Actor::new(
-            id,
-            &config.env,
-            config.actors.envs_per_actor,
-            config.actors.steps_per_env,
-            actor_seed(config.seed, spec.incarnation),
-            policy,
-            reward,
-        )
-        .with_context(|| format!("actor {id}: building from the run config"))?;
+        let (config, actor) = build_actor(msg, id, spec.incarnation)?;
         let layout = actor.layout();
         let writer = open_writer(layout)?;
         std::fs::create_dir_all(&spec.log_dir)

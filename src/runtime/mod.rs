@@ -13,7 +13,7 @@ pub mod keys;
 mod local_actors;
 pub mod router;
 mod supervisor;
-mod weights_codec;
+pub mod weights_codec;
 mod weights_inbox;
 
 pub use actor_loop::{run_actor, ActorReport, ActorSpec};

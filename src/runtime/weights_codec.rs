@@ -2,10 +2,12 @@
 //! config (so that an actor needs nothing but the run id), the policy and the reward model.
 
 use anyhow::{Context, Result};
+use llpm_actors::Actor;
 use llpm_nn::{Policy, TensorFile};
 use llpm_proxy::RewardModel;
 use llpm_transport::{WeightsHeader, WeightsKind, WeightsMsg};
 
+use super::actor_seed;
 use crate::config::RunConfig;
 
 /// The three serialised parts of a weights message.
@@ -83,12 +85,39 @@ impl WeightsParts {
     }
 }
 
-/// Reads the run config of a validated message.
+/// Reads the run config of a validated message, and checks it as `llpm train` checks its own.
 ///
 /// # Errors
-/// If the TOML does not parse as a run config.
+/// If the TOML does not parse as a run config, or a value is out of range.
 pub fn read_config(msg: &WeightsMsg<'_>) -> Result<RunConfig> {
-    toml::from_str(msg.config).context("weights message: the run config does not parse")
+    let config: RunConfig =
+        toml::from_str(msg.config).context("weights message: the run config does not parse")?;
+    config
+        .validate()
+        .context("weights message: the run config is invalid")?;
+    Ok(config)
+}
+
+/// Builds actor `id` (restart count `incarnation`) from a validated message, as an actor does
+/// on its first weights: the run config, the policy and reward model, and the env they must
+/// fit.
+///
+/// # Errors
+/// If any part is unusable or the parts do not fit together.
+pub fn build_actor(msg: &WeightsMsg<'_>, id: u32, incarnation: u32) -> Result<(RunConfig, Actor)> {
+    let config = read_config(msg)?;
+    let (policy, reward) = read_models(msg)?;
+    let actor = Actor::new(
+        id,
+        &config.env,
+        config.actors.envs_per_actor,
+        config.actors.steps_per_env,
+        actor_seed(config.seed, incarnation),
+        policy,
+        reward,
+    )
+    .with_context(|| format!("actor {id}: building from the run config"))?;
+    Ok((config, actor))
 }
 
 /// Reads the policy and reward model of a validated message.

@@ -1,0 +1,140 @@
+//! `weights`: a weights message as a remote actor without `--trust-key` receives it (the worst
+//! case: no signature to stop a forgery), with its SHA-256 recomputed over the mutated body as
+//! any attacker can: `WeightsMsg::decode`, then what the actor does on its first weights —
+//! the run config parsed and validated, the policy and reward model read, the actor built.
+//!
+//! Seeds: a message of every env's shipped config (one env and 8 steps per actor, so that a
+//! valid input builds quickly) with a fresh policy and the task reward.
+
+use llpm::runtime::weights_codec::build_actor;
+use llpm::runtime::WeightsParts;
+use llpm_nn::{Activation, Policy, PolicyAction};
+use llpm_proxy::RewardModel;
+use llpm_sim::{ActionSpace, AnyEnv, Env};
+use llpm_transport::weights::{encode, WEIGHTS_HEADER_BYTES};
+use llpm_transport::{WeightsHeader, WeightsKind, WeightsMsg};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sha2::{Digest, Sha256};
+
+use crate::target::{Field, Rejection, Shape, Target};
+
+/// The weights message target.
+pub struct Weights {
+    seeds: Vec<Vec<u8>>,
+}
+
+impl Weights {
+    /// A message for every env llpm ships a config for.
+    pub fn new() -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let sets = [
+            "actors.envs_per_actor=1".to_owned(),
+            "actors.steps_per_env=8".to_owned(),
+        ];
+        let seeds = llpm_sim::EnvName::ALL
+            .iter()
+            .map(|name| {
+                let config = llpm::config::load_run_config(Some(name.as_str()), None, &sets)
+                    .expect("the shipped configs load");
+                let spec = AnyEnv::from_config(&config.env)
+                    .expect("the shipped envs build")
+                    .spec()
+                    .clone();
+                let action = match spec.action_space {
+                    ActionSpace::Discrete { n } => PolicyAction::Discrete { n },
+                    ActionSpace::Continuous { .. } => PolicyAction::Continuous {
+                        act_dim: spec.action_dim(),
+                    },
+                };
+                let policy = Policy::new(spec.obs_dim(), action, &[8], Activation::Tanh, &mut rng);
+                let parts = WeightsParts::new(&config, &policy, &RewardModel::Task)
+                    .expect("a fresh policy serialises");
+                let header = parts.header(7, 1, 0, WeightsKind::Weights);
+                let mut out = Vec::new();
+                encode(&header, parts.slices(), &mut out);
+                out
+            })
+            .collect();
+        Self { seeds }
+    }
+}
+
+impl Target for Weights {
+    fn name(&self) -> &'static str {
+        "weights"
+    }
+
+    fn seeds(&self) -> Vec<Vec<u8>> {
+        self.seeds.clone()
+    }
+
+    fn shape(&self) -> Shape {
+        let tokens = [
+            "[actors]",
+            "[env]",
+            "[ppo]",
+            "envs_per_actor = ",
+            "steps_per_env = ",
+            "actors = ",
+            "max_lag = ",
+            "hidden = [",
+            "name = \"hopper\"",
+            "name = \"acrobot\"",
+            "= -1",
+            "= 0",
+            "= 1e308",
+            "= nan",
+            "= inf",
+            "= 4294967296",
+            "= 1000000000000",
+            "\"\n",
+            "\n[",
+            "llpm.action",
+            "discrete:3",
+            "continuous:1000000",
+            "layer_sizes",
+            "F32",
+            "\"shape\":",
+            "llpm.kind",
+            "reward",
+            "gaifo",
+        ];
+        Shape {
+            // Magic, format version, kind, reserved (4 bytes); run id, version, request and
+            // the three part lengths (8 bytes).
+            fields: vec![
+                Field::new(0, 4),
+                Field::new(4, 4),
+                Field::new(8, 8),
+                Field::new(16, 8),
+                Field::new(24, 8),
+                Field::new(32, 4),
+                Field::new(36, 4),
+                Field::new(40, 8),
+                Field::new(48, 8),
+                Field::new(56, 8),
+            ],
+            f32_body: None,
+            tokens: tokens.iter().map(|t| t.as_bytes().to_vec()).collect(),
+            structured: None,
+        }
+    }
+
+    fn run(&mut self, input: &[u8]) -> Result<(), Rejection> {
+        let mut input = input.to_vec();
+        if input.len() >= WEIGHTS_HEADER_BYTES {
+            // Reseal: the SHA-256 protects against accidents, not against an attacker.
+            let digest: [u8; 32] = Sha256::digest(&input[WEIGHTS_HEADER_BYTES..]).into();
+            let mut header = WeightsHeader::from_bytes(&input)?;
+            header.sha256 = digest;
+            input[..WEIGHTS_HEADER_BYTES].copy_from_slice(&header.to_bytes());
+        }
+        let msg = WeightsMsg::decode(&input, None)?;
+        if msg.kind == WeightsKind::Weights {
+            let (_, actor) = build_actor(&msg, 0, 0).map_err(|e| format!("{e:#}"))?;
+            std::hint::black_box(actor.layout());
+        }
+        Ok(())
+    }
+}
