@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
-use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
 
 use super::transport_child::{now_ns, value, Shape};
 use crate::runtime::cpu::cpu_seconds;
@@ -277,7 +277,7 @@ fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
         listen: vec![endpoint.clone()],
         ..ZenohConfig::default()
     };
-    let session = NetSession::open(&config, &run)
+    let session = NetSession::open(&config, Role::Learner, &run)
         .with_context(|| format!("opening the bench's Zenoh session on {endpoint}"))?;
     // As the learner does: copy out of zenoh in its callback, decode on the receiving thread.
     let (tx, inbox) = mpsc::channel::<Vec<u8>>();

@@ -7,7 +7,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{ensure, Context, Result};
 use clap::Args;
-use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
 use llpm_transport::shm::{RolloutSender, ShmNode};
 use llpm_transport::{encode_rollout, RolloutHeader, RolloutLayout};
 
@@ -110,7 +110,7 @@ pub fn run_child(args: TransportChildArgs) -> Result<()> {
                 connect: vec![endpoint.clone()],
                 ..ZenohConfig::default()
             };
-            let session = NetSession::open(&config, &args.run).with_context(|| {
+            let session = NetSession::open(&config, Role::Actor, &args.run).with_context(|| {
                 format!("opening the bench sender's Zenoh session to {endpoint}")
             })?;
             let publisher = session.rollout_publisher(0)?;

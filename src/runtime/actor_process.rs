@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use llpm_transport::net::{
-    InboxCapacity, NetRolloutWriter, NetSession, NetWeightsSource, ZenohConfig,
+    InboxCapacity, NetRolloutWriter, NetSession, NetWeightsSource, Role, ZenohConfig,
 };
 use llpm_transport::shm::{RolloutSender, ShmNode, WeightsReceiver};
 
@@ -85,7 +85,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
             run_actor(&spec, &mut source, open, &stop)?;
         }
         Link::Zenoh(zc) => {
-            let session = NetSession::open(zc, &opts.run)
+            let session = NetSession::open(zc, Role::Actor, &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
             let mut source = NetWeightsSource::open(&session, InboxCapacity::Unbounded)?;
             let open = |layout| {

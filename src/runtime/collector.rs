@@ -13,7 +13,7 @@ use anyhow::{bail, Context, Result};
 use llpm_nn::Policy;
 use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
-use llpm_transport::net::{InboxCapacity, NetRolloutSource, NetSession};
+use llpm_transport::net::{InboxCapacity, NetRolloutSource, NetSession, Role};
 use llpm_transport::roles::{HeldBatch, Incoming, RolloutSource, WeightsSink};
 use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode, WeightsSender};
 use llpm_transport::{RolloutBatch, RolloutExpect, RolloutLayout, WeightsKind};
@@ -108,7 +108,7 @@ impl Collector {
         };
         let session = match &t.zenoh {
             Some(zc) => {
-                let session = NetSession::open(zc, &run)
+                let session = NetSession::open(zc, Role::Learner, &run)
                     .with_context(|| format!("opening the learner's Zenoh session ({zc:?})"))?;
                 sinks.push(Box::new(session.weights_publisher()?));
                 sources.push(Box::new(NetRolloutSource::open(

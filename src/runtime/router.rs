@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
 
 /// Run a Zenoh router: learners and actors then connect to it (`[transport.zenoh] mode =
 /// "client"`, `llpm actor --zenoh-client --zenoh ENDPOINT`). Stop it with Ctrl-C.
@@ -27,7 +27,7 @@ pub fn run(args: RouterArgs) -> Result<()> {
         connect: args.connect,
         ..ZenohConfig::default()
     };
-    let session = NetSession::open(&config, "router")
+    let session = NetSession::open(&config, Role::Router, "router")
         .with_context(|| format!("starting the Zenoh router on {:?}", args.listen))?;
     println!(
         "llpm router {} listening on {:?}",

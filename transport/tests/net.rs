@@ -7,7 +7,7 @@ use std::net::TcpListener;
 use std::sync::mpsc::{channel, Receiver};
 use std::time::{Duration, Instant};
 
-use llpm_transport::net::{NetError, NetSession, Subscription, ZenohConfig};
+use llpm_transport::net::{NetError, NetSession, Role, Subscription, ZenohConfig};
 use util::{config, endpoint, free_port, open, recv, run_id, wait_until, TIMEOUT};
 
 const MIB: usize = 1 << 20;
@@ -196,7 +196,7 @@ fn net_bad_endpoints_are_named() {
         } else {
             config("peer", &[], &bad)
         };
-        let e = NetSession::open(&c, &run).unwrap_err();
+        let e = NetSession::open(&c, Role::Learner, &run).unwrap_err();
         assert!(matches!(e, NetError::Endpoint { .. }), "{e:?}");
         let text = e.to_string();
         assert!(
@@ -208,7 +208,12 @@ fn net_bad_endpoints_are_named() {
     // A port already taken: zenoh's listen failure, naming the endpoint.
     let taken = TcpListener::bind("127.0.0.1:0").unwrap();
     let ep = endpoint(taken.local_addr().unwrap().port());
-    let e = NetSession::open(&config("peer", std::slice::from_ref(&ep), &[]), &run).unwrap_err();
+    let e = NetSession::open(
+        &config("peer", std::slice::from_ref(&ep), &[]),
+        Role::Learner,
+        &run,
+    )
+    .unwrap_err();
     assert!(matches!(e, NetError::Listen { .. }), "{e:?}");
     assert!(
         e.to_string()
@@ -218,13 +223,17 @@ fn net_bad_endpoints_are_named() {
 
     // A client with no router there: fails at open, naming the endpoint.
     let nobody = endpoint(free_port());
-    let e =
-        NetSession::open(&config("client", &[], std::slice::from_ref(&nobody)), &run).unwrap_err();
+    let e = NetSession::open(
+        &config("client", &[], std::slice::from_ref(&nobody)),
+        Role::Learner,
+        &run,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains(&nobody), "{e}");
 
-    let e = NetSession::open(&config("server", &[], &[]), &run).unwrap_err();
+    let e = NetSession::open(&config("server", &[], &[]), Role::Learner, &run).unwrap_err();
     assert!(e.to_string().contains("transport.zenoh.mode"), "{e}");
-    let e = NetSession::open(&ZenohConfig::default(), "a/b").unwrap_err();
+    let e = NetSession::open(&ZenohConfig::default(), Role::Learner, "a/b").unwrap_err();
     assert!(matches!(e, NetError::KeyExpr { .. }), "{e:?}");
 }
 
@@ -420,9 +429,19 @@ fn net_measure_loopback() {
 
     let taken = TcpListener::bind("127.0.0.1:0").unwrap();
     let ep = endpoint(taken.local_addr().unwrap().port());
-    let e = NetSession::open(&config("peer", std::slice::from_ref(&ep), &[]), &run).unwrap_err();
+    let e = NetSession::open(
+        &config("peer", std::slice::from_ref(&ep), &[]),
+        Role::Learner,
+        &run,
+    )
+    .unwrap_err();
     eprintln!("listen on a taken port: {e}");
     let t = Instant::now();
-    let e = NetSession::open(&config("client", &[], &[endpoint(free_port())]), &run).unwrap_err();
+    let e = NetSession::open(
+        &config("client", &[], &[endpoint(free_port())]),
+        Role::Learner,
+        &run,
+    )
+    .unwrap_err();
     eprintln!("client, no router ({:?}): {e}", t.elapsed());
 }

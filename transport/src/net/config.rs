@@ -3,10 +3,12 @@
 
 use zenoh::config::{EndPoint, WhatAmI};
 
-use super::NetError;
+use super::acl::access_control;
+use super::{NetError, Role, TlsConfig};
 
-/// Link protocols compiled into this build's zenoh (`features = ["transport_tcp"]`).
-const SUPPORTED_PROTOCOLS: &[&str] = &["tcp"];
+/// Link protocols compiled into this build's zenoh (`features = ["transport_tcp",
+/// "transport_tls"]`).
+const SUPPORTED_PROTOCOLS: &[&str] = &["tcp", "tls"];
 
 /// `[transport.zenoh]` config table.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -14,12 +16,17 @@ const SUPPORTED_PROTOCOLS: &[&str] = &["tcp"];
 pub struct ZenohConfig {
     /// "peer" (default) or "client" (connect to a router) or "router".
     pub mode: String,
-    /// Endpoints to listen on, e.g. ["tcp/127.0.0.1:7447"]; empty: none.
+    /// Endpoints to listen on, e.g. ["tls/0.0.0.0:7447"] or ["tcp/127.0.0.1:7447"]; empty:
+    /// none.
     pub listen: Vec<String>,
     /// Endpoints to connect to.
     pub connect: Vec<String>,
     /// Multicast scouting (default false).
     pub multicast_scouting: bool,
+    /// Mutual TLS and access control by certificate common name; required by `tls/`
+    /// endpoints, and then every endpoint must be `tls/`. Absent: plain TCP, unauthenticated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls: Option<TlsConfig>,
 }
 
 impl Default for ZenohConfig {
@@ -29,12 +36,17 @@ impl Default for ZenohConfig {
             listen: Vec::new(),
             connect: Vec::new(),
             multicast_scouting: false,
+            tls: None,
         }
     }
 }
 
-/// Translates our config into zenoh's, with nothing zenoh would add by default.
-pub(super) fn zenoh_config(config: &ZenohConfig) -> Result<(WhatAmI, zenoh::Config), NetError> {
+/// Translates our config into zenoh's, with nothing zenoh would add by default; with `tls`, the
+/// access control of a session of `role`.
+pub(super) fn zenoh_config(
+    config: &ZenohConfig,
+    role: Role,
+) -> Result<(WhatAmI, zenoh::Config), NetError> {
     let mode = match config.mode.as_str() {
         "peer" => WhatAmI::Peer,
         "client" => WhatAmI::Client,
@@ -48,11 +60,34 @@ pub(super) fn zenoh_config(config: &ZenohConfig) -> Result<(WhatAmI, zenoh::Conf
             })
         }
     };
-    for endpoint in &config.listen {
-        check_endpoint("listen", endpoint)?;
+    let endpoints = (config.listen.iter().map(|e| ("listen", e)))
+        .chain(config.connect.iter().map(|e| ("connect", e)));
+    for (field, endpoint) in endpoints {
+        let protocol = check_endpoint(field, endpoint)?;
+        let refuse = |reason: &str| NetError::Endpoint {
+            field,
+            endpoint: endpoint.clone(),
+            reason: reason.to_owned(),
+        };
+        match (protocol.as_str(), &config.tls) {
+            ("tls", None) => {
+                return Err(refuse(
+                    "a tls/ endpoint needs the transport.zenoh.tls table \
+                     (root_ca, certificate, key; see `llpm certs`)",
+                ))
+            }
+            // A plain listener next to TLS would let anyone in, unauthenticated.
+            ("tcp", Some(_)) => {
+                return Err(refuse(
+                    "with transport.zenoh.tls set, every endpoint must be tls/ \
+                     (a tcp/ one would be unauthenticated)",
+                ))
+            }
+            _ => {}
+        }
     }
-    for endpoint in &config.connect {
-        check_endpoint("connect", endpoint)?;
+    if let Some(tls) = &config.tls {
+        tls.check_files()?;
     }
     if mode == WhatAmI::Client && config.connect.is_empty() && !config.multicast_scouting {
         return Err(NetError::Config {
@@ -85,6 +120,12 @@ pub(super) fn zenoh_config(config: &ZenohConfig) -> Result<(WhatAmI, zenoh::Conf
         // learn about (and auto-connect to) each other.
         set("scouting/gossip/enabled", serde_json::json!(false))?;
     }
+    if let Some(tls) = &config.tls {
+        for (key, value) in tls.zenoh_keys()? {
+            set(key, value)?;
+        }
+        set("access_control", access_control(role))?;
+    }
     Ok((mode, zconfig))
 }
 
@@ -96,14 +137,16 @@ fn field_of(zenoh_key: &str) -> &'static str {
         "connect"
     } else if zenoh_key.starts_with("scouting") {
         "multicast_scouting"
+    } else if zenoh_key.starts_with("transport/link/tls") || zenoh_key == "access_control" {
+        "tls"
     } else {
         "mode"
     }
 }
 
 /// Checks `<protocol>/<host>:<port>[?metadata][#config]` with a compiled-in protocol, without
-/// resolving the host.
-fn check_endpoint(field: &'static str, endpoint: &str) -> Result<(), NetError> {
+/// resolving the host; returns the protocol.
+fn check_endpoint(field: &'static str, endpoint: &str) -> Result<String, NetError> {
     let bad = |reason: String| NetError::Endpoint {
         field,
         endpoint: endpoint.to_owned(),
@@ -135,7 +178,7 @@ fn check_endpoint(field: &'static str, endpoint: &str) -> Result<(), NetError> {
     if !host_ok {
         return Err(expect());
     }
-    Ok(())
+    Ok(protocol.to_owned())
 }
 
 /// Names the endpoint(s) behind a failed `zenoh::open`.
@@ -206,10 +249,104 @@ mod tests {
             mode: "server".into(),
             ..ZenohConfig::default()
         };
-        let e = zenoh_config(&c).unwrap_err().to_string();
+        let e = zenoh_config(&c, Role::Learner).unwrap_err().to_string();
         assert!(
             e.contains("transport.zenoh.mode") && e.contains("server"),
             "{e}"
         );
+    }
+
+    /// A `tls` table whose files exist (`llpm certs`' names), in a temp dir.
+    fn tls_files() -> (tempfile::TempDir, TlsConfig) {
+        let dir = tempfile::tempdir().unwrap();
+        let tls = TlsConfig::in_dir(dir.path(), "learner");
+        let cert = "-----BEGIN CERTIFICATE-----\nAA==\n-----END CERTIFICATE-----\n";
+        std::fs::write(&tls.root_ca, cert).unwrap();
+        std::fs::write(&tls.certificate, cert).unwrap();
+        std::fs::write(&tls.key, "-----BEGIN PRIVATE KEY-----\nAA==\n").unwrap();
+        (dir, tls)
+    }
+
+    #[test]
+    fn net_tls_endpoint_without_the_tls_table_is_refused() {
+        let c = ZenohConfig {
+            listen: vec!["tls/127.0.0.1:7447".into()],
+            ..ZenohConfig::default()
+        };
+        let e = zenoh_config(&c, Role::Learner).unwrap_err().to_string();
+        assert!(e.contains("tls/127.0.0.1:7447"), "{e}");
+        assert!(e.contains("needs the transport.zenoh.tls table"), "{e}");
+    }
+
+    #[test]
+    fn net_tcp_endpoint_next_to_tls_is_refused() {
+        let (_dir, tls) = tls_files();
+        let c = ZenohConfig {
+            listen: vec!["tls/127.0.0.1:7447".into()],
+            connect: vec!["tcp/127.0.0.1:7448".into()],
+            tls: Some(tls),
+            ..ZenohConfig::default()
+        };
+        let e = zenoh_config(&c, Role::Learner).unwrap_err().to_string();
+        assert!(
+            e.contains("tcp/127.0.0.1:7448") && e.contains("every endpoint must be tls/"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn net_tls_missing_file_names_the_field() {
+        let (_dir, mut tls) = tls_files();
+        tls.key = tls.key.with_file_name("nobody.key");
+        let c = ZenohConfig {
+            listen: vec!["tls/127.0.0.1:7447".into()],
+            tls: Some(tls),
+            ..ZenohConfig::default()
+        };
+        let e = zenoh_config(&c, Role::Learner).unwrap_err().to_string();
+        assert!(
+            e.contains("transport.zenoh.tls.key") && e.contains("nobody.key"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn net_tls_table_maps_to_mtls_and_deny_by_default() {
+        let (_dir, tls) = tls_files();
+        let c: ZenohConfig = toml_like(&tls);
+        let (_, z) = zenoh_config(&c, Role::Actor).unwrap();
+        let get = |key: &str| z.get_json(key).unwrap_or_else(|e| panic!("{key}: {e}"));
+        assert_eq!(get("transport/link/tls/enable_mtls"), "true");
+        assert_eq!(
+            get("transport/link/tls/root_ca_certificate"),
+            serde_json::json!(tls.root_ca.to_str().unwrap()).to_string()
+        );
+        assert_eq!(
+            get("transport/link/tls/listen_private_key"),
+            serde_json::json!(tls.key.to_str().unwrap()).to_string()
+        );
+        assert_eq!(get("access_control/enabled"), "true");
+        assert_eq!(get("access_control/default_permission"), "\"deny\"");
+        // Without the table: no TLS keys, no access control.
+        let (_, plain) = zenoh_config(&ZenohConfig::default(), Role::Actor).unwrap();
+        assert_eq!(plain.get_json("access_control/enabled").unwrap(), "false");
+    }
+
+    /// The table as a user writes it: `tls = { root_ca = ..., certificate = ..., key = ... }`.
+    fn toml_like(tls: &TlsConfig) -> ZenohConfig {
+        let text = serde_json::json!({
+            "connect": ["tls/127.0.0.1:7447"],
+            "tls": {
+                "root_ca": tls.root_ca,
+                "certificate": tls.certificate,
+                "key": tls.key,
+            },
+        });
+        let c: ZenohConfig = serde_json::from_value(text).unwrap();
+        assert!(
+            serde_json::from_str::<TlsConfig>(r#"{"root_ca": "a", "cert": "b", "key": "c"}"#)
+                .is_err()
+        );
+        c
     }
 }

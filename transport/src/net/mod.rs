@@ -6,6 +6,11 @@
 //! publish rollouts on `llpm/<run>/rollouts/<actor>` and the learner subscribes to
 //! `llpm/<run>/rollouts/*`.
 //!
+//! With `[transport.zenoh] tls`, links are mutual TLS with certificates of one CA and each
+//! session allows, by the other end's certificate common name, only what its [`Role`] needs
+//! (zenoh access control, deny by default). Without it, links are plain TCP: anyone who
+//! reaches an endpoint can join, and the session says so in a warning.
+//!
 //! Everything here uses zenoh's synchronous API (`zenoh::Wait`); callbacks run on zenoh's own
 //! threads, so they should copy what they need (see [`Payload::copy_into`]) and return quickly.
 //!
@@ -17,19 +22,23 @@
 //!   [`BytesPublisher::wait_for_subscribers`] / [`WeightsPublisher::wait_for_subscribers`] when the
 //!   first messages matter, and [`NetSession::fetch_weights`] for the latest weights.
 
+mod acl;
 mod config;
 mod error;
 mod payload;
 mod ports;
 mod rollouts;
 mod session;
+mod tls;
 mod weights;
 
 pub use crate::inbox::InboxCapacity;
+pub use acl::{Role, ACTOR_CN, CAR_CN_PREFIX, LEARNER_CN, ROUTER_CN};
 pub use config::ZenohConfig;
 pub use error::NetError;
 pub use payload::Payload;
 pub use ports::{BytesPublisher, Subscription};
 pub use rollouts::{NetRolloutSource, NetRolloutWriter};
 pub use session::NetSession;
+pub use tls::TlsConfig;
 pub use weights::{NetWeightsSource, WeightsPublisher};

@@ -10,7 +10,14 @@ use zenoh::{Session, Wait};
 
 use super::config::{open_error, zenoh_config};
 use super::ports::Port;
-use super::{BytesPublisher, NetError, Payload, Subscription, WeightsPublisher, ZenohConfig};
+use super::{BytesPublisher, NetError, Payload, Role, Subscription, WeightsPublisher, ZenohConfig};
+
+/// The first chunk of every llpm key expression.
+pub(super) const KEY_ROOT: &str = "llpm";
+/// The chunk after `llpm/<run>/` of the weights key.
+pub(super) const WEIGHTS_CHUNK: &str = "weights";
+/// The chunk after `llpm/<run>/` of the rollout keys (`.../rollouts/<actor>`).
+pub(super) const ROLLOUTS_CHUNK: &str = "rollouts";
 
 /// Pause between two weights queries while no learner answers ([`NetSession::fetch_weights`]).
 const FETCH_RETRY: Duration = Duration::from_millis(50);
@@ -40,19 +47,33 @@ impl NetSession {
     /// endpoints zenoh would add, disable gossip/multicast when scouting is off, as far as
     /// sensible). `run` is a key-safe string (hex run id).
     ///
-    /// Endpoints are checked before zenoh sees them (`<protocol>/<host>:<port>`, protocol `tcp`).
-    /// A listen failure is an error. In peer mode, connect endpoints that are not reachable yet
+    /// Endpoints are checked before zenoh sees them (`<protocol>/<host>:<port>`, protocol `tcp`
+    /// or `tls`), and so are the files of the `tls` table. With `tls`, the session only talks
+    /// to holders of a certificate of the same CA, and `role` decides what each common name
+    /// may send and receive (see [`Role`]); without it, a warning is logged once: anyone who
+    /// reaches the endpoints can join. A listen failure is an error. In peer mode, connect endpoints that are not reachable yet
     /// are retried in the background (open returns after at most ~0.5 s); in client mode open
     /// fails if no router is reachable.
-    pub fn open(config: &ZenohConfig, run: &str) -> Result<Self, NetError> {
+    pub fn open(config: &ZenohConfig, role: Role, run: &str) -> Result<Self, NetError> {
         let prefix = run_prefix(run)?;
-        let (mode, zconfig) = zenoh_config(config)?;
+        let (mode, zconfig) = zenoh_config(config, role)?;
+        if config.tls.is_none() {
+            tracing::warn!(
+                role = %role,
+                listen = ?config.listen,
+                connect = ?config.connect,
+                "zenoh over plain TCP: the link is unauthenticated and unencrypted; anyone who \
+                 reaches these endpoints can join the run (set [transport.zenoh] tls)"
+            );
+        }
         let session = zenoh::open(zconfig)
             .wait()
             .map_err(|e| open_error(config, mode, &e.to_string()))?;
         tracing::debug!(
             zid = %session.zid(),
             mode = %mode,
+            role = %role,
+            tls = config.tls.is_some(),
             listen = ?config.listen,
             connect = ?config.connect,
             "zenoh session open"
@@ -78,12 +99,12 @@ impl NetSession {
 
     /// Key expressions used: `llpm/<run>/weights`, `llpm/<run>/rollouts/<actor>`.
     pub fn weights_key(&self) -> String {
-        format!("{}/weights", self.prefix)
+        format!("{}/{WEIGHTS_CHUNK}", self.prefix)
     }
 
     /// `llpm/<run>/rollouts/<actor>`: where remote actor `actor` publishes its rollouts.
     pub fn rollouts_key(&self, actor: u32) -> String {
-        format!("{}/rollouts/{actor}", self.prefix)
+        format!("{}/{ROLLOUTS_CHUNK}/{actor}", self.prefix)
     }
 
     /// Learner side: a publisher on the weights key (CongestionControl::Block, reliable) plus a
@@ -161,8 +182,8 @@ impl NetSession {
         &self,
         on_msg: F,
     ) -> Result<Subscription, NetError> {
-        let strip = format!("{}/rollouts/", self.prefix);
-        self.subscribe(format!("{}/rollouts/*", self.prefix), move |sample| {
+        let strip = format!("{}/{ROLLOUTS_CHUNK}/", self.prefix);
+        self.subscribe(format!("{strip}*"), move |sample| {
             let actor = sample
                 .key_expr()
                 .as_str()
@@ -230,7 +251,7 @@ impl NetSession {
 /// `llpm/<run>`, after checking `run` is one plain key chunk.
 fn run_prefix(run: &str) -> Result<String, NetError> {
     let bad = |reason: &str| NetError::KeyExpr {
-        key: format!("llpm/{run}"),
+        key: format!("{KEY_ROOT}/{run}"),
         reason: format!("run {run:?} {reason}"),
     };
     if run.is_empty() {
@@ -242,7 +263,7 @@ fn run_prefix(run: &str) -> Result<String, NetError> {
     {
         return Err(bad(&format!("contains {c:?}")));
     }
-    let prefix = format!("llpm/{run}");
+    let prefix = format!("{KEY_ROOT}/{run}");
     key_expr(prefix.clone())?;
     Ok(prefix)
 }

@@ -6,7 +6,7 @@ use std::net::TcpListener;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use llpm_transport::net::{NetSession, ZenohConfig};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
 
 /// Generous bound on every wait; tests are fast when things work.
 pub const TIMEOUT: Duration = Duration::from_secs(20);
@@ -36,12 +36,13 @@ pub fn config(mode: &str, listen: &[String], connect: &[String]) -> ZenohConfig 
         listen: listen.to_vec(),
         connect: connect.to_vec(),
         multicast_scouting: false,
+        tls: None,
     }
 }
 
 pub fn open(mode: &str, listen: &[String], connect: &[String], run: &str) -> NetSession {
     let c = config(mode, listen, connect);
-    NetSession::open(&c, run).unwrap_or_else(|e| panic!("open {c:?}: {e}"))
+    NetSession::open(&c, Role::Learner, run).unwrap_or_else(|e| panic!("open {c:?}: {e}"))
 }
 
 /// A learner session listening on a free loopback port and an actor session connected to it.
