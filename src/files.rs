@@ -1,12 +1,13 @@
 //! Files the system reads and writes itself: numeric CSV tables read against expected column
 //! names with errors that name the file, line and column (on [`llpm_nn::files::CsvTable`]),
-//! and fresh names for logs. Atomic writes are [`llpm_nn::files::write_atomic`].
+//! and fresh names for logs. Atomic writes are [`llpm_nn::files::write_atomic`] (and
+//! [`llpm_nn::files::write_atomic_private`] for keys, mode 0600).
 
 use std::path::Path;
 
 use anyhow::{anyhow, Error, Result};
-pub use llpm_nn::files::write_atomic;
 use llpm_nn::files::CsvTable;
+pub use llpm_nn::files::{write_atomic, write_atomic_private};
 
 /// A numeric CSV table, its columns put in the order of the names asked for.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,6 +3,7 @@
 //! runtime, evaluation, reports and benchmarks; the `llpm` binary only parses and calls.
 
 pub mod bench;
+pub mod certs;
 pub mod config;
 pub mod episodes;
 pub mod eval;

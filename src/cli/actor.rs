@@ -14,7 +14,8 @@ use llpm::runtime::actor_process::{self, ActorOptions, Link};
 /// send rollout batches; leave at any time (Ctrl-C).
 ///
 /// `llpm train` spawns its local actors itself; run this by hand to add an actor from another
-/// machine: `llpm actor --run RUN --zenoh tcp/LEARNER:7447 --id 10`.
+/// machine: `llpm actor --run RUN --zenoh tcp/LEARNER:7447 --id 10` (with `llpm certs` files:
+/// `--zenoh tls/LEARNER:7447 --tls-dir DIR`).
 #[derive(Debug, Args)]
 pub struct ActorArgs {
     /// The run id that `llpm train` printed (16 hex digits).
@@ -46,6 +47,8 @@ pub struct ActorArgs {
     /// Leave after sending this many batches (0: stay until the run ends).
     #[arg(long, default_value_t = 0)]
     pub max_batches: u64,
+    #[command(flatten)]
+    pub tls: llpm::certs::TlsArgs,
 }
 
 /// Runs `llpm actor`.
@@ -56,6 +59,7 @@ pub fn run(args: ActorArgs) -> Result<()> {
         Link::Zenoh(ZenohConfig {
             mode: if args.zenoh_client { "client" } else { "peer" }.into(),
             connect: args.zenoh.clone(),
+            tls: args.tls.config(llpm_transport::net::Role::Actor),
             ..ZenohConfig::default()
         })
     };

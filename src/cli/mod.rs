@@ -2,6 +2,7 @@
 
 mod actor;
 mod bench;
+mod certs;
 mod sim;
 mod train;
 
@@ -41,6 +42,8 @@ pub enum Command {
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
     Router(llpm::runtime::router::RouterArgs),
+    /// Write a CA and role certificates for authenticated Zenoh (`[transport.zenoh] tls`).
+    Certs(certs::CertsArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
@@ -64,6 +67,7 @@ pub fn run(command: Command) -> Result<()> {
         Command::Train(args) => train::run(args)?,
         Command::Actor(args) => actor::run(args)?,
         Command::Router(args) => llpm::runtime::router::run(args)?,
+        Command::Certs(args) => certs::run(args)?,
         Command::Sim(args) => sim::run(args)?,
         Command::Bench(args) => bench::run(args)?,
     }

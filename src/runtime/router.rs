@@ -8,7 +8,8 @@ use clap::Args;
 use llpm_transport::net::{NetSession, Role, ZenohConfig};
 
 /// Run a Zenoh router: learners and actors then connect to it (`[transport.zenoh] mode =
-/// "client"`, `llpm actor --zenoh-client --zenoh ENDPOINT`). Stop it with Ctrl-C.
+/// "client"`, `llpm actor --zenoh-client --zenoh ENDPOINT`). With `--tls-dir`, every
+/// endpoint is `tls/` and the router forwards by certificate role. Stop it with Ctrl-C.
 #[derive(Debug, Args)]
 pub struct RouterArgs {
     /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447. Repeatable.
@@ -17,6 +18,10 @@ pub struct RouterArgs {
     /// Other routers to connect to. Repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+    /// Mutual TLS (DIR/ca.pem, DIR/router.pem, DIR/router.key); the router then forwards
+    /// only what the learner and actor certificates may send each other.
+    #[command(flatten)]
+    pub tls: crate::certs::TlsArgs,
 }
 
 /// Runs `llpm router` until the process is stopped.
@@ -25,6 +30,7 @@ pub fn run(args: RouterArgs) -> Result<()> {
         mode: "router".into(),
         listen: args.listen.clone(),
         connect: args.connect,
+        tls: args.tls.config(Role::Router),
         ..ZenohConfig::default()
     };
     let session = NetSession::open(&config, Role::Router, "router")

@@ -35,7 +35,43 @@ pub fn write_atomic(
     path: impl AsRef<Path>,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), AtomicWriteError> {
-    let path = path.as_ref();
+    write_atomic_mode(path.as_ref(), 0o644, fill)
+}
+
+/// As [`write_atomic`], for a secret (a private key): the temporary file is created with the
+/// permissions `0o600` (on unix), so the contents are never readable by other users, not even
+/// while being written, and the file at `path` ends with `0o600`.
+///
+/// # Errors
+/// As [`write_atomic`].
+///
+/// # Examples
+/// ```
+/// use std::io::Write;
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("secret.key");
+/// llpm_nn::files::write_atomic_private(&path, |w| writeln!(w, "key"))?;
+/// # #[cfg(unix)]
+/// # {
+/// use std::os::unix::fs::PermissionsExt;
+/// assert_eq!(std::fs::metadata(&path)?.permissions().mode() & 0o777, 0o600);
+/// # }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn write_atomic_private(
+    path: impl AsRef<Path>,
+    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), AtomicWriteError> {
+    write_atomic_mode(path.as_ref(), 0o600, fill)
+}
+
+/// [`write_atomic`] with the final permissions `mode` (unix; the temporary file is created
+/// with them too).
+fn write_atomic_mode(
+    path: &Path,
+    mode: u32,
+    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), AtomicWriteError> {
     let error = |action: &'static str| {
         move |source| AtomicWriteError {
             path: path.to_path_buf(),
@@ -59,7 +95,20 @@ pub fn write_atomic(
         std::process::id(),
         TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
-    let file = File::create(&tmp).map_err(error("creating a temporary file beside it"))?;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(mode);
+    }
+    #[cfg(not(unix))]
+    let _ = mode;
+    // A leftover of a dead process with the same pid would make `create_new` fail.
+    let _ = std::fs::remove_file(&tmp);
+    let file = options
+        .open(&tmp)
+        .map_err(error("creating a temporary file beside it"))?;
     let result = (|| {
         let mut out = BufWriter::new(file);
         fill(&mut out).map_err(error("writing"))?;
@@ -71,7 +120,7 @@ pub fn write_atomic(
         {
             // The usual mode of a new file, whatever the process's umask made of it.
             use std::os::unix::fs::PermissionsExt;
-            file.set_permissions(std::fs::Permissions::from_mode(0o644))
+            file.set_permissions(std::fs::Permissions::from_mode(mode))
                 .map_err(error("setting the permissions of the temporary file"))?;
         }
         file.sync_all()

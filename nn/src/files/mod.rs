@@ -6,5 +6,5 @@ mod atomic;
 mod csv_table;
 
 pub use crate::error::{AtomicWriteError, CsvError};
-pub use atomic::write_atomic;
+pub use atomic::{write_atomic, write_atomic_private};
 pub use csv_table::{CsvRow, CsvTable};

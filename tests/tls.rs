@@ -1,0 +1,284 @@
+//! Authenticated Zenoh on loopback: a learner listening on `tls/` with the certificates of
+//! `llpm certs`, remote actors with the right certificate, with one of another CA, with a
+//! valid certificate of the wrong role, and a plain-TCP peer. Every test has its own ports,
+//! certificates and run id, so the tests can run side by side on 2 cores.
+
+mod util;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use llpm::certs::{tls_in_dir, CertsOptions};
+use llpm_transport::net::{NetSession, Role, TlsConfig, ZenohConfig};
+use util::{free_port, read_csv, Sandbox, TIMEOUT};
+
+/// Steps per iteration of the car config: 2 batches × 4 envs × 256 steps.
+const STEPS_PER_ITER: usize = 2048;
+
+/// How long a refused actor waits for weights before it gives up.
+const REFUSED_WAIT_S: &str = "4";
+
+/// Writes `llpm certs` files (with a certificate for car 1) into `sb/name`.
+fn certs(sb: &Sandbox, name: &str) -> std::path::PathBuf {
+    let dir = sb.join(name);
+    llpm::certs::write(&CertsOptions {
+        dir: dir.clone(),
+        cars: vec![1],
+        sans: vec![],
+        force: false,
+    })
+    .unwrap_or_else(|e| panic!("llpm certs {dir:?}: {e:#}"));
+    dir
+}
+
+/// `--set transport.zenoh={listen=["tls/..."], tls={...}}` for a learner with `dir`'s files.
+fn tls_learner_set(endpoint: &str, dir: &Path) -> String {
+    let tls = tls_in_dir(dir, Role::Learner);
+    format!(
+        "transport.zenoh={{listen=[\"{endpoint}\"], tls={{root_ca={:?}, certificate={:?}, key={:?}}}}}",
+        tls.root_ca, tls.certificate, tls.key
+    )
+}
+
+/// `llpm train` on the car with one local actor, so every iteration needs a second batch:
+/// from the remote actor, or after `stall_timeout_s` from the local one again.
+fn train_args<'a>(steps: &'a str, zenoh: &'a str, stall: &'a str) -> Vec<&'a str> {
+    vec![
+        "train",
+        "--env",
+        "car",
+        "--seed",
+        "5",
+        "--run-dir",
+        "run",
+        "--steps",
+        steps,
+        "--set",
+        "train.eval_episodes=3",
+        "--set",
+        "proxy.updates=200",
+        "--set",
+        "actors.local=1",
+        "--set",
+        stall,
+        "--set",
+        zenoh,
+    ]
+}
+
+/// The last row's value of `name` in `run/metrics.csv`, and the number of rows.
+fn last(sb: &Sandbox, name: &str) -> (f64, usize) {
+    let (header, rows) = read_csv(&sb.join("run/metrics.csv"));
+    let i = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    let row = rows.last().expect("at least one metrics row");
+    (row[i].parse().expect("a number"), rows.len())
+}
+
+/// A learner listening on TLS, and one `llpm actor` with `actor_tls` flags: returns the
+/// learner's and the actor's results after both exit.
+fn learner_and_actor(
+    sb: &Sandbox,
+    learner_dir: &Path,
+    iterations: usize,
+    stall: &str,
+    actor_tls: &[&str],
+    wait_s: &str,
+) -> (util::Run, util::Run) {
+    let port = free_port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let zenoh = tls_learner_set(&endpoint, learner_dir);
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(&steps, &zenoh, stall));
+    let run_id = learner.run_id();
+    let mut args = vec![
+        "actor",
+        "--run",
+        &run_id,
+        "--zenoh",
+        &endpoint,
+        "--id",
+        "7",
+        "--log-dir",
+        "remote",
+        "--wait-s",
+        wait_s,
+    ];
+    args.extend_from_slice(actor_tls);
+    let actor = sb.spawn_llpm(&args);
+    let learner = learner.finish(TIMEOUT);
+    let actor = actor.finish(Duration::from_secs(60));
+    (learner, actor)
+}
+
+#[test]
+fn a_remote_actor_over_mutual_tls_contributes_batches() {
+    let sb = Sandbox::new();
+    let dir = certs(&sb, "certs");
+    let tls_dir = dir.to_str().unwrap();
+    let iterations = 6;
+    // A long stall timeout: every second batch must come from the remote actor.
+    let (learner, actor) = learner_and_actor(
+        &sb,
+        &dir,
+        iterations,
+        "transport.stall_timeout_s=60",
+        &["--tls-dir", tls_dir],
+        "10",
+    );
+    learner.ok();
+    actor.ok();
+    assert!(
+        !learner.stderr.contains("unauthenticated"),
+        "a TLS learner warns of plain TCP:\n{}",
+        learner.stderr
+    );
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, iterations);
+    assert!(
+        remote >= 1.0,
+        "the TLS actor contributed no batch:\n{}",
+        actor.stderr
+    );
+}
+
+#[test]
+fn an_actor_with_a_certificate_of_another_ca_is_refused_and_the_run_goes_on() {
+    let sb = Sandbox::new();
+    let ours = certs(&sb, "ours");
+    let theirs = certs(&sb, "theirs");
+    // The CA certificate is public: the intruder trusts ours, but holds a certificate (with
+    // the right common name) of its own CA.
+    let ca = ours.join("ca.pem").to_str().unwrap().to_owned();
+    let file = |name: &str| theirs.join(name).to_str().unwrap().to_owned();
+    let (cert, key) = (file("actor.pem"), file("actor.key"));
+    let iterations = 3;
+    let (learner, actor) = learner_and_actor(
+        &sb,
+        &ours,
+        iterations,
+        "transport.stall_timeout_s=2",
+        &["--tls-ca", &ca, "--tls-cert", &cert, "--tls-key", &key],
+        REFUSED_WAIT_S,
+    );
+    learner.ok();
+    let err = actor.failed();
+    assert!(err.contains("no weights from the learner"), "{err}");
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, iterations, "the learner's run is unaffected");
+    assert_eq!(remote, 0.0, "a batch came from the foreign actor");
+    assert_eq!(last(&sb, "batches_rejected").0, 0.0);
+}
+
+#[test]
+fn a_valid_certificate_of_the_wrong_role_is_denied_by_the_access_control() {
+    let sb = Sandbox::new();
+    let dir = certs(&sb, "certs");
+    let file = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let (ca, cert, key) = (file("ca.pem"), file("car-1.pem"), file("car-1.key"));
+    // The learner runs longer than the actor waits, so the actor is connected throughout.
+    let iterations = 4;
+    let (learner, actor) = learner_and_actor(
+        &sb,
+        &dir,
+        iterations,
+        "transport.stall_timeout_s=2",
+        &["--tls-ca", &ca, "--tls-cert", &cert, "--tls-key", &key],
+        REFUSED_WAIT_S,
+    );
+    learner.ok();
+    let err = actor.failed();
+    assert!(err.contains("no weights from the learner"), "{err}");
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, iterations);
+    assert_eq!(remote, 0.0, "the learner took batches from llpm-car-1");
+}
+
+/// A session of `role` with `tls` (or plain TCP) connecting to `endpoint`.
+fn connect(role: Role, endpoint: &str, tls: Option<TlsConfig>, run: &str) -> NetSession {
+    let config = ZenohConfig {
+        connect: vec![endpoint.to_owned()],
+        tls,
+        ..ZenohConfig::default()
+    };
+    NetSession::open(&config, role, run).unwrap_or_else(|e| panic!("open {config:?}: {e}"))
+}
+
+/// Waits up to `timeout` for `session` to have `peers` peers; returns the time it took.
+fn wait_peers(session: &NetSession, peers: usize, timeout: Duration, what: &str) -> Duration {
+    let start = Instant::now();
+    while session.connected_peers() != peers {
+        assert!(
+            start.elapsed() < timeout,
+            "{what}: {} peers after {timeout:?}, expected {peers}",
+            session.connected_peers()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    start.elapsed()
+}
+
+#[test]
+fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
+    let sb = Sandbox::new();
+    let ours = certs(&sb, "ours");
+    let theirs = certs(&sb, "theirs");
+    let run = format!("tls{:x}", std::process::id());
+    let port = free_port();
+    let learner = NetSession::open(
+        &ZenohConfig {
+            listen: vec![format!("tls/127.0.0.1:{port}")],
+            tls: Some(tls_in_dir(&ours, Role::Learner)),
+            ..ZenohConfig::default()
+        },
+        Role::Learner,
+        &run,
+    )
+    .expect("the TLS learner session opens");
+
+    let plain = connect(Role::Actor, &format!("tcp/127.0.0.1:{port}"), None, &run);
+    let tls_endpoint = format!("tls/127.0.0.1:{port}");
+    let foreign = connect(
+        Role::Actor,
+        &tls_endpoint,
+        Some(tls_in_dir(&theirs, Role::Actor)),
+        &run,
+    );
+    // Trusting our (public) CA certificate is not enough: the learner checks the client's.
+    let intruder = connect(
+        Role::Actor,
+        &tls_endpoint,
+        Some(TlsConfig {
+            root_ca: ours.join("ca.pem"),
+            ..tls_in_dir(&theirs, Role::Actor)
+        }),
+        &run,
+    );
+    // Peers retry in the background: give each a few attempts.
+    std::thread::sleep(Duration::from_secs(2));
+    assert_eq!(
+        intruder.connected_peers(),
+        0,
+        "a client certificate of another CA was accepted"
+    );
+    assert_eq!(plain.connected_peers(), 0, "a plain TCP peer connected");
+    assert_eq!(
+        foreign.connected_peers(),
+        0,
+        "a peer of another CA connected"
+    );
+    assert_eq!(learner.connected_peers(), 0);
+
+    let start = Instant::now();
+    let actor = connect(
+        Role::Actor,
+        &tls_endpoint,
+        Some(tls_in_dir(&ours, Role::Actor)),
+        &run,
+    );
+    wait_peers(&actor, 1, Duration::from_secs(20), "the actor of our CA");
+    eprintln!("TLS session open and connected in {:?}", start.elapsed());
+    wait_peers(&learner, 1, Duration::from_secs(20), "the learner");
+}
