@@ -1,6 +1,7 @@
 //! Files the system reads and writes itself: numeric CSV tables read against expected column
 //! names with errors that name the file, line and column (on [`llpm_nn::files::CsvTable`]),
-//! and fresh names for logs. Atomic writes are [`llpm_nn::files::write_atomic`].
+//! and fresh names for logs. Atomic writes are [`llpm_nn::files::write_atomic`] (and
+//! [`llpm_nn::files::write_atomic_private`] for keys, mode 0600).
 
 use std::path::Path;
 

@@ -15,7 +15,8 @@ use llpm::runtime::keys;
 /// send rollout batches; leave at any time (Ctrl-C).
 ///
 /// `llpm train` spawns its local actors itself; run this by hand to add an actor from another
-/// machine: `llpm actor --run RUN --zenoh tcp/LEARNER:7447 --id 10`.
+/// machine: `llpm actor --run RUN --zenoh tcp/LEARNER:7447 --id 10` (with `llpm certs` files:
+/// `--zenoh tls/LEARNER:7447 --tls-dir DIR`).
 #[derive(Debug, Args)]
 pub struct ActorArgs {
     /// The run id that `llpm train` printed (16 hex digits).
@@ -52,6 +53,8 @@ pub struct ActorArgs {
     /// Repeatable. Without it, weights are unauthenticated (logged as a warning).
     #[arg(long, value_name = "KEY")]
     pub trust_key: Vec<String>,
+    #[command(flatten)]
+    pub tls: llpm::certs::TlsArgs,
 }
 
 /// Runs `llpm actor`.
@@ -62,6 +65,7 @@ pub fn run(args: ActorArgs) -> Result<()> {
         Link::Zenoh(ZenohConfig {
             mode: if args.zenoh_client { "client" } else { "peer" }.into(),
             connect: args.zenoh.clone(),
+            tls: args.tls.config(llpm_transport::net::Role::Actor),
             ..ZenohConfig::default()
         })
     };

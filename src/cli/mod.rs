@@ -2,6 +2,7 @@
 
 mod actor;
 mod bench;
+mod certs;
 mod sim;
 mod train;
 
@@ -44,6 +45,8 @@ pub enum Command {
     /// Write a weights-signing key pair: KEY (secret, for `[transport] signing_key`) and
     /// KEY.pub (for `llpm actor --trust-key`).
     Keygen(KeygenArgs),
+    /// Write a CA and role certificates for authenticated Zenoh (`[transport.zenoh] tls`).
+    Certs(certs::CertsArgs),
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
     /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
@@ -88,6 +91,7 @@ pub fn run(command: Command) -> Result<()> {
                 llpm::runtime::keys::public_key_path(&args.key).display(),
             );
         }
+        Command::Certs(args) => certs::run(args)?,
         Command::Sim(args) => sim::run(args)?,
         Command::Bench(args) => bench::run(args)?,
     }

@@ -35,22 +35,39 @@ pub fn write_atomic(
     path: impl AsRef<Path>,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), AtomicWriteError> {
-    write_atomic_with_mode(path.as_ref(), 0o644, fill)
+    write_atomic_mode(path.as_ref(), 0o644, fill)
 }
 
-/// [`write_atomic`] for a secret (a private key): the temporary file is created with the
-/// permissions `0o600` (on unix), so that no other user can read it at any moment.
+/// As [`write_atomic`], for a secret (a private key): the temporary file is created with the
+/// permissions `0o600` (on unix), so the contents are never readable by other users, not even
+/// while being written, and the file at `path` ends with `0o600`.
 ///
 /// # Errors
 /// As [`write_atomic`].
+///
+/// # Examples
+/// ```
+/// use std::io::Write;
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("secret.key");
+/// llpm_nn::files::write_atomic_private(&path, |w| writeln!(w, "key"))?;
+/// # #[cfg(unix)]
+/// # {
+/// use std::os::unix::fs::PermissionsExt;
+/// assert_eq!(std::fs::metadata(&path)?.permissions().mode() & 0o777, 0o600);
+/// # }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn write_atomic_private(
     path: impl AsRef<Path>,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), AtomicWriteError> {
-    write_atomic_with_mode(path.as_ref(), 0o600, fill)
+    write_atomic_mode(path.as_ref(), 0o600, fill)
 }
 
-fn write_atomic_with_mode(
+/// [`write_atomic`] with the final permissions `mode` (unix; the temporary file is created
+/// with them too).
+fn write_atomic_mode(
     path: &Path,
     mode: u32,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
@@ -85,6 +102,10 @@ fn write_atomic_with_mode(
         use std::os::unix::fs::OpenOptionsExt;
         options.mode(mode);
     }
+    #[cfg(not(unix))]
+    let _ = mode;
+    // A leftover of a dead process with the same pid would make `create_new` fail.
+    let _ = std::fs::remove_file(&tmp);
     let file = options
         .open(&tmp)
         .map_err(error("creating a temporary file beside it"))?;
