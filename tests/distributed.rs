@@ -228,7 +228,7 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
     let actor_out = actor.finish(Duration::from_secs(30));
     actor_out.ok();
     assert!(
-        !actor_out.stderr.contains("unauthenticated") && !actor_out.stderr.contains("dropped"),
+        !actor_out.stderr.contains("no --trust-key") && !actor_out.stderr.contains("dropped"),
         "the actor verified every message:\n{}",
         actor_out.stderr
     );

@@ -101,6 +101,9 @@ pub fn run(opts: ActorOptions) -> Result<()> {
             run_actor(&spec, &mut source, open, &stop)?;
         }
         Link::Zenoh(zc) => {
+            let zc = &zc
+                .clone()
+                .with_max_message_bytes(WEIGHTS_INBOX.message_bytes());
             let session = NetSession::open(zc, Role::Actor, &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
             let mut source = NetWeightsSource::open(&session, WEIGHTS_INBOX)?;

@@ -86,6 +86,7 @@ impl Collector {
     ) -> Result<Self> {
         let parts = WeightsParts::new(config, policy, reward)?;
         let trust = Trust::key(signer.public());
+        let key_file = log_dir.join("weights.pub");
         let run = run_key(run_id);
         let local = config.actors.local_actors();
         let t = &config.transport;
@@ -131,13 +132,21 @@ impl Collector {
         };
         let session = match &t.zenoh {
             Some(zc) => {
+                let capacity = remote_rollout_capacity(config, policy);
+                // Zenoh itself reassembles no message longer than a rollout of the run.
+                let zc = &zc.clone().with_max_message_bytes(capacity.message_bytes());
                 let session = NetSession::open(zc, Role::Learner, &run)
                     .with_context(|| format!("opening the learner's Zenoh session ({zc:?})"))?;
                 sinks.push(Box::new(session.weights_publisher()?));
-                let capacity = remote_rollout_capacity(config, policy);
                 sources.push(Box::new(NetRolloutSource::open(&session, capacity)?));
+                let tls = if zc.tls.is_some() {
+                    " --tls-dir <certs>"
+                } else {
+                    ""
+                };
                 tracing::info!(
-                    "remote actors can join with `llpm actor --run {run} --zenoh <endpoint> --id <n>` (learner listens on {:?})",
+                    "remote actors can join with `llpm actor --run {run} --zenoh <endpoint> --id <n> --trust-key {}{tls}` (learner listens on {:?})",
+                    key_file.display(),
                     zc.listen
                 );
                 Some(session)

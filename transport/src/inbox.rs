@@ -32,6 +32,14 @@ pub enum InboxCapacity {
 }
 
 impl InboxCapacity {
+    /// The longest message a bounded inbox takes; `None` when unbounded.
+    pub fn message_bytes(&self) -> Option<usize> {
+        match *self {
+            InboxCapacity::Unbounded => None,
+            InboxCapacity::Bounded { message_bytes, .. } => Some(message_bytes),
+        }
+    }
+
     /// Whether a message of `len` bytes may be queued at all.
     pub fn admits_len(&self, len: usize) -> bool {
         match *self {

@@ -283,3 +283,33 @@ fn a_zenoh_flood_is_held_to_the_bound_and_the_newest_weights_survive() {
         .expect("drain");
     assert_eq!(versions, [17, 18, 19, 20]);
 }
+
+#[test]
+fn zenoh_itself_drops_a_message_longer_than_the_sessions_bound() {
+    let run = run_id("maxmsg");
+    let port = util::free_port();
+    let mut bounded = util::config("peer", &[util::endpoint(port)], &[]);
+    bounded.max_message_bytes = Some(100_000);
+    let learner =
+        llpm_transport::net::NetSession::open(&bounded, llpm_transport::net::Role::Learner, &run)
+            .expect("learner session");
+    let actor = util::open("peer", &[], &[util::endpoint(port)], &run);
+    let mut rollouts = NetRolloutSource::open(&learner, InboxCapacity::Unbounded).expect("sub");
+    let raw = actor.rollout_publisher(2).expect("raw publisher");
+    assert!(raw.wait_for_subscribers(TIMEOUT));
+    // 1 MB, reassembled from fragments only up to the bound; then one that fits.
+    raw.put(&vec![1u8; 1_000_000]).expect("put");
+    raw.put(&vec![2u8; 5_000]).expect("put");
+    match receive(&mut rollouts, 1).pop() {
+        // The 5000 bytes of 2s: not a rollout, but it arrived, and the 1 MB of 1s did not.
+        Some(Incoming::Undecodable(WireError::Magic {
+            got: 0x0202_0202, ..
+        })) => {}
+        other => panic!("expected the 5000-byte message first, got {other:?}"),
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(
+        matches!(rollouts.try_next(), Ok(None)),
+        "the long message never arrived"
+    );
+}

@@ -27,6 +27,11 @@ pub struct ZenohConfig {
     /// endpoints, and then every endpoint must be `tls/`. Absent: plain TCP, unauthenticated.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tls: Option<TlsConfig>,
+    /// Largest message zenoh reassembles, in bytes (zenoh's own default: 1 GiB). llpm sets
+    /// it for its sessions from what the role receives: the run's rollout batch for a
+    /// learner, 64 MiB of weights for an actor; set it here to lower it further.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_message_bytes: Option<usize>,
 }
 
 impl Default for ZenohConfig {
@@ -37,7 +42,20 @@ impl Default for ZenohConfig {
             connect: Vec::new(),
             multicast_scouting: false,
             tls: None,
+            max_message_bytes: None,
         }
+    }
+}
+
+impl ZenohConfig {
+    /// This config with `max_message_bytes` at most `bytes` (a smaller value set by the
+    /// user stays).
+    pub fn with_max_message_bytes(mut self, bytes: Option<usize>) -> Self {
+        self.max_message_bytes = match (self.max_message_bytes, bytes) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        self
     }
 }
 
@@ -115,6 +133,12 @@ pub(super) fn zenoh_config(
         "scouting/multicast/enabled",
         serde_json::json!(config.multicast_scouting),
     )?;
+    if let Some(bytes) = config.max_message_bytes {
+        set(
+            "transport/link/rx/max_message_size",
+            serde_json::json!(bytes),
+        )?;
+    }
     if !config.multicast_scouting {
         // No discovery beyond the configured endpoints: peers connected to the same node do not
         // learn about (and auto-connect to) each other.
@@ -135,6 +159,8 @@ fn field_of(zenoh_key: &str) -> &'static str {
         "listen"
     } else if zenoh_key.starts_with("connect") {
         "connect"
+    } else if zenoh_key.starts_with("transport/link/rx") {
+        "max_message_bytes"
     } else if zenoh_key.starts_with("scouting") {
         "multicast_scouting"
     } else if zenoh_key.starts_with("transport/link/tls") || zenoh_key == "access_control" {

@@ -37,6 +37,7 @@ pub fn config(mode: &str, listen: &[String], connect: &[String]) -> ZenohConfig 
         connect: connect.to_vec(),
         multicast_scouting: false,
         tls: None,
+        max_message_bytes: None,
     }
 }
 
