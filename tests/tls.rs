@@ -282,3 +282,58 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
     eprintln!("TLS session open and connected in {:?}", start.elapsed());
     wait_peers(&learner, 1, Duration::from_secs(20), "the learner");
 }
+
+#[test]
+fn learner_and_actor_meet_through_an_llpm_router_over_mutual_tls() {
+    let sb = Sandbox::new();
+    let dir = certs(&sb, "certs");
+    let tls_dir = dir.to_str().unwrap();
+    let port = free_port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let mut router = sb.spawn_llpm(&["router", "--listen", &endpoint, "--tls-dir", tls_dir]);
+    router.wait_for("the router to listen", TIMEOUT, |_| {
+        std::net::TcpStream::connect(("127.0.0.1", port))
+            .ok()
+            .map(|_| ())
+    });
+    let tls = tls_in_dir(&dir, Role::Learner);
+    let zenoh = format!(
+        "transport.zenoh={{mode=\"client\", connect=[\"{endpoint}\"], tls={{root_ca={:?}, certificate={:?}, key={:?}}}}}",
+        tls.root_ca, tls.certificate, tls.key
+    );
+    let iterations = 6;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(&steps, &zenoh, "transport.stall_timeout_s=60"));
+    let run_id = learner.run_id();
+    let actor = sb.spawn_llpm(&[
+        "actor",
+        "--run",
+        &run_id,
+        "--zenoh-client",
+        "--zenoh",
+        &endpoint,
+        "--tls-dir",
+        tls_dir,
+        "--id",
+        "4",
+        "--log-dir",
+        "remote",
+        "--wait-s",
+        "10",
+        "--trust-key",
+        "run/weights.pub",
+    ]);
+    let learner = learner.finish(TIMEOUT);
+    let actor = actor.finish(Duration::from_secs(60));
+    learner.ok();
+    actor.ok();
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, iterations);
+    // A long stall timeout: every iteration's second batch came through the router.
+    assert_eq!(
+        remote, iterations as f64,
+        "batches through the router:\n{}\n{}",
+        learner.stderr, actor.stderr
+    );
+    drop(router);
+}

@@ -16,7 +16,8 @@ use llpm_transport::net::{NetSession, Role, ZenohConfig};
 use super::transport_child::{now_ns, value, Shape};
 use crate::runtime::cpu::cpu_seconds;
 use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode};
-use llpm_transport::{decode_rollout, RolloutHeader, RolloutLayout};
+use llpm_transport::signing::{Trust, WeightsSigner};
+use llpm_transport::{decode_rollout, RolloutHeader, RolloutLayout, WeightsHeader, WeightsKind};
 
 /// Longest time without progress (a child starting, the next message arriving) before failing.
 pub(super) const TIMEOUT: Duration = Duration::from_secs(60);
@@ -79,7 +80,48 @@ pub fn run(args: TransportBenchArgs) -> Result<()> {
     let secs = idle.as_secs_f64();
     println!("idle learner wait (iceoryx2 event, {secs:.1} s): CPU {shm_idle:.2} %");
     println!("idle learner wait (zenoh subscriber, {secs:.1} s): CPU {net_idle:.2} %");
+    bench_weights_auth();
     Ok(())
+}
+
+/// What authenticating a weights message costs: the SHA-256 of bodies of llpm's sizes (a
+/// default 64×64 policy is about 20 kB) against the ed25519 signature over the header, which
+/// costs the same for any body.
+fn bench_weights_auth() {
+    let signer = WeightsSigner::from_seed([7; 32]);
+    let trust = Trust::key(signer.public());
+    let median = |f: &mut dyn FnMut()| {
+        let mut times: Vec<f64> = (0..200)
+            .map(|_| {
+                let start = Instant::now();
+                f();
+                start.elapsed().as_secs_f64()
+            })
+            .collect();
+        percentiles(&mut times).0
+    };
+    println!("weights message authentication (median of 200):");
+    for body_bytes in [20_000usize, 1 << 20] {
+        let parts: [&[u8]; 3] = [b"", &vec![3u8; body_bytes], b""];
+        let mut header = WeightsHeader::new(1, 1, 0, WeightsKind::Weights, parts);
+        let hash = median(&mut || {
+            std::hint::black_box(WeightsHeader::new(1, 1, 0, WeightsKind::Weights, parts));
+        });
+        let sign = median(&mut || signer.sign(std::hint::black_box(&mut header)));
+        let verify = median(&mut || {
+            trust
+                .verify(std::hint::black_box(&header))
+                .expect("own signature");
+        });
+        println!(
+            "  body {:>8} B: SHA-256 {:>9}   sign {:>9}   verify {:>9}   (verify / SHA-256 = {:.2})",
+            body_bytes,
+            fmt_secs(hash),
+            fmt_secs(sign),
+            fmt_secs(verify),
+            verify / hash
+        );
+    }
 }
 
 /// Reads every value of a received body (a wrapping sum of the bits, which the compiler

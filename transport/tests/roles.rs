@@ -297,15 +297,16 @@ fn zenoh_itself_drops_a_message_longer_than_the_sessions_bound() {
     let mut rollouts = NetRolloutSource::open(&learner, InboxCapacity::Unbounded).expect("sub");
     let raw = actor.rollout_publisher(2).expect("raw publisher");
     assert!(raw.wait_for_subscribers(TIMEOUT));
-    // 1 MB, reassembled from fragments only up to the bound; then one that fits.
+    // 1 MB, reassembled from fragments only up to the bound; then one of exactly the bound
+    // (zenoh's framing comes on top of it).
     raw.put(&vec![1u8; 1_000_000]).expect("put");
-    raw.put(&vec![2u8; 5_000]).expect("put");
+    raw.put(&vec![2u8; 100_000]).expect("put");
     match receive(&mut rollouts, 1).pop() {
-        // The 5000 bytes of 2s: not a rollout, but it arrived, and the 1 MB of 1s did not.
+        // The 100 kB of 2s: not a rollout, but it arrived, and the 1 MB of 1s did not.
         Some(Incoming::Undecodable(WireError::Magic {
             got: 0x0202_0202, ..
         })) => {}
-        other => panic!("expected the 5000-byte message first, got {other:?}"),
+        other => panic!("expected the 100 kB message first, got {other:?}"),
     }
     std::thread::sleep(Duration::from_millis(200));
     assert!(

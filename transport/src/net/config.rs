@@ -10,6 +10,10 @@ use super::{NetError, Role, TlsConfig};
 /// "transport_tls"]`).
 const SUPPORTED_PROTOCOLS: &[&str] = &["tcp", "tls"];
 
+/// Room for zenoh's framing of one message beyond its payload, added to
+/// [`ZenohConfig::max_message_bytes`] for zenoh's own bound.
+const ZENOH_FRAMING_BYTES: usize = 64 << 10;
+
 /// `[transport.zenoh]` config table.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -27,7 +31,8 @@ pub struct ZenohConfig {
     /// endpoints, and then every endpoint must be `tls/`. Absent: plain TCP, unauthenticated.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tls: Option<TlsConfig>,
-    /// Largest message zenoh reassembles, in bytes (zenoh's own default: 1 GiB). llpm sets
+    /// Largest message payload zenoh reassembles, in bytes (zenoh's own default: 1 GiB, its
+    /// framing included; llpm adds 64 KiB for the framing). llpm sets
     /// it for its sessions from what the role receives: the run's rollout batch for a
     /// learner, 64 MiB of weights for an actor; set it here to lower it further.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -134,9 +139,11 @@ pub(super) fn zenoh_config(
         serde_json::json!(config.multicast_scouting),
     )?;
     if let Some(bytes) = config.max_message_bytes {
+        // Zenoh's bound covers its own framing (key expression, encoding, headers) too.
+        let zenoh_bytes = bytes.saturating_add(ZENOH_FRAMING_BYTES);
         set(
             "transport/link/rx/max_message_size",
-            serde_json::json!(bytes),
+            serde_json::json!(zenoh_bytes),
         )?;
     }
     if !config.multicast_scouting {
