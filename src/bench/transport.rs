@@ -5,6 +5,7 @@
 //! `llpm bench transport-child`; both processes stamp messages with the same wall clock.
 
 use std::io::{BufRead, BufReader};
+use std::path::Path;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -29,10 +30,12 @@ const GRACE: Duration = Duration::from_secs(5);
 const EXIT_WAIT: Duration = Duration::from_secs(10);
 
 /// Measure rollout-batch latency and throughput over memcpy, iceoryx2 and Zenoh (two
-/// processes), and the learner's CPU use while it waits idle.
+/// processes; plain TCP and mutual TLS), the learner's CPU use while it waits idle, and what
+/// authenticating a weights message costs.
 ///
 /// Paths: memcpy of the body (the limit), iceoryx2 shared memory between two processes, Zenoh
-/// on TCP loopback between two processes. Latency: `--messages` batches sent `--gap-ms` apart to an idle receiver, from the send
+/// on TCP loopback and on mutual-TLS loopback (certificates of `llpm certs` in a temporary
+/// directory) between two processes. Latency: `--messages` batches sent `--gap-ms` apart to an idle receiver, from the send
 /// (after the sender wrote the body) until the receiver has read the whole body (for Zenoh:
 /// copied out of zenoh and decoded, as the learner does). Throughput: `--messages` more
 /// batches back to back, from the start of the first body write to the last batch read.
@@ -74,8 +77,18 @@ pub fn run(args: TransportBenchArgs) -> Result<()> {
     memcpy.print(memcpy.median);
     let (shm, shm_idle) = bench_iceoryx2(shape, idle).context("iceoryx2 (2 processes)")?;
     shm.print(memcpy.median);
-    let (net, net_idle) = bench_zenoh(shape, idle).context("zenoh tcp loopback")?;
+    let (net, net_idle) = bench_zenoh(shape, idle, None).context("zenoh tcp loopback")?;
     net.print(memcpy.median);
+    let certs = tempfile::tempdir().context("a temporary directory for the certificates")?;
+    crate::certs::write(&crate::certs::CertsOptions {
+        dir: certs.path().to_path_buf(),
+        cars: Vec::new(),
+        sans: Vec::new(),
+        force: false,
+    })?;
+    let (tls, _) =
+        bench_zenoh(shape, idle, Some(certs.path())).context("zenoh mutual TLS loopback")?;
+    tls.print(memcpy.median);
     println!("vs memcpy: median latency as a multiple of memcpy's median time per message");
     let secs = idle.as_secs_f64();
     println!("idle learner wait (iceoryx2 event, {secs:.1} s): CPU {shm_idle:.2} %");
@@ -267,7 +280,7 @@ fn bench_iceoryx2(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
         .context("creating the bench's iceoryx2 node")?;
     let receiver = RolloutReceiver::create(&node, &run, ServiceSizes::for_actors(1))
         .context("creating the bench's rollout service")?;
-    let mut child = ChildGuard::spawn("iceoryx2 sender", &run, shape, None)?;
+    let mut child = ChildGuard::spawn("iceoryx2 sender", &run, shape, None, None)?;
     let total = 2 * shape.messages;
     let mut got = Vec::with_capacity(total);
     let mut progress = Instant::now();
@@ -305,18 +318,20 @@ fn bench_iceoryx2(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
     Ok((row, cpu))
 }
 
-/// The learner's end over Zenoh (listening on a free loopback port); returns the row and the
-/// idle CPU use in percent.
-fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
+/// The learner's end over Zenoh (listening on a free loopback port, with mutual TLS when
+/// `tls_dir` holds `llpm certs` files); returns the row and the idle CPU use in percent.
+fn bench_zenoh(shape: &Shape, idle: Duration, tls_dir: Option<&Path>) -> Result<(Row, f64)> {
     let run = unique_run();
     let layout = shape.layout();
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .context("finding a free TCP port on 127.0.0.1")?
         .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let protocol = if tls_dir.is_some() { "tls" } else { "tcp" };
+    let endpoint = format!("{protocol}/127.0.0.1:{port}");
     let config = ZenohConfig {
         listen: vec![endpoint.clone()],
+        tls: tls_dir.map(|dir| crate::certs::tls_in_dir(dir, Role::Learner)),
         ..ZenohConfig::default()
     };
     let session = NetSession::open(&config, Role::Learner, &run)
@@ -328,7 +343,7 @@ fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
         payload.copy_into(&mut bytes);
         let _ = tx.send(bytes);
     })?;
-    let mut child = ChildGuard::spawn("Zenoh publisher", &run, shape, Some(&endpoint))?;
+    let mut child = ChildGuard::spawn("Zenoh publisher", &run, shape, Some(&endpoint), tls_dir)?;
     let total = 2 * shape.messages;
     let mut got = Vec::with_capacity(total);
     let mut body = Vec::new();
@@ -364,7 +379,11 @@ fn bench_zenoh(shape: &Shape, idle: Duration) -> Result<(Row, f64)> {
     })?;
     child.finish()?;
     let row = Row::from_receipts(
-        "zenoh tcp loopback",
+        if tls_dir.is_some() {
+            "zenoh mTLS loopback"
+        } else {
+            "zenoh tcp loopback"
+        },
         &got,
         shape.messages,
         layout.message_bytes(),
@@ -407,7 +426,13 @@ struct ChildGuard {
 
 impl ChildGuard {
     /// Spawns this executable as the child of run `run` (over Zenoh to `zenoh` if given).
-    fn spawn(what: &'static str, run: &str, shape: &Shape, zenoh: Option<&str>) -> Result<Self> {
+    fn spawn(
+        what: &'static str,
+        run: &str,
+        shape: &Shape,
+        zenoh: Option<&str>,
+        tls_dir: Option<&Path>,
+    ) -> Result<Self> {
         let exe = std::env::current_exe().context("finding the llpm executable")?;
         let mut command = Command::new(&exe);
         command
@@ -417,6 +442,9 @@ impl ChildGuard {
             .stdout(Stdio::piped());
         if let Some(endpoint) = zenoh {
             command.args(["--zenoh", endpoint]);
+        }
+        if let Some(dir) = tls_dir {
+            command.arg("--tls-dir").arg(dir);
         }
         let mut child = command
             .spawn()

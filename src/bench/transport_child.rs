@@ -25,6 +25,9 @@ pub struct TransportChildArgs {
     /// Publish over Zenoh, connecting to this endpoint (e.g. tcp/127.0.0.1:7447).
     #[arg(long, value_name = "ENDPOINT")]
     zenoh: Option<String>,
+    /// With a `tls/` endpoint: the actor's certificates.
+    #[command(flatten)]
+    tls: crate::certs::TlsArgs,
 }
 
 /// The batch shape and message counts, shared by the bench and its child.
@@ -108,6 +111,7 @@ pub fn run_child(args: TransportChildArgs) -> Result<()> {
         Some(endpoint) => {
             let config = ZenohConfig {
                 connect: vec![endpoint.clone()],
+                tls: args.tls.config(Role::Actor),
                 ..ZenohConfig::default()
             };
             let session = NetSession::open(&config, Role::Actor, &args.run).with_context(|| {
