@@ -632,8 +632,8 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     wait_rows(&dir, 2, &mut run);
     let mut killed = std::collections::HashSet::new();
     let start = Instant::now();
-    // Kill whichever actor process is newest, six times: one slot or both, at least one of
-    // them reaches the restart budget (5 within 60 s) unless the run ends first.
+    // Kill each new actor process at once, twelve times: one slot or both, at least one of
+    // them dies six times in a row without delivering a batch unless the run ends first.
     while killed.len() < 12 && start.elapsed() < Duration::from_secs(50) {
         if let Some(&pid) = run.children().iter().find(|p| !killed.contains(*p)) {
             util::kill(pid, "KILL");
@@ -647,7 +647,7 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     let out = run.finish(TIMEOUT);
     let err = out.failed();
     assert!(
-        err.contains("times within 60s") && err.contains("giving up"),
+        err.contains("times in a row without delivering a batch") && err.contains("giving up"),
         "after {} kills:\n{err}",
         killed.len()
     );
@@ -697,6 +697,62 @@ fn a_slot_that_keeps_dying_is_retired_and_the_living_actor_makes_up_its_batches(
     assert_eq!(
         column(&header, &rows, "actor_restarts")[iterations - 1],
         5.0
+    );
+    assert_eq!(
+        column(&header, &rows, "actor_slots_retired")[iterations - 1],
+        1.0
+    );
+}
+
+#[test]
+fn twenty_kill_9_of_random_actors_at_random_moments_and_every_batch_is_counted_once() {
+    let sb = Sandbox::new();
+    let iterations = 400;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("run");
+    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    wait_rows(&dir, 2, &mut run);
+    // A seeded generator, so that a failure can be replayed: gaps of 0.1 to 0.9 s, and about
+    // every fourth round a burst that kills every actor process at once.
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 33) as usize
+    };
+    let mut kills = 0;
+    let start = Instant::now();
+    while kills < 20 {
+        assert!(
+            run.is_running() && start.elapsed() < Duration::from_secs(90),
+            "the run ended or stalled after {kills} kills:\n{}",
+            run.stderr()
+        );
+        let children = run.children();
+        if children.is_empty() {
+            std::thread::sleep(Duration::from_millis(20));
+            continue;
+        }
+        let burst = next() % 4 == 0;
+        let one = next() % children.len();
+        for (i, pid) in children.iter().enumerate() {
+            if burst || i == one {
+                util::kill(*pid, "KILL");
+                kills += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100 + (next() % 800) as u64));
+    }
+    let out = run.finish(TIMEOUT);
+    out.ok();
+    // Every iteration trained on exactly its 2 batches, and no batch was taken twice.
+    let (header, rows) = check_counts(&dir, iterations, 2);
+    let restarts = column(&header, &rows, "actor_restarts")[iterations - 1];
+    assert!(restarts >= 20.0, "{restarts} restarts after {kills} kills");
+    assert_eq!(
+        column(&header, &rows, "batches_rejected")[iterations - 1],
+        0.0
     );
 }
 

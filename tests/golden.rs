@@ -86,7 +86,12 @@ fn same_cpu_family() -> bool {
 fn compare_metrics(case: &str, golden: &Path, new: &Path, all_columns: bool) {
     let (gh, grows) = read_csv(golden);
     let (nh, nrows) = read_csv(new);
-    assert_eq!(nh, gh, "{case}: metrics.csv header");
+    // Columns added since the recording come after the recorded ones, which keep their places.
+    assert_eq!(
+        &nh[..gh.len().min(nh.len())],
+        &gh[..],
+        "{case}: metrics.csv header"
+    );
     assert_eq!(nrows.len(), grows.len(), "{case}: metrics.csv rows");
     for (i, (g, n)) in grows.iter().zip(&nrows).enumerate() {
         for (c, name) in gh.iter().enumerate() {

@@ -327,6 +327,9 @@ impl Collector {
             Ok(_) => {
                 self.any_accepted = true;
                 self.accepted_since_send += 1;
+                if !remote {
+                    self.local.delivered(h.actor_id, h.incarnation);
+                }
                 self.held.push(held);
             }
             Err(Refusal::Stale) => tracing::debug!(
@@ -409,6 +412,7 @@ impl Collector {
             }
             let changes = self.local.poll()?;
             self.retired += changes.retired.len();
+            self.counters.retired += changes.retired.len() as u64;
             if !changes.is_empty() {
                 // Free the dead processes' ports and memory for their successors.
                 if let Some(node) = &self.node {

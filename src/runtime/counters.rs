@@ -24,6 +24,9 @@ pub struct Counters {
     pub requests: u64,
     /// Actor processes restarted.
     pub restarts: u64,
+    /// Local actor slots retired (their processes kept dying without delivering a batch).
+    #[serde(default)]
+    pub retired: u64,
     /// Wall seconds the learner spent waiting for batches.
     #[serde(default)]
     pub wait_s: f64,

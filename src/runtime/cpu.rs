@@ -1,4 +1,4 @@
-//! CPU time of this process, for the learner's wait figures and the benches.
+//! CPU time and peak memory of this process, for the learner's wait figures and the benches.
 
 /// CPU time used so far by this process's threads, in seconds: the sum over
 /// `/proc/self/task/*/schedstat` (nanoseconds), else utime + stime of `/proc/self/stat`
@@ -14,6 +14,15 @@ pub fn cpu_seconds() -> Option<f64> {
     let fields: Vec<&str> = after_name.split_whitespace().collect();
     let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok());
     Some((ticks(11)? + ticks(12)?) as f64 / 100.0)
+}
+
+/// The peak resident set size of this process so far, in bytes (`VmHWM` of
+/// `/proc/self/status`); `None` where it cannot be read.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// Sum of the first field (time on a CPU, ns) of every thread's schedstat; None if unavailable.

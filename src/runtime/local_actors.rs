@@ -24,6 +24,10 @@ pub trait LocalActors {
     /// The highest incarnation in use.
     fn max_incarnation(&self) -> u32;
 
+    /// Notes that actor `id`'s incarnation `incarnation` delivered a batch that was accepted
+    /// (so that its slot is not taken for one that cannot work).
+    fn delivered(&mut self, _id: u32, _incarnation: u32) {}
+
     /// Waits up to `timeout` for the actors to end (after a shutdown message), calling
     /// `meanwhile` between checks; returns how many had to be killed or abandoned.
     fn shutdown(&mut self, timeout: Duration, meanwhile: &mut dyn FnMut()) -> usize;
@@ -36,6 +40,10 @@ impl LocalActors for Supervisor {
 
     fn max_incarnation(&self) -> u32 {
         Supervisor::max_incarnation(self)
+    }
+
+    fn delivered(&mut self, id: u32, incarnation: u32) {
+        Supervisor::delivered(self, id, incarnation)
     }
 
     fn shutdown(&mut self, timeout: Duration, meanwhile: &mut dyn FnMut()) -> usize {

@@ -30,19 +30,23 @@ struct Slot {
     id: u32,
     incarnation: u32,
     state: SlotState,
-    /// When this slot's recent deaths happened.
-    deaths: Vec<Instant>,
+    /// Whether the current incarnation delivered a batch the learner accepted.
+    delivered: bool,
+    /// Deaths in a row of incarnations that delivered nothing.
+    idle_deaths: usize,
 }
 
-/// A slot that dies this many times within [`RESTART_WINDOW`] is given up on (retired or
-/// failing the run, as `[actors] on_failure` says): the actor cannot start (a bad config, a
-/// missing library), and restarting it forever would hide that.
-const MAX_RESTARTS: usize = 5;
-const RESTART_WINDOW: Duration = Duration::from_secs(60);
-/// The wait before restarting a slot after its `n`-th recent death: none after the first
-/// (a killed actor comes back at once), then 0.25 s doubling (0.25, 0.5, 1, 2 s).
-fn backoff(recent_deaths: usize) -> Duration {
-    match recent_deaths {
+/// A slot whose incarnations die this many times in a row without delivering a batch is given
+/// up on (retired or failing the run, as `[actors] on_failure` says): the actor cannot work
+/// (a bad config, a missing library, a crash on start), and restarting it forever would hide
+/// that. An actor killed after it delivered — by an operator, the OOM killer, a flaky host —
+/// starts the count again, however often that happens.
+const MAX_IDLE_DEATHS: usize = 6;
+/// The wait before restarting a slot after its `n`-th death in a row without a batch: none
+/// after the first (a killed actor comes back at once), then 0.25 s doubling (0.25, 0.5, 1,
+/// 2 s).
+fn backoff(idle_deaths: usize) -> Duration {
+    match idle_deaths {
         0 | 1 => Duration::ZERO,
         n => Duration::from_millis(250 << (n - 2).min(4)),
     }
@@ -106,7 +110,8 @@ impl Supervisor {
                 id,
                 incarnation: first_incarnation,
                 state: SlotState::Running(child),
-                deaths: Vec::new(),
+                delivered: false,
+                idle_deaths: 0,
             });
         }
         Ok(sup)
@@ -127,9 +132,20 @@ impl Supervisor {
             .with_context(|| format!("spawning actor {id} ({:?} actor)", self.exe))
     }
 
+    /// Notes that actor `id`'s incarnation `incarnation` delivered a batch.
+    pub fn delivered(&mut self, id: u32, incarnation: u32) {
+        if let Some(slot) = self
+            .slots
+            .iter_mut()
+            .find(|s| s.id == id && s.incarnation == incarnation)
+        {
+            slot.delivered = true;
+        }
+    }
+
     /// Notes every actor that exited since the last call, restarts those whose back-off is
-    /// over, and gives up on slots that died [`MAX_RESTARTS`] times within
-    /// [`RESTART_WINDOW`].
+    /// over, and gives up on slots whose incarnations died [`MAX_IDLE_DEATHS`] times in a row
+    /// without delivering a batch.
     ///
     /// # Errors
     /// If a replacement cannot be spawned; if a slot is given up on with `on_failure =
@@ -151,11 +167,14 @@ impl Supervisor {
             };
             let id = slot.id;
             if let Some(status) = status {
-                slot.deaths
-                    .retain(|t| now.duration_since(*t) < RESTART_WINDOW);
-                slot.deaths.push(now);
-                let deaths = slot.deaths.len();
-                if deaths > MAX_RESTARTS {
+                slot.idle_deaths = if slot.delivered {
+                    1
+                } else {
+                    slot.idle_deaths + 1
+                };
+                slot.delivered = false;
+                let deaths = slot.idle_deaths;
+                if deaths >= MAX_IDLE_DEATHS {
                     slot.state = SlotState::Retired;
                     self.give_up(id, deaths, &status)?;
                     changes.retired.push(id);
@@ -187,8 +206,9 @@ impl Supervisor {
 
     /// Retires slot `id` after `deaths` recent deaths, or fails as the policy says.
     fn give_up(&self, id: u32, deaths: usize, status: &str) -> Result<()> {
-        let why =
-            format!("actor {id} died {deaths} times within {RESTART_WINDOW:?} (last: {status})");
+        let why = format!(
+            "actor {id} died {deaths} times in a row without delivering a batch (last: {status})"
+        );
         if self.on_failure == OnActorFailure::Fail {
             anyhow::bail!(
                 "{why}; giving up ([actors] on_failure = \"fail\") — its log lines above say why"

@@ -173,15 +173,17 @@ pub fn iterate(
     let counters = collector.shutdown(Duration::from_secs(10));
     if counters.wait_s > 0.0 {
         tracing::info!(
-            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} lost, {} actor restarts; the learner waited {:.1} s for rollouts at {:.1}% CPU",
+            "transport: {} batches accepted ({} remote), {} rejected, {} stale, {} lost, {} actor restarts, {} actor slots retired; the learner waited {:.1} s for rollouts at {:.1}% CPU; learner peak RSS {:.0} MB",
             counters.accepted,
             counters.accepted_remote,
             counters.rejected,
             counters.stale,
             counters.lost,
             counters.restarts,
+            counters.retired,
             counters.wait_s,
-            100.0 * counters.wait_cpu_s / counters.wait_s.max(1e-9)
+            100.0 * counters.wait_cpu_s / counters.wait_s.max(1e-9),
+            crate::runtime::cpu::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e6)
         );
     }
     recorder.finish(counters)?;
@@ -257,5 +259,6 @@ fn metrics_row(
         batches_rejected: counters.rejected,
         batches_stale: counters.stale,
         actor_restarts: counters.restarts,
+        actor_slots_retired: counters.retired,
     }
 }

@@ -62,6 +62,9 @@ pub struct MetricsRow {
     pub batches_stale: u64,
     /// Actor processes restarted so far.
     pub actor_restarts: u64,
+    /// Local actor slots retired so far (see `[actors] on_failure`). New columns go last, so
+    /// that the columns of older files keep their places.
+    pub actor_slots_retired: u64,
 }
 
 impl MetricsRow {
@@ -229,9 +232,9 @@ mod tests {
     #[test]
     fn the_header_and_a_row_follow_the_fields_in_order() {
         let columns = MetricsRow::columns();
-        assert_eq!(columns.len(), 24);
+        assert_eq!(columns.len(), 25);
         assert_eq!(columns[..4], ["iteration", "env_steps", "wall_s", "fps"]);
-        assert_eq!(columns[23], "actor_restarts");
+        assert_eq!(columns[23..], ["actor_restarts", "actor_slots_retired"]);
         let row = MetricsRow {
             iteration: 3,
             env_steps: 2048,
@@ -242,7 +245,7 @@ mod tests {
             ..MetricsRow::default()
         };
         let cells: Vec<String> = row.csv_line().split(',').map(String::from).collect();
-        assert_eq!(cells.len(), 24);
+        assert_eq!(cells.len(), 25);
         assert_eq!(cells[0], "3");
         assert_eq!(cells[1], "2048");
         assert_eq!(cells[2], "1.5");

@@ -40,7 +40,8 @@ impl TrainRecorder {
                 "version": {"type": "integer"},
                 "batches_accepted": {"type": "integer"},
                 "batches_rejected": {"type": "integer"},
-                "actor_restarts": {"type": "integer"}
+                "actor_restarts": {"type": "integer"},
+                "actor_slots_retired": {"type": "integer"}
             }}),
         )?;
         Ok(Self {
@@ -72,6 +73,7 @@ impl TrainRecorder {
                 "batches_accepted": counters.accepted,
                 "batches_rejected": counters.rejected,
                 "actor_restarts": counters.restarts,
+                "actor_slots_retired": counters.retired,
             }),
         )?)
     }
