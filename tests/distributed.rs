@@ -10,6 +10,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use llpm_sim::{AnyEnv, Env, EnvConfig};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
 use llpm_transport::shm::{RolloutSender, ShmNode, WeightsSender};
 use llpm_transport::{RolloutHeader, RolloutLayout, WeightsHeader, WeightsKind};
 use util::{free_port, mcap_check, read_csv, Sandbox, TIMEOUT};
@@ -480,6 +481,132 @@ fn corrupted_rollouts_and_weights_are_rejected_counted_and_named() {
         ),
         "the actors name the bad weights:\n{}",
         out.stderr
+    );
+}
+
+#[test]
+fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
+    let iterations = 30;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &["--actors", "2", "--set", &listen],
+    ));
+    let run = learner.run_id();
+    let run_id = u64::from_str_radix(&run, 16).unwrap();
+    let peer = NetSession::open(
+        &ZenohConfig {
+            connect: vec![endpoint.clone()],
+            ..ZenohConfig::default()
+        },
+        Role::Actor,
+        &run,
+    )
+    .unwrap();
+    let publisher = peer.rollout_publisher(66).unwrap();
+    assert!(
+        publisher.wait_for_subscribers(TIMEOUT),
+        "the learner's subscriber"
+    );
+    let layout = RolloutLayout {
+        steps: 256,
+        envs: 4,
+        obs_dim: 4,
+        act_dim: 2,
+    };
+    let message = |layout: RolloutLayout, edit: &dyn Fn(&mut RolloutHeader, &mut [f32])| {
+        let mut header = RolloutHeader::new(run_id, 66, 0, layout);
+        let mut body = vec![0.0f32; layout.body_len()];
+        edit(&mut header, &mut body);
+        let mut bytes = Vec::new();
+        llpm_transport::encode_rollout(&header, &body, &mut bytes);
+        bytes
+    };
+    let valid = message(layout, &|_, _| {});
+    let act_at = 257 * 4 * 4; // act[0][0][0], after obs[T+1][E][4]
+    let bad: Vec<(&str, Vec<u8>)> = vec![
+        ("message length", vec![7u8; 37]),
+        (
+            "body bytes is 36864, expected 73792",
+            valid[..valid.len() / 2].to_vec(),
+        ),
+        (
+            "steps is 128, expected 256",
+            message(
+                RolloutLayout {
+                    steps: 128,
+                    ..layout
+                },
+                &|_, _| {},
+            ),
+        ),
+        (
+            "expected a finite value",
+            message(layout, &|_, b| b[5] = f32::NAN),
+        ),
+        ("expected a value in", message(layout, &|_, b| b[5] = 3e38)),
+        (
+            "`act` entry 0",
+            message(layout, &move |_, b| b[act_at] = 2e9),
+        ),
+        ("run id", message(layout, &|h, _| h.run_id ^= 1)),
+    ];
+    for (_, bytes) in &bad {
+        publisher.put(bytes).unwrap();
+    }
+    // Longer than the run's batch, then a flood of 3000 batches (220 MB) while the learner
+    // is busy: the bounded queue drops what it cannot hold.
+    let mut oversized = valid.clone();
+    oversized.resize(valid.len() + (8 << 20), 0);
+    publisher.put(&oversized).unwrap();
+    let flood = message(layout, &|h, _| h.policy_version = 1_000_000);
+    for _ in 0..3000 {
+        publisher.put(&flood).unwrap();
+    }
+    let out = learner.finish(TIMEOUT);
+    out.ok();
+    // The run trained on exactly its local actors' batches and named every bad one.
+    let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    assert_eq!(
+        column(&header, &rows, "batches_remote")[iterations - 1],
+        0.0
+    );
+    let rejected = column(&header, &rows, "batches_rejected")[iterations - 1];
+    assert!(
+        rejected >= bad.len() as f64,
+        "{rejected} rejected:\n{}",
+        out.stderr
+    );
+    for (reason, _) in &bad {
+        assert!(
+            out.stderr.contains(reason),
+            "no {reason:?} in the log:\n{}",
+            out.stderr
+        );
+    }
+    // The oversized message never reached the learner's decoder (zenoh's bound, or the
+    // queue's, dropped it).
+    assert!(
+        !out.stderr.contains(&format!("{}", oversized.len() - 64)),
+        "{}",
+        out.stderr
+    );
+    let rss_mb: f64 = out
+        .stderr
+        .split("learner peak RSS ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no peak RSS in the log:\n{}", out.stderr));
+    println!("learner peak RSS under the flood: {rss_mb} MB ({rejected} rejected)");
+    assert!(
+        rss_mb < 400.0,
+        "the flood of 220 MB grew the learner to {rss_mb} MB"
     );
 }
 
