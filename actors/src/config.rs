@@ -39,8 +39,8 @@ pub struct ActorsConfig {
     /// collect without waiting for each new version; PPO's ratio uses the behaviour
     /// log-probabilities carried in the batch.
     pub max_lag: u64,
-    /// What a local actor slot that keeps dying (5 times within 60 s; it is restarted with
-    /// a growing back-off until then) does to the run: `"retire"` (default) stops restarting
+    /// What a local actor slot that keeps dying (6 times in a row without delivering a batch;
+    /// it is restarted with a growing back-off until then) does to the run: `"retire"` (default) stops restarting
     /// it and the living actors make up its batches — the run fails only when every slot
     /// is retired; `"fail"` ends the run at once.
     pub on_failure: OnActorFailure,
