@@ -431,6 +431,19 @@ mod tests {
         ExpertDataset::new(obs, 2, vec![30; 5]).unwrap()
     }
 
+    /// The median over trajectories of `model.value` at each trajectory's first state: where
+    /// V peaks along a contracting trajectory, so where the scale puts it at 1.
+    fn median_start_value(model: &ProxyModel, data: &ExpertDataset) -> f32 {
+        let d = data.obs_dim();
+        let mut offset = 0;
+        let mut starts = Vec::new();
+        for &len in data.traj_lengths() {
+            starts.push(model.value(&data.observations()[offset * d..(offset + 1) * d]));
+            offset += len;
+        }
+        median(&mut starts)
+    }
+
     fn task(data: &ExpertDataset) -> FitTask<'_> {
         FitTask {
             dataset: data,
@@ -451,6 +464,12 @@ mod tests {
         assert!(report.descending_fraction > 0.9, "{report:?}");
         assert!(report.v_goal.abs() < 0.1, "{report:?}");
         assert!((report.v_peak_median - 1.0).abs() < 1e-4);
+        // The stored model, not only the report, is scaled: 1 at the starts (where V peaks), 0
+        // at the goal.
+        let start = median_start_value(&model, &data);
+        assert!((start - 1.0).abs() < 1e-4, "median V at the starts {start}");
+        let at_goal = model.value(&[0.0, 0.0]);
+        assert!(at_goal.abs() < 0.1, "V at the goal {at_goal}");
         assert!(model.value(&[0.8, 0.0]) > model.value(&[0.2, 0.0]));
     }
 
@@ -473,8 +492,12 @@ mod tests {
             method: ProxyMethod::Quadratic,
             ..ProxyConfig::default()
         };
-        let (_, report) = fit_proxy(task(&data), &config, 0).unwrap();
+        let (model, report) = fit_proxy(task(&data), &config, 0).unwrap();
         assert!((report.v_peak_median - 1.0).abs() < 1e-5);
+        // The model itself is scaled: V is exactly quadratic, so its peak is the first state.
+        let start = median_start_value(&model, &data);
+        assert!((start - 1.0).abs() < 1e-5, "median V at the starts {start}");
+        assert_eq!(model.value(&[0.0, 0.0]), 0.0);
         assert_eq!(report.descending_fraction, 1.0);
     }
 
