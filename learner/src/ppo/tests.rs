@@ -51,7 +51,26 @@ fn check_gradients(action: PolicyAction) {
     let discrete = matches!(action, PolicyAction::Discrete { .. });
     let mut ppo = Ppo::new(3, action, config, 11);
     ppo.policy.log_std.iter_mut().for_each(|l| *l = -0.3);
-    let s = samples(6, 3, action.wire_dim(), discrete);
+    let mut s = samples(6, 3, action.wire_dim(), discrete);
+    // Behaviour log-probabilities near the current policy's: four ratios inside the clip range
+    // 1 ± 0.3 and two outside it (none near its edges, where the loss has a kink), so that
+    // both branches of the surrogate are differentiated.
+    let mut scratch = ppo.policy.net.scratch(6);
+    let out = ppo.policy.net.forward(&s.obs, 6, &mut scratch);
+    let mut logp = vec![0.0; 6];
+    match action {
+        PolicyAction::Continuous { act_dim } => llpm_nn::DiagGaussian::new(act_dim).log_prob_into(
+            out,
+            &ppo.policy.log_std,
+            &s.act,
+            &mut logp,
+        ),
+        PolicyAction::Discrete { n } => {
+            llpm_nn::Categorical::new(n).log_prob_into(out, &s.act, &mut logp)
+        }
+    }
+    let log_ratio = [0.4, -0.1, 0.05, 0.15, -0.2, -0.5];
+    s.logp = logp.iter().zip(log_ratio).map(|(l, r)| l - r).collect();
     let idx: Vec<usize> = (0..6).collect();
     let info = MinibatchInfo {
         size: 6,
@@ -59,6 +78,11 @@ fn check_gradients(action: PolicyAction) {
         adv_std: 0.7,
     };
     total_loss(&mut ppo, &s, &idx, info);
+    let clip_frac = ppo.chunks[0].stats.clip_frac;
+    assert!(
+        (clip_frac - 2.0 / 6.0).abs() < 1e-6,
+        "{action:?}: {clip_frac} of the samples clipped, expected 2 of 6"
+    );
     let (ga, gl, gc) = (
         ppo.chunks[0].grads.actor.clone(),
         ppo.chunks[0].grads.log_std.clone(),
@@ -68,6 +92,9 @@ fn check_gradients(action: PolicyAction) {
     let mut checked = 0;
     for which in 0..3 {
         let len = [ga.len(), gl.len(), gc.len()][which];
+        // Each part with parameters (a discrete policy has no log-std) gets a gradient that is
+        // not 0, or a 0 from a broken backward pass would match a 0 finite difference.
+        let mut largest = 0.0f64;
         for p in (0..len).step_by(3) {
             let orig = *param_mut(&mut ppo, which, p);
             *param_mut(&mut ppo, which, p) = orig + h;
@@ -81,8 +108,13 @@ fn check_gradients(action: PolicyAction) {
                 (fd - g).abs() < 2e-3 + 5e-2 * g.abs(),
                 "{action:?} part {which} param {p}: fd {fd} vs analytic {g}"
             );
+            largest = largest.max(fd.abs());
             checked += 1;
         }
+        assert!(
+            len == 0 || largest > 1e-3,
+            "{action:?} part {which}: every checked gradient is 0 (largest {largest})"
+        );
     }
     assert!(checked > 10);
 }
@@ -119,10 +151,24 @@ fn chunked_gradient_equals_single_chunk_gradient() {
         };
         ppo.index = (0..32).collect();
         ppo.minibatch_step(0, 32);
-        ppo.grads.actor.clone()
+        let g = &ppo.grads;
+        [g.actor.clone(), g.log_std.clone(), g.critic.clone()]
     };
     let (one, four) = (run(32), run(8));
-    for (a, b) in one.iter().zip(&four) {
-        assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{a} vs {b}");
+    for (part, (one, four)) in ["actor", "log-std", "critic"]
+        .iter()
+        .zip(one.iter().zip(&four))
+    {
+        assert!(
+            one.iter().any(|g| g.abs() > 1e-4),
+            "{part}: the unchunked gradient is 0"
+        );
+        assert_eq!(one.len(), four.len(), "{part}");
+        for (k, (a, b)) in one.iter().zip(four).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+                "{part} param {k}: {a} vs {b}"
+            );
+        }
     }
 }
