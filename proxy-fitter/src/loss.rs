@@ -226,39 +226,120 @@ mod tests {
         assert_eq!((ds[1], dn[1]), (0.0, 0.0));
     }
 
-    #[test]
-    fn gradients_match_finite_differences() {
-        let p = LlpmLossParams {
-            c: 1.5,
-            beta1: 0.7,
-            dt_s: 0.1,
-            per_step: false,
-        };
-        let v_s = [0.3f32, -0.2, 0.9];
-        let v_next = [0.1f32, 0.0, 1.0];
-        let settled = [false, true, false];
-        let mut d = [0.0; 3];
-        let steps = [1.0, 1.0, 3.0];
-        llpm_loss(&v_s, &v_next, &steps, &settled, 0.2, &p, &mut d);
-        let h = 1e-3;
-        for i in 0..3 {
-            let mut plus = v_s;
-            let mut minus = v_s;
-            plus[i] += h;
-            minus[i] -= h;
-            let mut scratch = [0.0; 3];
-            let lp = llpm_loss(&plus, &v_next, &steps, &settled, 0.2, &p, &mut scratch)
-                .0
-                .total;
-            let lm = llpm_loss(&minus, &v_next, &steps, &settled, 0.2, &p, &mut scratch)
-                .0
-                .total;
-            let fd = (lp - lm) / (2.0 * h);
-            assert!(
-                (fd - d[i]).abs() < 2e-2 * (1.0 + d[i].abs()),
-                "{i}: {fd} vs {}",
-                d[i]
-            );
+    /// The LLPM loss from its doc formula in f64, of `x = [V(s_0) .. V(s_B−1), V(s*)]`.
+    fn llpm_reference(
+        x: &[f64],
+        v_next: &[f32],
+        steps: &[f32],
+        settled: &[bool],
+        p: &LlpmLossParams,
+    ) -> f64 {
+        let b = v_next.len();
+        let mut total = x[b] * x[b];
+        for i in 0..b {
+            let v = x[i];
+            total += (-v).max(0.0) / b as f64;
+            if settled[i] {
+                total += v * v / b as f64;
+            } else {
+                let span_s = steps[i] as f64 * p.dt_s as f64;
+                let (c, delta) = (p.c as f64, v_next[i] as f64 - v);
+                let r = if p.per_step {
+                    delta + c * span_s
+                } else {
+                    c + delta / span_s
+                };
+                total += p.beta1 as f64 * r * r / b as f64;
+            }
         }
+        total
+    }
+
+    /// Lyapunov risk from its doc formula in f64, of
+    /// `x = [V(s_0) .. V(s_B−1), V(s'_0) .. V(s'_B−1), V(s*)]`.
+    fn lyap_risk_reference(x: &[f64], dt_s: f64, margin: f64) -> f64 {
+        let b = (x.len() - 1) / 2;
+        let mut total = x[2 * b] * x[2 * b];
+        for i in 0..b {
+            let lie = (x[b + i] - x[i]) / dt_s + margin;
+            total += ((-x[i]).max(0.0) + lie.max(0.0)) / b as f64;
+        }
+        total
+    }
+
+    /// Central difference of `f` along `x[k]` in f64.
+    fn central_difference(f: impl Fn(&[f64]) -> f64, x: &[f64], k: usize) -> f64 {
+        let h = 1e-6;
+        let (mut plus, mut minus) = (x.to_vec(), x.to_vec());
+        plus[k] += h;
+        minus[k] -= h;
+        (f(&plus) - f(&minus)) / (2.0 * h)
+    }
+
+    fn close(got: f32, want: f64) -> bool {
+        (got as f64 - want).abs() <= 1e-5 + 1e-4 * want.abs()
+    }
+
+    #[test]
+    fn llpm_gradients_match_f64_finite_differences() {
+        // Every branch: a negative V (positivity), a settled sample (anchor), a 3-step span,
+        // each V at least 0.1 from the kink at 0; and the goal term.
+        let v_s = [0.3f32, -0.2, 0.9, -0.4];
+        let v_next = [0.1f32, 0.0, 1.0, -0.1];
+        let settled = [false, true, false, false];
+        let steps = [1.0, 1.0, 3.0, 2.0];
+        let v_goal = 0.2f32;
+        for per_step in [false, true] {
+            let p = LlpmLossParams {
+                c: 1.5,
+                beta1: 0.7,
+                dt_s: 0.1,
+                per_step,
+            };
+            let mut d = [0.0; 4];
+            let (t, d_goal) = llpm_loss(&v_s, &v_next, &steps, &settled, v_goal, &p, &mut d);
+            let x: Vec<f64> = v_s.iter().chain([&v_goal]).map(|&v| v as f64).collect();
+            let f = |x: &[f64]| llpm_reference(x, &v_next, &steps, &settled, &p);
+            assert!(close(t.total, f(&x)), "per_step {per_step}: {t:?}");
+            for (k, &g) in d.iter().chain([&d_goal]).enumerate() {
+                let fd = central_difference(f, &x, k);
+                assert!(
+                    fd.abs() > 1e-2,
+                    "per_step {per_step}: input {k} has no gradient"
+                );
+                assert!(
+                    close(g, fd),
+                    "per_step {per_step} input {k}: got {g} fd {fd}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lyap_risk_gradients_match_f64_finite_differences() {
+        // Lie derivatives (with the margin) 2.1, −1.9, 2.1, −0.9: ascending and descending, none
+        // near the kink; negative V ascending (2) and descending (3); and the goal term.
+        let v_s = [1.0f32, 0.5, -0.3, -0.2];
+        let v_next = [1.2f32, 0.3, -0.1, -0.3];
+        let (v_goal, dt_s, margin) = (-0.25f32, 0.1f32, 0.1f32);
+        let (mut ds, mut dn) = ([0.0; 4], [0.0; 4]);
+        let (t, d_goal) = lyap_risk_loss(&v_s, &v_next, v_goal, dt_s, margin, &mut ds, &mut dn);
+        let x: Vec<f64> = v_s
+            .iter()
+            .chain(&v_next)
+            .chain([&v_goal])
+            .map(|&v| v as f64)
+            .collect();
+        let f = |x: &[f64]| lyap_risk_reference(x, dt_s as f64, margin as f64);
+        assert!(close(t.total, f(&x)), "{t:?}");
+        let mut nonzero = 0;
+        for (k, &g) in ds.iter().chain(&dn).chain([&d_goal]).enumerate() {
+            let fd = central_difference(f, &x, k);
+            nonzero += usize::from(fd.abs() > 1e-2);
+            assert!(close(g, fd), "input {k}: got {g} fd {fd}");
+        }
+        // V(s_0), V(s'_0), V(s_2), V(s'_2) (ascending), V(s_3) (negative) and V(s*); not sample
+        // 1 (descending, positive) nor V(s'_3).
+        assert_eq!(nonzero, 6);
     }
 }
