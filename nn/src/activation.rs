@@ -236,7 +236,10 @@ mod tests {
             assert!((tanh_f32(x) as f64 - exact).abs() <= 1e-6 * exact.abs().max(1e-30) + 1e-7);
         }
         assert_eq!(tanh_f32(0.0), 0.0);
-        assert!(tanh_f32(f32::INFINITY) <= 1.0 && tanh_f32(f32::NEG_INFINITY) >= -1.0);
+        // Saturated exactly (the clamp's value rounds to ±1), and NaN stays NaN.
+        assert_eq!(tanh_f32(f32::INFINITY), 1.0);
+        assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
+        assert!(tanh_f32(f32::NAN).is_nan());
     }
 
     #[test]
