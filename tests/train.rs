@@ -12,8 +12,8 @@ mod util;
 
 use std::path::Path;
 
-use llpm_nn::Policy;
-use llpm_proxy::ExpertDataset;
+use llpm_nn::{Policy, TensorFile};
+use llpm_proxy::{ExpertDataset, RewardModel};
 use rand_chacha::ChaCha8Rng;
 use util::{json, python_file, read_csv, repo_root, Run, Sandbox};
 
@@ -110,6 +110,22 @@ fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
     assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
 }
 
+/// `proxy.safetensors` loads as the reward model of `method`: a discriminator for `gaifo`,
+/// otherwise a proxy V whose `v.method` names the method and whose scale is positive.
+fn check_proxy_file(path: &Path, method: &str) {
+    let file = TensorFile::open(path).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+    let model = RewardModel::read_from(&file).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+    match (method, &model) {
+        ("gaifo", RewardModel::Gaifo(_)) => {}
+        (_, RewardModel::Proxy(p)) if method != "gaifo" => {
+            assert_eq!(p.model.method().name(), method, "{path:?}: v.method");
+            assert_eq!(file.metadata("v.method"), Some(method), "{path:?}");
+            assert!(p.model.scale() > 0.0, "{path:?}: scale {}", p.model.scale());
+        }
+        _ => panic!("{path:?}: {method} wrote a {model:?}"),
+    }
+}
+
 #[test]
 fn every_method_trains_end_to_end_on_car_and_its_policy_evaluates() {
     let sb = Sandbox::new();
@@ -126,26 +142,25 @@ fn every_method_trains_end_to_end_on_car_and_its_policy_evaluates() {
             method != "true-reward",
             "{method}: proxy.safetensors exists only for methods with a reward model"
         );
+        if method != "true-reward" {
+            check_proxy_file(&proxy, method);
+        }
         check_eval(&sb, "car", &dir);
     }
 }
 
 #[test]
-fn the_paper_loss_trains_or_reports_a_degenerate_fit() {
-    // The paper-exact LLPM loss can collapse (see issue 5): llpm must then fail loudly
-    // rather than train on a constant V. Either outcome is accepted; a silent bad run is not.
+fn the_paper_loss_trains_on_car_with_seed_2() {
+    // The paper-exact LLPM loss can collapse (see issue 5), and llpm then fails naming a
+    // degenerate fit (`fit::tests::a_constant_landscape_is_reported_as_degenerate`). With
+    // this seed the fit is not degenerate: the run must succeed, so that a fit that wrongly
+    // collapses, or a degenerate check that wrongly fires, turns this test red.
     let sb = Sandbox::new();
-    let run = train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE);
-    if run.code == Some(0) {
-        check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
-        check_eval(&sb, "car", "paper");
-    } else {
-        let err = run.failed();
-        assert!(
-            err.contains("llpm-paper") && err.contains("degenerate"),
-            "llpm-paper failed for another reason:\n{err}"
-        );
-    }
+    train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE).ok();
+    let summary = check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
+    assert_eq!(summary["method"], "llpm-paper");
+    check_proxy_file(&sb.join("paper/proxy.safetensors"), "llpm-paper");
+    check_eval(&sb, "car", "paper");
 }
 
 #[test]
