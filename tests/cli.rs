@@ -40,6 +40,28 @@ fn action_csv(env_name: &str, actions: &[Vec<f32>]) -> String {
     text
 }
 
+/// `{mean, std, min, max}` of `n` values that are not all equal: `min < max`, the mean
+/// between them, and the population std within its bounds for that range `R`: at least
+/// `R/√(2n)` (two values at the ends, the rest at the mean) and at most `R/2`.
+fn check_moments(m: &serde_json::Value, n: usize, what: &str) {
+    let get = |k: &str| {
+        m[k].as_f64()
+            .unwrap_or_else(|| panic!("{what}: {k} is not a number: {m}"))
+    };
+    let (mean, std, min, max) = (get("mean"), get("std"), get("min"), get("max"));
+    let range = max - min;
+    assert!(
+        range > 0.0,
+        "{what}: every value equal (the seeds differ): {m}"
+    );
+    assert!(min <= mean && mean <= max, "{what}: {m}");
+    let (lo, hi) = (range / (2.0 * n as f64).sqrt(), range / 2.0);
+    assert!(
+        lo * (1.0 - 1e-9) <= std && std <= hi * (1.0 + 1e-9),
+        "{what}: std {std} outside [{lo}, {hi}] for {n} values in [{min}, {max}]"
+    );
+}
+
 #[test]
 fn expert_npz_loads_in_numpy_with_the_documented_shapes_and_dtypes() {
     let sb = Sandbox::new();
@@ -90,7 +112,7 @@ fn expert_npz_loads_in_numpy_with_the_documented_shapes_and_dtypes() {
             3.0 * (mean_len + 1.0),
             "length + 1 states each"
         );
-        assert!(summary["task_return"]["std"].as_f64().unwrap() >= 0.0);
+        check_moments(&summary["task_return"], 3, &format!("{env} task_return"));
     }
 }
 
@@ -544,6 +566,31 @@ fn config_files_and_sets_build_the_env_and_bad_keys_are_named() {
         .ok(),
     );
     assert_eq!(report["env"], "car");
+    // The file's parameters and the --set path reached the env: the same returns as the
+    // shipped config with both, and not those of either default.
+    let eval = |args: &[&str]| {
+        let mut all = vec!["eval", "--policy", "expert", "-n", "2", "--json"];
+        all.extend_from_slice(args);
+        json(sb.llpm(&all).ok())
+    };
+    let shipped = repo_root().join("configs/car-hardware-ii.toml");
+    let same = eval(&["--config", shipped.to_str().unwrap()]);
+    assert_eq!(same["env"], "car");
+    assert_eq!(
+        report["task_return"], same["task_return"],
+        "{report}\n{same}"
+    );
+    assert_eq!(report["length"], same["length"], "{report}\n{same}");
+    for defaults in [
+        ["--env", "car", "--set", "env.car.path=path-ii"],
+        ["--env", "car", "--set", "env.car.params=hardware"],
+    ] {
+        let other = eval(&defaults);
+        assert_ne!(
+            report["task_return"], other["task_return"],
+            "{defaults:?} gives the same returns"
+        );
+    }
     let run = sb.llpm(&[
         "eval",
         "--config",
