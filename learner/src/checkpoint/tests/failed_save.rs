@@ -51,28 +51,40 @@ fn a_failed_save_leaves_the_existing_checkpoint_intact() {
     assert!(err.to_string().contains("renaming"), "{err}");
     intact();
 
-    // A read-only directory (only effective when not running as root).
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let perms = |mode| {
-            std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(mode)).unwrap()
-        };
-        perms(0o555);
-        let probe = dir.path().join("probe");
-        if std::fs::write(&probe, b"").is_ok() {
-            std::fs::remove_file(&probe).unwrap();
-            eprintln!("running as root: the read-only directory case is not checkable");
-        } else {
-            let err = save_checkpoint(&path, &ppo, None, "{}").unwrap_err();
-            assert!(
-                matches!(err, CheckpointError::File(TensorFileError::Io { .. })),
-                "{err}"
-            );
-        }
-        perms(0o755);
-        intact();
-    }
+    // The temporary file cannot be created beside an existing checkpoint (as root too, unlike
+    // a read-only directory): its name, the checkpoint's plus a prefix and suffix, exceeds
+    // the 255 bytes a file name may have. The save fails; the checkpoint is unchanged.
+    let long = dir.path().join(format!("{}.safetensors", "c".repeat(240)));
+    std::fs::write(&long, &original).unwrap();
+    let err = save_checkpoint(&long, &ppo, None, "{}").unwrap_err();
+    assert!(
+        matches!(err, CheckpointError::File(TensorFileError::Io { .. })),
+        "{err}"
+    );
+    assert!(err.to_string().contains("temporary file"), "{err}");
+    assert!(
+        std::fs::read(&long).unwrap() == original,
+        "the failed save changed the checkpoint"
+    );
+    std::fs::remove_file(&long).unwrap();
+    intact();
+
+    // A path under a regular file (as root too): an I/O error, the file untouched.
+    let regular = dir.path().join("regular");
+    std::fs::write(&regular, b"x").unwrap();
+    let under = regular.join("latest.safetensors");
+    let err = save_checkpoint(&under, &ppo, None, "{}").unwrap_err();
+    assert!(
+        matches!(err, CheckpointError::File(TensorFileError::Io { .. })),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains(&under.display().to_string()),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&regular).unwrap(), b"x");
+    std::fs::remove_file(&regular).unwrap();
+    intact();
 
     // A save that crashed mid-way leaves only a temporary file, which loading ignores.
     let stale = dir.path().join(".latest.safetensors.tmp-1-0");
