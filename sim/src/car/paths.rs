@@ -92,16 +92,52 @@ impl PathName {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::car::spline::SampledPath;
 
     #[test]
-    fn every_named_path_parses_and_has_expected_length() {
-        for (p, lo, hi) in [
-            (PathName::Pythonrobotics, 150.0, 260.0),
-            (PathName::PathI, 8.0, 11.0),
-            (PathName::PathIi, 12.0, 14.5),
-        ] {
-            let len = p.spline().unwrap().length();
-            assert!(len > lo && len < hi, "{}: {len}", p.as_str());
+    fn every_named_path_interpolates_its_waypoints_and_is_as_long_as_their_polyline() {
+        for p in [PathName::Pythonrobotics, PathName::PathI, PathName::PathIi] {
+            let name = p.as_str();
+            let (x, y) = p.waypoints().unwrap();
+            assert!(x.len() >= 4, "{name}: {} waypoints", x.len());
+            let mut chord = vec![0.0];
+            for i in 1..x.len() {
+                chord.push(chord[i - 1] + (x[i] - x[i - 1]).hypot(y[i] - y[i - 1]));
+            }
+            let polyline = *chord.last().unwrap();
+            let spline = p.spline().unwrap();
+            assert!(
+                (spline.length() - polyline).abs() <= 1e-9 * polyline,
+                "{name}: spline parameter range {} vs polyline {polyline}",
+                spline.length()
+            );
+            for (i, &s) in chord.iter().enumerate() {
+                let (sx, sy, _, _) = spline.eval(s);
+                assert!(
+                    (sx - x[i]).hypot(sy - y[i]) < 1e-9,
+                    "{name}: waypoint {i} ({}, {}) but the spline is at ({sx}, {sy})",
+                    x[i],
+                    y[i]
+                );
+            }
+            // The curve through the waypoints is at least as long as their polyline. Through
+            // the dense hardware paths (15, 16 waypoints) it is barely longer: +0.7%, +1.1%
+            // (the stadium's bends). The PythonRobotics course has 5 waypoints, 30 to 100 m
+            // apart, and its spline swings wide (+9%): its length is pinned to the value
+            // measured when this test was written.
+            let arc = SampledPath::new(&spline, 0.01).length();
+            assert!(
+                arc >= polyline * (1.0 - 1e-9),
+                "{name}: sampled arc length {arc} shorter than the polyline {polyline}"
+            );
+            let (lo, hi) = match p {
+                PathName::Pythonrobotics => (0.995 * 221.587, 1.005 * 221.587),
+                _ => (polyline, 1.015 * polyline),
+            };
+            assert!(
+                (lo..=hi).contains(&arc),
+                "{name}: sampled arc length {arc}, expected [{lo}, {hi}] (polyline {polyline})"
+            );
         }
     }
 }
