@@ -125,8 +125,32 @@ fn undamped_double_pendulum_conserves_energy() {
     );
 }
 
+/// The pivots `L_kk²` of the Cholesky factorisation `M = L·Lᵀ` of the symmetric row-major
+/// `n × n` matrix `m`: all positive exactly when `m` is positive definite. Stops at the first
+/// pivot that is not (the rest would be meaningless).
+fn cholesky_pivots(m: &[f64], n: usize) -> Vec<f64> {
+    let mut l = vec![0.0; n * n];
+    let mut pivots = Vec::with_capacity(n);
+    for j in 0..n {
+        let pivot = m[j * n + j] - (0..j).map(|k| l[j * n + k] * l[j * n + k]).sum::<f64>();
+        pivots.push(pivot);
+        if pivot.is_nan() || pivot <= 0.0 {
+            break;
+        }
+        let d = pivot.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let dot: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+            l[i * n + j] = (m[i * n + j] - dot) / d;
+        }
+    }
+    pivots
+}
+
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
+    // The check itself: an indefinite matrix with a positive diagonal has a pivot ≤ 0.
+    assert_eq!(cholesky_pivots(&[1.0, 2.0, 2.0, 1.0], 2), [1.0, -3.0]);
     let mut rng = Rng(7);
     for m in [Model::hopper(), Model::walker2d()] {
         let nv = m.nv();
@@ -143,11 +167,14 @@ fn mass_matrix_is_symmetric_positive_definite() {
                     assert_eq!(mm[i * nv + j], mm[j * nv + i]);
                 }
             }
-            let x: Vec<f64> = (0..nv).map(|_| rng.next()).collect();
-            let xmx: f64 = (0..nv)
-                .map(|i| (0..nv).map(|j| x[i] * mm[i * nv + j] * x[j]).sum::<f64>())
-                .sum();
-            assert!(xmx > 0.0);
+            let pivots = cholesky_pivots(&mm, nv);
+            let largest = (0..nv).map(|i| mm[i * nv + i]).fold(0.0, f64::max);
+            for (k, &p) in pivots.iter().enumerate() {
+                assert!(
+                    p > 1e-12 * largest,
+                    "pivot {k} of {nv} is {p} (largest diagonal entry {largest})"
+                );
+            }
         }
     }
 }
