@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::time::Duration;
 
 use llpm_transport::record::{now_ns, Recorder};
 use serde_json::json;
@@ -53,9 +54,12 @@ fn check_ok(file: &Path, args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("mcap_check.py prints JSON")
 }
 
-/// Writes 5 messages on /obs and 3 on /act, flushing after the first 4 and 2.
+/// Writes 5 messages on /obs and 3 on /act, flushing after the first 4 and 2 and at no other
+/// time: the automatic flush (after 1 s by default) is pushed out of reach, so that a slow
+/// machine cannot flush the last two messages, or split the first chunk, by itself.
 fn record(path: &Path) -> Recorder {
     let mut rec = Recorder::create(path, "llpm").expect("create");
+    rec.set_flush_interval(Duration::from_secs(24 * 3600));
     let schema = json!({"type": "object", "properties": {"step": {"type": "integer"}}});
     let obs = rec.channel("/obs", "Obs", &schema).expect("obs");
     let act = rec.channel("/act", "Act", &schema).expect("act");
@@ -109,7 +113,12 @@ fn python_mcap_reads_finished_and_crashed_recordings() {
     let summary = mcap::Summary::read(&bytes)
         .expect("summary")
         .expect("indexed");
-    let second_chunk = summary.chunk_indexes.get(1).expect("two chunks");
+    assert_eq!(
+        summary.chunk_indexes.len(),
+        2,
+        "the explicit flush and finish make one chunk each"
+    );
+    let second_chunk = &summary.chunk_indexes[1];
     let cut_at = second_chunk.chunk_start_offset + second_chunk.chunk_length / 2;
     let cut = temp_path("cut");
     std::fs::write(&cut, &bytes[..cut_at as usize]).expect("write cut file");
