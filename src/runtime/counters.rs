@@ -31,3 +31,52 @@ pub struct Counters {
     #[serde(default)]
     pub wait_cpu_s: f64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Counters {
+        Counters {
+            received: 12,
+            accepted: 10,
+            accepted_remote: 4,
+            accepted_lagged: 2,
+            rejected: 1,
+            stale: 1,
+            lost: 5,
+            requests: 3,
+            restarts: 1,
+            wait_s: 0.25,
+            wait_cpu_s: 0.125,
+        }
+    }
+
+    #[test]
+    fn counters_round_trip_through_json() {
+        let json = serde_json::to_string(&sample()).unwrap();
+        assert_eq!(serde_json::from_str::<Counters>(&json).unwrap(), sample());
+    }
+
+    /// A checkpoint written before `accepted_lagged`, `lost` and the wait figures existed
+    /// still resumes: those read as 0; the counters it had keep their values.
+    #[test]
+    fn counters_of_an_older_run_read_the_newer_fields_as_zero() {
+        let old = r#"{"received": 12, "accepted": 10, "accepted_remote": 4, "rejected": 1,
+                      "stale": 1, "requests": 3, "restarts": 1}"#;
+        let got: Counters = serde_json::from_str(old).unwrap();
+        let want = Counters {
+            accepted_lagged: 0,
+            lost: 0,
+            wait_s: 0.0,
+            wait_cpu_s: 0.0,
+            ..sample()
+        };
+        assert_eq!(got, want);
+        // The original counters are required: a record without one is refused, naming it.
+        let err = serde_json::from_str::<Counters>(r#"{"received": 1}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("accepted"), "{err}");
+    }
+}
