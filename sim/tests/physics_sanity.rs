@@ -167,7 +167,7 @@ fn mass_matrix_is_symmetric_positive_definite() {
                     assert_eq!(mm[i * nv + j], mm[j * nv + i]);
                 }
             }
-            let pivots = cholesky_pivots(&mm, nv);
+            let pivots = cholesky_pivots(mm, nv);
             let largest = (0..nv).map(|i| mm[i * nv + i]).fold(0.0, f64::max);
             for (k, &p) in pivots.iter().enumerate() {
                 assert!(
