@@ -50,6 +50,7 @@ mod tests {
             lost: 5,
             requests: 3,
             restarts: 1,
+            retired: 1,
             wait_s: 0.25,
             wait_cpu_s: 0.125,
         }
@@ -61,7 +62,7 @@ mod tests {
         assert_eq!(serde_json::from_str::<Counters>(&json).unwrap(), sample());
     }
 
-    /// A checkpoint written before `accepted_lagged`, `lost` and the wait figures existed
+    /// A checkpoint written before `accepted_lagged`, `lost`, `retired` and the wait figures existed
     /// still resumes: those read as 0; the counters it had keep their values.
     #[test]
     fn counters_of_an_older_run_read_the_newer_fields_as_zero() {
@@ -71,6 +72,7 @@ mod tests {
         let want = Counters {
             accepted_lagged: 0,
             lost: 0,
+            retired: 0,
             wait_s: 0.0,
             wait_cpu_s: 0.0,
             ..sample()
