@@ -13,7 +13,7 @@ use llpm_sim::{AnyEnv, Env, EnvConfig};
 use llpm_transport::net::{NetSession, Role, ZenohConfig};
 use llpm_transport::shm::{RolloutSender, ShmNode, WeightsSender};
 use llpm_transport::{RolloutHeader, RolloutLayout, WeightsHeader, WeightsKind};
-use util::{free_port, mcap_check, read_csv, Sandbox, TIMEOUT};
+use util::{free_port, mcap_check, mcap_check_with, read_csv, Sandbox, TIMEOUT};
 
 /// Keeps runs short: a small proxy fit, a short evaluation.
 const QUICK: [&str; 4] = [
@@ -234,8 +234,10 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
         actor_out.stderr
     );
     let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
+    // One local actor for two batches per iteration, and a stall timeout (30 s) far beyond
+    // the run: every iteration's second batch is the remote actor's.
     let remote = column(&header, &rows, "batches_remote")[iterations - 1];
-    assert!(remote >= 1.0, "the remote actor contributed no batch");
+    assert_eq!(remote, iterations as f64, "batches from the remote actor");
     let counts = mcap_check(&sb.join("remote/actor-7.mcap"), &[]);
     assert!(
         counts["/actor/7/episodes"].as_u64().unwrap_or(0) > 0,
@@ -366,7 +368,11 @@ fn a_remote_actor_reaches_the_learner_through_an_llpm_router() {
     learner.finish(TIMEOUT).ok();
     actor.finish(Duration::from_secs(30)).ok();
     let (header, rows) = check_counts(&sb.join("run"), iterations, 2);
-    assert!(column(&header, &rows, "batches_remote")[iterations - 1] >= 1.0);
+    // As peer to peer: every iteration's second batch came through the router.
+    assert_eq!(
+        column(&header, &rows, "batches_remote")[iterations - 1],
+        iterations as f64
+    );
     drop(router);
 }
 
@@ -642,6 +648,7 @@ fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
     run.signal("KILL");
     let out = run.finish(TIMEOUT);
     assert_eq!(out.code, None, "killed by a signal");
+    let killed_rows = metrics(&dir).1.len() - first_stop;
     assert!(
         out.stderr
             .contains(&format!("resuming \"run\" after iteration {first_stop}")),
@@ -675,11 +682,16 @@ fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
         weights == first_stop || weights == first_stop + 1,
         "{weights} weights versions for {first_stop} iterations (one more if SIGINT came mid-iteration)"
     );
-    assert!(std::fs::read_dir(&dir).unwrap().any(|e| e
-        .unwrap()
-        .file_name()
-        .to_string_lossy()
-        .starts_with("train-resumed-")));
+    // The killed learner's log has no summary, but every iteration it finished is in a
+    // complete chunk: as many metrics messages as metrics rows it wrote (one either way for an
+    // iteration cut between the two writes).
+    let killed_log = dir.join(format!("train-resumed-{first_stop}.mcap"));
+    let killed = mcap_check_with(&killed_log, &[], true);
+    let logged = killed["/train/metrics"].as_u64().unwrap_or(0) as usize;
+    assert!(
+        killed_rows >= 10 && logged + 1 >= killed_rows && logged <= killed_rows + 1,
+        "{logged} /train/metrics messages in the killed learner's MCAP for {killed_rows} rows"
+    );
 }
 
 #[test]
