@@ -631,3 +631,21 @@ fn bench_reports_sequential_and_rayon_rates() {
         assert!(out.contains("env steps/s"), "{out}");
     }
 }
+
+#[test]
+fn eval_with_env_takes_the_shipped_scores_and_reports_a_normalized_score() {
+    let sb = Sandbox::new();
+    let score = |policy: &str| {
+        let out = sb.llpm(&[
+            "eval", "--env", "car", "--policy", policy, "-n", "3", "--seed", "100", "--json",
+        ]);
+        let report = json(out.ok());
+        report["normalized_score"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no normalized score for --env car: {report}"))
+    };
+    let (random, expert) = (score("random"), score("expert"));
+    // configs/car.toml's [scores] are the 0 and 1 of the score.
+    assert!(random.abs() < 0.5, "random policy scored {random}");
+    assert!((expert - 1.0).abs() < 0.2, "the expert scored {expert}");
+}

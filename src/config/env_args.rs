@@ -8,7 +8,8 @@ use clap::Args;
 use llpm_sim::{AnyEnv, EnvConfig, EnvName};
 use serde::{Deserialize, Serialize};
 
-use super::load::load;
+use super::load::{load, load_str};
+use super::shipped::shipped_config;
 
 /// Which env to build: a name, a config file, and `--set` overrides.
 #[derive(Debug, Clone, Args)]
@@ -61,14 +62,20 @@ fn env_names() -> clap::builder::PossibleValuesParser {
 }
 
 impl EnvArgs {
-    /// Loads the config file (if any), applies `--env` then the `--set`s, and validates `[env]`.
+    /// Loads the config file, or else the shipped config of `--env NAME` (its `[env]` and
+    /// `[scores]`, as `llpm train` takes it), applies `--env` then the `--set`s, and validates
+    /// `[env]`.
     pub fn load(&self) -> Result<EnvFile> {
         let mut sets = Vec::with_capacity(self.sets.len() + 1);
         if let Some(name) = &self.env {
             sets.push(format!("env.name={name}"));
         }
         sets.extend(self.sets.iter().cloned());
-        let file: EnvFile = load(self.config.as_deref(), &sets)?;
+        let shipped = self.env.as_deref().and_then(shipped_config);
+        let file: EnvFile = match (self.config.as_deref(), shipped) {
+            (None, Some(text)) => load_str(text, "the shipped config", &sets)?,
+            (path, _) => load(path, &sets)?,
+        };
         file.env
             .validate()
             .with_context(|| format!("invalid [env] table{}", self.origin()))?;
