@@ -5,3 +5,4 @@ pub mod ppo;
 pub mod scale;
 pub mod transport;
 pub mod transport_child;
+mod weights_auth;

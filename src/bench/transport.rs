@@ -17,8 +17,7 @@ use llpm_transport::net::{NetSession, Role, ZenohConfig};
 use super::transport_child::{now_ns, value, Shape};
 use crate::runtime::cpu::cpu_seconds;
 use llpm_transport::shm::{RolloutReceiver, ServiceSizes, ShmNode};
-use llpm_transport::signing::{Trust, WeightsSigner};
-use llpm_transport::{decode_rollout, RolloutHeader, RolloutLayout, WeightsHeader, WeightsKind};
+use llpm_transport::{decode_rollout, RolloutHeader, RolloutLayout};
 
 /// Longest time without progress (a child starting, the next message arriving) before failing.
 pub(super) const TIMEOUT: Duration = Duration::from_secs(60);
@@ -93,48 +92,8 @@ pub fn run(args: TransportBenchArgs) -> Result<()> {
     let secs = idle.as_secs_f64();
     println!("idle learner wait (iceoryx2 event, {secs:.1} s): CPU {shm_idle:.2} %");
     println!("idle learner wait (zenoh subscriber, {secs:.1} s): CPU {net_idle:.2} %");
-    bench_weights_auth();
+    super::weights_auth::run();
     Ok(())
-}
-
-/// What authenticating a weights message costs: the SHA-256 of bodies of llpm's sizes (a
-/// default 64×64 policy is about 20 kB) against the ed25519 signature over the header, which
-/// costs the same for any body.
-fn bench_weights_auth() {
-    let signer = WeightsSigner::from_seed([7; 32]);
-    let trust = Trust::key(signer.public());
-    let median = |f: &mut dyn FnMut()| {
-        let mut times: Vec<f64> = (0..200)
-            .map(|_| {
-                let start = Instant::now();
-                f();
-                start.elapsed().as_secs_f64()
-            })
-            .collect();
-        percentiles(&mut times).0
-    };
-    println!("weights message authentication (median of 200):");
-    for body_bytes in [20_000usize, 1 << 20] {
-        let parts: [&[u8]; 3] = [b"", &vec![3u8; body_bytes], b""];
-        let mut header = WeightsHeader::new(1, 1, 0, WeightsKind::Weights, parts);
-        let hash = median(&mut || {
-            std::hint::black_box(WeightsHeader::new(1, 1, 0, WeightsKind::Weights, parts));
-        });
-        let sign = median(&mut || signer.sign(std::hint::black_box(&mut header)));
-        let verify = median(&mut || {
-            trust
-                .verify(std::hint::black_box(&header))
-                .expect("own signature");
-        });
-        println!(
-            "  body {:>8} B: SHA-256 {:>9}   sign {:>9}   verify {:>9}   (verify / SHA-256 = {:.2})",
-            body_bytes,
-            fmt_secs(hash),
-            fmt_secs(sign),
-            fmt_secs(verify),
-            verify / hash
-        );
-    }
 }
 
 /// Reads every value of a received body (a wrapping sum of the bits, which the compiler
@@ -229,7 +188,7 @@ impl Row {
 }
 
 /// Median and 90th percentile (NaN when empty).
-fn percentiles(values: &mut [f64]) -> (f64, f64) {
+pub(super) fn percentiles(values: &mut [f64]) -> (f64, f64) {
     if values.is_empty() {
         return (f64::NAN, f64::NAN);
     }
@@ -238,7 +197,7 @@ fn percentiles(values: &mut [f64]) -> (f64, f64) {
     (values[n / 2], values[(n * 9 / 10).min(n - 1)])
 }
 
-fn fmt_secs(s: f64) -> String {
+pub(super) fn fmt_secs(s: f64) -> String {
     if s < 1e-3 {
         format!("{:.1} µs", s * 1e6)
     } else if s < 1.0 {

@@ -64,6 +64,7 @@ struct Shared<T> {
     ready: Condvar,
     /// `usize::MAX` for an unbounded inbox.
     limit: usize,
+    capacity: InboxCapacity,
     overflow: Overflow,
     dropped: AtomicU64,
     /// Live senders; the inbox is closed when it reaches 0.
@@ -121,10 +122,17 @@ impl<T> InboxSender<T> {
         shared.ready.notify_one();
         Ok(())
     }
+}
 
-    /// Counts a message dropped before it reached the queue (e.g. longer than allowed).
-    pub fn count_dropped(&self) {
-        self.0.dropped.fetch_add(1, Ordering::Relaxed);
+impl InboxSender<Vec<u8>> {
+    /// Queues a copy of a received message of `len` bytes (`copy` makes it), as [`Self::send`];
+    /// a message longer than the capacity allows is counted as dropped without being copied.
+    pub fn send_copy(&self, len: usize, copy: impl FnOnce() -> Vec<u8>) {
+        if self.0.capacity.admits_len(len) {
+            let _ = self.send(copy());
+        } else {
+            self.0.dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -158,6 +166,7 @@ pub(crate) fn inbox<T>(
         queue: Mutex::new(VecDeque::new()),
         ready: Condvar::new(),
         limit,
+        capacity,
         overflow,
         dropped: AtomicU64::new(0),
         senders: AtomicU64::new(1),

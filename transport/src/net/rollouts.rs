@@ -82,11 +82,7 @@ impl NetRolloutSource {
         let (tx, inbox) = inbox(capacity, Overflow::DropNewest, "zenoh rollout subscriber");
         let subscription = session.subscribe_rollouts(move |_actor, payload| {
             // Measured before it is copied: an oversized message costs nothing.
-            if capacity.admits_len(payload.len()) {
-                let _ = tx.send(payload.to_vec());
-            } else {
-                tx.count_dropped();
-            }
+            tx.send_copy(payload.len(), || payload.to_vec());
         })?;
         Ok(Self {
             _subscription: subscription,

@@ -135,11 +135,7 @@ impl NetWeightsSource {
     pub fn open(session: &NetSession, capacity: InboxCapacity) -> Result<Self, NetError> {
         let (tx, inbox) = inbox(capacity, Overflow::DropOldest, "zenoh weights subscriber");
         let subscription = session.subscribe_weights(move |payload| {
-            if capacity.admits_len(payload.len()) {
-                let _ = tx.send(payload.to_vec());
-            } else {
-                tx.count_dropped();
-            }
+            tx.send_copy(payload.len(), || payload.to_vec());
         })?;
         Ok(Self {
             _subscription: subscription,
