@@ -762,33 +762,21 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     let sb = Sandbox::new();
     let iterations = 400;
     let steps = (iterations * STEPS_PER_ITER).to_string();
-    let dir = sb.join("run");
-    let mut run = sb.spawn_llpm(&train_args(
-        "run",
-        &steps,
-        &["--actors", "2", "--set", "actors.on_failure=\"fail\""],
-    ));
-    wait_rows(&dir, 2, &mut run);
-    let mut killed = std::collections::HashSet::new();
-    let start = Instant::now();
-    // Kill each new actor process at once, twelve times: one slot or both, at least one of
-    // them dies six times in a row without delivering a batch unless the run ends first.
-    while killed.len() < 12 && start.elapsed() < Duration::from_secs(50) {
-        if let Some(&pid) = run.children().iter().find(|p| !killed.contains(*p)) {
-            util::kill(pid, "KILL");
-            killed.insert(pid);
-        }
-        if !run.is_running() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(30));
-    }
+    // Actor 0 exits at once every time (fault injection): it never delivers a batch.
+    let run = sb.spawn_llpm_with_env(
+        &train_args(
+            "run",
+            &steps,
+            &["--actors", "2", "--set", "actors.on_failure=\"fail\""],
+        ),
+        &[("LLPM_FAULT_ACTOR_EXIT", "0")],
+    );
     let out = run.finish(TIMEOUT);
     let err = out.failed();
     assert!(
-        err.contains("times in a row without delivering a batch") && err.contains("giving up"),
-        "after {} kills:\n{err}",
-        killed.len()
+        err.contains("actor 0 died 6 times in a row without delivering a batch")
+            && err.contains("giving up"),
+        "{err}"
     );
 }
 
@@ -798,40 +786,20 @@ fn a_slot_that_keeps_dying_is_retired_and_the_living_actor_makes_up_its_batches(
     let iterations = 150;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
-    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
-    wait_rows(&dir, 2, &mut run);
-    let first = run.children();
-    assert_eq!(first.len(), 2, "two actor processes: {first:?}");
-    // Kill slot 0's process and each of its successors; the other slot's stays.
-    let survivor = first[1];
-    let mut killed = std::collections::HashSet::new();
-    let start = Instant::now();
-    while !run.stderr().contains("retiring it") {
-        assert!(
-            run.is_running() && start.elapsed() < Duration::from_secs(60),
-            "slot 0 not retired after {} kills:\n{}",
-            killed.len(),
-            run.stderr()
-        );
-        let victim = run
-            .children()
-            .into_iter()
-            .find(|p| *p != survivor && !killed.contains(p));
-        if let Some(pid) = victim {
-            util::kill(pid, "KILL");
-            killed.insert(pid);
-        }
-        std::thread::sleep(Duration::from_millis(30));
-    }
+    // Actor 0 exits at once every time (fault injection); slot 1 works.
+    let run = sb.spawn_llpm_with_env(
+        &train_args("run", &steps, &["--actors", "2"]),
+        &[("LLPM_FAULT_ACTOR_EXIT", "0")],
+    );
     let out = run.finish(TIMEOUT);
     out.ok();
-    assert_eq!(killed.len(), 6, "5 restarts, then retired:\n{}", out.stderr);
+    assert!(out.stderr.contains("retiring it"), "{}", out.stderr);
     assert!(
         out.stderr.contains("restarting it in 250ms") && out.stderr.contains("restarting it in 2s"),
         "restarts back off:\n{}",
         out.stderr
     );
-    // Every iteration still trained on its 2 batches, the later ones all from slot 1.
+    // Every iteration still trained on its 2 batches, all from slot 1.
     let (header, rows) = check_counts(&dir, iterations, 2);
     assert_eq!(
         column(&header, &rows, "actor_restarts")[iterations - 1],

@@ -22,6 +22,10 @@ const WEIGHTS_INBOX: InboxCapacity = InboxCapacity::Bounded {
     message_bytes: 64 << 20,
 };
 
+/// An actor whose id this variable holds exits at once with an error (fault injection for
+/// tests of the supervisor: a slot that cannot work).
+pub const FAULT_EXIT_ENV: &str = "LLPM_FAULT_ACTOR_EXIT";
+
 /// Where an actor process gets its weights from and sends its batches to.
 #[derive(Debug, Clone)]
 pub enum Link {
@@ -61,6 +65,10 @@ pub struct ActorOptions {
 pub fn run(opts: ActorOptions) -> Result<()> {
     let run_id = parse_run_key(&opts.run)?;
     let id = opts.id;
+    // Fault injection for the supervisor's tests: an actor that cannot work, deterministically.
+    if std::env::var(FAULT_EXIT_ENV).is_ok_and(|v| v.parse() == Ok(id)) {
+        anyhow::bail!("actor {id}: {FAULT_EXIT_ENV}={id} (fault injection), exiting");
+    }
     let spec = ActorSpec {
         id,
         incarnation: opts.incarnation,

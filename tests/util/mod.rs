@@ -248,8 +248,18 @@ fn drain_into<R: Read + Send + 'static>(
 impl Sandbox {
     /// Starts `llpm args...` in the dir without waiting for it.
     pub fn spawn_llpm<S: AsRef<std::ffi::OsStr>>(&self, args: &[S]) -> Background {
+        self.spawn_llpm_with_env(args, &[])
+    }
+
+    /// [`Self::spawn_llpm`] with extra environment variables.
+    pub fn spawn_llpm_with_env<S: AsRef<std::ffi::OsStr>>(
+        &self,
+        args: &[S],
+        envs: &[(&str, &str)],
+    ) -> Background {
         let mut child = Command::new(env!("CARGO_BIN_EXE_llpm"))
             .args(args)
+            .envs(envs.iter().copied())
             .current_dir(self.path())
             .env("CI", "1")
             .env_remove("RUST_LOG")
