@@ -48,10 +48,11 @@ pub struct CertsReport {
 }
 
 /// The file stem of `role`'s certificate and key in a certs directory: `learner`, `actor`,
-/// `router`, `car-<ID>` (so `DIR/actor.pem`, `DIR/actor.key`).
+/// `router`, `car-<ID>`; a car's operator uses the learner's (so `DIR/actor.pem`, `DIR/actor.key`).
 pub fn file_stem(role: Role) -> String {
     match role {
-        Role::Learner => "learner".to_owned(),
+        // An operator of a car holds the learner's certificate.
+        Role::Learner | Role::CarOperator(_) => "learner".to_owned(),
         Role::Actor => "actor".to_owned(),
         Role::Router => "router".to_owned(),
         Role::Car(id) => format!("car-{id}"),

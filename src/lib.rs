@@ -2,19 +2,31 @@
 //! The system as a library: run configuration, the training pipeline, the distributed
 //! runtime, evaluation, reports and benchmarks; the `llpm` binary only parses and calls.
 
+#[cfg(feature = "train")]
 pub mod bench;
+pub mod car;
 pub mod certs;
 pub mod config;
+#[cfg(feature = "train")]
 pub mod episodes;
+#[cfg(feature = "train")]
 pub mod eval;
+#[cfg(feature = "train")]
 pub mod expert;
 pub mod files;
+#[cfg(feature = "train")]
 pub mod fit;
+#[cfg(feature = "train")]
 pub mod progress;
+#[cfg(feature = "train")]
 pub mod report;
 pub mod runtime;
+#[cfg(feature = "train")]
 pub mod sim_tools;
+#[cfg(feature = "train")]
 pub mod train;
 
+#[cfg(feature = "train")]
 pub use config::{Method, RunConfig};
+#[cfg(feature = "train")]
 pub use runtime::Interrupted;

@@ -14,10 +14,16 @@ fn main() -> ExitCode {
     // A bare `llpm` runs the main job on the built-in default.
     let result = match args.command {
         Some(command) => cli::run(command),
+        #[cfg(feature = "train")]
         None => cli::run_default(),
+        #[cfg(not(feature = "train"))]
+        None => Err(anyhow::anyhow!(
+            "this llpm is a car build (without the `train` feature): run `llpm car --help`"
+        )),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        #[cfg(feature = "train")]
         Err(err) if err.chain().any(|e| e.is::<llpm::Interrupted>()) => {
             eprintln!("llpm: interrupted; the run's checkpoint was written ({err:#})");
             ExitCode::from(130)

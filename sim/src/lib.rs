@@ -30,7 +30,7 @@ pub use config::{EnvConfig, EnvName};
 pub use env::{Env, Expert};
 pub use error::{ActionError, ConfigError, StateError, VecEnvError};
 pub use quadrotor::{Quadrotor, QuadrotorConfig, QuadrotorLqr};
-pub use rng::{derive_seed, env_rng, streams, ENV_STREAM};
+pub use rng::{derive_seed, env_rng, standard_normal, streams, ENV_STREAM};
 pub use spec::{ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 pub use standing::{BalanceGains, Robot, Standing, StandingConfig, StandingExpert};
 pub use vec_env::{EpisodeStats, VecEnv, VecStepOut};

@@ -77,7 +77,7 @@ fn splitmix(x: u64) -> u64 {
 }
 
 /// One standard normal draw (Box–Muller, one of the pair), allocation free.
-pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+pub fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     use rand::Rng;
     let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
     let u2: f64 = rng.random::<f64>();

@@ -1,11 +1,16 @@
 //! The subcommands of `llpm`, a file each: parse, call one library function, print.
 
+#[cfg(feature = "train")]
 mod actor;
+#[cfg(feature = "train")]
 mod bench;
 mod certs;
+#[cfg(feature = "train")]
 mod sim;
+#[cfg(feature = "train")]
 mod train;
 
+#[cfg(feature = "train")]
 pub use train::run_default;
 
 use anyhow::Result;
@@ -30,14 +35,19 @@ pub struct Cli {
 /// A subcommand.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    #[cfg(feature = "train")]
     /// Run an env's built-in expert and write a state-only dataset (NPZ or CSV) and a summary.
     Expert(llpm::expert::ExpertArgs),
+    #[cfg(feature = "train")]
     /// Evaluate a policy (random, expert or a trained file): task return and episode length.
     Eval(llpm::eval::EvalArgs),
+    #[cfg(feature = "train")]
     /// Fit a proxy model (llpm, llpm-paper, lyap-risk, quadratic) to expert observations.
     Fit(llpm::fit::FitArgs),
+    #[cfg(feature = "train")]
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
+    #[cfg(feature = "train")]
     /// Join a running training as an actor process (local or remote over Zenoh).
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
@@ -47,8 +57,17 @@ pub enum Command {
     Keygen(KeygenArgs),
     /// Write a CA and role certificates for authenticated Zenoh (`[transport.zenoh] tls`).
     Certs(certs::CertsArgs),
+    /// Drive a robot car (simulated, or a vehicle bridge over Zenoh) with the signed policy
+    /// it holds, taking live policy updates; a watchdog stops it.
+    Car(llpm::car::CarArgs),
+    /// Sign a policy and send it to a car; waits for the car's acknowledgement.
+    Push(llpm::car::PushArgs),
+    /// Send `estop` or `resume` to a car; waits for its answer.
+    CarControl(llpm::car::ControlArgs),
+    #[cfg(feature = "train")]
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
+    #[cfg(feature = "train")]
     /// Benchmarks: `ppo` (PPO updates), `scale` (training vs actor processes), `transport`
     /// (rollout latency and throughput over iceoryx2 and Zenoh against memcpy).
     Bench(bench::BenchArgs),
@@ -68,7 +87,9 @@ pub struct KeygenArgs {
 /// Runs one subcommand.
 pub fn run(command: Command) -> Result<()> {
     match command {
+        #[cfg(feature = "train")]
         Command::Expert(args) => println!("{}", llpm::expert::run(&args)?),
+        #[cfg(feature = "train")]
         Command::Eval(args) => {
             let report = llpm::eval::run(&args)?;
             if args.json {
@@ -77,8 +98,11 @@ pub fn run(command: Command) -> Result<()> {
                 print!("{}", report.table());
             }
         }
+        #[cfg(feature = "train")]
         Command::Fit(args) => println!("{}", llpm::fit::run(&args)?),
+        #[cfg(feature = "train")]
         Command::Train(args) => train::run(args)?,
+        #[cfg(feature = "train")]
         Command::Actor(args) => actor::run(args)?,
         Command::Router(args) => llpm::runtime::router::run(args)?,
         Command::Keygen(args) => {
@@ -92,7 +116,21 @@ pub fn run(command: Command) -> Result<()> {
             );
         }
         Command::Certs(args) => certs::run(args)?,
+        Command::Car(args) => {
+            let summary = llpm::car::run_car(&args)?;
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+        }
+        Command::Push(args) => {
+            let ack = llpm::car::run_push(&args)?;
+            println!("{ack}");
+        }
+        Command::CarControl(args) => {
+            let answer = llpm::car::run_control(&args)?;
+            println!("{answer}");
+        }
+        #[cfg(feature = "train")]
         Command::Sim(args) => sim::run(args)?,
+        #[cfg(feature = "train")]
         Command::Bench(args) => bench::run(args)?,
     }
     Ok(())

@@ -57,9 +57,16 @@ impl WeightsInbox {
                 return Err(err.to_string());
             }
         };
-        if kind == WeightsKind::Shutdown {
-            self.shutdown = true;
-            return Ok(());
+        match kind {
+            WeightsKind::Weights => {}
+            WeightsKind::Shutdown => {
+                self.shutdown = true;
+                return Ok(());
+            }
+            WeightsKind::CarPolicy => {
+                self.rejected += 1;
+                return Err("a car policy (kind 3) is not weights for an actor".into());
+            }
         }
         let key = |h: &WeightsHeader| (h.version, h.request);
         if self.newest.is_none_or(|n| key(&header) > key(&n)) {
@@ -189,5 +196,14 @@ mod tests {
         inbox.offer(Ok((h4, &b4))).unwrap();
         assert_eq!(inbox.take(), Some(Taken::Shutdown));
         assert_eq!(inbox.take(), Some(Taken::Shutdown));
+    }
+
+    #[test]
+    fn a_signed_car_policy_is_not_taken_as_weights() {
+        let mut inbox = inbox();
+        let (h, b) = message(5, 0, WeightsKind::CarPolicy);
+        let err = inbox.offer(Ok((h, &b))).unwrap_err();
+        assert!(err.contains("car policy"), "{err}");
+        assert_eq!((inbox.rejected(), inbox.take()), (1, None));
     }
 }

@@ -63,9 +63,19 @@ pub fn finish(
     let Prepared { env, spec, dataset } = prepared;
     let method = config.train.method;
     let policy = setup.learner.policy();
+    // What the policy's inputs and outputs mean, and the env it was trained on (whose
+    // parameters `llpm push` tells a car).
+    let env_config = serde_json::to_string(&config.env)?;
+    let (obs_names, action_names) = (spec.obs_names.join(","), spec.action_names.join(","));
     policy.save(
         dir.join("policy.safetensors"),
-        &[("llpm.env", &spec.name), ("llpm.method", method.as_str())],
+        &[
+            ("llpm.env", &spec.name),
+            ("llpm.method", method.as_str()),
+            ("llpm.env_config", &env_config),
+            ("llpm.obs_names", &obs_names),
+            ("llpm.action_names", &action_names),
+        ],
     )?;
     let episodes = evaluate_policy(
         env,

@@ -2,6 +2,7 @@
 //! what a medium can fail at, over all media ([`TransportError`], [`SendError`]).
 
 use crate::net::NetError;
+#[cfg(feature = "shm")]
 use crate::shm::ShmError;
 
 /// A message on the wire is malformed: it is counted, logged with this reason and dropped.
@@ -152,6 +153,7 @@ pub enum WireError {
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
     /// An iceoryx2 service or port failed.
+    #[cfg(feature = "shm")]
     #[error(transparent)]
     Shm(#[from] ShmError),
     /// The Zenoh layer failed.
@@ -177,6 +179,7 @@ pub enum SendError<E> {
     Write(E),
 }
 
+#[cfg(feature = "shm")]
 impl<E> From<ShmError> for SendError<E> {
     fn from(err: ShmError) -> Self {
         Self::Transport(err.into())

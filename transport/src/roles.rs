@@ -70,6 +70,7 @@
 
 use std::time::Duration;
 
+#[cfg(feature = "shm")]
 use crate::shm::RolloutSample;
 use crate::{RolloutHeader, SendError, TransportError, WeightsHeader, WireError};
 
@@ -96,6 +97,7 @@ pub trait RolloutWriter {
 #[derive(Debug)]
 pub enum HeldBatch {
     /// An iceoryx2 sample, read in place.
+    #[cfg(feature = "shm")]
     Shm(RolloutSample),
     /// A batch decoded from Zenoh, or handed over in-process.
     Owned {
@@ -110,6 +112,7 @@ impl HeldBatch {
     /// The header (a copy: it is 64 bytes).
     pub fn header(&self) -> RolloutHeader {
         match self {
+            #[cfg(feature = "shm")]
             HeldBatch::Shm(sample) => *sample.user_header(),
             HeldBatch::Owned { header, .. } => *header,
         }
@@ -118,6 +121,7 @@ impl HeldBatch {
     /// The body, not validated (see [`crate::RolloutBatch::parse`]).
     pub fn body(&self) -> &[f32] {
         match self {
+            #[cfg(feature = "shm")]
             HeldBatch::Shm(sample) => sample.payload(),
             HeldBatch::Owned { body, .. } => body,
         }

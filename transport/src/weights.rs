@@ -5,6 +5,7 @@
 //! On iceoryx2 the [`WeightsHeader`] is the user header and the three parts, back to back, are
 //! the `[u8]` payload; on Zenoh the same header is encoded in front of them ([`encode`]).
 
+#[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
 use sha2::{Digest, Sha256};
 
@@ -29,12 +30,20 @@ pub enum WeightsKind {
     Weights = 1,
     /// The run is over: finish and exit.
     Shutdown = 2,
+    /// A policy for a robot car (`llpm push`): `run_id` is the car's id, `version` the policy's
+    /// version, `request` bit 0 allows a rollback; the parts are the car descriptor (JSON), the
+    /// policy (safetensors) and nothing. Actors refuse it.
+    CarPolicy = 3,
 }
 
 /// The fixed-size header of a weights message.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("llpm::WeightsHeaderV2")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "shm",
+    derive(ZeroCopySend),
+    type_name("llpm::WeightsHeaderV2")
+)]
 pub struct WeightsHeader {
     /// [`WEIGHTS_MAGIC`].
     pub magic: u32,
@@ -202,10 +211,11 @@ impl<'a> WeightsMsg<'a> {
         let kind = match header.kind {
             1 => WeightsKind::Weights,
             2 => WeightsKind::Shutdown,
+            3 => WeightsKind::CarPolicy,
             got => {
                 return Err(WireError::Size {
                     message: MESSAGE,
-                    field: "kind (1 weights, 2 shutdown)",
+                    field: "kind (1 weights, 2 shutdown, 3 car policy)",
                     got: got as usize,
                     expected: 1,
                 })

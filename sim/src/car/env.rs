@@ -5,6 +5,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{CarConfig, CarParams, MAX_DELAY_STEPS};
 use super::spline::{wrap_angle, Projection, SampledPath};
+use super::tracking::PathTracker;
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::rng::{env_rng, reseed, standard_normal, symmetric_uniform};
@@ -39,11 +40,9 @@ pub struct Car {
     spec: EnvSpec,
     params: CarParams,
     config: CarConfig,
-    path: SampledPath,
-    window: usize,
+    tracker: PathTracker,
     pose: [f64; 4],
     steps: usize,
-    hint: usize,
     proj: Projection,
     delay: [[f64; 2]; MAX_DELAY_STEPS],
     rng: ChaCha8Rng,
@@ -55,15 +54,11 @@ impl Car {
     /// # Errors
     /// [`ConfigError`] for an invalid config.
     pub fn from_config(config: &CarConfig) -> Result<Self, ConfigError> {
-        config.validate()?;
+        let tracker = PathTracker::new(config)?;
         let params = CarParams::from_config(config);
-        let path = SampledPath::new(&config.path.spline()?, params.path_ds_m);
+        let path = tracker.path();
         let max_episode_steps =
             (1.5 * path.length() / (params.target_speed_mps * params.dt_s)).ceil() as usize + 20;
-        let window = ((params.max_speed_mps * params.dt_s + params.wheelbase_m) * 1.5
-            / params.path_ds_m)
-            .ceil() as usize
-            + 5;
         let mut state_names = names(&["x", "y", "yaw", "v", "step", "path_index"]);
         for k in 0..config.delay_steps {
             state_names.push(format!("delayed_accel_{k}"));
@@ -89,11 +84,9 @@ impl Car {
             spec,
             params,
             config: config.clone(),
-            path,
-            window,
+            tracker,
             pose: [x0, y0, yaw0, 0.0],
             steps: 0,
-            hint: 0,
             proj: Projection {
                 index: 0,
                 s: 0.0,
@@ -120,7 +113,12 @@ impl Car {
 
     /// The sampled target path.
     pub fn path(&self) -> &SampledPath {
-        &self.path
+        self.tracker.path()
+    }
+
+    /// The path tracker the observation comes from.
+    pub fn tracker(&self) -> &PathTracker {
+        &self.tracker
     }
 
     /// Steps taken in the current episode.
@@ -148,13 +146,14 @@ impl Car {
     pub fn front_axle_projection_of(&self, pose: &[f64; 4]) -> Projection {
         let [x, y, yaw, _] = *pose;
         let l = self.params.wheelbase_m;
-        let rear = self.path.project(x, y, self.hint, self.window);
+        let (path, window) = (self.tracker.path(), self.tracker.window());
+        let rear = path.project(x, y, self.tracker.hint(), window);
         let ahead = (l / self.params.path_ds_m).round() as usize;
-        self.path.project(
+        path.project(
             x + l * yaw.cos(),
             y + l * yaw.sin(),
             rear.index + ahead,
-            self.window,
+            window,
         )
     }
 
@@ -188,17 +187,12 @@ impl Car {
     }
 
     fn update_projection(&mut self) {
-        self.proj = self
-            .path
-            .project(self.pose[0], self.pose[1], self.hint, self.window);
-        self.hint = self.proj.index;
+        self.proj = self.tracker.track(self.pose[0], self.pose[1]);
     }
 
     /// The noise-free observation `(V_t − v, θ_e, d_e, v)`.
     fn clean_obs(&self) -> [f64; 4] {
-        let (theta_e, d_e) = self.errors();
-        let v = self.pose[3];
-        [self.params.target_speed_mps - v, theta_e, d_e, v]
+        self.tracker.features(&self.proj, &self.pose)
     }
 
     /// Writes the observation with the configured sensor noise.
@@ -236,7 +230,7 @@ impl Env for Car {
         let lateral = symmetric_uniform(&mut self.rng, p.reset_lateral_m);
         let heading = symmetric_uniform(&mut self.rng, p.reset_heading_rad);
         let v = p.target_speed_mps * self.rng.random::<f64>();
-        let (x0, y0, yaw0) = self.path.pose(0);
+        let (x0, y0, yaw0) = self.tracker.path().pose(0);
         self.pose = [
             x0 - lateral * yaw0.sin(),
             y0 + lateral * yaw0.cos(),
@@ -244,7 +238,7 @@ impl Env for Car {
             v,
         ];
         self.steps = 0;
-        self.hint = 0;
+        self.tracker.set_hint(0);
         self.delay = [[0.0; 2]; MAX_DELAY_STEPS];
         self.update_projection();
         self.write_noisy_obs(obs_out);
@@ -276,7 +270,7 @@ impl Env for Car {
         self.steps += 1;
         self.update_projection();
         let terminated = self.proj.lateral.abs() > self.params.track_half_width_m;
-        let at_end = self.proj.s >= self.path.length() - self.params.path_ds_m;
+        let at_end = self.tracker.at_end(&self.proj);
         let truncated = at_end || self.steps >= self.spec.max_episode_steps;
         let task_reward = self.reward(u) as f32;
         self.write_noisy_obs(obs_out);
@@ -296,7 +290,7 @@ impl Env for Car {
         assert_eq!(out.len(), self.spec.state_dim(), "Car state length");
         out[..4].copy_from_slice(&self.pose);
         out[4] = self.steps as f64;
-        out[5] = self.hint as f64;
+        out[5] = self.tracker.hint() as f64;
         for k in 0..self.config.delay_steps {
             out[6 + 2 * k] = self.delay[k][0];
             out[7 + 2 * k] = self.delay[k][1];
@@ -305,7 +299,10 @@ impl Env for Car {
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
         check_state(&self.spec, state)?;
-        for (i, max) in [(4, f64::INFINITY), (5, (self.path.len() - 1) as f64)] {
+        for (i, max) in [
+            (4, f64::INFINITY),
+            (5, (self.tracker.path().len() - 1) as f64),
+        ] {
             let v = state[i];
             if v < 0.0 || v.fract() != 0.0 || v > max {
                 return Err(StateError::Value {
@@ -317,7 +314,7 @@ impl Env for Car {
         }
         self.pose.copy_from_slice(&state[..4]);
         self.steps = state[4] as usize;
-        self.hint = state[5] as usize;
+        self.tracker.set_hint(state[5] as usize);
         for k in 0..self.config.delay_steps {
             self.delay[k] = [state[6 + 2 * k], state[7 + 2 * k]];
         }

@@ -5,9 +5,11 @@ mod env;
 mod expert;
 mod paths;
 mod spline;
+mod tracking;
 
 pub use config::{CarConfig, CarParamSet, CarParams, MAX_DELAY_STEPS};
 pub use env::Car;
 pub use expert::StanleyExpert;
 pub use paths::PathName;
 pub use spline::{wrap_angle, CubicSpline1D, CubicSpline2D, Projection, SampledPath};
+pub use tracking::PathTracker;

@@ -33,8 +33,13 @@ pub enum Role {
     Actor,
     /// `llpm router`: forwards between learners and actors.
     Router,
-    /// Robot car `ID`: takes `llpm/car/<ID>/policy`, publishes `llpm/car/<ID>/status`.
+    /// Robot car `ID` (`llpm car`): takes `llpm/car/<ID>/{policy,control,sensors}`,
+    /// publishes `llpm/car/<ID>/{status,telemetry,command}`. A vehicle bridge on the car holds
+    /// the same certificate, for the sensors and commands.
     Car(u32),
+    /// Whoever drives car `ID`'s policy and safety from outside (`llpm push`, `llpm train
+    /// --push-to`, an e-stop button): the learner's certificate, only car `ID`'s keys.
+    CarOperator(u32),
 }
 
 impl Role {
@@ -45,6 +50,7 @@ impl Role {
             Role::Actor => ACTOR_CN.to_owned(),
             Role::Router => ROUTER_CN.to_owned(),
             Role::Car(id) => format!("{CAR_CN_PREFIX}{id}"),
+            Role::CarOperator(_) => LEARNER_CN.to_owned(),
         }
     }
 }
@@ -56,6 +62,7 @@ impl fmt::Display for Role {
             Role::Actor => f.write_str("actor"),
             Role::Router => f.write_str("router"),
             Role::Car(id) => write!(f, "car {id}"),
+            Role::CarOperator(id) => write!(f, "operator of car {id}"),
         }
     }
 }
@@ -71,38 +78,43 @@ struct Channel {
 }
 
 /// The channels a session of `role` takes part in. Car channels name the car, so only the car
-/// itself knows them: learners and routers do not carry car traffic yet.
+/// and its operator know them: learners, actors and routers do not carry car traffic.
 fn channels(role: Role) -> Vec<Channel> {
-    let mut all = vec![
-        Channel {
-            key: format!("{KEY_ROOT}/*/{WEIGHTS_CHUNK}"),
-            producers: vec![LEARNER_CN.to_owned()],
-            consumers: vec![ACTOR_CN.to_owned()],
-            queried: true,
-        },
-        Channel {
-            key: format!("{KEY_ROOT}/*/{ROLLOUTS_CHUNK}/*"),
-            producers: vec![ACTOR_CN.to_owned()],
-            consumers: vec![LEARNER_CN.to_owned()],
-            queried: false,
-        },
-    ];
-    if let Role::Car(id) = role {
-        let car = role.common_name();
-        all.push(Channel {
-            key: format!("{KEY_ROOT}/car/{id}/policy"),
-            producers: vec![LEARNER_CN.to_owned()],
-            consumers: vec![car.clone()],
-            queried: false,
-        });
-        all.push(Channel {
-            key: format!("{KEY_ROOT}/car/{id}/status"),
-            producers: vec![car],
-            consumers: vec![LEARNER_CN.to_owned()],
-            queried: false,
-        });
-    }
-    all
+    let car = match role {
+        Role::Car(id) | Role::CarOperator(id) => id,
+        Role::Learner | Role::Actor | Role::Router => {
+            return vec![
+                Channel {
+                    key: format!("{KEY_ROOT}/*/{WEIGHTS_CHUNK}"),
+                    producers: vec![LEARNER_CN.to_owned()],
+                    consumers: vec![ACTOR_CN.to_owned()],
+                    queried: true,
+                },
+                Channel {
+                    key: format!("{KEY_ROOT}/*/{ROLLOUTS_CHUNK}/*"),
+                    producers: vec![ACTOR_CN.to_owned()],
+                    consumers: vec![LEARNER_CN.to_owned()],
+                    queried: false,
+                },
+            ]
+        }
+    };
+    let car_cn = Role::Car(car).common_name();
+    let channel = |name: &str, producer: &str, consumer: &str| Channel {
+        key: format!("{KEY_ROOT}/car/{car}/{name}"),
+        producers: vec![producer.to_owned()],
+        consumers: vec![consumer.to_owned()],
+        queried: false,
+    };
+    vec![
+        channel("policy", LEARNER_CN, &car_cn),
+        channel("control", LEARNER_CN, &car_cn),
+        channel("status", &car_cn, LEARNER_CN),
+        channel("telemetry", &car_cn, LEARNER_CN),
+        // Between the car runtime and its vehicle bridge, both holding the car's certificate.
+        channel("sensors", &car_cn, &car_cn),
+        channel("command", &car_cn, &car_cn),
+    ]
 }
 
 /// What one side of a channel sends (`egress`) and receives (`ingress`).
@@ -163,12 +175,11 @@ fn grants(role: Role) -> Vec<Grant> {
                 queried: ch.queried,
             })
         };
-        if role == Role::Router {
+        let router = role == Role::Router;
+        if router || ch.producers.contains(&me) {
             grant(with_router(&ch.consumers), Side::Producer);
-            grant(with_router(&ch.producers), Side::Consumer);
-        } else if ch.producers.contains(&me) {
-            grant(with_router(&ch.consumers), Side::Producer);
-        } else if ch.consumers.contains(&me) {
+        }
+        if router || ch.consumers.contains(&me) {
             grant(with_router(&ch.producers), Side::Consumer);
         }
     }
@@ -312,8 +323,25 @@ mod tests {
     #[test]
     fn acl_car_sees_only_its_own_keys() {
         let a = allowed(Role::Car(4));
+        let car = "llpm-car-4";
         assert!(has(&a, LEARNER_CN, "ingress", "put", "llpm/car/4/policy"));
+        assert!(has(&a, LEARNER_CN, "ingress", "put", "llpm/car/4/control"));
         assert!(has(&a, LEARNER_CN, "egress", "put", "llpm/car/4/status"));
+        assert!(has(&a, LEARNER_CN, "egress", "put", "llpm/car/4/telemetry"));
+        // Its bridge (the same certificate) sends sensors and takes commands.
+        assert!(has(&a, car, "ingress", "put", "llpm/car/4/sensors"));
+        assert!(has(&a, car, "egress", "put", "llpm/car/4/command"));
+        // Nobody else may send sensors, and the operator cannot send commands.
+        assert!(!has(&a, LEARNER_CN, "ingress", "put", "llpm/car/4/sensors"));
+        assert!(!has(&a, car, "ingress", "put", "llpm/car/4/policy"));
+        assert!(!a.iter().any(|(c, ..)| c == ACTOR_CN));
+        let op = allowed(Role::CarOperator(4));
+        assert!(has(&op, car, "egress", "put", "llpm/car/4/policy"));
+        assert!(has(&op, car, "ingress", "put", "llpm/car/4/status"));
+        assert!(!has(&op, car, "egress", "put", "llpm/car/4/command"));
+        assert!(!op
+            .iter()
+            .any(|(.., k)| k.contains("weights") || k.contains("car/5")));
         assert!(!a
             .iter()
             .any(|(_, _, _, k)| k.contains("car/") && !k.contains("car/4/")));

@@ -193,6 +193,23 @@ impl NetSession {
         })
     }
 
+    /// A publisher on `llpm/<run>/<rest>` (CongestionControl::Block), for channels other than
+    /// weights and rollouts (the car's: run `car`, rest `<id>/status`).
+    pub fn publisher(&self, rest: &str) -> Result<BytesPublisher, NetError> {
+        self.bytes_publisher(key_expr(format!("{}/{rest}", self.prefix))?)
+    }
+
+    /// A subscriber on `llpm/<run>/<rest>` calling `on_msg` with each payload.
+    pub fn subscribe_to<F: Fn(Payload<'_>) + Send + Sync + 'static>(
+        &self,
+        rest: &str,
+        on_msg: F,
+    ) -> Result<Subscription, NetError> {
+        self.subscribe(format!("{}/{rest}", self.prefix), move |sample| {
+            on_msg(Payload::new(sample.payload()))
+        })
+    }
+
     /// The session's own zenoh id as a string, and the number of peers/routers currently
     /// connected (for tests and logs).
     pub fn zid(&self) -> String {

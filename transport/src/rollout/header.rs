@@ -1,6 +1,7 @@
 //! [`RolloutHeader`]: the fixed-size `#[repr(C)]` header in front of a rollout body, and its
 //! little-endian encoding for Zenoh.
 
+#[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use super::RolloutLayout;
@@ -17,8 +18,12 @@ pub(super) const MESSAGE: &str = "RolloutBatch";
 
 /// The fixed-size header in front of a rollout body.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("llpm::RolloutHeader")]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "shm",
+    derive(ZeroCopySend),
+    type_name("llpm::RolloutHeader")
+)]
 pub struct RolloutHeader {
     /// [`ROLLOUT_MAGIC`].
     pub magic: u32,

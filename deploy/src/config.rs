@@ -1,0 +1,65 @@
+//! `[car]`: the car runtime's table of a car config (beside `[env]`, which describes the car
+//! and its target path).
+
+use std::path::PathBuf;
+
+use llpm_transport::net::ZenohConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::vehicle::SimVehicleConfig;
+
+/// Which vehicle the runtime drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// The car model with the hardware parameters, paced by the wall clock.
+    #[default]
+    Sim,
+    /// A bridge on the network: sensors and commands as Zenoh topics.
+    Zenoh,
+}
+
+/// The `[car]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CarRuntimeConfig {
+    /// `sim` or `zenoh`.
+    pub backend: Backend,
+    /// Wall-clock control period (s); default the env's `Δt`. The simulated car integrates
+    /// `Δt` per period whatever this is, so a shorter period runs faster than real time.
+    pub period_s: Option<f64>,
+    /// Budget from a reading's arrival to its command (s); a cycle over it is late. Default a
+    /// tenth of the period.
+    pub deadline_s: Option<f64>,
+    /// The watchdog stops the car when `|d_e|` exceeds this (m); default the env's track
+    /// half-width.
+    pub max_lateral_m: Option<f64>,
+    /// Public keys whose signatures the car accepts: files (`KEY.pub` of `llpm keygen`) or
+    /// 64 hex digits. Relative paths are from the config file's directory.
+    pub trust_keys: Vec<String>,
+    /// Where the last accepted policy is kept (relative: to the working directory).
+    pub state_dir: PathBuf,
+    /// Where the MCAP logs go (relative: to the working directory).
+    pub log_dir: PathBuf,
+    /// The simulated vehicle.
+    pub sim: SimVehicleConfig,
+    /// The car's Zenoh session (policy, status, telemetry, control; and the vehicle for the
+    /// `zenoh` backend).
+    pub zenoh: ZenohConfig,
+}
+
+impl Default for CarRuntimeConfig {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Sim,
+            period_s: None,
+            deadline_s: None,
+            max_lateral_m: None,
+            trust_keys: Vec::new(),
+            state_dir: PathBuf::from("car-state"),
+            log_dir: PathBuf::from("car-logs"),
+            sim: SimVehicleConfig::default(),
+            zenoh: ZenohConfig::default(),
+        }
+    }
+}

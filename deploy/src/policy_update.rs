@@ -1,0 +1,300 @@
+//! A policy for the car on the wire: a signed weights message of kind
+//! [`WeightsKind::CarPolicy`] whose parts are a [`CarDescriptor`] (JSON) and the policy
+//! (safetensors). [`PolicyCheck::verify`] is everything the car checks before it drives one.
+
+use llpm_nn::{Policy, PolicyAction, TensorFile};
+use llpm_sim::car::CarParams;
+use llpm_transport::signing::{Trust, WeightsSigner};
+use llpm_transport::weights::{encode, WEIGHTS_HEADER_BYTES};
+use llpm_transport::{WeightsHeader, WeightsKind, WeightsMsg};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Rejection;
+
+/// [`WeightsHeader::request`] bit: the sender asks the car to take this policy even if it is
+/// not newer than the one driving.
+pub const ALLOW_ROLLBACK: u64 = 1;
+/// Largest descriptor read (it is a few hundred bytes).
+pub const MAX_DESCRIPTOR_BYTES: u64 = 64 * 1024;
+/// Largest policy read: far above a car policy (~20 kB), far below what could hurt the car.
+pub const MAX_POLICY_BYTES: u64 = 16 << 20;
+/// Largest magnitude of any network parameter, log-std and normaliser statistic accepted.
+pub const MAX_ABS_PARAMETER: f64 = 1e4;
+/// Observation width of the car's policy: `(V_t − v, θ_e, d_e, v)`.
+pub const CAR_OBS_DIM: usize = 4;
+/// Action width of the car's policy: `(a, δ)` normalised to `[−1, 1]`.
+pub const CAR_ACT_DIM: usize = 2;
+/// Relative tolerance of a vehicle parameter compared with the car's own.
+const PARAM_TOLERANCE: f64 = 1e-9;
+
+/// The vehicle parameters a policy depends on: what it was trained on must be what it drives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleParams {
+    /// Control period `Δt` (s).
+    pub dt_s: f64,
+    /// Target speed `V_t` (m/s).
+    pub target_speed_mps: f64,
+    /// Wheelbase (m).
+    pub wheelbase_m: f64,
+    /// Steering limit (rad): action `δ = ±1`.
+    pub max_steer_rad: f64,
+    /// Acceleration limit (m/s²): action `a = ±1`.
+    pub max_accel_mps2: f64,
+    /// Speed limit (m/s).
+    pub max_speed_mps: f64,
+}
+
+impl VehicleParams {
+    /// The parameters of a car env.
+    pub fn of(params: &CarParams) -> Self {
+        Self {
+            dt_s: params.dt_s,
+            target_speed_mps: params.target_speed_mps,
+            wheelbase_m: params.wheelbase_m,
+            max_steer_rad: params.max_steer_rad,
+            max_accel_mps2: params.max_accel_mps2,
+            max_speed_mps: params.max_speed_mps,
+        }
+    }
+
+    fn fields(&self) -> [(&'static str, f64); 6] {
+        [
+            ("dt_s", self.dt_s),
+            ("target_speed_mps", self.target_speed_mps),
+            ("wheelbase_m", self.wheelbase_m),
+            ("max_steer_rad", self.max_steer_rad),
+            ("max_accel_mps2", self.max_accel_mps2),
+            ("max_speed_mps", self.max_speed_mps),
+        ]
+    }
+
+    /// The first parameter that differs from `ours`, as a sentence.
+    fn differs_from(&self, ours: &Self) -> Option<String> {
+        self.fields()
+            .iter()
+            .zip(ours.fields())
+            .find(|((_, theirs), (_, ours))| {
+                !((theirs - ours).abs() <= PARAM_TOLERANCE * ours.abs().max(1.0))
+            })
+            .map(|((name, theirs), (_, ours))| format!("{name} = {theirs}, this car has {ours}"))
+    }
+}
+
+/// What a car policy says about itself: part 1 of the message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CarDescriptor {
+    /// Always `car`.
+    pub env: String,
+    /// Observation width ([`CAR_OBS_DIM`]).
+    pub obs_dim: usize,
+    /// Action width ([`CAR_ACT_DIM`]).
+    pub act_dim: usize,
+    /// The parameters the policy was trained with.
+    pub params: VehicleParams,
+    /// Where the policy came from (a file, a run and its method), for the logs.
+    pub source: String,
+}
+
+impl CarDescriptor {
+    /// The descriptor of a car policy trained with `params`.
+    pub fn new(params: VehicleParams, source: impl Into<String>) -> Self {
+        Self {
+            env: "car".into(),
+            obs_dim: CAR_OBS_DIM,
+            act_dim: CAR_ACT_DIM,
+            params,
+            source: source.into(),
+        }
+    }
+}
+
+/// Builds the signed message carrying `policy` (safetensors bytes) to car `car_id` as
+/// `version`.
+pub fn encode_policy_update(
+    signer: &WeightsSigner,
+    car_id: u32,
+    version: u64,
+    allow_rollback: bool,
+    descriptor: &CarDescriptor,
+    policy: &[u8],
+) -> Vec<u8> {
+    // A descriptor of plain numbers and strings always serialises.
+    let descriptor = serde_json::to_vec(descriptor).unwrap_or_default();
+    let parts: [&[u8]; 3] = [&descriptor, policy, &[]];
+    let flags = if allow_rollback { ALLOW_ROLLBACK } else { 0 };
+    let mut header = WeightsHeader::new(
+        u64::from(car_id),
+        version,
+        flags,
+        WeightsKind::CarPolicy,
+        parts,
+    );
+    signer.sign(&mut header);
+    let mut out = Vec::new();
+    encode(&header, parts, &mut out);
+    out
+}
+
+/// A policy that passed every check, ready to drive.
+#[derive(Debug, Clone)]
+pub struct VerifiedPolicy {
+    /// Its version.
+    pub version: u64,
+    /// SHA-256 of the message body, hex.
+    pub sha256: String,
+    /// Its descriptor.
+    pub descriptor: CarDescriptor,
+    /// The policy.
+    pub policy: Policy,
+}
+
+/// What the car accepts: whose signatures, for which car, trained on which vehicle.
+#[derive(Debug, Clone)]
+pub struct PolicyCheck {
+    /// The car's id: the message's run id must be it.
+    pub car_id: u32,
+    /// Trusted signing keys.
+    pub trust: Trust,
+    /// This car's parameters.
+    pub params: VehicleParams,
+}
+
+impl PolicyCheck {
+    /// Checks a policy message, in this order: the signature against the trusted keys (before
+    /// anything the header describes is read), the format, car id, kind, lengths and SHA-256,
+    /// the descriptor against this car, the policy file (shapes, finite values, every parameter
+    /// within ±[`MAX_ABS_PARAMETER`], finite actions on probe observations), and last the
+    /// version against `driving` (newer, unless the signed rollback flag is set).
+    ///
+    /// # Errors
+    /// The first [`Rejection`] met.
+    pub fn verify(&self, bytes: &[u8], driving: Option<u64>) -> Result<VerifiedPolicy, Rejection> {
+        let header = WeightsHeader::from_bytes(bytes)?;
+        self.trust.verify(&header)?;
+        if header.config_len > MAX_DESCRIPTOR_BYTES || header.policy_len > MAX_POLICY_BYTES {
+            return Err(Rejection::Policy(format!(
+                "descriptor of {} bytes or policy of {} bytes, limits {MAX_DESCRIPTOR_BYTES} and {MAX_POLICY_BYTES}",
+                header.config_len, header.policy_len
+            )));
+        }
+        let msg = WeightsMsg::parse(
+            header,
+            &bytes[WEIGHTS_HEADER_BYTES..],
+            Some(u64::from(self.car_id)),
+        )?;
+        if msg.kind != WeightsKind::CarPolicy {
+            return Err(Rejection::Kind { kind: header.kind });
+        }
+        let descriptor: CarDescriptor = serde_json::from_str(msg.config)
+            .map_err(|e| Rejection::Mismatch(format!("descriptor: {e}")))?;
+        self.check_descriptor(&descriptor)?;
+        let policy = check_policy(msg.policy, header.version)?;
+        let rollback = header.request & ALLOW_ROLLBACK != 0;
+        if let Some(driving) = driving {
+            if header.version <= driving && !rollback {
+                return Err(Rejection::Stale {
+                    got: header.version,
+                    driving,
+                });
+            }
+        }
+        Ok(VerifiedPolicy {
+            version: header.version,
+            sha256: hex(&header.sha256),
+            descriptor,
+            policy,
+        })
+    }
+
+    fn check_descriptor(&self, d: &CarDescriptor) -> Result<(), Rejection> {
+        if d.env != "car" {
+            return Err(Rejection::Mismatch(format!(
+                "env {:?}, expected \"car\"",
+                d.env
+            )));
+        }
+        if (d.obs_dim, d.act_dim) != (CAR_OBS_DIM, CAR_ACT_DIM) {
+            return Err(Rejection::Mismatch(format!(
+                "obs_dim {} and act_dim {}, expected {CAR_OBS_DIM} and {CAR_ACT_DIM}",
+                d.obs_dim, d.act_dim
+            )));
+        }
+        match d.params.differs_from(&self.params) {
+            Some(diff) => Err(Rejection::Mismatch(diff)),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Reads the policy file of a message and checks it can drive this car.
+fn check_policy(bytes: &[u8], version: u64) -> Result<Policy, Rejection> {
+    let bad = |reason: String| Rejection::Policy(reason);
+    let file = TensorFile::from_bytes(bytes, &format!("policy version {version}"))
+        .map_err(|e| bad(e.to_string()))?;
+    let policy = Policy::read_from(&file).map_err(|e| bad(e.to_string()))?;
+    if policy.obs_dim() != CAR_OBS_DIM
+        || policy.action
+            != (PolicyAction::Continuous {
+                act_dim: CAR_ACT_DIM,
+            })
+    {
+        return Err(bad(format!(
+            "{} observations and action {}, expected {CAR_OBS_DIM} and continuous:{CAR_ACT_DIM}",
+            policy.obs_dim(),
+            policy.action.to_text()
+        )));
+    }
+    let bounded = |what: &str, values: &mut dyn Iterator<Item = f64>| {
+        let mut at = None;
+        for (i, v) in values.enumerate() {
+            if !(v.abs() <= MAX_ABS_PARAMETER) {
+                at = Some(i);
+                break;
+            }
+        }
+        match at {
+            Some(i) => Err(bad(format!(
+                "{what} entry {i} is beyond ±{MAX_ABS_PARAMETER:e}"
+            ))),
+            None => Ok(()),
+        }
+    };
+    bounded(
+        "network parameter",
+        &mut policy.net.params().iter().map(|&v| f64::from(v)),
+    )?;
+    bounded("obs_mean", &mut policy.obs_norm.mean().iter().copied())?;
+    let (mut mean, mut var) = ([0f32; CAR_OBS_DIM], [0f32; CAR_OBS_DIM]);
+    policy.obs_norm.mean_var_into(&mut mean, &mut var);
+    bounded("obs_var", &mut var.iter().map(|&v| f64::from(v)))?;
+    // Probe observations spanning the clip range: the mean action must be finite everywhere.
+    let mut scratch = policy.scratch(1);
+    let (mut action, mut log_prob) = ([0f32; CAR_ACT_DIM], [0f32; 1]);
+    for probe in [
+        [0.0, 0.0, 0.0, 0.0],
+        [1e3, -1e3, 1e3, -1e3],
+        [-1e3, 1e3, -1e3, 1e3],
+        [f32::MAX, f32::MIN, f32::MAX, f32::MIN],
+    ] {
+        policy.act_into(
+            &probe,
+            &mut scratch,
+            None::<&mut rand_chacha::ChaCha8Rng>,
+            &mut action,
+            &mut log_prob,
+        );
+        if action.iter().any(|a| !a.is_finite()) {
+            return Err(bad(format!(
+                "its action on the probe observation {probe:?} is not finite"
+            )));
+        }
+    }
+    Ok(policy)
+}
+
+/// Lower-case hex of bytes.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}

@@ -1,0 +1,438 @@
+//! The robot car from the command line: `llpm car` runs the car runtime (llpm-deploy) from a
+//! car config (`[env]` and `[car]`), `llpm push` signs a policy and sends it to a car, and
+//! `llpm car-control` sends an e-stop or a resume.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use llpm_deploy::store::PolicyStore;
+use llpm_deploy::vehicle::{SimVehicle, Vehicle, Waker, ZenohVehicle};
+use llpm_deploy::{
+    encode_policy_update, Backend, CarDescriptor, CarRuntime, CarRuntimeConfig, CarSetup,
+    CarSummary, Control, PolicyCheck, VehicleParams,
+};
+use llpm_nn::TensorFile;
+use llpm_sim::car::{CarConfig, CarParams};
+use llpm_sim::{EnvConfig, EnvName};
+use llpm_transport::net::{NetSession, Role, ZenohConfig};
+use llpm_transport::signing::Trust;
+use serde::Deserialize;
+
+use crate::certs::TlsArgs;
+use crate::runtime::keys::{parse_trust_key, read_signing_key};
+
+/// The key chunk of every car's keys: `llpm/car/...`.
+const CAR_RUN: &str = "car";
+
+/// `llpm car`: drive a car with the policy it holds and take signed updates.
+#[derive(Debug, Args)]
+pub struct CarArgs {
+    /// Car config: `[env]` (the car and its target path) and `[car]` (the runtime), e.g.
+    /// configs/car-hardware.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Override one config key, e.g. `--set car.sim.seed=3`; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// The car's id: its keys are llpm/car/ID/...
+    #[arg(long, value_name = "ID")]
+    pub car: u32,
+    /// Vehicle backend: `sim` or `zenoh` (default: `[car] backend`).
+    #[arg(long, value_name = "NAME")]
+    pub backend: Option<String>,
+    /// Wall-clock control period in seconds (default: `[car] period_s`, else the env's Δt).
+    #[arg(long, value_name = "S")]
+    pub period: Option<f64>,
+    /// Trust policies signed by this key (64 hex digits or a KEY.pub file); repeatable, adds to
+    /// `[car] trust_keys`. A car trusts nobody without one.
+    #[arg(long = "trust-key", value_name = "KEY")]
+    pub trust_keys: Vec<String>,
+    /// Where the last accepted policy is kept (default: `[car] state_dir`).
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
+    /// Where the MCAP log goes (default: `[car] log_dir`).
+    #[arg(long, value_name = "DIR")]
+    pub log_dir: Option<PathBuf>,
+    /// Zenoh endpoint to listen on (adds to `[car.zenoh] listen`); repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint to connect to (adds to `[car.zenoh] connect`); repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Mutual TLS with DIR/ca.pem and DIR/car-ID.pem, DIR/car-ID.key.
+    #[command(flatten)]
+    pub tls: TlsArgs,
+    /// Exit after this many control cycles.
+    #[arg(long, value_name = "N")]
+    pub max_cycles: Option<u64>,
+    /// Exit once the car reaches the end of its target path.
+    #[arg(long)]
+    pub exit_at_end: bool,
+    /// Also write the end-of-run summary (JSON) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+}
+
+/// What a car config holds; other tables (e.g. `[scores]`) are ignored.
+#[derive(Debug, Deserialize)]
+struct CarFile {
+    env: EnvConfig,
+    #[serde(default)]
+    car: CarRuntimeConfig,
+}
+
+/// Runs `llpm car` until Ctrl-C (or `--max-cycles`, `--exit-at-end`); returns the summary.
+///
+/// # Errors
+/// For a bad config, no trusted key, a Zenoh session that cannot open, or a vehicle failure.
+pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
+    let file: CarFile = crate::config::load(Some(&args.config), &args.sets)?;
+    let origin = args.config.display();
+    if file.env.name != EnvName::Car {
+        bail!(
+            "{origin}: [env] name = {:?}, expected \"car\"",
+            file.env.name.as_str()
+        );
+    }
+    let mut car_cfg = file.car;
+    let env = file.env.car;
+    env.validate()
+        .with_context(|| format!("{origin}: invalid [env.car]"))?;
+    let params = CarParams::from_config(&env);
+    if let Some(b) = &args.backend {
+        car_cfg.backend = match b.as_str() {
+            "sim" => Backend::Sim,
+            "zenoh" => Backend::Zenoh,
+            other => bail!("--backend {other:?}: expected `sim` or `zenoh`"),
+        };
+    }
+    let period_s = args.period.or(car_cfg.period_s).unwrap_or(params.dt_s);
+    if !(period_s.is_finite() && period_s > 0.0 && period_s <= 60.0) {
+        bail!("control period {period_s} s: expected a number in (0, 60]");
+    }
+    let period = Duration::from_secs_f64(period_s);
+    let deadline = match car_cfg.deadline_s {
+        Some(d) if d.is_finite() && d > 0.0 => Duration::from_secs_f64(d),
+        Some(d) => bail!("{origin}: [car] deadline_s = {d}: expected a time > 0"),
+        None => period / 10,
+    };
+    let max_lateral_m = car_cfg.max_lateral_m.unwrap_or(params.track_half_width_m);
+    if !(max_lateral_m.is_finite() && max_lateral_m > 0.0) {
+        bail!("{origin}: [car] max_lateral_m = {max_lateral_m}: expected a distance > 0");
+    }
+    let base = args.config.parent().unwrap_or(Path::new("."));
+    let mut keys = Vec::new();
+    for key in &car_cfg.trust_keys {
+        let resolved = if key.len() == 64 || Path::new(key).is_absolute() {
+            key.clone()
+        } else {
+            base.join(key).to_string_lossy().into_owned()
+        };
+        keys.push(
+            parse_trust_key(&resolved).with_context(|| format!("{origin}: [car] trust_keys"))?,
+        );
+    }
+    for key in &args.trust_keys {
+        keys.push(parse_trust_key(key)?);
+    }
+    if keys.is_empty() {
+        bail!(
+            "car {}: no trusted key: give --trust-key KEY.pub (or [car] trust_keys); a car drives only policies it can verify",
+            args.car
+        );
+    }
+    let state_dir = args.state_dir.clone().unwrap_or(car_cfg.state_dir.clone());
+    let log_dir = args.log_dir.clone().unwrap_or(car_cfg.log_dir.clone());
+    std::fs::create_dir_all(&log_dir)
+        .with_context(|| format!("creating the log directory {}", log_dir.display()))?;
+    let log_path = crate::files::fresh_path(&log_dir.join(format!("car-{}.mcap", args.car)));
+    let mut zenoh = car_cfg.zenoh.clone();
+    zenoh.listen.extend(args.listen.iter().cloned());
+    zenoh.connect.extend(args.connect.iter().cloned());
+    if let Some(tls) = args.tls.config(Role::Car(args.car)) {
+        zenoh.tls = Some(tls);
+    }
+    // A car takes policies of at most ~16 MiB, and small records otherwise.
+    let zenoh = zenoh.with_max_message_bytes(Some(32 << 20));
+    let session = NetSession::open(&zenoh, Role::Car(args.car), CAR_RUN)
+        .with_context(|| format!("car {}: opening its Zenoh session", args.car))?;
+    let waker = Arc::new(Waker::default());
+    let vehicle: Box<dyn Vehicle> = match car_cfg.backend {
+        Backend::Sim => Box::new(SimVehicle::new(&env, car_cfg.sim.clone(), period)?),
+        Backend::Zenoh => Box::new(ZenohVehicle::open(&session, args.car, Arc::clone(&waker))?),
+    };
+    let setup = CarSetup {
+        id: args.car,
+        car: env,
+        period,
+        deadline,
+        max_lateral_m,
+        check: PolicyCheck {
+            car_id: args.car,
+            trust: Trust::Keys(keys),
+            params: VehicleParams::of(&params),
+        },
+        store: PolicyStore::open(&state_dir)?,
+        log_path: log_path.clone(),
+        max_cycles: args.max_cycles,
+        exit_at_end: args.exit_at_end,
+    };
+    tracing::info!(
+        "car {}: {:?} backend, period {period_s} s, |d_e| bound {max_lateral_m} m, log {}; keys llpm/car/{}/{{policy,status,telemetry,control{}}}",
+        args.car,
+        car_cfg.backend,
+        log_path.display(),
+        args.car,
+        if car_cfg.backend == Backend::Zenoh { ",sensors,command" } else { "" },
+    );
+    let runtime = CarRuntime::new(setup, &session, vehicle, waker)?;
+    let interrupt = interrupt_flag()?;
+    let summary = runtime.run(interrupt)?;
+    if let Some(path) = &args.summary {
+        let json = serde_json::to_string_pretty(&summary)?;
+        llpm_nn::files::write_atomic(path, |w| std::io::Write::write_all(w, json.as_bytes()))?;
+    }
+    Ok(summary)
+}
+
+/// Set by SIGINT / SIGTERM.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The flag SIGINT and SIGTERM set (the car then stops, finishes its log and exits).
+fn interrupt_flag() -> Result<&'static AtomicBool> {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let previous =
+            unsafe { libc::signal(signal, on_signal as *const () as libc::sighandler_t) };
+        if previous == libc::SIG_ERR {
+            bail!("installing the handler of signal {signal}");
+        }
+    }
+    Ok(&INTERRUPTED)
+}
+
+/// `llpm push`: sign a policy and send it to a car.
+#[derive(Debug, Args)]
+pub struct PushArgs {
+    /// The car's id.
+    #[arg(long, value_name = "ID")]
+    pub car: u32,
+    /// The policy file (policy.safetensors of a car training).
+    pub policy: PathBuf,
+    /// The signing key (`llpm keygen`): the car must trust its public half.
+    #[arg(long, value_name = "KEY")]
+    pub key: PathBuf,
+    /// The policy's version; the car takes only versions newer than the one driving. Default:
+    /// the current time in milliseconds since the UNIX epoch.
+    #[arg(long, value_name = "N")]
+    pub version: Option<u64>,
+    /// Let the car take a version not newer than the one driving (a rollback).
+    #[arg(long)]
+    pub allow_rollback: bool,
+    /// The car config the policy was trained for, when the policy file does not say (older
+    /// files without `llpm.env_config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Zenoh endpoint of the car to connect to; repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on, for a car that connects here; repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Mutual TLS with DIR/ca.pem and the learner's DIR/learner.pem, DIR/learner.key.
+    #[command(flatten)]
+    pub tls: TlsArgs,
+    /// How long to wait for the car to appear and acknowledge, in seconds.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    pub timeout: f64,
+}
+
+/// Sends the policy and waits for the car's acknowledgement; returns it (JSON).
+///
+/// # Errors
+/// If the policy or key cannot be read, the car does not answer in time, or rejects it.
+pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
+    let signer = read_signing_key(&args.key)?;
+    let bytes = std::fs::read(&args.policy)
+        .with_context(|| format!("reading the policy {}", args.policy.display()))?;
+    let file = TensorFile::from_bytes(&bytes, &args.policy.display().to_string())?;
+    llpm_nn::Policy::read_from(&file)?;
+    let env = match (file.metadata("llpm.env_config"), &args.config) {
+        (_, Some(path)) => {
+            let env: EnvFileEnv = crate::config::load(Some(path), &[])?;
+            env.env
+        }
+        (Some(text), None) => serde_json::from_str::<EnvConfig>(text).with_context(|| {
+            format!("{}: metadata llpm.env_config is not an env config", args.policy.display())
+        })?,
+        (None, None) => bail!(
+            "{}: the policy does not say which car it was trained for (no llpm.env_config): pass --config FILE",
+            args.policy.display()
+        ),
+    };
+    if env.name != EnvName::Car {
+        bail!(
+            "{}: a policy for {:?}, not for a car",
+            args.policy.display(),
+            env.name.as_str()
+        );
+    }
+    let params = VehicleParams::of(&CarParams::from_config(&env.car));
+    let version = match args.version {
+        Some(v) => v,
+        None => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis() as u64)
+            .unwrap_or(0),
+    };
+    let descriptor = CarDescriptor::new(params, args.policy.display().to_string());
+    let message = encode_policy_update(
+        &signer,
+        args.car,
+        version,
+        args.allow_rollback,
+        &descriptor,
+        &bytes,
+    );
+    let operator = Operator::open(args.car, &args.connect, &args.listen, &args.tls)?;
+    let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
+    let ack = operator.send_and_wait(
+        &format!("{}/policy", args.car),
+        &message,
+        timeout,
+        |event| event["event"] == "policy" && event["version"] == version,
+    )?;
+    if ack["accepted"] != true {
+        bail!(
+            "car {} rejected policy version {version}: {}",
+            args.car,
+            ack["reason"].as_str().unwrap_or("no reason given")
+        );
+    }
+    Ok(ack)
+}
+
+#[derive(Debug, Deserialize)]
+struct EnvFileEnv {
+    env: EnvConfig,
+}
+
+/// `llpm car-control`: send `estop` or `resume` to a car.
+#[derive(Debug, Args)]
+pub struct ControlArgs {
+    /// The car's id.
+    #[arg(long, value_name = "ID")]
+    pub car: u32,
+    /// `estop` or `resume`.
+    pub word: String,
+    /// Zenoh endpoint of the car; repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Mutual TLS with DIR/ca.pem and DIR/learner.pem, DIR/learner.key.
+    #[command(flatten)]
+    pub tls: TlsArgs,
+    /// How long to wait for the car's answer, in seconds.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    pub timeout: f64,
+}
+
+/// Sends the word and returns the car's answer (a `stop` or `resume` status).
+///
+/// # Errors
+/// For another word, or if the car does not answer in time.
+pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
+    let word = Control::parse(args.word.as_bytes())?;
+    let operator = Operator::open(args.car, &args.connect, &[], &args.tls)?;
+    let want = match word {
+        Control::EStop => "stop",
+        Control::Resume => "resume",
+    };
+    operator.send_and_wait(
+        &format!("{}/control", args.car),
+        word.as_str().as_bytes(),
+        Duration::from_secs_f64(args.timeout.max(0.1)),
+        |event| event["event"] == want,
+    )
+}
+
+/// A session of a car's operator: puts on one of its keys and reads its status.
+struct Operator {
+    session: NetSession,
+    statuses: std::sync::mpsc::Receiver<serde_json::Value>,
+    _sub: llpm_transport::net::Subscription,
+    car: u32,
+}
+
+impl Operator {
+    fn open(car: u32, connect: &[String], listen: &[String], tls: &TlsArgs) -> Result<Self> {
+        let config = ZenohConfig {
+            connect: connect.to_vec(),
+            listen: listen.to_vec(),
+            tls: tls.config(Role::CarOperator(car)),
+            ..ZenohConfig::default()
+        };
+        let session = NetSession::open(&config, Role::CarOperator(car), CAR_RUN)
+            .with_context(|| format!("opening a Zenoh session to car {car}"))?;
+        let (tx, statuses) = std::sync::mpsc::channel();
+        let sub = session.subscribe_to(&format!("{car}/status"), move |payload| {
+            if payload.len() <= 64 * 1024 {
+                if let Ok(value) = serde_json::from_slice(&payload.to_vec()) {
+                    let _ = tx.send(value);
+                }
+            }
+        })?;
+        Ok(Self {
+            session,
+            statuses,
+            _sub: sub,
+            car,
+        })
+    }
+
+    /// Waits for the car's subscriber, puts `message` on `rest`, and returns the first status
+    /// that `matches`.
+    fn send_and_wait(
+        &self,
+        rest: &str,
+        message: &[u8],
+        timeout: Duration,
+        matches: impl Fn(&serde_json::Value) -> bool,
+    ) -> Result<serde_json::Value> {
+        let deadline = Instant::now() + timeout;
+        let publisher = self.session.publisher(rest)?;
+        if !publisher.wait_for_subscribers(timeout) {
+            bail!(
+                "car {} did not appear on {} within {timeout:?} (is `llpm car --car {}` running and reachable?)",
+                self.car,
+                publisher.key(),
+                self.car
+            );
+        }
+        publisher.put(message)?;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.statuses.recv_timeout(left) {
+                Ok(event) if matches(&event) => return Ok(event),
+                Ok(_) => continue,
+                Err(_) => bail!(
+                    "car {} did not answer on llpm/car/{}/status within {timeout:?}",
+                    self.car,
+                    self.car
+                ),
+            }
+        }
+    }
+}
+
+/// The car config of a car-training's `[env]`, for `--push-to`.
+pub fn car_config_of(env: &EnvConfig) -> Option<&CarConfig> {
+    (env.name == EnvName::Car).then_some(&env.car)
+}
