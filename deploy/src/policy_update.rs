@@ -298,3 +298,114 @@ fn check_policy(bytes: &[u8], version: u64) -> Result<Policy, Rejection> {
 pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use llpm_nn::{Activation, Policy, PolicyAction, TensorFile};
+    use llpm_sim::car::CarParams;
+    use llpm_transport::signing::{Trust, WeightsSigner};
+    use rand::SeedableRng;
+
+    use super::*;
+
+    fn policy_bytes(obs: usize, act: usize, poison: Option<f32>) -> Vec<u8> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut policy = Policy::new(
+            obs,
+            PolicyAction::Continuous { act_dim: act },
+            &[8],
+            Activation::Tanh,
+            &mut rng,
+        );
+        if let Some(v) = poison {
+            policy.net.params_mut()[3] = v;
+        }
+        let mut file = TensorFile::new();
+        policy.write_to(&mut file).unwrap();
+        file.to_bytes().unwrap()
+    }
+
+    fn hardware() -> VehicleParams {
+        VehicleParams::of(&CarParams::hardware())
+    }
+
+    fn check() -> PolicyCheck {
+        PolicyCheck {
+            car_id: 3,
+            trust: Trust::key(WeightsSigner::from_seed([1; 32]).public()),
+            params: hardware(),
+        }
+    }
+
+    fn message(
+        signer: u8,
+        car: u32,
+        version: u64,
+        params: VehicleParams,
+        policy: &[u8],
+    ) -> Vec<u8> {
+        let d = CarDescriptor::new(params, "test");
+        encode_policy_update(
+            &WeightsSigner::from_seed([signer; 32]),
+            car,
+            version,
+            false,
+            &d,
+            policy,
+        )
+    }
+
+    #[test]
+    fn a_signed_policy_for_this_car_verifies() {
+        let good = message(1, 3, 7, hardware(), &policy_bytes(4, 2, None));
+        let v = check().verify(&good, Some(6)).unwrap();
+        assert_eq!((v.version, v.descriptor.source.as_str()), (7, "test"));
+        assert_eq!(v.policy.obs_dim(), 4);
+    }
+
+    #[test]
+    fn every_bad_policy_is_rejected_with_its_reason() {
+        let policy = policy_bytes(4, 2, None);
+        let reason = |bytes: &[u8], driving: Option<u64>| {
+            check().verify(bytes, driving).unwrap_err().to_string()
+        };
+        // Another key, and no signature at all.
+        assert!(reason(&message(2, 3, 7, hardware(), &policy), None).contains("signature"));
+        let mut unsigned = message(1, 3, 7, hardware(), &policy);
+        unsigned[96..160].fill(0);
+        assert!(reason(&unsigned, None).contains("signature"));
+        // Tampered: one body byte flipped after signing.
+        let mut tampered = message(1, 3, 7, hardware(), &policy);
+        let last = tampered.len() - 1;
+        tampered[last] ^= 1;
+        assert!(
+            reason(&tampered, None).contains("SHA-256")
+                || reason(&tampered, None).contains("checksum"),
+            "{}",
+            reason(&tampered, None)
+        );
+        // For car 4, for a car with another wheelbase, of the wrong shape, with a NaN or a huge
+        // parameter, and older than the version driving.
+        assert!(reason(&message(1, 4, 7, hardware(), &policy), None).contains("run id"));
+        let mut other = hardware();
+        other.wheelbase_m = 2.9;
+        assert!(reason(&message(1, 3, 7, other, &policy), None).contains("wheelbase_m"));
+        let wide = policy_bytes(5, 2, None);
+        assert!(reason(&message(1, 3, 7, hardware(), &wide), None).contains("observations"));
+        let nan = policy_bytes(4, 2, Some(f32::NAN));
+        assert!(reason(&message(1, 3, 7, hardware(), &nan), None).contains("finite"));
+        let huge = policy_bytes(4, 2, Some(1e9));
+        assert!(reason(&message(1, 3, 7, hardware(), &huge), None).contains("beyond"));
+        let good = message(1, 3, 7, hardware(), &policy);
+        assert!(reason(&good, Some(7)).contains("not newer"));
+        assert!(reason(&good, Some(9)).contains("not newer"));
+        // A rollback passes only when the signed flag asks for it.
+        let d = CarDescriptor::new(hardware(), "old");
+        let rollback =
+            encode_policy_update(&WeightsSigner::from_seed([1; 32]), 3, 5, true, &d, &policy);
+        assert_eq!(check().verify(&rollback, Some(9)).unwrap().version, 5);
+        let mut unflagged = rollback.clone();
+        unflagged[32] = 0; // the request word (offset 32) holds the flag; the signature breaks
+        assert!(reason(&unflagged, Some(9)).contains("signature"));
+    }
+}

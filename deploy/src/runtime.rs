@@ -410,7 +410,10 @@ impl CarRuntime {
                 }
                 continue;
             }
-            if now >= stale_at {
+            // The watchdog arms with the first reading: a car waiting for its sensors at
+            // start is not a fault (it sends stops all the same).
+            let waiting = last_cycle.is_none();
+            if now >= stale_at && !waiting {
                 if self.stop(
                     StopReason::SensorStale,
                     "no sensor reading for 2 control periods",
@@ -418,8 +421,10 @@ impl CarRuntime {
                     next_stop_resend = now;
                 }
             }
-            if now >= next_stop_resend && now >= stale_at {
-                // Without readings the stop is repeated every period.
+            if now >= next_stop_resend && (now >= stale_at || waiting) {
+                // Without readings the stop is repeated every period, and these ticks are the
+                // cycle boundaries where a policy may come in (the car still waits for data).
+                self.swap_in();
                 self.send_stop()?;
                 next_stop_resend = now + period;
             }

@@ -11,8 +11,10 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 /// The packages the tests use, pinned: numpy (to read the datasets llpm writes, and the
-/// numpy policy runner) and mcap (the official MCAP reader).
-pub const PY_PACKAGES: [&str; 2] = ["numpy==2.2.6", "mcap==1.3.1"];
+/// numpy policy runner), mcap (the official MCAP reader) and eclipse-zenoh (the Python Zenoh
+/// of `tools/car_bridge.py`, the simulated car that `llpm car --backend zenoh` drives;
+/// 1.10.0 speaks the protocol of the Rust zenoh 1.10 llpm links).
+pub const PY_PACKAGES: [&str; 3] = ["numpy==2.2.6", "mcap==1.3.1", "eclipse-zenoh==1.10.0"];
 
 /// The target directory of the running test binary (`<target>/<profile>/deps/<test>`).
 fn target_dir() -> PathBuf {

@@ -1,0 +1,473 @@
+//! The robot-car runtime as real processes: `llpm car` (simulated vehicle, or the Python bridge
+//! over Zenoh), `llpm push`, and an operator session in the test that sends hostile policies,
+//! e-stops and resumes and reads the car's status and telemetry over loopback Zenoh.
+
+mod util;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use llpm_deploy::{encode_policy_update, CarDescriptor, VehicleParams};
+use llpm_nn::TensorFile;
+use llpm_sim::car::CarParams;
+use llpm_transport::net::{NetSession, Role, Subscription, ZenohConfig};
+use llpm_transport::signing::WeightsSigner;
+use serde_json::Value;
+use util::{free_port, json, python3, repo_root, Background, Sandbox};
+
+const WAIT: Duration = Duration::from_secs(30);
+
+/// A car policy trained in the sandbox (car-hardware-ii, ~5 s), and a signing key pair.
+fn trained(sb: &Sandbox) -> PathBuf {
+    let config = repo_root().join("configs/car-hardware-ii.toml");
+    sb.llpm(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--seed",
+        "0",
+        "--run-dir",
+        "run",
+    ])
+    .ok();
+    sb.llpm(&["keygen", "key"]).ok();
+    sb.join("run/policy.safetensors")
+}
+
+/// The test's operator session: listens on `port`, records the car's status and telemetry.
+struct Operator {
+    session: NetSession,
+    status: Arc<Mutex<Vec<Value>>>,
+    telemetry: Arc<Mutex<Vec<Value>>>,
+    _subs: Vec<Subscription>,
+    car: u32,
+}
+
+impl Operator {
+    fn listen(car: u32, port: u16) -> Self {
+        let config = ZenohConfig {
+            listen: vec![format!("tcp/127.0.0.1:{port}")],
+            ..ZenohConfig::default()
+        };
+        let session = NetSession::open(&config, Role::CarOperator(car), "car").unwrap();
+        let record = |rest: &str| {
+            let list = Arc::new(Mutex::new(Vec::new()));
+            let into = Arc::clone(&list);
+            let sub = session
+                .subscribe_to(&format!("{car}/{rest}"), move |p| {
+                    into.lock()
+                        .unwrap()
+                        .push(serde_json::from_slice(&p.to_vec()).unwrap());
+                })
+                .unwrap();
+            (list, sub)
+        };
+        let (status, s1) = record("status");
+        let (telemetry, s2) = record("telemetry");
+        Self {
+            session,
+            status,
+            telemetry,
+            _subs: vec![s1, s2],
+            car,
+        }
+    }
+
+    /// Puts raw bytes on `llpm/car/<id>/<rest>` once the car subscribes.
+    fn put(&self, rest: &str, bytes: &[u8]) {
+        let publisher = self
+            .session
+            .publisher(&format!("{}/{rest}", self.car))
+            .unwrap();
+        assert!(
+            publisher.wait_for_subscribers(WAIT),
+            "the car never subscribed to {rest}"
+        );
+        publisher.put(bytes).unwrap();
+    }
+
+    /// Waits for a status event that `pred` accepts, returning it.
+    fn status_where(&self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+        wait_in(&self.status, what, pred)
+    }
+
+    /// Waits for a telemetry record that `pred` accepts.
+    fn telemetry_where(&self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+        wait_in(&self.telemetry, what, pred)
+    }
+
+    fn cycle_now(&self) -> u64 {
+        let t = self.telemetry.lock().unwrap();
+        t.last().map_or(0, |v| v["cycle"].as_u64().unwrap())
+    }
+}
+
+fn wait_in(list: &Mutex<Vec<Value>>, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = list.lock().unwrap().iter().find(|v| pred(v)) {
+            return v.clone();
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "no {what} within {WAIT:?}; got {:?}",
+            list.lock()
+                .unwrap()
+                .iter()
+                .rev()
+                .take(5)
+                .collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Starts `llpm car` connecting to the operator on `port` and listening on its own port
+/// (for `llpm push` and the bridge), which it returns.
+fn spawn_car(sb: &Sandbox, car: u32, port: u16, extra: &[&str]) -> (Background, u16) {
+    let own = free_port();
+    let config = repo_root().join("configs/car-hardware-ii.toml");
+    let mut args: Vec<String> = [
+        "car",
+        "--config",
+        config.to_str().unwrap(),
+        "--period",
+        "0.05",
+        "--trust-key",
+        "key.pub",
+        "--state-dir",
+        "state",
+        "--log-dir",
+        "logs",
+    ]
+    .map(String::from)
+    .into();
+    args.extend(["--car".into(), car.to_string()]);
+    args.extend(["--connect".into(), format!("tcp/127.0.0.1:{port}")]);
+    args.extend(["--listen".into(), format!("tcp/127.0.0.1:{own}")]);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    (sb.spawn_llpm(&args), own)
+}
+
+fn hardware() -> VehicleParams {
+    VehicleParams::of(&CarParams::hardware())
+}
+
+/// The sandbox's signing key (as `llpm keygen` wrote it).
+fn signer(sb: &Sandbox) -> WeightsSigner {
+    let text = std::fs::read_to_string(sb.join("key")).unwrap();
+    let hex = text.lines().nth(1).unwrap();
+    WeightsSigner::from_seed(llpm_transport::signing::parse_hex32(hex, "seed").unwrap())
+}
+
+/// `policy` with one network parameter replaced, as safetensors bytes.
+fn poisoned(policy: &Path, value: f32) -> Vec<u8> {
+    let (mut p, _) = llpm_nn::Policy::load(policy).unwrap();
+    p.net.params_mut()[0] = value;
+    let mut file = TensorFile::new();
+    p.write_to(&mut file).unwrap();
+    file.to_bytes().unwrap()
+}
+
+#[test]
+fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_policy() {
+    let sb = Sandbox::new();
+    let policy = trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(3, port);
+    let (car, car_port) = spawn_car(&sb, 3, port, &[]);
+    // Without a verified policy the car sends only stops.
+    op.status_where("start", |v| {
+        v["event"] == "started" && v["policy_version"].is_null()
+    });
+    op.telemetry_where("a few cycles", |v| v["cycle"].as_u64() >= Some(5));
+    assert!(op
+        .telemetry
+        .lock()
+        .unwrap()
+        .iter()
+        .all(|t| t["command"]["stop"] == true && t["stopped"] == "no_policy"));
+
+    // A training's policy, pushed mid-drive: taken at the next cycle and acknowledged.
+    let push = sb.llpm(&[
+        "push",
+        "--car",
+        "3",
+        "run/policy.safetensors",
+        "--key",
+        "key",
+        "--version",
+        "10",
+        "--connect",
+        &format!("tcp/127.0.0.1:{car_port}"),
+    ]);
+    let ack = json(push.ok());
+    assert_eq!(
+        (ack["accepted"].as_bool(), ack["version"].as_u64()),
+        (Some(true), Some(10))
+    );
+    let swap = ack["cycle"].as_u64().unwrap();
+    let first = op.telemetry_where("the swap cycle", |v| v["cycle"].as_u64() == Some(swap));
+    assert_eq!(first["policy_version"], 10, "{first}");
+    assert_eq!(first["command"]["stop"], false, "{first}");
+    let before = op.telemetry_where("the cycle before", |v| {
+        v["cycle"].as_u64() == Some(swap - 1)
+    });
+    assert!(before["policy_version"].is_null(), "{before}");
+
+    // Hostile or wrong policies: each rejected with its reason, the old one keeps driving.
+    let bytes = std::fs::read(&policy).unwrap();
+    let d = CarDescriptor::new(hardware(), "test");
+    let good = |version| encode_policy_update(&signer(&sb), 3, version, false, &d, &bytes);
+    let intruder = WeightsSigner::from_seed([9; 32]);
+    let mut unsigned = good(20);
+    unsigned[96..160].fill(0);
+    let mut tampered = good(21);
+    let n = tampered.len();
+    tampered[n - 9] ^= 0x40;
+    let mut other_car = hardware();
+    other_car.max_steer_rad = 0.6;
+    let small = llpm_deploy::CarDescriptor::new(other_car, "sim params");
+    let wide = {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let p = llpm_nn::Policy::new(
+            5,
+            llpm_nn::PolicyAction::Continuous { act_dim: 2 },
+            &[8],
+            llpm_nn::Activation::Tanh,
+            &mut rng,
+        );
+        let mut f = TensorFile::new();
+        p.write_to(&mut f).unwrap();
+        f.to_bytes().unwrap()
+    };
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        (
+            "wrong key",
+            encode_policy_update(&intruder, 3, 22, false, &d, &bytes),
+            "signature",
+        ),
+        ("unsigned", unsigned, "signature"),
+        ("tampered", tampered, "SHA-256"),
+        (
+            "other car params",
+            encode_policy_update(&signer(&sb), 3, 23, false, &small, &bytes),
+            "max_steer_rad",
+        ),
+        (
+            "wrong shape",
+            encode_policy_update(&signer(&sb), 3, 24, false, &d, &wide),
+            "observations",
+        ),
+        (
+            "NaN",
+            encode_policy_update(&signer(&sb), 3, 25, false, &d, &poisoned(&policy, f32::NAN)),
+            "finite",
+        ),
+        ("older", good(9), "not newer"),
+    ];
+    for (name, msg, reason) in &cases {
+        op.put("policy", msg);
+        let got = op.status_where(name, |v| {
+            v["event"] == "policy"
+                && v["accepted"] == false
+                && v["reason"].as_str().is_some_and(|r| r.contains(reason))
+        });
+        assert!(
+            got["reason"].as_str().unwrap().contains(reason),
+            "{name}: {got}"
+        );
+    }
+    let now = op.cycle_now();
+    let later = op.telemetry_where("a cycle after the rejections", |v| {
+        v["cycle"].as_u64() > Some(now)
+    });
+    assert_eq!(
+        (
+            later["policy_version"].as_u64(),
+            later["command"]["stop"].as_bool()
+        ),
+        (Some(10), Some(false)),
+        "{later}"
+    );
+    let rejected = op
+        .status
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|v| v["accepted"] == false)
+        .count();
+    assert_eq!(rejected, cases.len());
+
+    // E-stop, then resume.
+    op.put("control", b"estop");
+    let stop = op.status_where("the e-stop", |v| {
+        v["event"] == "stop" && v["reason"] == "estop"
+    });
+    let at = stop["cycle"].as_u64().unwrap();
+    let stopped = op.telemetry_where("a stopped cycle", |v| v["cycle"].as_u64() > Some(at));
+    assert_eq!(
+        (
+            stopped["stopped"].as_str(),
+            stopped["command"]["stop"].as_bool()
+        ),
+        (Some("estop"), Some(true))
+    );
+    op.put("control", b"resume");
+    let resumed = op.status_where("the resume", |v| v["event"] == "resume");
+    assert_eq!(resumed["accepted"], true, "{resumed}");
+    let at = resumed["cycle"].as_u64().unwrap();
+    let driving = op.telemetry_where("a driving cycle", |v| {
+        v["cycle"].as_u64() > Some(at) && v["stopped"].is_null()
+    });
+    assert_eq!(driving["command"]["stop"], false);
+
+    // A restarted car resumes with the policy it stored.
+    car.signal("TERM");
+    let out = car.finish(WAIT);
+    let summary = json(out.ok());
+    assert_eq!(summary["policy_version"], 10);
+    assert_eq!(
+        summary["policies_rejected"].as_u64(),
+        Some(cases.len() as u64)
+    );
+    op.status.lock().unwrap().clear();
+    let (car, _) = spawn_car(&sb, 3, port, &["--max-cycles", "20"]);
+    op.status_where("the stored policy", |v| {
+        v["event"] == "policy" && v["accepted"] == true && v["version"] == 10 && v["stored"] == true
+    });
+    let out = car.finish(WAIT);
+    assert_eq!(json(out.ok())["policy_version"], 10);
+
+    // Both logs open with the official MCAP reader, with a message per cycle.
+    let logs: Vec<_> = std::fs::read_dir(sb.join("logs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(logs.len(), 2, "{logs:?}");
+    let counts = util::mcap_check(
+        &sb.join("logs/car-3-2.mcap"),
+        &[("/car/state", 20), ("/car/command", 20), ("/car/pose", 20)],
+    );
+    assert!(counts["/car/scene"].as_u64() >= Some(2), "{counts}");
+    assert!(counts["/car/log"].as_u64() >= Some(1), "{counts}");
+    let first = util::mcap_check(&sb.join("logs/car-3.mcap"), &[]);
+    assert!(
+        first["/car/policy"].as_u64() >= Some(1 + cases.len() as u64),
+        "{first}"
+    );
+}
+
+#[test]
+fn sensor_loss_stops_the_car_within_two_periods_and_resume_is_refused_while_it_lasts() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(5, port);
+    let (car, car_port) = spawn_car(&sb, 5, port, &["--set", "car.sim.sensor_loss_after=40"]);
+    op.status_where("start", |v| v["event"] == "started");
+    let push = sb.llpm(&[
+        "push",
+        "--car",
+        "5",
+        "run/policy.safetensors",
+        "--key",
+        "key",
+        "--connect",
+        &format!("tcp/127.0.0.1:{car_port}"),
+    ]);
+    push.ok();
+    let stop = op.status_where("the watchdog stop", |v| v["event"] == "stop");
+    assert_eq!(stop["reason"], "sensor_stale", "{stop}");
+    // The last reading was cycle 39: no cycle ran after it, and the stop came without one.
+    assert_eq!(stop["cycle"], 40, "{stop}");
+    let last = op.telemetry_where("the last cycle", |v| v["cycle"] == 39);
+    assert_eq!(last["command"]["stop"], false, "{last}");
+    op.put("control", b"resume");
+    let refused = op.status_where("the refused resume", |v| v["event"] == "resume");
+    assert_eq!(refused["accepted"], false);
+    assert!(
+        refused["reason"].as_str().unwrap().contains("sensor_stale"),
+        "{refused}"
+    );
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert_eq!(summary["stops"][0][1], "sensor_stale");
+}
+
+#[test]
+fn the_python_bridge_drives_a_lap_with_the_zenoh_backend() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(3, port);
+    let (car, car_port) = spawn_car(
+        &sb,
+        3,
+        port,
+        &["--backend", "zenoh", "--summary", "car.json"],
+    );
+    op.status_where("start", |v| v["event"] == "started");
+    sb.llpm(&[
+        "push",
+        "--car",
+        "3",
+        "run/policy.safetensors",
+        "--key",
+        "key",
+        "--connect",
+        &format!("tcp/127.0.0.1:{car_port}"),
+    ])
+    .ok();
+    let bridge = Command::new(python3())
+        .arg(repo_root().join("tools/car_bridge.py"))
+        .args([
+            "--car",
+            "3",
+            "--connect",
+            &format!("tcp/127.0.0.1:{car_port}"),
+            "--path",
+            "path-ii",
+        ])
+        .args([
+            "--period",
+            "0.05",
+            "--until-end",
+            "--end-radius",
+            "0.15",
+            "--max-readings",
+            "600",
+        ])
+        .args(["--summary", sb.join("bridge.json").to_str().unwrap()])
+        .current_dir(sb.path())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        bridge.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bridge.stderr)
+    );
+    let b = json(&std::fs::read_to_string(sb.join("bridge.json")).unwrap());
+    assert_eq!(b["reached_end"], true, "{b}");
+    assert!(b["max_lateral_m"].as_f64().unwrap() < 0.1, "{b}");
+    assert_eq!(b["commands_rejected"], 0, "{b}");
+    // The bridge stops at the last waypoint; the car then sees its sensors go silent.
+    let cycles = b["readings_sent"].as_u64().unwrap();
+    op.status_where("the stop when the bridge left", |v| v["event"] == "stop");
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert_eq!(summary["cycles"].as_u64(), Some(cycles), "{summary}");
+    assert_eq!(summary["stops"][0][1], "sensor_stale", "{summary}");
+    assert_eq!(summary["sensor_rejected"], 0, "{summary}");
+    assert!(
+        summary["mean_abs_lateral_m"].as_f64().unwrap() < 0.05,
+        "{summary}"
+    );
+    eprintln!(
+        "zenoh backend on loopback: latency p50 {} µs, p99 {} µs, swap {:?} µs",
+        summary["latency_p50_us"], summary["latency_p99_us"], summary["swap_us"]
+    );
+}
