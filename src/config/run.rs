@@ -70,6 +70,10 @@ pub struct RunConfig {
     pub actors: ActorsConfig,
     /// `[transport]`.
     pub transport: TransportConfig,
+    /// `[car]`: the car runtime's table (`llpm car`), allowed so that one car config serves
+    /// both; training ignores it and does not write it out.
+    #[serde(skip_serializing)]
+    pub car: Option<toml::Table>,
 }
 
 impl RunConfig {
