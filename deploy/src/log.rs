@@ -126,7 +126,7 @@ impl CarLog {
         }
         self.trace.push([pose[0], pose[1]]);
         self.cycles += 1;
-        if self.cycles % SCENE_EVERY == 0 {
+        if self.cycles.is_multiple_of(SCENE_EVERY) {
             self.write_scene(time_ns)?;
         }
         Ok(())

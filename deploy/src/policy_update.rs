@@ -75,7 +75,7 @@ impl VehicleParams {
             .iter()
             .zip(ours.fields())
             .find(|((_, theirs), (_, ours))| {
-                !((theirs - ours).abs() <= PARAM_TOLERANCE * ours.abs().max(1.0))
+                beyond((theirs - ours).abs(), PARAM_TOLERANCE * ours.abs().max(1.0))
             })
             .map(|((name, theirs), (_, ours))| format!("{name} = {theirs}, this car has {ours}"))
     }
@@ -249,7 +249,7 @@ fn check_policy(bytes: &[u8], version: u64) -> Result<Policy, Rejection> {
     let bounded = |what: &str, values: &mut dyn Iterator<Item = f64>| {
         let mut at = None;
         for (i, v) in values.enumerate() {
-            if !(v.abs() <= MAX_ABS_PARAMETER) {
+            if beyond(v.abs(), MAX_ABS_PARAMETER) {
                 at = Some(i);
                 break;
             }
@@ -292,6 +292,11 @@ fn check_policy(bytes: &[u8], version: u64) -> Result<Policy, Rejection> {
         }
     }
     Ok(policy)
+}
+
+/// `x > bound`, or `x` is NaN.
+fn beyond(x: f64, bound: f64) -> bool {
+    x.is_nan() || x > bound
 }
 
 /// Lower-case hex of bytes.

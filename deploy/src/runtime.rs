@@ -413,13 +413,14 @@ impl CarRuntime {
             // The watchdog arms with the first reading: a car waiting for its sensors at
             // start is not a fault (it sends stops all the same).
             let waiting = last_cycle.is_none();
-            if now >= stale_at && !waiting {
-                if self.stop(
+            if now >= stale_at
+                && !waiting
+                && self.stop(
                     StopReason::SensorStale,
                     "no sensor reading for 2 control periods",
-                )? {
-                    next_stop_resend = now;
-                }
+                )?
+            {
+                next_stop_resend = now;
             }
             if now >= next_stop_resend && (now >= stale_at || waiting) {
                 // Without readings the stop is repeated every period, and these ticks are the
