@@ -10,7 +10,9 @@ pub mod policy_update;
 pub mod runtime;
 pub mod safety;
 pub mod store;
+mod summary;
 pub mod vehicle;
+mod verifier;
 pub mod wire;
 
 pub use config::{Backend, CarRuntimeConfig};

@@ -3,10 +3,9 @@
 //! the watchdog, the command, telemetry and the log. Policy updates are verified on their own
 //! thread and swapped in at the start of a cycle.
 
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use llpm_nn::{Policy, PolicyScratch};
@@ -14,15 +13,16 @@ use llpm_sim::car::{CarConfig, CarParams, PathTracker};
 use llpm_transport::net::{BytesPublisher, NetSession, Subscription};
 use llpm_transport::record::now_ns;
 use llpm_transport::weights::WEIGHTS_HEADER_BYTES;
-use serde::Serialize;
 use serde_json::{json, Value};
 
 use crate::error::CarError;
 use crate::log::{CarLog, Level};
-use crate::policy_update::{PolicyCheck, VerifiedPolicy, MAX_DESCRIPTOR_BYTES, MAX_POLICY_BYTES};
+use crate::policy_update::{PolicyCheck, MAX_DESCRIPTOR_BYTES, MAX_POLICY_BYTES};
 use crate::safety::{Safety, StopReason};
 use crate::store::PolicyStore;
+pub use crate::summary::CarSummary;
 use crate::vehicle::{Reading, Vehicle, Waker};
+use crate::verifier::{lock, spawn_verifier, Mailbox};
 use crate::wire::{Command, Control, FLAG_STOP};
 
 /// Policy messages waiting for the verifier; older ones are dropped beyond this.
@@ -53,63 +53,6 @@ pub struct CarSetup {
     pub max_cycles: Option<u64>,
     /// Exit once the end of the path is reached.
     pub exit_at_end: bool,
-}
-
-/// What a car run did, printed as JSON at its end.
-#[derive(Debug, Clone, Serialize)]
-pub struct CarSummary {
-    /// The car.
-    pub car: u32,
-    /// Cycles run (readings answered).
-    pub cycles: u64,
-    /// Cycles whose command left later than the deadline after the reading arrived.
-    pub late_cycles: u64,
-    /// Readings that came more than 1.5 periods after the previous one.
-    pub reading_gaps: u64,
-    /// Stops, in order: (cycle, reason).
-    pub stops: Vec<(u64, String)>,
-    /// Policy versions accepted / messages rejected.
-    pub policies_accepted: u64,
-    /// Policy messages refused.
-    pub policies_rejected: u64,
-    /// The version driving at the end.
-    pub policy_version: Option<u64>,
-    /// Reading arrival to command sent, µs: median and 99th percentile.
-    pub latency_p50_us: f64,
-    /// 99th percentile.
-    pub latency_p99_us: f64,
-    /// Policy arrival to its first command, µs, of each swap.
-    pub swap_us: Vec<f64>,
-    /// Mean `|d_e|` (m) and `|θ_e|` (rad) over the cycles driven by a policy.
-    pub mean_abs_lateral_m: f64,
-    /// Mean `|θ_e|` (rad).
-    pub mean_abs_heading_rad: f64,
-    /// Whether the end of the path was reached, and after how many control periods.
-    pub reached_end: bool,
-    /// Control periods driven until the end (`None` if not reached).
-    pub periods_to_end: Option<u64>,
-    /// Malformed sensor messages dropped.
-    pub sensor_rejected: u64,
-}
-
-/// What the subscriber callbacks and the verifier share with the loop.
-#[derive(Default)]
-struct Mailbox {
-    /// Raw policy messages and when they arrived, for the verifier.
-    raw: Mutex<VecDeque<(Vec<u8>, Instant)>>,
-    raw_ready: Condvar,
-    /// A verified policy for the loop to swap in at the next cycle.
-    verified: Mutex<Option<(VerifiedPolicy, Instant)>>,
-    /// Policy events (rejections) for the loop to log.
-    events: Mutex<Vec<Value>>,
-    /// Control words, in order.
-    controls: Mutex<VecDeque<Control>>,
-    /// Ends the verifier.
-    closing: AtomicBool,
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The car runtime: one per car.
@@ -305,62 +248,15 @@ impl CarRuntime {
     }
 
     fn start_verifier(&mut self, driving: Option<u64>) {
-        let mailbox = Arc::clone(&self.mailbox);
-        let waker = Arc::clone(&self.waker);
-        let status = Arc::clone(&self.status);
-        let check = self.setup.check.clone();
-        let store = self.setup.store.clone();
-        let id = self.setup.id;
-        self.verifier = Some(std::thread::spawn(move || {
-            let mut accepted = driving;
-            loop {
-                let next = {
-                    let mut raw = lock(&mailbox.raw);
-                    loop {
-                        if mailbox.closing.load(Ordering::Acquire) {
-                            return;
-                        }
-                        if let Some(next) = raw.pop_front() {
-                            break next;
-                        }
-                        raw = mailbox
-                            .raw_ready
-                            .wait_timeout(raw, Duration::from_millis(200))
-                            .unwrap_or_else(|e| e.into_inner())
-                            .0;
-                    }
-                };
-                let (bytes, arrived) = next;
-                let result = check
-                    .verify(&bytes, accepted)
-                    .map_err(|e| e.to_string())
-                    .and_then(|v| {
-                        store
-                            .save(&bytes)
-                            .map(|()| v)
-                            .map_err(|e| format!("not stored, so not taken: {e}"))
-                    });
-                match result {
-                    Ok(verified) => {
-                        accepted = Some(verified.version);
-                        *lock(&mailbox.verified) = Some((verified, arrived));
-                    }
-                    Err(reason) => {
-                        let version = llpm_transport::WeightsHeader::from_bytes(&bytes)
-                            .map(|h| h.version)
-                            .ok();
-                        tracing::warn!("car {id}: policy rejected: {reason}");
-                        let event = json!({
-                            "car": id, "event": "policy", "accepted": false,
-                            "version": version, "reason": reason,
-                        });
-                        let _ = status.put(event.to_string().as_bytes());
-                        lock(&mailbox.events).push(event);
-                    }
-                }
-                waker.notify();
-            }
-        }));
+        self.verifier = Some(spawn_verifier(
+            Arc::clone(&self.mailbox),
+            Arc::clone(&self.waker),
+            Arc::clone(&self.status),
+            self.setup.check.clone(),
+            self.setup.store.clone(),
+            self.setup.id,
+            driving,
+        ));
     }
 
     /// Runs until `interrupt` is set, `max_cycles` are done or (with `exit_at_end`) the path
