@@ -18,8 +18,8 @@ use llpm_deploy::{
 use llpm_nn::TensorFile;
 use llpm_sim::car::{CarConfig, CarParams};
 use llpm_sim::{EnvConfig, EnvName};
-use llpm_transport::net::{NetSession, Role, ZenohConfig};
-use llpm_transport::signing::Trust;
+use llpm_transport::net::{NetSession, Role, TlsConfig, ZenohConfig};
+use llpm_transport::signing::{Trust, WeightsSigner};
 use serde::Deserialize;
 
 use crate::certs::TlsArgs;
@@ -286,30 +286,22 @@ pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
         );
     }
     let params = VehicleParams::of(&CarParams::from_config(&env.car));
-    let version = match args.version {
-        Some(v) => v,
-        None => std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_millis() as u64)
-            .unwrap_or(0),
-    };
+    let version = args.version.unwrap_or_else(unix_ms);
     let descriptor = CarDescriptor::new(params, args.policy.display().to_string());
-    let message = encode_policy_update(
-        &signer,
+    let operator = Operator::open(
         args.car,
-        version,
-        args.allow_rollback,
-        &descriptor,
-        &bytes,
-    );
-    let operator = Operator::open(args.car, &args.connect, &args.listen, &args.tls)?;
-    let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
-    let ack = operator.send_and_wait(
-        &format!("{}/policy", args.car),
-        &message,
-        timeout,
-        |event| event["event"] == "policy" && event["version"] == version,
+        &args.connect,
+        &args.listen,
+        args.tls.config(Role::CarOperator(args.car)),
     )?;
+    let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
+    let update = PolicyUpdate {
+        version,
+        allow_rollback: args.allow_rollback,
+        descriptor: &descriptor,
+        policy: &bytes,
+    };
+    let ack = operator.push(&signer, &update, timeout)?;
     if ack["accepted"] != true {
         bail!(
             "car {} rejected policy version {version}: {}",
@@ -318,6 +310,25 @@ pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
         );
     }
     Ok(ack)
+}
+
+/// Milliseconds since the UNIX epoch: the default policy version.
+pub fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+/// One policy for a car, before it is signed.
+pub struct PolicyUpdate<'a> {
+    /// Its version: the car takes only newer ones unless `allow_rollback`.
+    pub version: u64,
+    /// Let the car take a version not newer than the one driving.
+    pub allow_rollback: bool,
+    /// The car it was trained for.
+    pub descriptor: &'a CarDescriptor,
+    /// The policy file (safetensors bytes).
+    pub policy: &'a [u8],
 }
 
 #[derive(Debug, Deserialize)]
@@ -350,7 +361,12 @@ pub struct ControlArgs {
 /// For another word, or if the car does not answer in time.
 pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
     let word = Control::parse(args.word.as_bytes())?;
-    let operator = Operator::open(args.car, &args.connect, &[], &args.tls)?;
+    let operator = Operator::open(
+        args.car,
+        &args.connect,
+        &[],
+        args.tls.config(Role::CarOperator(args.car)),
+    )?;
     let want = match word {
         Control::EStop => "stop",
         Control::Resume => "resume",
@@ -363,8 +379,9 @@ pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
     )
 }
 
-/// A session of a car's operator: puts on one of its keys and reads its status.
-struct Operator {
+/// A session of a car's operator (`llpm push`, `car-control`, a training's `--push-to`): puts
+/// on one of the car's keys and reads its status.
+pub struct Operator {
     session: NetSession,
     statuses: std::sync::mpsc::Receiver<serde_json::Value>,
     _sub: llpm_transport::net::Subscription,
@@ -372,11 +389,20 @@ struct Operator {
 }
 
 impl Operator {
-    fn open(car: u32, connect: &[String], listen: &[String], tls: &TlsArgs) -> Result<Self> {
+    /// Opens the session to car `car` (mutual TLS with `tls`, the learner's certificate).
+    ///
+    /// # Errors
+    /// If the Zenoh session cannot open or subscribe.
+    pub fn open(
+        car: u32,
+        connect: &[String],
+        listen: &[String],
+        tls: Option<TlsConfig>,
+    ) -> Result<Self> {
         let config = ZenohConfig {
             connect: connect.to_vec(),
             listen: listen.to_vec(),
-            tls: tls.config(Role::CarOperator(car)),
+            tls,
             ..ZenohConfig::default()
         };
         let session = NetSession::open(&config, Role::CarOperator(car), CAR_RUN)
@@ -395,6 +421,34 @@ impl Operator {
             _sub: sub,
             car,
         })
+    }
+
+    /// Signs `update`, sends it and returns the car's acknowledgement of that version
+    /// (`accepted` true or false, with the reason).
+    ///
+    /// # Errors
+    /// If the car does not appear or answer within `timeout`.
+    pub fn push(
+        &self,
+        signer: &WeightsSigner,
+        update: &PolicyUpdate<'_>,
+        timeout: Duration,
+    ) -> Result<serde_json::Value> {
+        let message = encode_policy_update(
+            signer,
+            self.car,
+            update.version,
+            update.allow_rollback,
+            update.descriptor,
+            update.policy,
+        );
+        let version = update.version;
+        self.send_and_wait(
+            &format!("{}/policy", self.car),
+            &message,
+            timeout,
+            |event| event["event"] == "policy" && event["version"] == version,
+        )
     }
 
     /// Waits for the car's subscriber, puts `message` on `rest`, and returns the first status

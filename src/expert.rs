@@ -6,7 +6,7 @@
 //! atomically (temp file beside the target, then rename).
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
@@ -217,6 +217,93 @@ pub fn run(args: &ExpertArgs) -> Result<ExpertOutcome> {
         path: obs_path,
         scores: summary.scores,
     })
+}
+
+/// Reads expert observations for `env`: a dataset of `llpm expert` (a directory, `.npz` or
+/// `.csv`), or a car's MCAP log (`.mcap`, written by `llpm car`), whose drives (the runs of
+/// cycles a policy drove, each ending at the state its last command led to) become the
+/// trajectories. The observation size is checked against the env's.
+///
+/// # Errors
+/// An unreadable or malformed file, a car log for an env that is not the car, or a log without
+/// a drive of at least two states; the message names the file.
+pub fn read_expert(path: &Path, spec: &llpm_sim::EnvSpec) -> Result<ExpertDataset> {
+    let logs = car_logs_at(path)?;
+    let data = if logs.is_empty() {
+        ExpertDataset::read(path).with_context(|| {
+            format!("reading expert data {path:?} (a dataset of `llpm expert`, or car logs: .mcap)")
+        })?
+    } else {
+        if spec.obs_names != llpm_deploy::log::OBS_NAMES {
+            bail!(
+                "{}: a car log holds the car's observations {:?}; the env {} observes {:?}",
+                path.display(),
+                llpm_deploy::log::OBS_NAMES,
+                spec.name,
+                spec.obs_names
+            );
+        }
+        let (mut observations, mut lengths) = (Vec::new(), Vec::new());
+        for file in &logs {
+            let log = llpm_deploy::read_log::read_car_log(file)?;
+            if log.truncated {
+                tracing::warn!(
+                    "{}: the log ends before its footer (the car was stopped hard); reading its {} whole cycles",
+                    file.display(),
+                    log.cycles.len()
+                );
+            }
+            let drives = log.drives();
+            if drives.is_empty() {
+                bail!(
+                    "{}: {} cycles but no drive of two states or more (every cycle was stopped)",
+                    file.display(),
+                    log.cycles.len()
+                );
+            }
+            lengths.extend(drives.iter().map(|d| d.len()));
+            observations.extend(
+                drives
+                    .iter()
+                    .flat_map(|d| d.iter())
+                    .flat_map(|c| c.features.map(|f| f as f32)),
+            );
+        }
+        ExpertDataset::new(observations, 4, lengths)
+            .with_context(|| format!("reading the drives of {}", path.display()))?
+    };
+    data.expect_obs_dim(spec.obs_dim(), path)?;
+    Ok(data)
+}
+
+/// The car logs `path` names: itself if it is a `.mcap` file, or a directory's `.mcap` files
+/// (in name order) when it holds no `observations.npz` / `.csv`; empty otherwise.
+fn car_logs_at(path: &Path) -> Result<Vec<PathBuf>> {
+    let is_mcap = |p: &Path| {
+        p.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    };
+    if !path.is_dir() {
+        return Ok(if is_mcap(path) {
+            vec![path.to_path_buf()]
+        } else {
+            Vec::new()
+        });
+    }
+    if path.join("observations.npz").exists() || path.join("observations.csv").exists() {
+        return Ok(Vec::new());
+    }
+    let mut logs = Vec::new();
+    for entry in std::fs::read_dir(path).with_context(|| format!("listing {}", path.display()))? {
+        let file = entry
+            .with_context(|| format!("listing {}", path.display()))?
+            .path();
+        if file.is_file() && is_mcap(&file) {
+            logs.push(file);
+        }
+    }
+    logs.sort();
+    Ok(logs)
 }
 
 /// Mean absolute value of each observation entry over all states (e.g. the car's mean

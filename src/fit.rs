@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use llpm_nn::TensorFile;
-use llpm_proxy::{ExpertDataset, FitReport, ProxyReward, RewardModel, RewardTransform};
+use llpm_proxy::{FitReport, ProxyReward, RewardModel, RewardTransform};
 use llpm_sim::{AnyEnv, Env};
 
 use crate::config::{load_run_config, method_value_parser, Method};
@@ -24,7 +24,8 @@ pub struct FitArgs {
     /// Env name (its shipped config is the base unless --config is given).
     #[arg(long, value_name = "ENV", required_unless_present = "config")]
     pub env: Option<String>,
-    /// Expert dataset written by `llpm expert` (directory, .npz or .csv).
+    /// Expert observations: a dataset of `llpm expert` (directory, .npz or .csv), or car logs
+    /// of `llpm car` (a .mcap file or a directory of them: the drives become trajectories).
     #[arg(long, value_name = "DIR")]
     pub expert: PathBuf,
     /// Proxy method: llpm, llpm-paper, lyap-risk or quadratic.
@@ -74,9 +75,7 @@ pub fn run(args: &FitArgs) -> Result<FitOutcome> {
     let config = load_run_config(args.env.as_deref(), args.config.as_deref(), &sets)?;
     let env = AnyEnv::from_config(&config.env).context("building the env")?;
     let spec = env.spec();
-    let data = ExpertDataset::read(&args.expert)
-        .with_context(|| format!("reading expert data {:?}", args.expert))?;
-    data.expect_obs_dim(spec.obs_dim(), &args.expert)?;
+    let data = crate::expert::read_expert(&args.expert, spec)?;
     let built = build_reward(&config, spec, &data)?;
     let (reward, report) = (
         built.reward,

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use llpm_deploy::{encode_policy_update, CarDescriptor, VehicleParams};
 use llpm_nn::TensorFile;
 use llpm_sim::car::CarParams;
-use llpm_transport::net::{NetSession, Role, Subscription, ZenohConfig};
+use llpm_transport::net::{NetSession, Role, Subscription, TlsConfig, ZenohConfig};
 use llpm_transport::signing::WeightsSigner;
 use serde_json::Value;
 use util::{free_port, json, python3, repo_root, Background, Sandbox};
@@ -47,8 +47,14 @@ struct Operator {
 
 impl Operator {
     fn listen(car: u32, port: u16) -> Self {
+        Self::listen_on(car, &format!("tcp/127.0.0.1:{port}"), None)
+    }
+
+    /// Listens on `endpoint`, with mutual TLS when `tls` is given (the learner's certificate).
+    fn listen_on(car: u32, endpoint: &str, tls: Option<TlsConfig>) -> Self {
         let config = ZenohConfig {
-            listen: vec![format!("tcp/127.0.0.1:{port}")],
+            listen: vec![endpoint.to_owned()],
+            tls,
             ..ZenohConfig::default()
         };
         let session = NetSession::open(&config, Role::CarOperator(car), "car").unwrap();
@@ -127,6 +133,17 @@ fn wait_in(list: &Mutex<Vec<Value>>, what: &str, pred: impl Fn(&Value) -> bool) 
 /// Starts `llpm car` connecting to the operator on `port` and listening on its own port
 /// (for `llpm push` and the bridge), which it returns.
 fn spawn_car(sb: &Sandbox, car: u32, port: u16, extra: &[&str]) -> (Background, u16) {
+    spawn_car_over(sb, car, port, "tcp", extra)
+}
+
+/// [`spawn_car`] with the endpoints' `scheme` (`tcp` or `tls`).
+fn spawn_car_over(
+    sb: &Sandbox,
+    car: u32,
+    port: u16,
+    scheme: &str,
+    extra: &[&str],
+) -> (Background, u16) {
     let own = free_port();
     let config = repo_root().join("configs/car-hardware-ii.toml");
     let mut args: Vec<String> = [
@@ -145,8 +162,8 @@ fn spawn_car(sb: &Sandbox, car: u32, port: u16, extra: &[&str]) -> (Background, 
     .map(String::from)
     .into();
     args.extend(["--car".into(), car.to_string()]);
-    args.extend(["--connect".into(), format!("tcp/127.0.0.1:{port}")]);
-    args.extend(["--listen".into(), format!("tcp/127.0.0.1:{own}")]);
+    args.extend(["--connect".into(), format!("{scheme}/127.0.0.1:{port}")]);
+    args.extend(["--listen".into(), format!("{scheme}/127.0.0.1:{own}")]);
     args.extend(extra.iter().map(|s| s.to_string()));
     (sb.spawn_llpm(&args), own)
 }
@@ -469,5 +486,181 @@ fn the_python_bridge_drives_a_lap_with_the_zenoh_backend() {
     eprintln!(
         "zenoh backend on loopback: latency p50 {} µs, p99 {} µs, swap {:?} µs",
         summary["latency_p50_us"], summary["latency_p99_us"], summary["swap_us"]
+    );
+}
+
+#[test]
+fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
+    let sb = Sandbox::new();
+    sb.llpm(&["keygen", "key"]).ok();
+    sb.llpm(&["certs", "certs", "--car", "6"]).ok();
+    sb.llpm(&["certs", "theirs", "--car", "6"]).ok();
+    let port = free_port();
+    let learner_tls = TlsConfig::in_dir(&sb.join("certs"), "learner");
+    let op = Operator::listen_on(6, &format!("tls/127.0.0.1:{port}"), Some(learner_tls));
+    let (car, car_port) = spawn_car_over(&sb, 6, port, "tls", &["--tls-dir", "certs"]);
+    op.status_where("start", |v| v["event"] == "started");
+    let car_at = format!("tls/127.0.0.1:{car_port}");
+
+    // A training with `--push-to`: each policy that beats the last one the car took goes out
+    // signed, over TLS with the learner's certificate, while the car drives the previous one.
+    let config = repo_root().join("configs/car-hardware-ii.toml");
+    let out = sb.llpm(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--seed",
+        "1",
+        "--run-dir",
+        "run",
+        "--push-to",
+        "6",
+        "--push-connect",
+        &car_at,
+        "--push-key",
+        "key",
+        "--set",
+        "push.tls.root_ca=\"certs/ca.pem\"",
+        "--set",
+        "push.tls.certificate=\"certs/learner.pem\"",
+        "--set",
+        "push.tls.key=\"certs/learner.key\"",
+    ]);
+    let stdout = out.ok();
+    assert!(stdout.contains("pushed "), "{stdout}");
+    let summary = json(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap());
+    let pushes = summary["pushes"]
+        .as_array()
+        .expect("pushes in summary.json");
+    assert!(pushes.len() >= 2, "{pushes:?}");
+    let mut last = (0u64, f64::NEG_INFINITY);
+    for push in pushes {
+        assert_eq!(push["accepted"], true, "{push}");
+        let (version, score) = (
+            push["version"].as_u64().unwrap(),
+            push["normalized_score"].as_f64().unwrap(),
+        );
+        assert!(version > last.0 && score > last.1, "{pushes:?}");
+        last = (version, score);
+        let ack = op.status_where("the ack", |v| {
+            v["event"] == "policy" && v["version"] == version
+        });
+        assert_eq!(ack["accepted"], true, "{ack}");
+        // Taken at the cycle boundary: the cycle of the ack drives the new version.
+        let cycle = ack["cycle"].as_u64().unwrap();
+        let at = op.telemetry_where("the swap cycle", |v| v["cycle"].as_u64() == Some(cycle));
+        assert_eq!(at["policy_version"], version, "{at}");
+    }
+    // Mid-drive: the cycle before the last swap was driven by the previous push.
+    let swap = op.status_where("the last ack", |v| v["version"] == last.0)["cycle"]
+        .as_u64()
+        .unwrap();
+    let before = op.telemetry_where("the cycle before", |v| {
+        v["cycle"].as_u64() == Some(swap - 1)
+    });
+    assert_eq!(before["command"]["stop"], false, "{before}");
+    assert_eq!(
+        before["policy_version"],
+        pushes[pushes.len() - 2]["version"],
+        "{before}"
+    );
+
+    // A certificate of another CA, or an actor's, cannot push (its policy is signed by the
+    // trusted key, so only the channel stops it).
+    let policy = "run/policy.safetensors";
+    let theirs = sb.llpm(&[
+        "push",
+        "--car",
+        "6",
+        policy,
+        "--key",
+        "key",
+        "--connect",
+        &car_at,
+        "--timeout",
+        "3",
+        "--tls-dir",
+        "theirs",
+    ]);
+    let err = theirs.failed();
+    assert!(err.contains("did not"), "{err}");
+    let actor = sb.llpm(&[
+        "push",
+        "--car",
+        "6",
+        policy,
+        "--key",
+        "key",
+        "--connect",
+        &car_at,
+        "--timeout",
+        "3",
+        "--tls-ca",
+        "certs/ca.pem",
+        "--tls-cert",
+        "certs/actor.pem",
+        "--tls-key",
+        "certs/actor.key",
+    ]);
+    let err = actor.failed();
+    assert!(err.contains("did not"), "{err}");
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert_eq!(
+        summary["policy_version"].as_u64(),
+        Some(last.0),
+        "{summary}"
+    );
+    assert_eq!(
+        summary["policies_accepted"].as_u64(),
+        Some(pushes.len() as u64),
+        "{summary}"
+    );
+
+    // A demonstration: the car, restarted on its stored (best) policy, drives path II to its
+    // end; its log, read back as expert observations, feeds a fit and a training.
+    std::fs::rename(sb.join("logs"), sb.join("pushes")).unwrap();
+    let demo = ["--tls-dir", "certs", "--exit-at-end"];
+    let (car, _) = spawn_car_over(&sb, 6, port, "tls", &demo);
+    let drive = json(car.finish(WAIT).ok());
+    assert_eq!(drive["reached_end"], true, "{drive}");
+    let config = config.to_str().unwrap();
+    // (The drive is slow: this policy pulses the throttle, so llpm's fit finds V decreasing on
+    // too few transitions and refuses it as degenerate; the quadratic proxy takes it.)
+    let fit = [
+        "fit",
+        "--config",
+        config,
+        "--method",
+        "quadratic",
+        "--expert",
+        "logs",
+        "--out",
+        "v.st",
+    ];
+    assert!(sb.llpm(&fit).ok().contains("fit"));
+    let from_car = [
+        "train",
+        "--config",
+        config,
+        "--method",
+        "quadratic",
+        "--expert",
+        "logs/car-6.mcap",
+        "-k",
+        "1",
+        "--run-dir",
+        "from-car",
+        "--steps",
+        "8192",
+    ];
+    sb.llpm(&from_car).ok();
+    let from_car = json(&std::fs::read_to_string(sb.join("from-car/summary.json")).unwrap());
+    assert_eq!(from_car["trajectories"], 1, "{from_car}");
+    let wrong_env = ["fit", "--env", "acrobot", "--expert", "logs/car-6.mcap"];
+    let err = sb.llpm(&wrong_env).failed().to_owned();
+    assert!(
+        err.contains("car-6.mcap") && err.contains("acrobot"),
+        "{err}"
     );
 }

@@ -7,6 +7,7 @@ pub mod config;
 mod error;
 pub mod log;
 pub mod policy_update;
+pub mod read_log;
 pub mod runtime;
 pub mod safety;
 pub mod store;

@@ -11,6 +11,12 @@ use serde_json::{json, Value};
 
 use crate::error::CarError;
 
+/// The topic of the cycles' states.
+pub const STATE_TOPIC: &str = "/car/state";
+/// The schema name of `/car/state`.
+pub const STATE_SCHEMA: &str = "llpm.car.State";
+/// The names of the four features in `/car/state` (the car env's observation names).
+pub const OBS_NAMES: [&str; 4] = ["speed_error", "heading_error", "lateral_error", "speed"];
 /// The frame every Foxglove message is drawn in: the track's plane, metres.
 pub const FRAME: &str = "track";
 /// Trace points kept in the scene (the newest); older ones stay in `/car/pose`.
@@ -54,8 +60,8 @@ impl CarLog {
         let num = json!({"type": "number"});
         let vec = json!({"type": "array", "items": {"type": "number"}});
         let state = recorder.channel(
-            "/car/state",
-            "llpm.car.State",
+            STATE_TOPIC,
+            STATE_SCHEMA,
             &object(json!({
                 "cycle": num, "sensor_seq": num, "stamp_ns": num,
                 "pose": vec, "features": vec, "obs_names": {"type": "array"},

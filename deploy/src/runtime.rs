@@ -16,7 +16,7 @@ use llpm_transport::weights::WEIGHTS_HEADER_BYTES;
 use serde_json::{json, Value};
 
 use crate::error::CarError;
-use crate::log::{CarLog, Level};
+use crate::log::{CarLog, Level, OBS_NAMES};
 use crate::policy_update::{PolicyCheck, MAX_DESCRIPTOR_BYTES, MAX_POLICY_BYTES};
 use crate::safety::{Safety, StopReason};
 use crate::store::PolicyStore;
@@ -414,7 +414,7 @@ impl CarRuntime {
         let state = json!({
             "cycle": self.cycle, "sensor_seq": reading.sensors.seq, "stamp_ns": reading.sensors.stamp_ns,
             "pose": pose, "features": features,
-            "obs_names": ["speed_error", "heading_error", "lateral_error", "speed"],
+            "obs_names": OBS_NAMES,
             "policy_version": version, "stopped": stopped, "latency_us": latency_us,
         });
         let command_json = json!({

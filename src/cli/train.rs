@@ -21,7 +21,8 @@ pub struct TrainArgs {
     /// Reward method.
     #[arg(long, default_value = "llpm", value_parser = method_value_parser())]
     pub method: Method,
-    /// Expert dataset written by `llpm expert` (directory, .npz or .csv).
+    /// Expert observations: a dataset of `llpm expert` (directory, .npz or .csv), or car logs
+    /// of `llpm car` (a .mcap file or a directory of them: the drives become trajectories).
     #[arg(long, value_name = "DIR")]
     pub expert: Option<PathBuf>,
     /// Number of expert trajectories to learn from.
@@ -52,6 +53,17 @@ pub struct TrainArgs {
     /// [transport]).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Push each policy that beats, in an evaluation every `[push] every` iterations, the last
+    /// one the car took, to robot car ID (`llpm car --car ID`); the same as `--set push.car=ID`.
+    #[arg(long, value_name = "ID")]
+    pub push_to: Option<u32>,
+    /// Zenoh endpoint of the car to push to (it listens); repeatable, adds to `[push] connect`.
+    #[arg(long, value_name = "ENDPOINT", requires = "push_to")]
+    pub push_connect: Vec<String>,
+    /// The key that signs the pushed policies (the car trusts KEY.pub); the same as
+    /// `--set transport.signing_key=KEY`.
+    #[arg(long, value_name = "KEY", requires = "push_to")]
+    pub push_key: Option<PathBuf>,
     /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
@@ -77,6 +89,9 @@ pub fn run_default() -> Result<()> {
         resume: None,
         run_dir: Some(PathBuf::from(format!("runs/{stamp}-car-llpm"))),
         config: None,
+        push_to: None,
+        push_connect: Vec::new(),
+        push_key: None,
         sets: Vec::new(),
     })
 }
@@ -136,6 +151,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
         let quoted: Vec<String> = args.listen.iter().map(|e| format!("{e:?}")).collect();
         sets.push(format!("transport.zenoh.listen=[{}]", quoted.join(",")));
     }
+    if let Some(car) = args.push_to {
+        sets.push(format!("push.car={car}"));
+        if !args.push_connect.is_empty() {
+            let quoted: Vec<String> = args.push_connect.iter().map(|e| format!("{e:?}")).collect();
+            sets.push(format!("push.connect=[{}]", quoted.join(",")));
+        }
+    }
+    if let Some(key) = &args.push_key {
+        sets.push(format!(
+            "transport.signing_key={:?}",
+            key.display().to_string()
+        ));
+    }
     sets.extend(args.sets.iter().cloned());
     let config = load_run_config(args.env.as_deref(), args.config.as_deref(), &sets)?;
     let run_dir = args.run_dir.clone().unwrap_or_else(|| {
@@ -173,5 +201,24 @@ fn report(summary: &TrainSummary, run_dir: &std::path::Path) -> Result<()> {
         summary.train_seconds,
         run_dir.display()
     );
+    if !summary.pushes.is_empty() {
+        let taken: Vec<String> = summary
+            .pushes
+            .iter()
+            .filter(|p| p.accepted)
+            .map(|p| {
+                format!(
+                    "iteration {} (score {:.3})",
+                    p.iteration, p.normalized_score
+                )
+            })
+            .collect();
+        println!(
+            "pushed {} policies to the car, which took {}: {}",
+            summary.pushes.len(),
+            taken.len(),
+            taken.join(", ")
+        );
+    }
     Ok(())
 }

@@ -70,6 +70,9 @@ pub struct RunConfig {
     pub actors: ActorsConfig,
     /// `[transport]`.
     pub transport: TransportConfig,
+    /// `[push]`: push each better policy to a robot car while training (`--push-to`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub push: Option<PushConfig>,
     /// `[car]`: the car runtime's table (`llpm car`), allowed so that one car config serves
     /// both; training ignores it and does not write it out.
     #[serde(skip_serializing)]
@@ -87,6 +90,69 @@ impl RunConfig {
         self.ppo.validate()?;
         self.proxy.validate()?;
         self.gaifo.validate()?;
+        if let Some(push) = &self.push {
+            push.validate(self)?;
+        }
+        Ok(())
+    }
+}
+
+/// The `[push]` table: while a car is trained, evaluate the policy every `every` iterations
+/// and push it to car `car` (signed with `[transport] signing_key`, which the car trusts) when
+/// it beats the last one the car accepted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushConfig {
+    /// The car's id (`llpm car --car ID`).
+    pub car: u32,
+    /// Zenoh endpoints of the car to connect to (it listens), e.g. ["tcp/10.0.0.7:7450"].
+    pub connect: Vec<String>,
+    /// Mutual TLS: the learner's certificate (`llpm certs`); absent, plain TCP.
+    pub tls: Option<llpm_transport::net::TlsConfig>,
+    /// Evaluate (and perhaps push) every this many iterations, and after the last one.
+    pub every: usize,
+    /// Deterministic episodes of each evaluation (seeded apart from the final one's).
+    pub episodes: usize,
+    /// Seconds to wait for the car to appear and acknowledge a push; the training goes on
+    /// meanwhile.
+    pub timeout_s: f64,
+}
+
+impl Default for PushConfig {
+    fn default() -> Self {
+        Self {
+            car: 0,
+            connect: Vec::new(),
+            tls: None,
+            every: 5,
+            episodes: 10,
+            timeout_s: 10.0,
+        }
+    }
+}
+
+impl PushConfig {
+    fn validate(&self, run: &RunConfig) -> Result<()> {
+        if run.env.name != llpm_sim::EnvName::Car {
+            anyhow::bail!(
+                "[push]: pushing to a car needs a car training, not [env] name = {:?}",
+                run.env.name.as_str()
+            );
+        }
+        if run.transport.signing_key.is_none() {
+            anyhow::bail!(
+                "[push]: a car takes only signed policies: set [transport] signing_key to the key whose .pub the car trusts"
+            );
+        }
+        if self.every == 0 || self.episodes == 0 {
+            anyhow::bail!("[push]: every and episodes must be at least 1");
+        }
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            anyhow::bail!(
+                "[push] timeout_s = {}: expected seconds > 0",
+                self.timeout_s
+            );
+        }
         Ok(())
     }
 }

@@ -45,6 +45,9 @@ pub struct TrainSummary {
     pub fit: Option<FitReport>,
     /// Counts and waiting time of the transport (zero for actor threads).
     pub transport: Counters,
+    /// The policies pushed to a car (`[push]`, `--push-to`) and its answers.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub pushes: Vec<super::PushRecord>,
 }
 
 /// Saves and evaluates the trained policy, draws the plots and writes `summary.json`.
@@ -111,6 +114,7 @@ pub fn finish(
         eval,
         fit: setup.fit,
         transport: trained.counters,
+        pushes: trained.pushes,
     };
     let json = serde_json::to_string_pretty(&summary)?;
     write_atomic(dir.join("summary.json"), |w| {

@@ -7,12 +7,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use llpm_learner::IterationStats;
-use llpm_sim::EnvSpec;
+use llpm_sim::{AnyEnv, EnvSpec};
 use llpm_transport::RolloutExpect;
 
 use super::checkpoint::{self, CheckpointMeta};
 use super::evaluate::normalized_score;
 use super::metrics::{MetricsCsv, MetricsRow};
+use super::push::{CarPusher, PushRecord};
 use super::record::TrainRecorder;
 use super::run_dir::RunDir;
 use super::setup::{Plan, Setup};
@@ -22,12 +23,14 @@ use crate::progress;
 use crate::runtime::{keys, new_run_id, run_key, Collector, Counters, Interrupted};
 
 /// What stage 3 leaves for the last.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Trained {
     /// The transport's final counts.
     pub counters: Counters,
     /// Wall seconds of the training loop, across resumes.
     pub train_seconds: f64,
+    /// The policies pushed to a car (`--push-to`), with its answers.
+    pub pushes: Vec<PushRecord>,
 }
 
 /// Runs the plan's remaining iterations, from the checkpoint's when resuming.
@@ -40,6 +43,7 @@ pub fn iterate(
     dir: &RunDir,
     plan: Plan,
     setup: &mut Setup,
+    env: &AnyEnv,
     spec: &EnvSpec,
 ) -> Result<Trained> {
     let learner = &mut setup.learner;
@@ -110,6 +114,14 @@ pub fn iterate(
     if let Some(meta) = resumed {
         collector.continue_counters(meta.counters);
     }
+    let mut pusher = match &config.push {
+        Some(push) => Some(CarPusher::start(
+            config,
+            push,
+            &format!("llpm train {}", dir.root.display()),
+        )?),
+        None => None,
+    };
     let bar = progress::bar(
         (plan.iterations - first_it.min(plan.iterations)) as u64,
         "train",
@@ -157,6 +169,17 @@ pub fn iterate(
         }
         done = it + 1;
         finished_counters = collector.counters();
+        if let Some(pusher) = pusher.as_mut() {
+            let policy = learner.policy();
+            pusher.after_iteration(
+                done,
+                plan.iterations,
+                env,
+                policy,
+                &setup.scores,
+                config.seed,
+            )?;
+        }
         let every = config.train.checkpoint_every;
         if every > 0 && done.is_multiple_of(every) && done != plan.iterations {
             let meta = checkpoint_meta(done, plan, &collector, finished_counters, wall());
@@ -188,6 +211,7 @@ pub fn iterate(
     }
     recorder.finish(counters)?;
     metrics.finish()?;
+    let pushes = pusher.map(CarPusher::finish).unwrap_or_default();
     if interrupted {
         tracing::warn!(
             "interrupted after iteration {done} of {}: checkpoint {:?}; continue with `llpm train --resume {}`",
@@ -199,6 +223,7 @@ pub fn iterate(
     }
     Ok(Trained {
         counters,
+        pushes,
         train_seconds: wall(),
     })
 }

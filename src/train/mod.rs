@@ -7,6 +7,7 @@ mod evaluate;
 mod finish;
 mod iterate;
 mod metrics;
+mod push;
 mod record;
 mod run_dir;
 mod setup;
@@ -14,6 +15,7 @@ mod setup;
 pub use evaluate::{evaluate_policy, normalized_score, reference_scores};
 pub use finish::TrainSummary;
 pub use metrics::{MetricsCsv, MetricsRow};
+pub use push::{CarPusher, PushRecord};
 pub use run_dir::{checkpoint_path, ExpertSource, RunDir, Start};
 pub use setup::{build_reward, Plan};
 
@@ -34,6 +36,13 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     let prepared = run_dir::prepare(config, start, &dir)?;
     let mut setup = setup::setup(config, start, &dir, &prepared)?;
     let plan = Plan::of(config);
-    let trained = iterate::iterate(config, &dir, plan, &mut setup, &prepared.spec)?;
+    let trained = iterate::iterate(
+        config,
+        &dir,
+        plan,
+        &mut setup,
+        &prepared.env,
+        &prepared.spec,
+    )?;
     finish::finish(config, &dir, &prepared, plan, setup, trained)
 }

@@ -117,9 +117,7 @@ pub fn prepare(config: &RunConfig, start: &Start, dir: &RunDir) -> Result<Prepar
             .with_context(|| format!("reading the run's expert data {saved:?}"))?,
         Start::New(ExpertSource::BuiltIn) => demonstrations(&env, config.seed, k, false, || {})?.0,
         Start::New(ExpertSource::Path(path)) => {
-            let all = ExpertDataset::read(path)
-                .with_context(|| format!("reading expert data {path:?}"))?;
-            all.expect_obs_dim(spec.obs_dim(), path)?;
+            let all = crate::expert::read_expert(path, &spec)?;
             all.take_trajectories(k)
                 .with_context(|| format!("taking {k} trajectories of {path:?}"))?
         }
