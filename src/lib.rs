@@ -5,6 +5,8 @@
 #[cfg(feature = "train")]
 pub mod bench;
 pub mod car;
+#[cfg(feature = "train")]
+pub mod car_paths;
 pub mod certs;
 pub mod config;
 #[cfg(feature = "train")]

@@ -6,6 +6,8 @@ mod actor;
 mod bench;
 mod certs;
 #[cfg(feature = "train")]
+mod report;
+#[cfg(feature = "train")]
 mod sim;
 #[cfg(feature = "train")]
 mod train;
@@ -64,6 +66,10 @@ pub enum Command {
     Push(llpm::car::PushArgs),
     /// Send `estop` or `resume` to a car; waits for its answer.
     CarControl(llpm::car::ControlArgs),
+    #[cfg(feature = "train")]
+    /// Reports: `car-paths` (the paper's hardware figure: policies driven along the target
+    /// paths by the car runtime, and a table per method).
+    Report(report::ReportArgs),
     #[cfg(feature = "train")]
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
     Sim(sim::SimArgs),
@@ -128,6 +134,8 @@ pub fn run(command: Command) -> Result<()> {
             let answer = llpm::car::run_control(&args)?;
             println!("{answer}");
         }
+        #[cfg(feature = "train")]
+        Command::Report(args) => report::run(args)?,
         #[cfg(feature = "train")]
         Command::Sim(args) => sim::run(args)?,
         #[cfg(feature = "train")]
