@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use foxglove::FoxgloveError;
 use mcap::McapError;
 
 /// Error of the recorder, naming the file.
@@ -46,5 +47,25 @@ pub enum RecordError {
         path: PathBuf,
         /// The id.
         id: u16,
+    },
+    /// The Foxglove live view could not start (the port is in use, the host is not local...).
+    #[error("Foxglove live view on {addr}: cannot listen: {source}")]
+    LiveListen {
+        /// `host:port` as asked for.
+        addr: String,
+        /// The SDK's error.
+        source: FoxgloveError,
+    },
+    /// A channel could not be served on a live view.
+    #[error("MCAP recording {}: live view {url}: channel {topic}: {source}", .path.display())]
+    LiveChannel {
+        /// The recording.
+        path: PathBuf,
+        /// The live view, `ws://HOST:PORT`.
+        url: String,
+        /// The topic.
+        topic: String,
+        /// The SDK's error.
+        source: FoxgloveError,
     },
 }

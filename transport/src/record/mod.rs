@@ -2,11 +2,14 @@
 //! Chunks are built in memory and written whole on each flush (at least every second), so a kill
 //! leaves whole chunks and at most one cut-off record: mcap's `MessageStream` (`IgnoreEndMagic`)
 //! and Python's `StreamReader` read all flushed messages (tools/mcap_check.py); `make_reader` not.
+//! [`Recorder::serve_live`] also sends the channels live to Foxglove over a [`LiveServer`].
 
 mod clock;
 mod error;
+mod live;
 mod recorder;
 
 pub use clock::now_ns;
 pub use error::RecordError;
+pub use live::LiveServer;
 pub use recorder::{ChannelId, Recorder};

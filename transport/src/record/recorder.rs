@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use mcap::records::MessageHeader;
 use mcap::{McapError, WriteOptions, Writer};
 
+use super::live::{LiveChannel, LiveLink, LiveServer};
 use super::RecordError;
 
 /// A channel of one [`Recorder`], as returned by [`Recorder::channel`].
@@ -22,6 +23,8 @@ struct ChannelState {
     schema: Vec<u8>,
     next_sequence: u32,
     count: u64,
+    /// The channel on each live server it is served on.
+    live: Vec<LiveChannel>,
 }
 
 /// Writes one MCAP file; finishes it on [`Recorder::finish`] or on drop.
@@ -33,6 +36,8 @@ pub struct Recorder {
     topics: HashMap<String, u16>,
     flush_interval: Duration,
     last_flush: Instant,
+    /// The live servers its channels are served on ([`Recorder::serve_live`]).
+    live: Vec<LiveLink>,
 }
 
 impl Recorder {
@@ -66,6 +71,7 @@ impl Recorder {
             topics: HashMap::new(),
             flush_interval: Duration::from_secs(1),
             last_flush: Instant::now(),
+            live: Vec::new(),
         })
     }
 
@@ -74,9 +80,44 @@ impl Recorder {
         self.flush_interval = interval;
     }
 
+    /// Serves every channel of this recorder, made before or after, on `live` (same topic,
+    /// schema name, schema and encodings), and sends it each message written from now on with
+    /// log time `time_ns`. Never waits on a client (see [`LiveServer`]); once the server is
+    /// stopped the recorder stops sending. Serving on the same server twice does nothing; on
+    /// several servers, each gets everything. The channels are unadvertised when the recorder
+    /// finishes (a topic two recorders serve on one server then goes for both).
+    pub fn serve_live(&mut self, live: &LiveServer) -> Result<(), RecordError> {
+        self.live.retain(LiveLink::alive);
+        if self.live.iter().any(|link| live.is(link)) {
+            return Ok(());
+        }
+        let mut made = Vec::with_capacity(self.channels.len());
+        for state in self.channels.values() {
+            match live.channel(&state.topic, &state.schema_name, &state.schema) {
+                Ok(channel) => made.push(channel),
+                Err(source) => {
+                    made.iter().for_each(LiveChannel::close);
+                    return Err(RecordError::LiveChannel {
+                        path: self.path.clone(),
+                        url: live.url(),
+                        topic: state.topic.clone(),
+                        source,
+                    });
+                }
+            }
+        }
+        for (state, channel) in self.channels.values_mut().zip(made) {
+            state.live.push(channel);
+        }
+        self.live.push(live.link());
+        Ok(())
+    }
+
     /// A JSON channel on `topic` whose schema is the JSON Schema `schema` (schema encoding
     /// "jsonschema", message encoding "json") named `schema_name`. Same topic twice returns the
-    /// same id; with another schema it is an error.
+    /// same id; with another schema it is an error. Also served on the live servers of
+    /// [`Recorder::serve_live`] (a live server that cannot take it is warned about, not an
+    /// error: the file is the record).
     pub fn channel(
         &mut self,
         topic: &str,
@@ -99,6 +140,12 @@ impl Recorder {
             .add_schema(schema_name, "jsonschema", &data)
             .and_then(|schema_id| writer.add_channel(schema_id, topic, "json", &BTreeMap::new()));
         let id = id.map_err(|source| self.mcap_err(source))?;
+        self.live.retain(LiveLink::alive);
+        let live = self
+            .live
+            .iter()
+            .filter_map(|link| link.channel(topic, schema_name, &data))
+            .collect();
         self.topics.insert(topic.to_owned(), id);
         self.channels.insert(
             id,
@@ -108,6 +155,7 @@ impl Recorder {
                 schema: data,
                 next_sequence: 0,
                 count: 0,
+                live,
             },
         );
         Ok(ChannelId(id))
@@ -149,6 +197,10 @@ impl Recorder {
         if let Some(state) = self.channels.get_mut(&channel.0) {
             state.next_sequence = state.next_sequence.wrapping_add(1);
             state.count += 1;
+            state.live.retain(LiveChannel::alive);
+            for live in &state.live {
+                live.log(time_ns, json);
+            }
         }
         if self.last_flush.elapsed() >= self.flush_interval {
             self.flush()?;
@@ -181,6 +233,12 @@ impl Recorder {
 
     /// Finishes the file once; later calls do nothing.
     fn finish_mut(&mut self) -> Result<(), RecordError> {
+        for state in self.channels.values_mut() {
+            for live in state.live.drain(..) {
+                live.close();
+            }
+        }
+        self.live.clear();
         let Some(mut writer) = self.writer.take() else {
             return Ok(());
         };
