@@ -75,6 +75,30 @@ pub struct CarArgs {
     /// Also write the end-of-run summary (JSON) to this file.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// Serve the log's channels live to Foxglove (WebSocket) on HOST:PORT, e.g.
+    /// 127.0.0.1:8765 (default: `[car] foxglove`); port 0 picks a free one.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<String>,
+}
+
+/// Starts a Foxglove WebSocket server on `addr` (`HOST:PORT`) named `name`.
+///
+/// # Errors
+/// A malformed address or a port that cannot be bound.
+pub fn start_live_view(addr: &str, name: &str) -> Result<llpm_transport::record::LiveServer> {
+    let Some((host, port)) = addr.rsplit_once(':') else {
+        bail!("Foxglove address {addr:?}: expected HOST:PORT, e.g. 127.0.0.1:8765");
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    let port: u16 = port
+        .parse()
+        .with_context(|| format!("Foxglove address {addr:?}: the port is not a number 0-65535"))?;
+    let live = llpm_transport::record::LiveServer::start(host, port, name)?;
+    tracing::info!(
+        "Foxglove live view on {} (Foxglove: Open connection → Foxglove WebSocket)",
+        live.url()
+    );
+    Ok(live)
 }
 
 /// What a car config holds; other tables (e.g. `[scores]`) are ignored.
@@ -165,6 +189,13 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
         Backend::Sim => Box::new(SimVehicle::new(&env, car_cfg.sim.clone(), period)?),
         Backend::Zenoh => Box::new(ZenohVehicle::open(&session, args.car, Arc::clone(&waker))?),
     };
+    let live = match args.foxglove.as_ref().or(car_cfg.foxglove.as_ref()) {
+        Some(addr) => Some(Arc::new(start_live_view(
+            addr,
+            &format!("llpm car {}", args.car),
+        )?)),
+        None => None,
+    };
     let setup = CarSetup {
         id: args.car,
         car: env,
@@ -178,6 +209,7 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
         },
         store: PolicyStore::open(&state_dir)?,
         log_path: log_path.clone(),
+        live,
         max_cycles: args.max_cycles,
         exit_at_end: args.exit_at_end,
     };

@@ -30,7 +30,7 @@ const CAR_ID: u32 = 1;
 const DRIVE_STREAM: u64 = 0x6361_7270;
 /// The sim-to-real gap every drive has unless `--no-gap`: `--set` overrides, applied first.
 pub const GAP: [&str; 4] = [
-    "env.car.delay_steps=1",
+    "env.car.delay_s=0.1",
     "env.car.accel_bias_mps2=0.02",
     "env.car.steer_bias_rad=0.02",
     "car.sim.pose_noise_std=[0.005, 0.005, 0.01, 0.01]",
@@ -217,6 +217,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
                     max_cycles: Some(args.max_periods),
                     exit_at_end: true,
                     summary: None,
+                    foxglove: None,
                 })
                 .with_context(|| format!("driving {file} along {path}"))?;
                 if summary.policy_version.is_none() {
@@ -352,6 +353,12 @@ fn env_of(config: &Path, sets: &[String]) -> Result<EnvConfig> {
         config.display(),
         file.env.name.as_str()
     );
+    file.env.validate().with_context(|| {
+        format!(
+            "{}: invalid [env] (with the gap and --set)",
+            config.display()
+        )
+    })?;
     Ok(file.env)
 }
 

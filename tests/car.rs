@@ -2,6 +2,8 @@
 //! over Zenoh), `llpm push`, and an operator session in the test that sends hostile policies,
 //! e-stops and resumes and reads the car's status and telemetry over loopback Zenoh.
 
+#[path = "util/foxglove_client.rs"]
+mod foxglove_client;
 mod util;
 
 use std::path::{Path, PathBuf};
@@ -663,4 +665,195 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
         err.contains("car-6.mcap") && err.contains("acrobot"),
         "{err}"
     );
+}
+
+/// Connects a Foxglove client to `port`, retrying while the process starts.
+fn foxglove_at(port: u16) -> foxglove_client::FoxgloveClient {
+    let start = Instant::now();
+    loop {
+        match foxglove_client::FoxgloveClient::connect_with(
+            port,
+            foxglove_client::SUBPROTOCOL,
+            Duration::from_secs(5),
+        ) {
+            Ok(client) => return client,
+            Err(e) if start.elapsed() > WAIT => panic!("no Foxglove server on {port}: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    }
+}
+
+#[test]
+fn foxglove_sees_the_car_and_the_training_live_over_websocket() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(8, port);
+    let live = free_port();
+    let live_addr = format!("127.0.0.1:{live}");
+    let (car, car_port) = spawn_car(&sb, 8, port, &["--foxglove", &live_addr]);
+    op.status_where("start", |v| v["event"] == "started");
+    let mut fox = foxglove_at(live);
+    assert_eq!(fox.server_name(), "llpm car 8");
+    let topics = [
+        "/car/state",
+        "/car/command",
+        "/car/pose",
+        "/car/scene",
+        "/car/log",
+    ];
+    let channels = fox.wait_for_channels(&topics, WAIT);
+    let schema = |t: &str| {
+        let c = channels.iter().find(|c| c.topic == t).unwrap();
+        (c.schema_name.clone(), c.encoding.clone())
+    };
+    assert_eq!(
+        schema("/car/pose"),
+        ("foxglove.PoseInFrame".into(), "json".into())
+    );
+    assert_eq!(schema("/car/scene").0, "foxglove.SceneUpdate");
+    let wait = Duration::from_secs(10);
+    fox.subscribe("/car/state", wait);
+    fox.subscribe("/car/pose", wait);
+    sb.llpm(&[
+        "push",
+        "--car",
+        "8",
+        "run/policy.safetensors",
+        "--key",
+        "key",
+        "--connect",
+        &format!("tcp/127.0.0.1:{car_port}"),
+    ])
+    .ok();
+    // Decoded live: the states of cycles driven by the pushed policy, and the car's pose.
+    let (mut driven, mut poses, mut last_cycle) = (0, 0, None);
+    while driven < 5 || poses < 5 {
+        let m = fox.next_message(wait);
+        let v = m.json();
+        match m.topic.as_str() {
+            "/car/state" => {
+                assert_eq!(v["obs_names"][2], "lateral_error", "{v}");
+                let cycle = v["cycle"].as_u64().unwrap();
+                assert!(last_cycle.is_none_or(|c| cycle > c), "{v}");
+                last_cycle = Some(cycle);
+                if v["stopped"].is_null() && v["policy_version"].is_u64() {
+                    assert_eq!(v["features"].as_array().unwrap().len(), 4, "{v}");
+                    driven += 1;
+                }
+            }
+            "/car/pose" => {
+                assert_eq!(v["frame_id"], "track", "{v}");
+                assert!(v["pose"]["position"]["x"].is_f64(), "{v}");
+                poses += 1;
+            }
+            other => panic!("not subscribed to {other}"),
+        }
+    }
+    fox.close(wait);
+    car.signal("INT");
+    car.finish(WAIT).ok();
+
+    // The training serves its log's channels the same way.
+    let live = free_port();
+    let config = repo_root().join("configs/car-hardware-ii.toml");
+    let train = sb.spawn_llpm(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--run-dir",
+        "live-run",
+        "--steps",
+        "3000000",
+        "--foxglove",
+        &format!("127.0.0.1:{live}"),
+    ]);
+    let mut fox = foxglove_at(live);
+    fox.wait_for_channels(&["/train/metrics", "/train/weights"], WAIT);
+    fox.subscribe("/train/metrics", wait);
+    let rows = fox.messages(3, WAIT);
+    let iterations: Vec<u64> = rows
+        .iter()
+        .map(|m| m.json()["iteration"].as_u64().unwrap())
+        .collect();
+    assert!(
+        iterations.windows(2).all(|w| w[1] == w[0] + 1),
+        "{iterations:?}"
+    );
+    train.signal("INT");
+    let _ = train.finish(WAIT);
+}
+
+#[test]
+fn report_car_paths_drives_each_policy_in_the_runtime_and_tabulates_its_logs() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let config = repo_root().join("configs/car-hardware-ii.toml");
+    let config = config.to_str().unwrap();
+    let base = [
+        "report",
+        "car-paths",
+        "--config",
+        config,
+        "--paths",
+        "path-ii",
+        "--drives",
+        "2",
+        "--policy",
+        "llpm=run/policy.safetensors",
+        "--policy",
+        "copy=run/policy.safetensors",
+    ];
+    let with = |extra: &[&str]| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend_from_slice(extra);
+        sb.llpm(&args)
+    };
+    let out = with(&["--out", "gap"]).ok().to_owned();
+    assert!(out.contains("| llpm | path II | 2 |"), "{out}");
+    let report = json(&std::fs::read_to_string(sb.join("gap/car_paths.json")).unwrap());
+    let drives = report["drives"].as_array().unwrap();
+    assert_eq!(drives.len(), 4, "{report}");
+    assert_eq!(report["gap"][0], "env.car.delay_s=0.1", "{report}");
+    for d in drives {
+        assert_eq!(d["reached_end"], true, "{d}");
+        assert!(d["mean_abs_lateral_m"].as_f64().unwrap() < 0.1, "{d}");
+        assert!(sb.join(d["log"].as_str().unwrap()).exists(), "{d}");
+    }
+    // The same policy with the same noise seeds drives the same; the seeds differ per drive.
+    let lateral = |i: usize| drives[i]["mean_abs_lateral_m"].as_f64().unwrap();
+    assert_eq!(lateral(0), lateral(2));
+    assert_ne!(lateral(0), lateral(1));
+    let png = std::fs::read(sb.join("gap/car_paths.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 20_000,
+        "{}",
+        png.len()
+    );
+    let table = std::fs::read_to_string(sb.join("gap/car_paths.md")).unwrap();
+    assert_eq!(table.lines().count(), 4, "{table}");
+
+    // A car log driven elsewhere joins the figure and the table.
+    let log = drives[0]["log"].as_str().unwrap();
+    let entry = format!("real:path-ii={log}");
+    let out = with(&["--out", "both", "--log", &entry]).ok().to_owned();
+    assert!(out.contains("| real | path II | 1 | 1 |"), "{out}");
+
+    // Refused: a policy trained for the hardware driven with other vehicle parameters.
+    let err = with(&["--out", "x", "--no-gap", "--set", "env.car.params=\"sim\""])
+        .failed()
+        .to_owned();
+    assert!(err.contains("trained for the vehicle"), "{err}");
+    let err = sb
+        .llpm(&[
+            "report",
+            "car-paths",
+            "--config",
+            config,
+            "--policy",
+            "run/policy.safetensors",
+        ])
+        .failed()
+        .to_owned();
+    assert!(err.contains("expected METHOD=FILE"), "{err}");
 }

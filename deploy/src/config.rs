@@ -41,6 +41,10 @@ pub struct CarRuntimeConfig {
     pub state_dir: PathBuf,
     /// Where the MCAP logs go (relative: to the working directory).
     pub log_dir: PathBuf,
+    /// Serve the log's channels live over Foxglove's WebSocket protocol on this `HOST:PORT`
+    /// (e.g. "127.0.0.1:8765"; Foxglove: Open connection → Foxglove WebSocket →
+    /// ws://HOST:PORT). Unauthenticated: bind it to a trusted network only.
+    pub foxglove: Option<String>,
     /// The simulated vehicle.
     pub sim: SimVehicleConfig,
     /// The car's Zenoh session (policy, status, telemetry, control; and the vehicle for the
@@ -58,6 +62,7 @@ impl Default for CarRuntimeConfig {
             trust_keys: Vec::new(),
             state_dir: PathBuf::from("car-state"),
             log_dir: PathBuf::from("car-logs"),
+            foxglove: None,
             sim: SimVehicleConfig::default(),
             zenoh: ZenohConfig::default(),
         }

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use llpm_transport::record::{ChannelId, Recorder};
+use llpm_transport::record::{ChannelId, LiveServer, Recorder};
 use serde_json::{json, Value};
 
 use crate::error::CarError;
@@ -50,12 +50,20 @@ pub struct CarLog {
 }
 
 impl CarLog {
-    /// Creates the log at `path` with the target path `target` (x, y points).
+    /// Creates the log at `path` with the target path `target` (x, y points), its channels
+    /// served live on `live` too.
     ///
     /// # Errors
     /// [`CarError::Record`] if the file cannot be made.
-    pub fn create(path: &Path, target: Vec<[f64; 2]>) -> Result<Self, CarError> {
+    pub fn create(
+        path: &Path,
+        target: Vec<[f64; 2]>,
+        live: Option<&LiveServer>,
+    ) -> Result<Self, CarError> {
         let mut recorder = Recorder::create(path, "llpm-car")?;
+        if let Some(live) = live {
+            recorder.serve_live(live)?;
+        }
         let object = |props: Value| json!({"type": "object", "properties": props});
         let num = json!({"type": "number"});
         let vec = json!({"type": "array", "items": {"type": "number"}});

@@ -237,7 +237,8 @@ mod tests {
     /// Writes a car log of `states` (each a `/car/state` JSON) and returns its path.
     fn write_log(dir: &Path, states: &[serde_json::Value]) -> PathBuf {
         let path = dir.join("car-1.mcap");
-        let mut log = crate::log::CarLog::create(&path, vec![[0.0, 0.0], [1.0, 0.0]]).unwrap();
+        let mut log =
+            crate::log::CarLog::create(&path, vec![[0.0, 0.0], [1.0, 0.0]], None).unwrap();
         for (i, state) in states.iter().enumerate() {
             let command = serde_json::json!({"cycle": i});
             log.cycle(i as u64 + 1, state, &command, [0.0; 4]).unwrap();

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use llpm_nn::{Policy, PolicyScratch};
 use llpm_sim::car::{CarConfig, CarParams, PathTracker};
 use llpm_transport::net::{BytesPublisher, NetSession, Subscription};
-use llpm_transport::record::now_ns;
+use llpm_transport::record::{now_ns, LiveServer};
 use llpm_transport::weights::WEIGHTS_HEADER_BYTES;
 use serde_json::{json, Value};
 
@@ -49,6 +49,8 @@ pub struct CarSetup {
     pub store: PolicyStore,
     /// The MCAP log to write.
     pub log_path: PathBuf,
+    /// A Foxglove WebSocket server to serve the log's channels on, live.
+    pub live: Option<Arc<LiveServer>>,
     /// Stop after this many cycles (tests, benchmarks).
     pub max_cycles: Option<u64>,
     /// Exit once the end of the path is reached.
@@ -152,7 +154,7 @@ impl CarRuntime {
                 reason: format!("creating the log directory: {e}"),
             })?;
         }
-        let log = CarLog::create(&setup.log_path, target)?;
+        let log = CarLog::create(&setup.log_path, target, setup.live.as_deref())?;
         let summary = CarSummary {
             car: id,
             cycles: 0,

@@ -64,6 +64,10 @@ pub struct TrainArgs {
     /// `--set transport.signing_key=KEY`.
     #[arg(long, value_name = "KEY", requires = "push_to")]
     pub push_key: Option<PathBuf>,
+    /// Serve the training's log channels live to Foxglove (WebSocket) on HOST:PORT; the same
+    /// as `--set train.foxglove=HOST:PORT`.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<String>,
     /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
@@ -92,6 +96,7 @@ pub fn run_default() -> Result<()> {
         push_to: None,
         push_connect: Vec::new(),
         push_key: None,
+        foxglove: None,
         sets: Vec::new(),
     })
 }
@@ -157,6 +162,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let quoted: Vec<String> = args.push_connect.iter().map(|e| format!("{e:?}")).collect();
             sets.push(format!("push.connect=[{}]", quoted.join(",")));
         }
+    }
+    if let Some(addr) = &args.foxglove {
+        sets.push(format!("train.foxglove={addr:?}"));
     }
     if let Some(key) = &args.push_key {
         sets.push(format!(

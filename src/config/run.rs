@@ -33,6 +33,9 @@ pub struct TrainConfig {
     /// Write `checkpoints/latest.safetensors` every this many iterations (0: only at the end
     /// and on SIGINT/SIGTERM).
     pub checkpoint_every: usize,
+    /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub foxglove: Option<String>,
 }
 
 impl Default for TrainConfig {
@@ -43,6 +46,7 @@ impl Default for TrainConfig {
             trajectories: 10,
             eval_episodes: 50,
             checkpoint_every: 1,
+            foxglove: None,
         }
     }
 }

@@ -34,8 +34,8 @@ pub fn method_color(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
 }
 
-/// Draws the panels side by side into `out_png`: each target path dashed red, each trace a
-/// line in its method's colour, axes in metres at equal scale.
+/// Draws the panels side by side into `out_png`: each trace a line in its method's colour,
+/// the target path dashed red on top, axes in metres at equal scale.
 ///
 /// # Errors
 /// No panel, an empty target path, no font, or a PNG that cannot be written.
@@ -97,19 +97,9 @@ where
         .axis_desc_style((FONT, 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let target_style = RGBColor(214, 39, 40).stroke_width(3);
-    chart
-        .draw_series(DashedLineSeries::new(
-            panel.target.iter().map(|p| (p[0], p[1])),
-            8,
-            6,
-            target_style,
-        ))?
-        .label("target path")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], target_style));
     let mut labelled = Vec::new();
     for (method, color, trace) in &panel.traces {
-        let style = method_color(*color).stroke_width(2);
+        let style = method_color(*color).stroke_width(1);
         let series =
             chart.draw_series(LineSeries::new(trace.iter().map(|p| (p[0], p[1])), style))?;
         if !labelled.contains(method) {
@@ -119,6 +109,16 @@ where
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
         }
     }
+    let target_style = RGBColor(214, 39, 40).stroke_width(2);
+    chart
+        .draw_series(DashedLineSeries::new(
+            panel.target.iter().map(|p| (p[0], p[1])),
+            8,
+            6,
+            target_style,
+        ))?
+        .label("target path")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], target_style));
     chart
         .configure_series_labels()
         .label_font((FONT, 15))

@@ -111,6 +111,13 @@ pub fn iterate(
             MetricsCsv::create(&dir.metrics())?,
         ),
     };
+    let live = match &config.train.foxglove {
+        Some(addr) => Some(crate::car::start_live_view(addr, "llpm train")?),
+        None => None,
+    };
+    if let Some(live) = &live {
+        recorder.serve_live(live)?;
+    }
     if let Some(meta) = resumed {
         collector.continue_counters(meta.counters);
     }

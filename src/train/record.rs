@@ -18,6 +18,15 @@ pub struct TrainRecorder {
 }
 
 impl TrainRecorder {
+    /// Serves the channels live on `live` too.
+    ///
+    /// # Errors
+    /// If a channel cannot be served.
+    pub fn serve_live(&mut self, live: &llpm_transport::record::LiveServer) -> Result<()> {
+        self.recorder.serve_live(live)?;
+        Ok(())
+    }
+
     /// Creates `path` with the learner's channels.
     ///
     /// # Errors

@@ -31,6 +31,11 @@ pub struct CarConfig {
     /// Actuation delay in control periods: the action applied is the one given this many
     /// steps earlier (zeros at the start of an episode). At most 16.
     pub delay_steps: usize,
+    /// Actuation delay within a control period (s): for this long after each command the
+    /// previous one still acts (with `delay_steps`, the one applied before). A multiple of the
+    /// integration sub-step `Δt / substeps` (0.1 s for `hardware`), below `Δt`.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub delay_s: f64,
     /// Added to the commanded acceleration (m/s²) before the actuator limit.
     pub accel_bias_mps2: f64,
     /// Added to the commanded steering angle (rad) before the steering limit.
@@ -46,10 +51,24 @@ impl Default for CarConfig {
             path: PathName::Pythonrobotics,
             obs_noise_std: [0.0; 4],
             delay_steps: 0,
+            delay_s: 0.0,
             accel_bias_mps2: 0.0,
             steer_bias_rad: 0.0,
             target_speed_mps: None,
         }
+    }
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl CarConfig {
+    /// Integration sub-steps of [`CarConfig::delay_s`] (checked by [`CarConfig::validate`]).
+    pub fn delay_substeps(&self) -> usize {
+        let p = CarParams::from_config(self);
+        let h = p.dt_s / p.substeps as f64;
+        (self.delay_s / h).round() as usize
     }
 }
 
@@ -86,6 +105,20 @@ impl CarConfig {
             f64::is_finite,
             "a finite number",
         )?;
+        let p = CarParams::from_config(self);
+        let h = p.dt_s / p.substeps as f64;
+        let lag = self.delay_s / h;
+        if !(self.delay_s.is_finite()
+            && self.delay_s >= 0.0
+            && self.delay_s < p.dt_s
+            && (lag - lag.round()).abs() < 1e-6)
+        {
+            return Err(ConfigError::Field {
+                field: "car.delay_s",
+                value: self.delay_s.to_string(),
+                expected: "a multiple of the sub-step dt / substeps (0.1 s for `hardware`) below dt (longer delays: delay_steps)",
+            });
+        }
         match self.target_speed_mps {
             Some(v) => ConfigError::check_fields(
                 &[("car.target_speed_mps", v)],

@@ -34,7 +34,7 @@ use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 /// - Reset: at the path start with lateral offset `U(±reset_lateral_m)`, heading error
 ///   `U(±reset_heading_rad)`, speed `U(0, V_t)`.
 /// - Full state: `x, y, yaw, v, step, path_index` then the delayed actions `(a, δ)` oldest
-///   first (`2 × delay_steps` entries).
+///   first (`2 × delay_steps` entries), then with `delay_s` the previous applied command.
 #[derive(Debug, Clone)]
 pub struct Car {
     spec: EnvSpec,
@@ -45,6 +45,10 @@ pub struct Car {
     steps: usize,
     proj: Projection,
     delay: [[f64; 2]; MAX_DELAY_STEPS],
+    /// Sub-steps of `delay_s`, and the command applied in the previous period (which acts
+    /// for those sub-steps of the next).
+    lag_substeps: usize,
+    previous: [f64; 2],
     rng: ChaCha8Rng,
 }
 
@@ -63,6 +67,11 @@ impl Car {
         for k in 0..config.delay_steps {
             state_names.push(format!("delayed_accel_{k}"));
             state_names.push(format!("delayed_steer_{k}"));
+        }
+        let lag_substeps = config.delay_substeps();
+        if lag_substeps > 0 {
+            state_names.push("previous_accel".into());
+            state_names.push("previous_steer".into());
         }
         let spec = EnvSpec {
             name: "car".into(),
@@ -95,6 +104,8 @@ impl Car {
                 curvature: 0.0,
             },
             delay: [[0.0; 2]; MAX_DELAY_STEPS],
+            lag_substeps,
+            previous: [0.0; 2],
             rng: env_rng(0),
         };
         car.update_projection();
@@ -159,7 +170,7 @@ impl Car {
 
     /// The pose `[x, y, yaw, v]` once the actions already queued by the actuation delay have
     /// been applied (the current pose without delay): what a delay-compensating controller
-    /// steers from. Allocation free.
+    /// steers from (the sub-period `delay_s` is not accounted for). Allocation free.
     pub fn pose_after_delay(&self) -> [f64; 4] {
         let mut pose = self.pose;
         for applied in &self.delay[..self.config.delay_steps] {
@@ -171,12 +182,17 @@ impl Car {
     /// One control period of the bicycle model from `pose` with actuator commands
     /// `[a, δ]` (physical units, before the limits).
     fn integrate(&self, pose: &mut [f64; 4], applied: [f64; 2]) {
+        self.integrate_substeps(pose, applied, self.params.substeps);
+    }
+
+    /// `n` sub-steps of the bicycle model.
+    fn integrate_substeps(&self, pose: &mut [f64; 4], applied: [f64; 2], n: usize) {
         let p = &self.params;
         let accel = applied[0].clamp(-p.max_accel_mps2, p.max_accel_mps2);
         let steer = applied[1].clamp(-p.max_steer_rad, p.max_steer_rad);
         let h = p.dt_s / p.substeps as f64;
         let [mut x, mut y, mut yaw, mut v] = *pose;
-        for _ in 0..p.substeps {
+        for _ in 0..n {
             x += v * yaw.cos() * h;
             y += v * yaw.sin() * h;
             yaw += v / p.wheelbase_m * steer.tan() * h;
@@ -240,6 +256,7 @@ impl Env for Car {
         self.steps = 0;
         self.tracker.set_hint(0);
         self.delay = [[0.0; 2]; MAX_DELAY_STEPS];
+        self.previous = [0.0; 2];
         self.update_projection();
         self.write_noisy_obs(obs_out);
     }
@@ -265,7 +282,14 @@ impl Env for Car {
             oldest
         };
         let mut pose = self.pose;
-        self.integrate(&mut pose, applied);
+        let lag = self.lag_substeps;
+        if lag > 0 {
+            self.integrate_substeps(&mut pose, self.previous, lag);
+            self.integrate_substeps(&mut pose, applied, self.params.substeps - lag);
+            self.previous = applied;
+        } else {
+            self.integrate(&mut pose, applied);
+        }
         self.pose = pose;
         self.steps += 1;
         self.update_projection();
@@ -295,6 +319,10 @@ impl Env for Car {
             out[6 + 2 * k] = self.delay[k][0];
             out[7 + 2 * k] = self.delay[k][1];
         }
+        if self.lag_substeps > 0 {
+            let at = 6 + 2 * self.config.delay_steps;
+            out[at..at + 2].copy_from_slice(&self.previous);
+        }
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StateError> {
@@ -318,6 +346,10 @@ impl Env for Car {
         for k in 0..self.config.delay_steps {
             self.delay[k] = [state[6 + 2 * k], state[7 + 2 * k]];
         }
+        if self.lag_substeps > 0 {
+            let at = 6 + 2 * self.config.delay_steps;
+            self.previous = [state[at], state[at + 1]];
+        }
         self.update_projection();
         Ok(())
     }
@@ -334,5 +366,72 @@ mod tests {
             env.spec().landscape_names(),
             ("lateral_error", "heading_error")
         );
+    }
+
+    fn hardware(delay_s: f64) -> CarConfig {
+        CarConfig {
+            params: crate::car::CarParamSet::Hardware,
+            path: crate::car::PathName::PathI,
+            delay_s,
+            ..CarConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_sub_period_delay_keeps_the_previous_command_for_its_sub_steps() {
+        let mut obs = [0f32; 4];
+        let mut speeds = Vec::new();
+        for delay_s in [0.0, 0.2] {
+            let mut car = Car::from_config(&hardware(delay_s)).unwrap();
+            car.reset(Some(3), &mut obs);
+            let mut state = vec![0.0; car.spec().state_dim()];
+            car.state_into(&mut state);
+            state[3] = 0.0; // at rest
+            car.set_state(&state).unwrap();
+            let v = |car: &Car| car.pose()[3];
+            car.step(&[1.0, 0.0], &mut obs).unwrap();
+            let first = v(&car);
+            car.step(&[1.0, 0.0], &mut obs).unwrap();
+            speeds.push((first, v(&car) - first));
+        }
+        // Full throttle 0.5 m/s² over Δt = 0.5 s: 0.25 m/s a period; with 0.2 s of delay the
+        // first period accelerates for 0.3 s only, the second for all of it.
+        assert!((speeds[0].0 - 0.25).abs() < 1e-12, "{speeds:?}");
+        assert!((speeds[1].0 - 0.15).abs() < 1e-12, "{speeds:?}");
+        assert!((speeds[1].1 - 0.25).abs() < 1e-12, "{speeds:?}");
+    }
+
+    #[test]
+    fn the_previous_command_is_part_of_the_state() {
+        let mut obs = [0f32; 4];
+        let mut car = Car::from_config(&hardware(0.1)).unwrap();
+        assert_eq!(
+            car.spec().state_names[6..],
+            ["previous_accel", "previous_steer"]
+        );
+        car.reset(Some(1), &mut obs);
+        car.step(&[0.5, -0.2], &mut obs).unwrap();
+        let mut state = vec![0.0; car.spec().state_dim()];
+        car.state_into(&mut state);
+        assert!(
+            (state[6] - 0.25).abs() < 1e-6 && (state[7] + 0.09).abs() < 1e-6,
+            "{state:?}"
+        );
+        let mut twin = Car::from_config(&hardware(0.1)).unwrap();
+        twin.reset(Some(9), &mut obs);
+        twin.set_state(&state).unwrap();
+        let (mut a, mut b) = ([0f32; 4], [0f32; 4]);
+        car.step(&[-0.3, 0.4], &mut a).unwrap();
+        twin.step(&[-0.3, 0.4], &mut b).unwrap();
+        assert_eq!(car.pose(), twin.pose());
+    }
+
+    #[test]
+    fn a_delay_off_the_sub_step_grid_or_of_a_period_is_refused() {
+        for bad in [0.05, 0.5, -0.1, f64::NAN] {
+            let err = hardware(bad).validate().unwrap_err().to_string();
+            assert!(err.contains("car.delay_s"), "{bad}: {err}");
+        }
+        assert!(hardware(0.4).validate().is_ok());
     }
 }

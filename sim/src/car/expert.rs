@@ -176,6 +176,7 @@ mod tests {
                 path,
                 obs_noise_std: [0.01; 4],
                 delay_steps: 2,
+                delay_s: 0.0,
                 accel_bias_mps2: 0.05,
                 steer_bias_rad: 0.02,
                 target_speed_mps: None,

@@ -20,6 +20,12 @@ pub fn all_configs() -> Vec<(&'static str, EnvConfig)> {
                 [0.0; 4]
             },
             delay_steps: usize::from(noisy) * 2,
+            // The sub-period delay needs sub-steps: the hardware parameters have five.
+            delay_s: if noisy && params == llpm_sim::CarParamSet::Hardware {
+                0.1
+            } else {
+                0.0
+            },
             accel_bias_mps2: if noisy { 0.05 } else { 0.0 },
             steer_bias_rad: if noisy { 0.01 } else { 0.0 },
             target_speed_mps: None,
