@@ -33,6 +33,10 @@ pub struct Trained {
     pub pushes: Vec<PushRecord>,
 }
 
+/// The learner pauses this many milliseconds after each update (fault injection for tests: a
+/// slow update, during which actors in lagged mode collect ahead).
+pub const FAULT_SLOW_UPDATE_ENV: &str = "LLPM_FAULT_SLOW_UPDATE_MS";
+
 /// Runs the plan's remaining iterations, from the checkpoint's when resuming.
 ///
 /// # Errors
@@ -141,6 +145,10 @@ pub fn iterate(
     let mut finished_counters = collector.counters();
     let mut done = first_it;
     let mut interrupted = false;
+    let slow_update = std::env::var(FAULT_SLOW_UPDATE_ENV)
+        .ok()
+        .and_then(|ms| ms.parse().ok())
+        .map(Duration::from_millis);
     for it in first_it..plan.iterations {
         let version = it as u64;
         collector.publish(
@@ -160,6 +168,9 @@ pub fn iterate(
         };
         let stats = learner.step(&batches, it as f32 / plan.iterations as f32);
         drop(batches);
+        if let Some(pause) = slow_update {
+            std::thread::sleep(pause);
+        }
         let row = metrics_row(
             it,
             &stats,

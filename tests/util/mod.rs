@@ -3,7 +3,9 @@
 
 #![allow(dead_code)]
 
+mod ports;
 mod python;
+pub use ports::free_port;
 pub use python::python3;
 
 use std::io::Read;
@@ -428,14 +430,6 @@ pub fn kill(pid: u32, signal: &str) {
         .status()
         .expect("running kill");
     assert!(status.success(), "kill -{signal} {pid} failed");
-}
-
-/// A TCP port on 127.0.0.1 that was free a moment ago (for a Zenoh endpoint of one test).
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("finding a free port")
 }
 
 /// Runs tools/mcap_check.py on `file` with `--expect TOPIC=COUNT` for each of `expect` and

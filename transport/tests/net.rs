@@ -285,11 +285,79 @@ fn net_runs_are_isolated() {
         actor_a.fetch_weights(TIMEOUT).unwrap().as_deref(),
         Some(&b"weights of run a"[..])
     );
-    // Everything was sent on one link in order; give stragglers a moment anyway.
-    std::thread::sleep(Duration::from_millis(200));
-    assert!(rx_a.try_recv().is_err(), "run a saw foreign weights");
-    assert!(rx_b.try_recv().is_err(), "run b saw foreign weights");
-    assert!(rrx_b.try_recv().is_err(), "run b saw run a's rollout");
+    // Both runs share one session each way, so one link carries everything in order: a marker
+    // sent after the foreign messages arrives after them, had they been delivered.
+    weights_a.put(b"end of run a").unwrap();
+    weights_b.put(b"end of run b").unwrap();
+    let rollouts_b = actor_b.rollout_publisher(1).unwrap();
+    assert!(
+        rollouts_b.wait_for_subscribers(TIMEOUT),
+        "run b rollouts subscriber"
+    );
+    rollouts_b.put(b"end of run b rollouts").unwrap();
+    assert_eq!(
+        recv(&rx_a, "run a marker"),
+        b"end of run a",
+        "run a saw foreign weights"
+    );
+    assert_eq!(
+        recv(&rx_b, "run b marker"),
+        b"end of run b",
+        "run b saw foreign weights"
+    );
+    assert_eq!(
+        recv(&rrx_b, "run b rollout marker"),
+        (Some(1), b"end of run b rollouts".to_vec()),
+        "run b saw run a's rollout"
+    );
+}
+
+#[test]
+fn a_put_before_the_subscriber_matched_is_not_delivered_but_fetch_returns_it() {
+    let run = run_id("early");
+    let port = free_port();
+    let learner = open("peer", &[endpoint(port)], &[], &run);
+    let weights = learner.weights_publisher().unwrap();
+    // Nobody connected yet: the put succeeds and goes nowhere...
+    weights.put(b"early weights").unwrap();
+    let actor = open("peer", &[], &[endpoint(port)], &run);
+    wait_until("connection", || actor.connected_peers() >= 1);
+    let (_sub, rx) = weights_inbox(&actor);
+    assert!(weights.wait_for_subscribers(TIMEOUT), "weights subscriber");
+    // ...but the learner's latest weights answer a fetch (a late joiner starts from them).
+    assert_eq!(
+        actor.fetch_weights(TIMEOUT).unwrap().as_deref(),
+        Some(&b"early weights"[..])
+    );
+    // Messages on one link arrive in order: the first one delivered is the first one put after
+    // the match, so the early one was not queued for the late subscriber.
+    weights.put(b"after the match").unwrap();
+    assert_eq!(recv(&rx, "weights after the match"), b"after the match");
+}
+
+#[test]
+fn an_actor_started_first_connects_and_reconnects_after_a_learner_restart() {
+    let run = run_id("restart");
+    let port = free_port();
+    // Peers retry connecting in the background: opening with nobody listening succeeds.
+    let actor = open("peer", &[], &[endpoint(port)], &run);
+    assert_eq!(actor.connected_peers(), 0);
+    let (_sub, rx) = weights_inbox(&actor);
+    for life in 0..2u8 {
+        let learner = open("peer", &[endpoint(port)], &[], &run);
+        wait_until("the actor to connect", || actor.connected_peers() >= 1);
+        let weights = learner.weights_publisher().unwrap();
+        assert!(
+            weights.wait_for_subscribers(TIMEOUT),
+            "life {life}: subscriber"
+        );
+        let message = [b'w', life];
+        weights.put(&message).unwrap();
+        assert_eq!(recv(&rx, "weights of this learner"), message);
+        drop(weights);
+        drop(learner);
+        wait_until("the learner to be gone", || actor.connected_peers() == 0);
+    }
 }
 
 #[test]

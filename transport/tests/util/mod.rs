@@ -2,7 +2,6 @@
 //! waits that say what they waited for.
 #![allow(dead_code)] // each test binary uses its own part
 
-use std::net::TcpListener;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -11,11 +10,10 @@ use llpm_transport::net::{NetSession, Role, ZenohConfig};
 /// Generous bound on every wait; tests are fast when things work.
 pub const TIMEOUT: Duration = Duration::from_secs(20);
 
-/// A port nobody listens on right now (zenoh cannot report the port it picked for `:0`).
-pub fn free_port() -> u16 {
-    let listener = TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0");
-    listener.local_addr().unwrap().port()
-}
+// Ports below the kernel's ephemeral range (zenoh cannot report the port it picked for `:0`).
+#[path = "../../../tests/util/ports.rs"]
+mod ports;
+pub use ports::free_port;
 
 pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
