@@ -486,3 +486,45 @@ fn batch_layout(config: &RunConfig, policy: &Policy) -> RolloutLayout {
         act_dim: policy.action.wire_dim(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn car_policy() -> Policy {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        Policy::new(
+            4,
+            llpm_nn::PolicyAction::Continuous { act_dim: 2 },
+            &[8],
+            llpm_nn::Activation::Tanh,
+            &mut rng,
+        )
+    }
+
+    #[test]
+    fn the_remote_rollout_queue_holds_four_batches_an_iteration_takes_and_at_least_64() {
+        let policy = car_policy();
+        let mut config = RunConfig::default();
+        let layout = batch_layout(&config, &policy);
+        assert_eq!((layout.obs_dim, layout.act_dim), (4, 2));
+        assert_eq!(layout.steps, config.actors.steps_per_env);
+        let InboxCapacity::Bounded {
+            messages,
+            message_bytes,
+        } = remote_rollout_capacity(&config, &policy)
+        else {
+            panic!("the remote queue is bounded");
+        };
+        assert_eq!(messages, (4 * config.actors.batches_per_iteration()).max(64));
+        assert_eq!(message_bytes, ROLLOUT_HEADER_BYTES + 4 * layout.body_len());
+        config.actors.actors = 40;
+        let InboxCapacity::Bounded { messages, .. } = remote_rollout_capacity(&config, &policy)
+        else {
+            panic!("the remote queue is bounded");
+        };
+        assert_eq!(messages, 4 * config.actors.batches_per_iteration());
+        assert!(messages > 64, "{messages}");
+    }
+}

@@ -129,8 +129,9 @@ impl RolloutSender {
     }
 
     /// Loans a body in shared memory, lets `write` fill it (every value; it starts zeroed) and
-    /// return the header, then sends it and wakes the learner. Blocks while the learner's
-    /// buffer is full.
+    /// return the header, then sends it and wakes the learner. Meant to block while the
+    /// learner's buffer is full; iceoryx2 0.10 drops the batch instead (transport/tests/shm.rs,
+    /// ignored test), which the learner counts as lost and recovers by asking again.
     ///
     /// # Errors
     /// [`SendError::Write`] with `write`'s error, or [`SendError::Transport`] with the
