@@ -5,6 +5,7 @@
 
 mod ports;
 mod python;
+#[allow(unused_imports)] // not every test binary starts servers
 pub use ports::free_port;
 pub use python::python3;
 
