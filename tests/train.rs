@@ -355,3 +355,47 @@ fn numpy_alone_runs_a_trained_continuous_policy_as_llpm_does() {
     train(&sb, "car", "quadratic", 2, "car", &SMOKE).ok();
     check_numpy_runner(&sb.join("car"));
 }
+
+#[test]
+fn a_slow_env_changes_the_wall_time_and_nothing_else_and_every_batch_is_used() {
+    let sb = Sandbox::new();
+    train(&sb, "car", "llpm", 4, "fast", &SMOKE).ok();
+    // 1 ms of waiting after each vectorised step: 64 per batch, at least 8 × 64 ms per actor.
+    let mut slow_args = SMOKE.to_vec();
+    slow_args.extend(["--set", "env.step_wall_s=0.001"]);
+    let out = train(&sb, "car", "llpm", 4, "slow", &slow_args);
+    assert!(out
+        .ok()
+        .contains("trained on 100.0% of the batches the actors collected"));
+    let (fast_h, fast) = read_csv(&sb.join("fast/metrics.csv"));
+    let (slow_h, slow) = read_csv(&sb.join("slow/metrics.csv"));
+    assert_eq!(fast_h, slow_h);
+    let wall = fast_h.iter().position(|h| h == "wall_s").unwrap();
+    let fps = fast_h.iter().position(|h| h == "fps").unwrap();
+    for (f, s) in fast.iter().zip(&slow) {
+        for (i, (a, b)) in f.iter().zip(s).enumerate() {
+            if i != wall && i != fps {
+                assert_eq!(a, b, "column {} differs", fast_h[i]);
+            }
+        }
+    }
+    let last_wall: f64 = slow.last().unwrap()[wall].parse().unwrap();
+    assert!(
+        last_wall >= (SMOKE_ITERATIONS * 64) as f64 * 1e-3,
+        "{last_wall} s"
+    );
+    let used = fast_h
+        .iter()
+        .position(|h| h == "steps_used_fraction")
+        .unwrap();
+    assert_eq!(slow.last().unwrap()[used], "1");
+    let err = train(
+        &sb,
+        "car",
+        "llpm",
+        4,
+        "bad",
+        &["--set", "env.step_wall_s=2"],
+    );
+    assert!(err.failed().contains("step_wall_s"), "{}", err.stderr);
+}

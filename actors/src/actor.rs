@@ -73,6 +73,8 @@ pub struct Actor {
     reward_return: Vec<f64>,
     steps: usize,
     batches: u64,
+    /// `[env] step_wall_s`: the wait after each vectorised step.
+    step_wall: Option<std::time::Duration>,
 }
 
 impl Actor {
@@ -142,6 +144,8 @@ impl Actor {
             reward_return: vec![0.0; envs],
             steps,
             batches: 0,
+            step_wall: (env.step_wall_s > 0.0)
+                .then(|| std::time::Duration::from_secs_f64(env.step_wall_s)),
         })
     }
 
@@ -230,6 +234,9 @@ impl Actor {
                     final_obs: &mut out.final_obs[t * e * d..(t + 1) * e * d],
                 },
             )?;
+            if let Some(wait) = self.step_wall {
+                std::thread::sleep(wait);
+            }
         }
         // Rewards of all T·E transitions at once: obs[0..T] → obs[1..T+1] ...
         let te = t_max * e;

@@ -100,6 +100,15 @@ pub struct EnvConfig {
     pub hopper: StandingConfig,
     /// Walker options, used when `name = "walker-standing"`.
     pub walker: StandingConfig,
+    /// Wall seconds the training's actors wait after each vectorised step without using the
+    /// CPU: a slow simulator or a real-time robot, so that collection is bound by waiting (as
+    /// on a fleet of machines), not by this machine's cores. 0: none. At most 1 s.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub step_wall_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl EnvConfig {
@@ -119,6 +128,13 @@ impl EnvConfig {
     /// # Errors
     /// [`ConfigError::Field`] naming the bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.step_wall_s.is_finite() && (0.0..=1.0).contains(&self.step_wall_s)) {
+            return Err(ConfigError::Field {
+                field: "step_wall_s",
+                value: self.step_wall_s.to_string(),
+                expected: "seconds from 0 to 1",
+            });
+        }
         match self.name {
             EnvName::Acrobot => Ok(()),
             EnvName::Car => self.car.validate(),

@@ -209,6 +209,17 @@ fn report(summary: &TrainSummary, run_dir: &std::path::Path) -> Result<()> {
         summary.train_seconds,
         run_dir.display()
     );
+    let t = &summary.transport;
+    if t.received > 0 {
+        println!(
+            "trained on {:.1}% of the batches the actors collected ({} of {} received, {} stale, {} lost)",
+            100.0 * t.used_fraction(),
+            t.accepted,
+            t.received,
+            t.stale,
+            t.lost
+        );
+    }
     if !summary.pushes.is_empty() {
         let taken: Vec<String> = summary
             .pushes

@@ -517,7 +517,10 @@ mod tests {
         else {
             panic!("the remote queue is bounded");
         };
-        assert_eq!(messages, (4 * config.actors.batches_per_iteration()).max(64));
+        assert_eq!(
+            messages,
+            (4 * config.actors.batches_per_iteration()).max(64)
+        );
         assert_eq!(message_bytes, ROLLOUT_HEADER_BYTES + 4 * layout.body_len());
         config.actors.actors = 40;
         let InboxCapacity::Bounded { messages, .. } = remote_rollout_capacity(&config, &policy)

@@ -35,6 +35,20 @@ pub struct Counters {
     pub wait_cpu_s: f64,
 }
 
+impl Counters {
+    /// The fraction of the batches the actors collected that went into an update: accepted
+    /// over received plus lost (NaN before any batch). Batches received but not yet used
+    /// count as unused.
+    pub fn used_fraction(&self) -> f64 {
+        let collected = self.received.saturating_add(self.lost);
+        if collected == 0 {
+            f64::NAN
+        } else {
+            self.accepted as f64 / collected as f64
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,6 +68,12 @@ mod tests {
             wait_s: 0.25,
             wait_cpu_s: 0.125,
         }
+    }
+
+    #[test]
+    fn the_used_fraction_counts_lost_batches_as_collected() {
+        assert_eq!(sample().used_fraction(), 10.0 / 17.0);
+        assert!(Counters::default().used_fraction().is_nan());
     }
 
     #[test]

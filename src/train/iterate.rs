@@ -303,5 +303,6 @@ fn metrics_row(
         batches_stale: counters.stale,
         actor_restarts: counters.restarts,
         actor_slots_retired: counters.retired,
+        steps_used_fraction: counters.used_fraction(),
     }
 }

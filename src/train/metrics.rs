@@ -65,6 +65,9 @@ pub struct MetricsRow {
     /// Local actor slots retired so far (see `[actors] on_failure`). New columns go last, so
     /// that the columns of older files keep their places.
     pub actor_slots_retired: u64,
+    /// Fraction of the batches collected so far that went into an update (accepted over
+    /// received plus lost; with equal batches, the fraction of collected env steps).
+    pub steps_used_fraction: f64,
 }
 
 impl MetricsRow {
@@ -232,9 +235,16 @@ mod tests {
     #[test]
     fn the_header_and_a_row_follow_the_fields_in_order() {
         let columns = MetricsRow::columns();
-        assert_eq!(columns.len(), 25);
+        assert_eq!(columns.len(), 26);
         assert_eq!(columns[..4], ["iteration", "env_steps", "wall_s", "fps"]);
-        assert_eq!(columns[23..], ["actor_restarts", "actor_slots_retired"]);
+        assert_eq!(
+            columns[23..],
+            [
+                "actor_restarts",
+                "actor_slots_retired",
+                "steps_used_fraction"
+            ]
+        );
         let row = MetricsRow {
             iteration: 3,
             env_steps: 2048,
@@ -245,7 +255,7 @@ mod tests {
             ..MetricsRow::default()
         };
         let cells: Vec<String> = row.csv_line().split(',').map(String::from).collect();
-        assert_eq!(cells.len(), 25);
+        assert_eq!(cells.len(), 26);
         assert_eq!(cells[0], "3");
         assert_eq!(cells[1], "2048");
         assert_eq!(cells[2], "1.5");
