@@ -201,7 +201,8 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
                 let seed = derive_seed(args.seed, DRIVE_STREAM, d as u64) >> 1;
                 let mut drive_sets = sets.clone();
                 drive_sets.push(format!("car.sim.seed={seed}"));
-                drive_sets.push(format!("car.deadline_s={}", args.period));
+                // The deadline is not what is measured here: late cycles only make noise.
+                drive_sets.push(format!("car.deadline_s={}", args.period.max(0.05)));
                 let summary = run_car(&CarArgs {
                     config: args.config.clone(),
                     sets: drive_sets,

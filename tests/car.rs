@@ -170,6 +170,22 @@ fn spawn_car_over(
     (sb.spawn_llpm(&args), own)
 }
 
+/// `llpm push --car CAR run/policy.safetensors --key key --connect ENDPOINT` plus `extra`.
+fn push(sb: &Sandbox, car: u32, endpoint: &str, extra: &[&str]) -> util::Run {
+    let car = car.to_string();
+    let mut args = vec![
+        "push",
+        "--car",
+        &car,
+        "run/policy.safetensors",
+        "--key",
+        "key",
+    ];
+    args.extend(["--connect", endpoint]);
+    args.extend_from_slice(extra);
+    sb.llpm(&args)
+}
+
 fn hardware() -> VehicleParams {
     VehicleParams::of(&CarParams::hardware())
 }
@@ -210,19 +226,13 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
         .all(|t| t["command"]["stop"] == true && t["stopped"] == "no_policy"));
 
     // A training's policy, pushed mid-drive: taken at the next cycle and acknowledged.
-    let push = sb.llpm(&[
-        "push",
-        "--car",
-        "3",
-        "run/policy.safetensors",
-        "--key",
-        "key",
-        "--version",
-        "10",
-        "--connect",
+    let pushed = push(
+        &sb,
+        3,
         &format!("tcp/127.0.0.1:{car_port}"),
-    ]);
-    let ack = json(push.ok());
+        &["--version", "10"],
+    );
+    let ack = json(pushed.ok());
     assert_eq!(
         (ack["accepted"].as_bool(), ack["version"].as_u64()),
         (Some(true), Some(10))
@@ -387,17 +397,7 @@ fn sensor_loss_stops_the_car_within_two_periods_and_resume_is_refused_while_it_l
     let op = Operator::listen(5, port);
     let (car, car_port) = spawn_car(&sb, 5, port, &["--set", "car.sim.sensor_loss_after=40"]);
     op.status_where("start", |v| v["event"] == "started");
-    let push = sb.llpm(&[
-        "push",
-        "--car",
-        "5",
-        "run/policy.safetensors",
-        "--key",
-        "key",
-        "--connect",
-        &format!("tcp/127.0.0.1:{car_port}"),
-    ]);
-    push.ok();
+    push(&sb, 5, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
     let stop = op.status_where("the watchdog stop", |v| v["event"] == "stop");
     assert_eq!(stop["reason"], "sensor_stale", "{stop}");
     // The last reading was cycle 39: no cycle ran after it, and the stop came without one.
@@ -429,17 +429,7 @@ fn the_python_bridge_drives_a_lap_with_the_zenoh_backend() {
         &["--backend", "zenoh", "--summary", "car.json"],
     );
     op.status_where("start", |v| v["event"] == "started");
-    sb.llpm(&[
-        "push",
-        "--car",
-        "3",
-        "run/policy.safetensors",
-        "--key",
-        "key",
-        "--connect",
-        &format!("tcp/127.0.0.1:{car_port}"),
-    ])
-    .ok();
+    push(&sb, 3, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
     let bridge = Command::new(python3())
         .arg(repo_root().join("tools/car_bridge.py"))
         .args([
@@ -569,41 +559,24 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
 
     // A certificate of another CA, or an actor's, cannot push (its policy is signed by the
     // trusted key, so only the channel stops it).
-    let policy = "run/policy.safetensors";
-    let theirs = sb.llpm(&[
-        "push",
-        "--car",
-        "6",
-        policy,
-        "--key",
-        "key",
-        "--connect",
-        &car_at,
-        "--timeout",
-        "3",
-        "--tls-dir",
-        "theirs",
-    ]);
+    let theirs = push(&sb, 6, &car_at, &["--timeout", "3", "--tls-dir", "theirs"]);
     let err = theirs.failed();
     assert!(err.contains("did not"), "{err}");
-    let actor = sb.llpm(&[
-        "push",
-        "--car",
-        "6",
-        policy,
-        "--key",
-        "key",
-        "--connect",
+    let actor = push(
+        &sb,
+        6,
         &car_at,
-        "--timeout",
-        "3",
-        "--tls-ca",
-        "certs/ca.pem",
-        "--tls-cert",
-        "certs/actor.pem",
-        "--tls-key",
-        "certs/actor.key",
-    ]);
+        &[
+            "--timeout",
+            "3",
+            "--tls-ca",
+            "certs/ca.pem",
+            "--tls-cert",
+            "certs/actor.pem",
+            "--tls-key",
+            "certs/actor.key",
+        ],
+    );
     let err = actor.failed();
     assert!(err.contains("did not"), "{err}");
     car.signal("INT");
@@ -715,17 +688,7 @@ fn foxglove_sees_the_car_and_the_training_live_over_websocket() {
     let wait = Duration::from_secs(10);
     fox.subscribe("/car/state", wait);
     fox.subscribe("/car/pose", wait);
-    sb.llpm(&[
-        "push",
-        "--car",
-        "8",
-        "run/policy.safetensors",
-        "--key",
-        "key",
-        "--connect",
-        &format!("tcp/127.0.0.1:{car_port}"),
-    ])
-    .ok();
+    push(&sb, 8, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
     // Decoded live: the states of cycles driven by the pushed policy, and the car's pose.
     let (mut driven, mut poses, mut last_cycle) = (0, 0, None);
     while driven < 5 || poses < 5 {

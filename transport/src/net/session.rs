@@ -57,7 +57,10 @@ impl NetSession {
     pub fn open(config: &ZenohConfig, role: Role, run: &str) -> Result<Self, NetError> {
         let prefix = run_prefix(run)?;
         let (mode, zconfig) = zenoh_config(config, role)?;
-        if config.tls.is_none() {
+        // A session without endpoints (an in-process car of `llpm report car-paths`) has no
+        // link to protect.
+        let linked = !(config.listen.is_empty() && config.connect.is_empty());
+        if config.tls.is_none() && linked {
             tracing::warn!(
                 role = %role,
                 listen = ?config.listen,
