@@ -892,3 +892,76 @@ fn a_finished_gaifo_run_resumes_to_a_larger_budget_with_its_discriminator() {
         before
     );
 }
+
+#[test]
+fn with_take_all_every_actor_of_a_fleet_trains_and_its_batches_are_not_wasted() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
+    let iterations = 16;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    // One local actor and two remote ones for an iteration of 2 batches. Each vectorised step
+    // waits 0.5 ms (a slow simulator): a batch takes at least 128 ms, so that collection, not
+    // this machine's two cores, bounds the run.
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &[
+            "--set",
+            "actors.local=1",
+            "--set",
+            &listen,
+            "--set",
+            "actors.take=\"all\"",
+            "--set",
+            "env.step_wall_s=0.0005",
+        ],
+    ));
+    let run_id = learner.run_id();
+    let key = sb.join("run/weights.pub");
+    let remote = |id: &str| {
+        sb.spawn_llpm(&[
+            "actor",
+            "--run",
+            &run_id,
+            "--zenoh",
+            &endpoint,
+            "--id",
+            id,
+            "--log-dir",
+            "remote",
+            "--wait-s",
+            "10",
+            "--trust-key",
+            key.to_str().unwrap(),
+        ])
+    };
+    let actors = [remote("7"), remote("8")];
+    let out = learner.finish(Duration::from_secs(120));
+    let stdout = out.ok().to_owned();
+    for actor in actors {
+        actor.finish(Duration::from_secs(30)).ok();
+    }
+    let (header, rows) = metrics(&sb.join("run"));
+    assert_eq!(rows.len(), iterations);
+    let accepted = column(&header, &rows, "batches_accepted");
+    let env_steps = column(&header, &rows, "env_steps");
+    for i in 0..iterations {
+        // Every batch of 4 envs × 256 steps is counted in the env steps.
+        assert_eq!(env_steps[i], accepted[i] * 1024.0, "row {i}");
+    }
+    // The fixed scheme takes 2 batches an iteration; here the third actor's are trained on as
+    // well, from the iterations after it joined.
+    let total = accepted[iterations - 1];
+    assert!(
+        total >= (3 * iterations - 4) as f64,
+        "{total} batches in {iterations} iterations"
+    );
+    let stale = column(&header, &rows, "batches_stale")[iterations - 1];
+    assert!(stale <= 2.0, "{stale} stale batches");
+    let used = column(&header, &rows, "steps_used_fraction")[iterations - 1];
+    eprintln!("take = all: {total} batches trained on in {iterations} iterations, {stale} stale, {used} used");
+    assert!(used >= 0.9, "used {used}");
+    assert!(stdout.contains("trained on"), "{stdout}");
+}

@@ -44,6 +44,27 @@ pub struct ActorsConfig {
     /// it and the living actors make up its batches — the run fails only when every slot
     /// is retired; `"fail"` ends the run at once.
     pub on_failure: OnActorFailure,
+    /// Which batches an iteration trains on: `"fixed"` (default) the first `actors` batches
+    /// to arrive; `"all"` every batch the fleet delivers for it, so that the PPO batch grows
+    /// with the fleet (at most 8 × `actors` batches). Synchronous (`max_lag = 0`), an
+    /// iteration then waits, up to `elastic_wait_s` after its first `actors` batches, for
+    /// every actor that contributed to the previous one; with `max_lag > 0` it takes every
+    /// batch waiting within the lag window without waiting more.
+    pub take: Take,
+    /// With `take = "all"` and `max_lag = 0`: the longest wait (s) for the previous
+    /// iteration's contributors once `actors` batches are in.
+    pub elastic_wait_s: f64,
+}
+
+/// `[actors] take`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Take {
+    /// The first `actors` batches of the version.
+    #[default]
+    Fixed,
+    /// Every batch the fleet delivers for the version (or within the lag window).
+    All,
 }
 
 /// `[actors] on_failure`.
@@ -67,6 +88,8 @@ impl Default for ActorsConfig {
             local: 0,
             max_lag: 0,
             on_failure: OnActorFailure::Retire,
+            take: Take::Fixed,
+            elastic_wait_s: 0.5,
         }
     }
 }
@@ -165,6 +188,13 @@ impl ActorsConfig {
                 "max_lag",
                 self.max_lag.to_string(),
                 "expected at most 1000",
+            ));
+        }
+        if !(self.elastic_wait_s.is_finite() && (0.0..=60.0).contains(&self.elastic_wait_s)) {
+            return Err(err(
+                "elastic_wait_s",
+                self.elastic_wait_s.to_string(),
+                "expected seconds from 0 to 60",
             ));
         }
         self.check_body(1, 1)
@@ -268,6 +298,20 @@ mod tests {
                     ..d()
                 },
                 "a rollout body of",
+            ),
+            (
+                ActorsConfig {
+                    elastic_wait_s: -1.0,
+                    ..d()
+                },
+                "elastic_wait_s = -1: expected seconds from 0 to 60",
+            ),
+            (
+                ActorsConfig {
+                    elastic_wait_s: f64::NAN,
+                    ..d()
+                },
+                "elastic_wait_s = NaN",
             ),
         ];
         for (config, needle) in cases {

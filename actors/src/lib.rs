@@ -10,6 +10,6 @@ mod robustness;
 
 pub use actor::{Actor, ActorError, MAX_SCRATCH_VALUES};
 pub use config::{
-    ActorsConfig, ActorsConfigError, OnActorFailure, MAX_ACTORS, MAX_ENVS_PER_ACTOR, MAX_LAG,
+    ActorsConfig, ActorsConfigError, OnActorFailure, Take, MAX_ACTORS, MAX_ENVS_PER_ACTOR, MAX_LAG,
     MAX_ROLLOUT_BODY_BYTES, MAX_STEPS_PER_ENV,
 };

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use llpm_actors::Take;
 use llpm_nn::Policy;
 use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
@@ -64,7 +65,22 @@ pub struct Collector {
     retired: usize,
     /// Batches accepted since the last weights message (version or request).
     accepted_since_send: usize,
+    /// `[actors] take`, `max_lag` and `elastic_wait_s`.
+    take: Take,
+    max_lag: u64,
+    elastic_wait: Duration,
+    /// The actors (id, remote) that delivered a batch (taken or stale), with the learner's
+    /// version when the last came: the live fleet an elastic iteration waits for.
+    seen: std::collections::BTreeMap<(u32, bool), u64>,
+    /// The actors of the batches held now.
+    round: Vec<(u32, bool)>,
 }
+
+/// An actor silent for this many versions is no longer waited for.
+const LIVE_VERSIONS: u64 = 2;
+
+/// With `take = "all"`, an iteration holds at most this many times `actors` batches.
+const MAX_TAKE_FACTOR: usize = 8;
 
 impl Collector {
     /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
@@ -175,6 +191,11 @@ impl Collector {
             local_slots: local,
             retired: 0,
             accepted_since_send: 0,
+            take: config.actors.take,
+            max_lag: config.actors.max_lag,
+            elastic_wait: Duration::from_secs_f64(config.actors.elastic_wait_s),
+            seen: std::collections::BTreeMap::new(),
+            round: Vec::new(),
         })
     }
 
@@ -213,6 +234,7 @@ impl Collector {
         reward_changed: bool,
     ) -> Result<()> {
         self.held.clear();
+        self.round.clear();
         self.parts.set_policy(policy)?;
         if reward_changed {
             self.parts.set_reward(reward)?;
@@ -224,8 +246,9 @@ impl Collector {
     }
 
     /// Collects `need` accepted batches of the current version (or up to `max_lag` versions
-    /// older) and returns them validated, ordered by actor, incarnation and sequence number
-    /// so that a run is reproducible.
+    /// older) — with `take = "all"` every batch the fleet delivers for it, at least `need` —
+    /// and returns them validated, ordered by actor, incarnation and sequence number so that
+    /// a run is reproducible.
     ///
     /// # Errors
     /// [`Interrupted`] on SIGINT/SIGTERM; a timeout if no actor delivers; transport failures.
@@ -314,6 +337,9 @@ impl Collector {
         let verdict = self
             .admission
             .admit(&h, remote, validation, &mut self.counters);
+        if matches!(verdict.outcome, Ok(_) | Err(Refusal::Stale)) {
+            self.seen.insert((h.actor_id, remote), self.version);
+        }
         let source = if remote { "remote" } else { "local" };
         if verdict.lost > 0 {
             tracing::warn!(
@@ -327,6 +353,7 @@ impl Collector {
             Ok(_) => {
                 self.any_accepted = true;
                 self.accepted_since_send += 1;
+                self.round.push((h.actor_id, remote));
                 if !remote {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
@@ -346,6 +373,32 @@ impl Collector {
                 h.policy_version
             ),
         }
+    }
+
+    /// The actors (id, remote) of the batches held, sorted, each once.
+    fn held_contributors(&self) -> Vec<(u32, bool)> {
+        let mut who = self.round.clone();
+        who.sort_unstable();
+        who.dedup();
+        who
+    }
+
+    /// With `need` batches held: whether the iteration is complete. `take = "fixed"`: yes.
+    /// `"all"` with `max_lag > 0`: yes (everything waiting was taken). `"all"`, synchronous:
+    /// once every live actor (one that delivered within the last [`LIVE_VERSIONS`] versions)
+    /// has a batch in, or `elastic_wait` after `need` was reached (`full_since`).
+    fn complete(&self, full_since: Instant) -> bool {
+        if self.take == Take::Fixed || self.max_lag > 0 {
+            return true;
+        }
+        if full_since.elapsed() >= self.elastic_wait {
+            return true;
+        }
+        let held = self.held_contributors();
+        self.seen
+            .iter()
+            .filter(|(_, &version)| version + LIVE_VERSIONS >= self.version)
+            .all(|(actor, _)| held.binary_search(actor).is_ok())
     }
 
     /// Takes what every source has waiting, until `need` batches are held.
@@ -385,11 +438,22 @@ impl Collector {
         } else {
             Duration::from_millis(200)
         };
+        let cap = match self.take {
+            Take::Fixed => need,
+            Take::All => need.saturating_mul(MAX_TAKE_FACTOR),
+        };
+        let mut full_since: Option<Instant> = None;
         loop {
             let before = self.held.len();
-            self.take_waiting(need, expect)?;
+            self.take_waiting(cap, expect)?;
             if self.held.len() >= need {
-                return Ok(());
+                let since = *full_since.get_or_insert_with(Instant::now);
+                if self.held.len() >= cap || self.complete(since) {
+                    return Ok(());
+                }
+                // Elastic: the previous iteration's other contributors are on their way.
+                self.sources[0].wait(Duration::from_millis(2))?;
+                continue;
             }
             if self.held.len() > before {
                 last_progress = Instant::now();

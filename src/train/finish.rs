@@ -106,7 +106,7 @@ pub fn finish(
         method: method.as_str(),
         seed: config.seed,
         trajectories: dataset.num_trajectories(),
-        env_steps: plan.iterations * plan.steps_per_iteration,
+        env_steps: trained.env_steps,
         iterations: plan.iterations,
         train_seconds: trained.train_seconds,
         normalized_score: normalized_score(eval.task_return.mean, &setup.scores),

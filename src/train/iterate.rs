@@ -29,6 +29,8 @@ pub struct Trained {
     pub counters: Counters,
     /// Wall seconds of the training loop, across resumes.
     pub train_seconds: f64,
+    /// Env steps trained, over the whole run (across resumes).
+    pub env_steps: usize,
     /// The policies pushed to a car (`--push-to`), with its answers.
     pub pushes: Vec<PushRecord>,
 }
@@ -144,6 +146,9 @@ pub fn iterate(
     // have counted batches of an iteration that never happened.
     let mut finished_counters = collector.counters();
     let mut done = first_it;
+    // Env steps trained so far: with `[actors] take = "all"` an iteration's batch grows with
+    // the fleet, so they are counted, not derived from the plan.
+    let mut env_steps = resumed.map_or(0, |m| m.env_steps);
     let mut interrupted = false;
     let slow_update = std::env::var(FAULT_SLOW_UPDATE_ENV)
         .ok()
@@ -168,6 +173,7 @@ pub fn iterate(
         };
         let stats = learner.step(&batches, it as f32 / plan.iterations as f32);
         drop(batches);
+        env_steps += stats.env_steps;
         if let Some(pause) = slow_update {
             std::thread::sleep(pause);
         }
@@ -176,7 +182,7 @@ pub fn iterate(
             &stats,
             &setup.scores,
             collector.counters(),
-            plan,
+            env_steps,
             wall(),
         );
         metrics.row(&row)?;
@@ -200,7 +206,7 @@ pub fn iterate(
         }
         let every = config.train.checkpoint_every;
         if every > 0 && done.is_multiple_of(every) && done != plan.iterations {
-            let meta = checkpoint_meta(done, plan, &collector, finished_counters, wall());
+            let meta = checkpoint_meta(done, env_steps, &collector, finished_counters, wall());
             checkpoint::save(&dir.checkpoint(), learner, &meta)?;
         }
         if done < plan.iterations && collector.termination_requested() {
@@ -209,7 +215,7 @@ pub fn iterate(
         }
     }
     bar.finish_and_clear();
-    let meta = checkpoint_meta(done, plan, &collector, finished_counters, wall());
+    let meta = checkpoint_meta(done, env_steps, &collector, finished_counters, wall());
     checkpoint::save(&dir.checkpoint(), learner, &meta)?;
     let counters = collector.shutdown(Duration::from_secs(10));
     if counters.wait_s > 0.0 {
@@ -241,6 +247,7 @@ pub fn iterate(
     }
     Ok(Trained {
         counters,
+        env_steps,
         pushes,
         train_seconds: wall(),
     })
@@ -248,14 +255,14 @@ pub fn iterate(
 
 fn checkpoint_meta(
     done: usize,
-    plan: Plan,
+    env_steps: usize,
     collector: &Collector,
     counters: Counters,
     wall_s: f64,
 ) -> CheckpointMeta {
     CheckpointMeta {
         iterations_done: done,
-        env_steps: done * plan.steps_per_iteration,
+        env_steps,
         max_incarnation: collector.max_incarnation(),
         counters,
         wall_s,
@@ -268,10 +275,9 @@ fn metrics_row(
     stats: &IterationStats,
     scores: &Scores,
     counters: Counters,
-    plan: Plan,
+    env_steps: usize,
     wall_s: f64,
 ) -> MetricsRow {
-    let env_steps = (it + 1) * plan.steps_per_iteration;
     let disc = stats.discriminator;
     let disc_value =
         |f: fn(&llpm_proxy::GaifoStats) -> f32| disc.as_ref().map_or(f64::NAN, |d| f64::from(f(d)));
