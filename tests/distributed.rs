@@ -895,6 +895,16 @@ fn a_finished_gaifo_run_resumes_to_a_larger_budget_with_its_discriminator() {
 
 #[test]
 fn with_take_all_every_actor_of_a_fleet_trains_and_its_batches_are_not_wasted() {
+    take_all_with_remote_actors("actors.max_lag=0");
+}
+
+#[test]
+fn with_take_all_and_a_lag_the_versions_wait_for_the_fleet_and_its_batches_are_used() {
+    take_all_with_remote_actors("actors.max_lag=1");
+}
+
+/// One local and two remote actors, `take = "all"`, with `lag` set.
+fn take_all_with_remote_actors(lag: &str) {
     let sb = Sandbox::new();
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -916,6 +926,8 @@ fn with_take_all_every_actor_of_a_fleet_trains_and_its_batches_are_not_wasted() 
             "actors.take=\"all\"",
             "--set",
             "env.step_wall_s=0.0005",
+            "--set",
+            lag,
         ],
     ));
     let run_id = learner.run_id();
@@ -961,7 +973,44 @@ fn with_take_all_every_actor_of_a_fleet_trains_and_its_batches_are_not_wasted() 
     let stale = column(&header, &rows, "batches_stale")[iterations - 1];
     assert!(stale <= 2.0, "{stale} stale batches");
     let used = column(&header, &rows, "steps_used_fraction")[iterations - 1];
-    eprintln!("take = all: {total} batches trained on in {iterations} iterations, {stale} stale, {used} used");
+    eprintln!("take = all, {lag}: {total} batches trained on in {iterations} iterations, {stale} stale, {used} used");
     assert!(used >= 0.9, "used {used}");
     assert!(stdout.contains("trained on"), "{stdout}");
+}
+
+#[test]
+fn bench_fleet_prints_a_row_per_fleet_size_and_scheme() {
+    let sb = Sandbox::new();
+    let port = free_port().to_string();
+    let args = [
+        "bench",
+        "fleet",
+        "--actors",
+        "1,2",
+        "--iterations",
+        "3",
+        "--step-wall-ms",
+        "0.2",
+        "--port",
+        &port,
+    ];
+    let out = sb.llpm(&args).ok().to_owned();
+    let rows: Vec<Vec<&str>> = out
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .filter(|cells| cells.len() == 8 && cells[0].parse::<usize>().is_ok())
+        .collect();
+    let keys: Vec<(&str, &str)> = rows.iter().map(|r| (r[0], r[1])).collect();
+    assert_eq!(
+        keys,
+        [("1", "fixed"), ("2", "fixed"), ("1", "all"), ("2", "all")],
+        "{out}"
+    );
+    // One actor: every batch is used whatever the scheme.
+    assert_eq!(rows[0][4], "100.0%", "{out}");
+    let err = sb
+        .llpm(&["bench", "fleet", "--take", "some"])
+        .failed()
+        .to_owned();
+    assert!(err.contains("expected fixed or all"), "{err}");
 }

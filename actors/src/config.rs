@@ -46,13 +46,13 @@ pub struct ActorsConfig {
     pub on_failure: OnActorFailure,
     /// Which batches an iteration trains on: `"fixed"` (default) the first `actors` batches
     /// to arrive; `"all"` every batch the fleet delivers for it, so that the PPO batch grows
-    /// with the fleet (at most 8 × `actors` batches). Synchronous (`max_lag = 0`), an
-    /// iteration then waits, up to `elastic_wait_s` after its first `actors` batches, for
-    /// every actor that contributed to the previous one; with `max_lag > 0` it takes every
-    /// batch waiting within the lag window without waiting more.
+    /// with the fleet (at most 8 × `actors` batches, and 64 at least). An iteration then
+    /// waits, up to `elastic_wait_s` after its first `actors` batches, for every live actor
+    /// (one that delivered within the last 2 versions); with `max_lag > 0` it also takes
+    /// every batch waiting within the lag window.
     pub take: Take,
-    /// With `take = "all"` and `max_lag = 0`: the longest wait (s) for the previous
-    /// iteration's contributors once `actors` batches are in.
+    /// With `take = "all"`: the longest wait (s) for the live actors once `actors` batches
+    /// are in.
     pub elastic_wait_s: f64,
 }
 

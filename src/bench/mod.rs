@@ -1,6 +1,8 @@
 //! Benchmarks that print figures: PPO updates (`ppo`), whole trainings over 1 and 2 actor
-//! processes (`scale`), and rollout transport between processes (`transport`).
+//! processes (`scale`), a fleet of remote actors behind a router (`fleet`), and rollout
+//! transport between processes (`transport`).
 
+pub mod fleet;
 pub mod ppo;
 pub mod scale;
 pub mod transport;

@@ -16,6 +16,9 @@ enum BenchCommand {
     Ppo(llpm::bench::ppo::PpoBenchArgs),
     /// Whole training runs with 1 and 2 actor processes: env steps/s and learner wait CPU.
     Scale(llpm::bench::scale::ScaleBenchArgs),
+    /// A fleet of N actor processes (1 local, N − 1 remote behind a Zenoh router) whose env
+    /// steps wait without the CPU: env steps/s and the share of batches used, per scheme.
+    Fleet(llpm::bench::fleet::FleetBenchArgs),
     /// Rollout latency and throughput over iceoryx2 and Zenoh between processes, vs memcpy.
     Transport(llpm::bench::transport::TransportBenchArgs),
     /// The sending process of `bench transport` (started by it).
@@ -28,6 +31,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     match args.command {
         BenchCommand::Ppo(a) => llpm::bench::ppo::run(a),
         BenchCommand::Scale(a) => llpm::bench::scale::run(a),
+        BenchCommand::Fleet(a) => llpm::bench::fleet::run(a),
         BenchCommand::Transport(a) => llpm::bench::transport::run(a),
         BenchCommand::TransportChild(a) => llpm::bench::transport_child::run_child(a),
     }

@@ -65,9 +65,8 @@ pub struct Collector {
     retired: usize,
     /// Batches accepted since the last weights message (version or request).
     accepted_since_send: usize,
-    /// `[actors] take`, `max_lag` and `elastic_wait_s`.
+    /// `[actors] take` and `elastic_wait_s`.
     take: Take,
-    max_lag: u64,
     elastic_wait: Duration,
     /// The actors (id, remote) that delivered a batch (taken or stale), with the learner's
     /// version when the last came: the live fleet an elastic iteration waits for.
@@ -79,8 +78,10 @@ pub struct Collector {
 /// An actor silent for this many versions is no longer waited for.
 const LIVE_VERSIONS: u64 = 2;
 
-/// With `take = "all"`, an iteration holds at most this many times `actors` batches.
+/// With `take = "all"`, an iteration holds at most this many times `actors` batches, and at
+/// least [`MIN_TAKE_CAP`] (the remote queue holds 64 at least).
 const MAX_TAKE_FACTOR: usize = 8;
+const MIN_TAKE_CAP: usize = 64;
 
 impl Collector {
     /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
@@ -192,7 +193,6 @@ impl Collector {
             retired: 0,
             accepted_since_send: 0,
             take: config.actors.take,
-            max_lag: config.actors.max_lag,
             elastic_wait: Duration::from_secs_f64(config.actors.elastic_wait_s),
             seen: std::collections::BTreeMap::new(),
             round: Vec::new(),
@@ -384,11 +384,13 @@ impl Collector {
     }
 
     /// With `need` batches held: whether the iteration is complete. `take = "fixed"`: yes.
-    /// `"all"` with `max_lag > 0`: yes (everything waiting was taken). `"all"`, synchronous:
-    /// once every live actor (one that delivered within the last [`LIVE_VERSIONS`] versions)
-    /// has a batch in, or `elastic_wait` after `need` was reached (`full_since`).
+    /// `"all"`: once every live actor (one that delivered within the last [`LIVE_VERSIONS`]
+    /// versions) has a batch in (with `max_lag > 0` it may be one of an older version), or
+    /// `elastic_wait` after `need` was reached (`full_since`). Without the wait, a lagged
+    /// iteration would end with the first batch, the versions would race ahead of the slower
+    /// actors and their batches would go stale.
     fn complete(&self, full_since: Instant) -> bool {
-        if self.take == Take::Fixed || self.max_lag > 0 {
+        if self.take == Take::Fixed {
             return true;
         }
         if full_since.elapsed() >= self.elastic_wait {
@@ -440,7 +442,7 @@ impl Collector {
         };
         let cap = match self.take {
             Take::Fixed => need,
-            Take::All => need.saturating_mul(MAX_TAKE_FACTOR),
+            Take::All => need.saturating_mul(MAX_TAKE_FACTOR).max(MIN_TAKE_CAP),
         };
         let mut full_since: Option<Instant> = None;
         loop {
