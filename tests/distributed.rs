@@ -208,12 +208,16 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
         &["--set", "actors.local=1", "--set", &listen],
     ));
     let run_id = learner.run_id();
-    // The learner wrote the public key of the run's signing key before it started.
+    // The learner wrote the public key of the run's signing key, and the run key, before it
+    // started: the actor reads the key from the file, as one started by a scheduler does.
     let key = sb.join("run/weights.pub");
+    let key_file = sb.join("run/run.key");
+    assert_eq!(std::fs::read_to_string(&key_file).unwrap().trim(), run_id);
+    let from_file = format!("@{}", key_file.display());
     let actor = sb.spawn_llpm(&[
         "actor",
         "--run",
-        &run_id,
+        &from_file,
         "--zenoh",
         &endpoint,
         "--id",

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use llpm_transport::net::ZenohConfig;
 
@@ -19,7 +19,8 @@ use llpm::runtime::keys;
 /// `--zenoh tls/LEARNER:7447 --tls-dir DIR`).
 #[derive(Debug, Args)]
 pub struct ActorArgs {
-    /// The run id that `llpm train` printed (16 hex digits).
+    /// The run id that `llpm train` printed (16 hex digits), or @FILE to read it from a file
+    /// (the learner writes RUN_DIR/run.key).
     #[arg(long)]
     pub run: String,
     /// Actor id; remote actors should pick ids that no other actor of the run uses.
@@ -69,8 +70,15 @@ pub fn run(args: ActorArgs) -> Result<()> {
             ..ZenohConfig::default()
         })
     };
+    let run = match args.run.strip_prefix('@') {
+        Some(file) => std::fs::read_to_string(file)
+            .with_context(|| format!("--run @{file}: reading the run key (RUN_DIR/run.key)"))?
+            .trim()
+            .to_owned(),
+        None => args.run,
+    };
     actor_process::run(ActorOptions {
-        run: args.run,
+        run,
         id: args.id,
         incarnation: args.incarnation,
         parent_pid: args.parent_pid,

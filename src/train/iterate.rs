@@ -71,6 +71,8 @@ pub fn iterate(
     let public = signer.public();
     let key_file = dir.join("weights.pub");
     write_atomic(&key_file, |w| writeln!(w, "{public}"))?;
+    // Actors started by a scheduler or a service read the run key here (`--run @FILE`).
+    write_atomic(dir.join("run.key"), |w| writeln!(w, "{}", run_key(run_id)))?;
     tracing::info!(
         "weights are signed by key {public} (written to {}; remote actors pass it as --trust-key)",
         key_file.display()

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# A training on a SLURM allocation: the router and the learner on the first node, one actor per
+# task on the others, over mutual TLS. The run directory must be on a file system every node
+# sees (the actors read RUN_DIR/run.key and RUN_DIR/weights.pub). Submit with e.g.
+#   sbatch --nodes=5 --ntasks-per-node=8 tools/slurm_fleet.sh configs/hopper-fleet.toml runs/fleet
+# where the config's [transport.zenoh] is: mode = "client", connect = ["tls/ROUTER:7447"],
+# tls = { root_ca = "certs/ca.pem", certificate = "certs/learner.pem", key = "certs/learner.key" }
+# with ROUTER the first node's name, and `llpm certs certs --san ROUTER` run once beforehand.
+#SBATCH --job-name=llpm-fleet
+#SBATCH --time=02:00:00
+set -euo pipefail
+config=${1:?config file}
+run_dir=${2:?run directory on a shared file system}
+llpm=${LLPM:-llpm}
+nodes=($(scontrol show hostnames "$SLURM_JOB_NODELIST"))
+head=${nodes[0]}
+srun --nodes=1 --ntasks=1 -w "$head" "$llpm" router --listen tls/0.0.0.0:7447 --tls-dir certs &
+router=$!
+sleep 2
+rm -f "$run_dir/run.key"
+srun --nodes=1 --ntasks=1 -w "$head" "$llpm" train --config "$config" --run-dir "$run_dir" \
+  --set actors.take='"all"' &
+learner=$!
+for _ in $(seq 120); do [ -s "$run_dir/run.key" ] && break; sleep 1; done
+[ -s "$run_dir/run.key" ] || { echo "the learner wrote no run key" >&2; exit 1; }
+# One actor per task on the other nodes; SLURM_PROCID makes the ids distinct.
+srun --nodes=$((${#nodes[@]} - 1)) --exclude="$head" bash -c \
+  "exec $llpm actor --run @$run_dir/run.key --trust-key $run_dir/weights.pub \
+     --zenoh tls/$head:7447 --zenoh-client --tls-dir certs --id \$((100 + SLURM_PROCID)) \
+     --log-dir $run_dir/actors --wait-s 60" &
+wait "$learner"
+kill "$router" 2>/dev/null || true
+wait || true
