@@ -255,7 +255,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
     let panels: Vec<PathPanel> = args
         .paths
         .iter()
-        .zip(targets.into_iter().chain(std::iter::repeat_with(Vec::new)))
+        .zip(targets)
         .map(|(path, target)| PathPanel {
             title: format!("target {}", path_title(path)),
             target,

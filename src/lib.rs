@@ -18,6 +18,7 @@ pub mod expert;
 pub mod files;
 #[cfg(feature = "train")]
 pub mod fit;
+pub mod live_view;
 #[cfg(feature = "train")]
 pub mod progress;
 #[cfg(feature = "train")]

@@ -10,7 +10,6 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use llpm_actors::Take;
 use llpm_nn::Policy;
 use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
@@ -27,6 +26,7 @@ use super::counters::Counters;
 use super::cpu::cpu_seconds;
 use super::local_actors::{ActorThreads, LocalActors};
 use super::supervisor::Supervisor;
+use super::take::TakeRule;
 use super::{run_key, WeightsParts};
 use crate::config::RunConfig;
 
@@ -65,23 +65,9 @@ pub struct Collector {
     retired: usize,
     /// Batches accepted since the last weights message (version or request).
     accepted_since_send: usize,
-    /// `[actors] take` and `elastic_wait_s`.
-    take: Take,
-    elastic_wait: Duration,
-    /// The actors (id, remote) that delivered a batch (taken or stale), with the learner's
-    /// version when the last came: the live fleet an elastic iteration waits for.
-    seen: std::collections::BTreeMap<(u32, bool), u64>,
-    /// The actors of the batches held now.
-    round: Vec<(u32, bool)>,
+    /// Which batches an iteration trains on (`[actors] take`).
+    take: TakeRule,
 }
-
-/// An actor silent for this many versions is no longer waited for.
-const LIVE_VERSIONS: u64 = 2;
-
-/// With `take = "all"`, an iteration holds at most this many times `actors` batches, and at
-/// least [`MIN_TAKE_CAP`] (the remote queue holds 64 at least).
-const MAX_TAKE_FACTOR: usize = 8;
-const MIN_TAKE_CAP: usize = 64;
 
 impl Collector {
     /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
@@ -192,10 +178,7 @@ impl Collector {
             local_slots: local,
             retired: 0,
             accepted_since_send: 0,
-            take: config.actors.take,
-            elastic_wait: Duration::from_secs_f64(config.actors.elastic_wait_s),
-            seen: std::collections::BTreeMap::new(),
-            round: Vec::new(),
+            take: TakeRule::new(&config.actors),
         })
     }
 
@@ -234,7 +217,7 @@ impl Collector {
         reward_changed: bool,
     ) -> Result<()> {
         self.held.clear();
-        self.round.clear();
+        self.take.new_round();
         self.parts.set_policy(policy)?;
         if reward_changed {
             self.parts.set_reward(reward)?;
@@ -338,7 +321,8 @@ impl Collector {
             .admission
             .admit(&h, remote, validation, &mut self.counters);
         if matches!(verdict.outcome, Ok(_) | Err(Refusal::Stale)) {
-            self.seen.insert((h.actor_id, remote), self.version);
+            let taken = verdict.outcome.is_ok();
+            self.take.arrived((h.actor_id, remote), self.version, taken);
         }
         let source = if remote { "remote" } else { "local" };
         if verdict.lost > 0 {
@@ -353,7 +337,6 @@ impl Collector {
             Ok(_) => {
                 self.any_accepted = true;
                 self.accepted_since_send += 1;
-                self.round.push((h.actor_id, remote));
                 if !remote {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
@@ -373,34 +356,6 @@ impl Collector {
                 h.policy_version
             ),
         }
-    }
-
-    /// The actors (id, remote) of the batches held, sorted, each once.
-    fn held_contributors(&self) -> Vec<(u32, bool)> {
-        let mut who = self.round.clone();
-        who.sort_unstable();
-        who.dedup();
-        who
-    }
-
-    /// With `need` batches held: whether the iteration is complete. `take = "fixed"`: yes.
-    /// `"all"`: once every live actor (one that delivered within the last [`LIVE_VERSIONS`]
-    /// versions) has a batch in (with `max_lag > 0` it may be one of an older version), or
-    /// `elastic_wait` after `need` was reached (`full_since`). Without the wait, a lagged
-    /// iteration would end with the first batch, the versions would race ahead of the slower
-    /// actors and their batches would go stale.
-    fn complete(&self, full_since: Instant) -> bool {
-        if self.take == Take::Fixed {
-            return true;
-        }
-        if full_since.elapsed() >= self.elastic_wait {
-            return true;
-        }
-        let held = self.held_contributors();
-        self.seen
-            .iter()
-            .filter(|(_, &version)| version + LIVE_VERSIONS >= self.version)
-            .all(|(actor, _)| held.binary_search(actor).is_ok())
     }
 
     /// Takes what every source has waiting, until `need` batches are held.
@@ -440,17 +395,14 @@ impl Collector {
         } else {
             Duration::from_millis(200)
         };
-        let cap = match self.take {
-            Take::Fixed => need,
-            Take::All => need.saturating_mul(MAX_TAKE_FACTOR).max(MIN_TAKE_CAP),
-        };
+        let cap = self.take.cap(need);
         let mut full_since: Option<Instant> = None;
         loop {
             let before = self.held.len();
             self.take_waiting(cap, expect)?;
             if self.held.len() >= need {
                 let since = *full_since.get_or_insert_with(Instant::now);
-                if self.held.len() >= cap || self.complete(since) {
+                if self.held.len() >= cap || self.take.complete(self.version, since) {
                     return Ok(());
                 }
                 // Elastic: the previous iteration's other contributors are on their way.

@@ -23,6 +23,8 @@ pub mod router;
 #[cfg(feature = "train")]
 mod supervisor;
 #[cfg(feature = "train")]
+mod take;
+#[cfg(feature = "train")]
 pub mod weights_codec;
 #[cfg(feature = "train")]
 mod weights_inbox;

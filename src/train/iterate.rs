@@ -120,7 +120,7 @@ pub fn iterate(
         ),
     };
     let live = match &config.train.foxglove {
-        Some(addr) => Some(crate::car::start_live_view(addr, "llpm train")?),
+        Some(addr) => Some(crate::live_view::start_live_view(addr, "llpm train")?),
         None => None,
     };
     if let Some(live) = &live {
