@@ -48,6 +48,27 @@ pub struct PpoConfig {
     pub hidden: Vec<usize>,
     /// Initial log-std of a continuous policy.
     pub log_std_init: f32,
+    /// Correct batches collected with an older policy (`[actors] max_lag > 0`) by V-trace's
+    /// truncated importance weights in their advantages and value targets (see
+    /// [`vtrace_into`](crate::vtrace_into)); off, they get plain GAE and only PPO's ratio.
+    /// (These three are written only when not at their defaults, so that configs and
+    /// checkpoints written before them keep their bytes.)
+    #[serde(skip_serializing_if = "is_true")]
+    pub vtrace: bool,
+    /// V-trace's ρ̄: the cap on the importance weight of each TD error.
+    #[serde(skip_serializing_if = "is_one")]
+    pub vtrace_rho_bar: f32,
+    /// V-trace's c̄: the cap on the importance weight of the trace carried back.
+    #[serde(skip_serializing_if = "is_one")]
+    pub vtrace_c_bar: f32,
+}
+
+fn is_true(x: &bool) -> bool {
+    *x
+}
+
+fn is_one(x: &f32) -> bool {
+    *x == 1.0
 }
 
 impl Default for PpoConfig {
@@ -69,6 +90,9 @@ impl Default for PpoConfig {
             target_kl: 0.0,
             hidden: vec![64, 64],
             log_std_init: 0.0,
+            vtrace: true,
+            vtrace_rho_bar: 1.0,
+            vtrace_c_bar: 1.0,
         }
     }
 }
@@ -90,8 +114,9 @@ pub struct PpoConfigError {
 
 impl PpoConfig {
     /// Checks the table: `lr` in (0, 1], `gamma` in [0, 1), `lambda` in [0, 1], `clip` and
-    /// `max_grad_norm` finite and > 0, `ent_coef`, `vf_coef` and `target_kl` finite and ≥ 0,
-    /// `epochs` 1 to 10 000, `minibatch_size` and `chunk_size` 1 to 2^20, `hidden` at most
+    /// `max_grad_norm`, `vtrace_rho_bar` and `vtrace_c_bar` finite and > 0, `ent_coef`,
+    /// `vf_coef` and `target_kl` finite and ≥ 0, `epochs` 1 to 10 000, `minibatch_size` and
+    /// `chunk_size` 1 to 2^20, `hidden` at most
     /// 15 layers of 1 to 4096 units, `log_std_init` within ±20. [`Ppo::new`](crate::Ppo::new)
     /// and its updates cannot panic on a table that passes.
     ///
@@ -159,6 +184,18 @@ impl PpoConfig {
                 self.target_kl,
                 within(self.target_kl, 0.0, false, f32::MAX, false),
                 non_negative,
+            ),
+            (
+                "vtrace_rho_bar",
+                self.vtrace_rho_bar,
+                within(self.vtrace_rho_bar, 0.0, true, f32::MAX, false),
+                positive,
+            ),
+            (
+                "vtrace_c_bar",
+                self.vtrace_c_bar,
+                within(self.vtrace_c_bar, 0.0, true, f32::MAX, false),
+                positive,
             ),
             (
                 "log_std_init",
@@ -289,6 +326,20 @@ mod tests {
                     ..d()
                 },
                 "target_kl = -0.01",
+            ),
+            (
+                PpoConfig {
+                    vtrace_rho_bar: 0.0,
+                    ..d()
+                },
+                "vtrace_rho_bar = 0",
+            ),
+            (
+                PpoConfig {
+                    vtrace_c_bar: f32::NAN,
+                    ..d()
+                },
+                "vtrace_c_bar = NaN",
             ),
             (
                 PpoConfig {

@@ -100,10 +100,15 @@ impl Learner {
         }
     }
 
-    /// One iteration on `batches` (all collected with the current policy, or with an older
-    /// one whose log-probabilities they carry); `progress` in [0, 1] is the fraction of the
-    /// run done, for learning-rate annealing.
-    pub fn step(&mut self, batches: &[RolloutBatch<'_>], progress: f32) -> IterationStats {
+    /// One iteration on `batches`, collected with the current policy `version` or with an
+    /// older one whose log-probabilities they carry; `progress` in [0, 1] is the fraction of
+    /// the run done, for learning-rate annealing.
+    pub fn step(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        version: u64,
+        progress: f32,
+    ) -> IterationStats {
         let discriminator = match &mut self.discriminator {
             Some(disc) => {
                 learner_transitions(batches, &mut self.learner_s, &mut self.learner_next);
@@ -111,7 +116,9 @@ impl Learner {
             }
             None => None,
         };
-        let ppo = self.ppo.update(batches, self.terminal_value, progress);
+        let ppo = self
+            .ppo
+            .update(batches, version, self.terminal_value, progress);
         if let Some(disc) = &self.discriminator {
             self.reward = RewardModel::Gaifo(disc.reward().clone());
         }

@@ -13,6 +13,6 @@ pub use checkpoint::{
     load_checkpoint, save_checkpoint, Checkpoint, CheckpointError, DiscriminatorSpec,
 };
 pub use config::{PpoConfig, PpoConfigError, MAX_EPOCHS, MAX_MINIBATCH};
-pub use gae::{gae_into, GaeInput};
+pub use gae::{gae_into, vtrace_into, GaeInput, Truncation};
 pub use learner::{EpisodeStats, IterationStats, Learner};
 pub use ppo::{Ppo, PpoState, PpoStats};

@@ -45,6 +45,9 @@ pub struct Ppo {
     norm_buf: Vec<f32>,
     values_buf: Vec<f32>,
     final_values: Vec<f32>,
+    policy_scratch: MlpScratch,
+    logp_buf: Vec<f32>,
+    ratio: Vec<f32>,
     index: Vec<usize>,
 }
 
@@ -112,6 +115,7 @@ impl Ppo {
         let chunks = (0..n_chunks)
             .map(|_| Chunk::new(chunk, &policy, &critic))
             .collect();
+        let policy_scratch = policy.net.scratch(VALUE_BATCH);
         Self {
             adam_actor: adam(policy.net.num_params()),
             adam_log_std: adam(policy.log_std.len()),
@@ -128,6 +132,9 @@ impl Ppo {
             norm_buf: Vec::new(),
             values_buf: Vec::new(),
             final_values: Vec::new(),
+            policy_scratch,
+            logp_buf: Vec::new(),
+            ratio: Vec::new(),
             index: Vec::new(),
         }
     }
@@ -192,7 +199,8 @@ impl Ppo {
         self.updates = state.updates;
     }
 
-    /// One PPO update on the iteration's batches (all collected with the current policy).
+    /// One PPO update on the iteration's batches, collected with policy `version` (the one
+    /// being trained) or an older one: those older get V-trace advantages (`ppo.vtrace`).
     ///
     /// `terminal_value` is the value of a terminal state (see [`GaeInput`](crate::GaeInput));
     /// `progress` in [0, 1] is the fraction of the run done, for learning-rate annealing.
@@ -201,12 +209,13 @@ impl Ppo {
     pub fn update(
         &mut self,
         batches: &[RolloutBatch<'_>],
+        version: u64,
         terminal_value: f32,
         progress: f32,
     ) -> PpoStats {
         self.samples.clear();
         for batch in batches {
-            self.add_batch(batch, terminal_value);
+            self.add_batch(batch, version, terminal_value);
         }
         let n = self.samples.len();
         let mut stats = PpoStats {

@@ -235,11 +235,11 @@ impl UpdateBench {
         let batch = RolloutBatch::parse(self.header, &self.body, &expect(&self.spec, &self.header))
             .expect("the bench's own batch validates");
         let batches = [batch];
-        self.ppo.update(&batches, 0.0, 0.0);
+        self.ppo.update(&batches, 0, 0.0, 0.0);
         let mut secs: Vec<f64> = (0..n)
             .map(|_| {
                 let start = Instant::now();
-                self.ppo.update(&batches, 0.0, 0.0);
+                self.ppo.update(&batches, 0, 0.0, 0.0);
                 start.elapsed().as_secs_f64()
             })
             .collect();
@@ -306,7 +306,7 @@ impl IterationBench {
             .collect::<Result<Vec<_>, _>>()?;
         let collect_s = start.elapsed().as_secs_f64();
         let start = Instant::now();
-        self.ppo.update(&batches, 0.0, 0.0);
+        self.ppo.update(&batches, 0, 0.0, 0.0);
         for actor in &mut self.actors {
             actor.set_weights(self.ppo.policy.clone(), RewardModel::Task)?;
         }

@@ -173,7 +173,7 @@ pub fn iterate(
             }
             Err(err) => return Err(err),
         };
-        let stats = learner.step(&batches, it as f32 / plan.iterations as f32);
+        let stats = learner.step(&batches, version, it as f32 / plan.iterations as f32);
         drop(batches);
         env_steps += stats.env_steps;
         if let Some(pause) = slow_update {

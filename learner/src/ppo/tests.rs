@@ -172,3 +172,97 @@ fn chunked_gradient_equals_single_chunk_gradient() {
         }
     }
 }
+
+/// A 16 × 4 rollout of `ppo`'s policy (3 observations, 2 actions), stamped with
+/// `policy_version`; `shift` is added to every behaviour log-probability, as if an older
+/// policy had been less (shift < 0) or more likely to take the actions.
+fn rollout(
+    ppo: &Ppo,
+    policy_version: u64,
+    shift: f32,
+) -> (llpm_transport::RolloutHeader, Vec<f32>) {
+    use llpm_transport::{RolloutBatchMut, RolloutHeader, RolloutLayout};
+    let layout = RolloutLayout {
+        steps: 16,
+        envs: 4,
+        obs_dim: 3,
+        act_dim: 2,
+    };
+    let te = layout.steps * layout.envs;
+    let mut body = vec![0.0; layout.body_len()];
+    let b = RolloutBatchMut::new(&mut body, &layout);
+    let f = |i: usize, k: f32| ((i as f32 * 12.9898 + k).sin() * 43758.547).fract();
+    for (i, v) in b.obs.iter_mut().enumerate() {
+        *v = f(i, 1.0) * 2.0 - 1.0;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut scratch = ppo.policy.scratch(te);
+    ppo.policy.act_into(
+        &b.obs[..te * 3],
+        &mut scratch,
+        Some(&mut rng),
+        b.act,
+        b.logp,
+    );
+    b.logp.iter_mut().for_each(|l| *l += shift);
+    for (i, r) in b.reward.iter_mut().enumerate() {
+        *r = f(i, 2.0);
+    }
+    b.task_reward.copy_from_slice(b.reward);
+    (RolloutHeader::new(1, 0, policy_version, layout), body)
+}
+
+/// The advantages, returns and policy after one update on the `rollout` of
+/// (`policy_version`, `shift`) at `version`, with `ppo.vtrace` as given.
+fn update_on(vtrace: bool, policy_version: u64, shift: f32, version: u64) -> [Vec<f32>; 3] {
+    let action = PolicyAction::Continuous { act_dim: 2 };
+    let config = PpoConfig {
+        hidden: vec![8],
+        minibatch_size: 32,
+        chunk_size: 16,
+        epochs: 2,
+        vtrace,
+        ..PpoConfig::default()
+    };
+    let mut ppo = Ppo::new(3, action, config, 3);
+    let (header, body) = rollout(&ppo, policy_version, shift);
+    let expect = llpm_transport::RolloutExpect {
+        run_id: 1,
+        obs_dim: 3,
+        act_dim: 2,
+        steps: 16,
+        envs: 4,
+        discrete_actions: None,
+        max_episode_steps: 1000,
+    };
+    let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
+    ppo.update(&[batch], version, 0.0, 0.0);
+    [
+        ppo.samples.adv.clone(),
+        ppo.samples.ret.clone(),
+        ppo.policy.net.params().to_vec(),
+    ]
+}
+
+#[test]
+fn a_batch_of_the_current_version_gets_plain_gae() {
+    // The same bits with V-trace on or off: it only touches batches of older versions.
+    assert_eq!(update_on(true, 4, 1.0, 4), update_on(false, 4, 1.0, 4));
+}
+
+#[test]
+fn a_lagged_batch_gets_vtrace_advantages_and_targets() {
+    let plain = update_on(false, 3, -1.0, 4);
+    let vtrace = update_on(true, 3, -1.0, 4);
+    // Behaviour log-probabilities 1 lower: every ratio π/μ is e ≈ 2.7, truncated to 1 by
+    // ρ̄ = c̄ = 1, so V-trace is GAE here.
+    assert_eq!(plain, vtrace);
+    // 1 higher: ratios e^-1 cut the traces, and the targets move towards the critic's values.
+    let plain = update_on(false, 3, 1.0, 4);
+    let vtrace = update_on(true, 3, 1.0, 4);
+    for (k, name) in ["advantages", "returns", "policy"].iter().enumerate() {
+        assert_ne!(plain[k], vtrace[k], "{name}");
+    }
+    // The same batch stamped with the current version is not corrected.
+    assert_eq!(plain, update_on(true, 4, 1.0, 4));
+}

@@ -133,7 +133,7 @@ pub(super) fn iterate(
                 .iter()
                 .map(|(h, b)| RolloutBatch::parse(*h, b, &expect).unwrap())
                 .collect();
-            let stats = ppo.update(&batches, 0.0, k as f32 / K as f32);
+            let stats = ppo.update(&batches, 0, 0.0, k as f32 / K as f32);
             (stats, gaifo)
         })
         .collect()
