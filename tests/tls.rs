@@ -337,3 +337,85 @@ fn learner_and_actor_meet_through_an_llpm_router_over_mutual_tls() {
     );
     drop(router);
 }
+
+/// Stand-ins for SLURM's `srun` (runs the step here: one process for a step on the head node,
+/// as `exec` so that its pid is the command's; for the step on the other nodes, the one with
+/// `--exclude`, `SHIM_TASKS` tasks with their `SLURM_PROCID`, as `--ntasks-per-node` would)
+/// and `scontrol show hostnames` (this machine, twice).
+const SRUN_SHIM: &str = r#"#!/usr/bin/env bash
+tasks=1
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -w) shift 2 ;;
+    --exclude=*) tasks=${SHIM_TASKS:-2}; shift ;;
+    -*) shift ;;
+    *) break ;;
+  esac
+done
+if [ "$tasks" = 1 ]; then SLURM_PROCID=0 exec "$@"; fi
+pids=()
+for i in $(seq 0 $((tasks - 1))); do SLURM_PROCID=$i "$@" & pids+=($!); done
+wait "${pids[@]}"
+"#;
+const SCONTROL_SHIM: &str = "#!/usr/bin/env bash\necho localhost; echo localhost\n";
+
+#[test]
+fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
+    use std::os::unix::fs::PermissionsExt;
+    let sb = Sandbox::new();
+    certs(&sb, "certs");
+    std::fs::create_dir_all(sb.join("bin")).unwrap();
+    for (name, text) in [("srun", SRUN_SHIM), ("scontrol", SCONTROL_SHIM)] {
+        let path = sb.write(&format!("bin/{name}"), text);
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let port = free_port();
+    // The config of docs/fleet.md's learner, on the car, small.
+    let car = std::fs::read_to_string(util::repo_root().join("configs/car.toml")).unwrap();
+    let car = car.replace(
+        "total_steps = 300000",
+        "total_steps = 12288\neval_episodes = 3",
+    );
+    let config = format!(
+        "{car}\n[proxy]\nupdates = 200\n\n[actors]\nlocal = 1\n\n[transport]\nstall_timeout_s = 60\n\n\
+         [transport.zenoh]\nmode = \"client\"\nconnect = [\"tls/localhost:{port}\"]\n\
+         tls = {{ root_ca = \"certs/ca.pem\", certificate = \"certs/learner.pem\", key = \"certs/learner.key\" }}\n"
+    );
+    sb.write("fleet.toml", &config);
+    let path = format!(
+        "{}:{}",
+        sb.join("bin").display(),
+        std::env::var("PATH").unwrap()
+    );
+    let port = port.to_string();
+    let script = util::repo_root().join("tools/slurm_fleet.sh");
+    let job = sb.spawn_program(
+        Path::new("bash"),
+        &[script.to_str().unwrap(), "fleet.toml", "run"],
+        &[
+            ("PATH", &path),
+            ("LLPM", env!("CARGO_BIN_EXE_llpm")),
+            ("LLPM_ROUTER_PORT", &port),
+            ("LLPM_ACTOR_WAIT_S", "5"),
+            ("SLURM_JOB_NODELIST", "node[0-1]"),
+        ],
+    );
+    let out = job.finish(Duration::from_secs(240));
+    out.ok();
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, 6, "iterations:\n{}", out.stderr);
+    // One local actor, an iteration takes every batch of the fleet (take = "all"): the two
+    // actor tasks' batches came through the router over mutual TLS.
+    assert!(
+        remote >= 6.0,
+        "{remote} batches from the actor tasks:\n{}",
+        out.stderr
+    );
+    for id in ["100", "101"] {
+        assert!(
+            sb.join(&format!("run/actors/actor-{id}.mcap")).exists(),
+            "actor {id} logged nothing:\n{}",
+            out.stderr
+        );
+    }
+}

@@ -6,15 +6,21 @@
 # where the config's [transport.zenoh] is: mode = "client", connect = ["tls/ROUTER:7447"],
 # tls = { root_ca = "certs/ca.pem", certificate = "certs/learner.pem", key = "certs/learner.key" }
 # with ROUTER the first node's name, and `llpm certs certs --san ROUTER` run once beforehand.
+# LLPM (the binary), LLPM_ROUTER_PORT (7447), LLPM_TLS_DIR (certs) and LLPM_ACTOR_WAIT_S (60,
+# how long an actor waits for a silent learner) change the defaults. tests/tls.rs runs this
+# script on one machine with stand-ins for srun and scontrol.
 #SBATCH --job-name=llpm-fleet
 #SBATCH --time=02:00:00
 set -euo pipefail
 config=${1:?config file}
 run_dir=${2:?run directory on a shared file system}
 llpm=${LLPM:-llpm}
+port=${LLPM_ROUTER_PORT:-7447}
+tls_dir=${LLPM_TLS_DIR:-certs}
+wait_s=${LLPM_ACTOR_WAIT_S:-60}
 nodes=($(scontrol show hostnames "$SLURM_JOB_NODELIST"))
 head=${nodes[0]}
-srun --nodes=1 --ntasks=1 -w "$head" "$llpm" router --listen tls/0.0.0.0:7447 --tls-dir certs &
+srun --nodes=1 --ntasks=1 -w "$head" "$llpm" router --listen "tls/0.0.0.0:$port" --tls-dir "$tls_dir" &
 router=$!
 sleep 2
 rm -f "$run_dir/run.key"
@@ -26,8 +32,8 @@ for _ in $(seq 120); do [ -s "$run_dir/run.key" ] && break; sleep 1; done
 # One actor per task on the other nodes; SLURM_PROCID makes the ids distinct.
 srun --nodes=$((${#nodes[@]} - 1)) --exclude="$head" bash -c \
   "exec $llpm actor --run @$run_dir/run.key --trust-key $run_dir/weights.pub \
-     --zenoh tls/$head:7447 --zenoh-client --tls-dir certs --id \$((100 + SLURM_PROCID)) \
-     --log-dir $run_dir/actors --wait-s 60" &
+     --zenoh tls/$head:$port --zenoh-client --tls-dir $tls_dir --id \$((100 + SLURM_PROCID)) \
+     --log-dir $run_dir/actors --wait-s $wait_s" &
 wait "$learner"
 kill "$router" 2>/dev/null || true
 wait || true

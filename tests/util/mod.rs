@@ -260,7 +260,17 @@ impl Sandbox {
         args: &[S],
         envs: &[(&str, &str)],
     ) -> Background {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_llpm"))
+        self.spawn_program(Path::new(env!("CARGO_BIN_EXE_llpm")), args, envs)
+    }
+
+    /// Starts `program args...` in the dir (with `CI=1`) without waiting for it.
+    pub fn spawn_program<S: AsRef<std::ffi::OsStr>>(
+        &self,
+        program: &Path,
+        args: &[S],
+        envs: &[(&str, &str)],
+    ) -> Background {
+        let mut child = Command::new(program)
             .args(args)
             .envs(envs.iter().copied())
             .current_dir(self.path())
