@@ -985,7 +985,8 @@ fn take_all_with_remote_actors(lag: &str) {
 #[test]
 fn bench_fleet_prints_a_row_per_fleet_size_and_scheme() {
     let sb = Sandbox::new();
-    let port = free_port().to_string();
+    // 2 schemes × 2 lags × 2 sizes, then 2 fan-out measurements: a router port each.
+    let port = util::free_ports(10).to_string();
     let args = [
         "bench",
         "fleet",
@@ -995,6 +996,8 @@ fn bench_fleet_prints_a_row_per_fleet_size_and_scheme() {
         "3",
         "--step-wall-ms",
         "0.2",
+        "--max-lag",
+        "0,1",
         "--port",
         &port,
     ];
@@ -1002,16 +1005,42 @@ fn bench_fleet_prints_a_row_per_fleet_size_and_scheme() {
     let rows: Vec<Vec<&str>> = out
         .lines()
         .map(|l| l.split_whitespace().collect::<Vec<_>>())
-        .filter(|cells| cells.len() == 8 && cells[0].parse::<usize>().is_ok())
+        .filter(|cells| cells.len() == 9 && cells[0].parse::<usize>().is_ok())
         .collect();
-    let keys: Vec<(&str, &str)> = rows.iter().map(|r| (r[0], r[1])).collect();
-    assert_eq!(
-        keys,
-        [("1", "fixed"), ("2", "fixed"), ("1", "all"), ("2", "all")],
-        "{out}"
-    );
+    let keys: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[0], r[1], r[2])).collect();
+    let mut want = Vec::new();
+    for take in ["fixed", "all"] {
+        for lag in ["0", "1"] {
+            want.extend([("1", take, lag), ("2", take, lag)]);
+        }
+    }
+    assert_eq!(keys, want, "{out}");
     // One actor: every batch is used whatever the scheme.
-    assert_eq!(rows[0][4], "100.0%", "{out}");
+    assert_eq!(rows[0][5], "100.0%", "{out}");
+    // The fan-out of the run's weights message to 1 and 2 subscribers through a router.
+    let fanout: Vec<Vec<f64>> = out
+        .lines()
+        .skip_while(|l| !l.starts_with("weights fan-out"))
+        .filter_map(|l| {
+            let cells: Option<Vec<f64>> = l.split_whitespace().map(|c| c.parse().ok()).collect();
+            cells.filter(|c| c.len() == 3)
+        })
+        .collect();
+    assert_eq!(fanout.len(), 2, "{out}");
+    for (row, n) in fanout.iter().zip([1.0, 2.0]) {
+        assert_eq!(row[0], n, "{out}");
+        assert!(
+            row[1] > 0.0 && row[1] <= row[2] && row[2] < 10_000.0,
+            "{out}"
+        );
+    }
+    let bytes: usize = out
+        .split("a message of ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|b| b.parse().ok())
+        .unwrap_or_else(|| panic!("no message size:\n{out}"));
+    assert!(bytes > 10_000, "the car's weights message is {bytes} bytes");
     let err = sb
         .llpm(&["bench", "fleet", "--take", "some"])
         .failed()

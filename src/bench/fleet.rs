@@ -33,9 +33,12 @@ pub struct FleetBenchArgs {
     /// `[actors] take` schemes to compare (comma-separated: fixed, all).
     #[arg(long, value_delimiter = ',', default_value = "fixed,all")]
     take: Vec<String>,
-    /// `[actors] max_lag` of every run.
-    #[arg(long, default_value_t = 0)]
-    max_lag: u64,
+    /// `[actors] max_lag` values to compare (comma-separated); each scheme runs with each.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    max_lag: Vec<u64>,
+    /// Skip the weights fan-out measurement.
+    #[arg(long)]
+    no_fanout: bool,
     /// First port of the routers (one per run, counting up).
     #[arg(long, default_value_t = 17600)]
     port: u16,
@@ -74,41 +77,79 @@ pub fn run(args: FleetBenchArgs) -> Result<()> {
     }
     let exe = std::env::current_exe().context("finding the llpm executable")?;
     let dir = tempfile::tempdir().context("creating a temporary directory")?;
+    ensure!(
+        !args.max_lag.is_empty(),
+        "--max-lag needs at least one value"
+    );
     println!(
-        "fleet bench: {} on {} cores, {} ms per env step waited, {} iterations of 1 batch (take = fixed) or of every batch (take = all), max_lag {}",
+        "fleet bench: {} on {} cores, {} ms per env step waited, {} iterations of 1 batch (take = fixed) or of every batch (take = all)",
         args.env,
         std::thread::available_parallelism().map_or(1, |n| n.get()),
         args.step_wall_ms,
         args.iterations,
-        args.max_lag
     );
     println!(
-        "{:>6} {:>6} {:>13} {:>8} {:>9} {:>7} {:>12} {:>13}",
-        "actors", "take", "env steps/s", "vs 1", "used", "stale", "batches/s", "learner CPU"
+        "{:>6} {:>6} {:>4} {:>13} {:>8} {:>9} {:>7} {:>12} {:>13}",
+        "actors", "take", "lag", "env steps/s", "vs 1", "used", "stale", "batches/s", "learner CPU"
     );
     let mut port = args.port;
+    let mut last_run = None;
     for take in &args.take {
-        let mut base = None;
+        for &lag in &args.max_lag {
+            let mut base = None;
+            for &n in &args.actors {
+                let run_dir = dir.path().join(format!("{take}-{lag}-{n}"));
+                let figures = one_run(&exe, &args, take, lag, n, port, &run_dir)?;
+                port = port.wrapping_add(1);
+                let rate = figures.env_steps / figures.seconds;
+                let base_rate = *base.get_or_insert(rate);
+                println!(
+                    "{:>6} {:>6} {:>4} {:>13.0} {:>7.2}× {:>8.1}% {:>7} {:>12.1} {:>12.1}%",
+                    n,
+                    take,
+                    lag,
+                    rate,
+                    rate / base_rate,
+                    100.0 * figures.used,
+                    figures.stale,
+                    figures.accepted / figures.seconds,
+                    100.0 * figures.wait_cpu
+                );
+                last_run = Some(run_dir);
+            }
+        }
+    }
+    if let (false, Some(run_dir)) = (args.no_fanout, last_run) {
+        let bytes = weights_bytes(&args, &run_dir)?;
+        println!(
+            "weights fan-out through an llpm router, a message of {bytes} bytes (the run's policy, reward model and config) to N subscriber sessions:"
+        );
+        println!("{:>6} {:>10} {:>10}", "N", "p50 ms", "max ms");
         for &n in &args.actors {
-            let run_dir = dir.path().join(format!("{take}-{n}"));
-            let figures = one_run(&exe, &args, take, n, port, &run_dir)?;
+            let f = super::fanout::measure(&exe, port, n, bytes)?;
             port = port.wrapping_add(1);
-            let rate = figures.env_steps / figures.seconds;
-            let base_rate = *base.get_or_insert(rate);
-            println!(
-                "{:>6} {:>6} {:>13.0} {:>7.2}× {:>8.1}% {:>7} {:>12.1} {:>12.1}%",
-                n,
-                take,
-                rate,
-                rate / base_rate,
-                100.0 * figures.used,
-                figures.stale,
-                figures.accepted / figures.seconds,
-                100.0 * figures.wait_cpu
-            );
+            println!("{:>6} {:>10.2} {:>10.2}", n, 1e3 * f.p50_s, 1e3 * f.max_s);
         }
     }
     Ok(())
+}
+
+/// The length of the weights message of the run in `run_dir`: its header, resolved config,
+/// policy and reward model, as the learner publishes them.
+fn weights_bytes(args: &FleetBenchArgs, run_dir: &Path) -> Result<usize> {
+    let config = crate::config::load_run_config(Some(&args.env), None, &args.sets)?;
+    let (policy, _) = llpm_nn::Policy::load(run_dir.join("policy.safetensors"))
+        .context("reading the run's policy")?;
+    let proxy = run_dir.join("proxy.safetensors");
+    let reward = if proxy.exists() {
+        let file = llpm_nn::TensorFile::open(&proxy).context("reading the run's proxy")?;
+        llpm_proxy::RewardModel::read_from(&file).context("reading the run's reward model")?
+    } else {
+        llpm_proxy::RewardModel::Task
+    };
+    let parts = crate::runtime::WeightsParts::new(&config, &policy, &reward)?;
+    Ok(llpm_transport::weights::WEIGHTS_HEADER_BYTES
+        + parts.slices().iter().map(|s| s.len()).sum::<usize>())
 }
 
 /// What one run measured.
@@ -125,6 +166,7 @@ fn one_run(
     exe: &Path,
     args: &FleetBenchArgs,
     take: &str,
+    max_lag: u64,
     n: usize,
     port: u16,
     run_dir: &Path,
@@ -151,7 +193,7 @@ fn one_run(
         "actors.actors=1".to_owned(),
         "actors.local=1".to_owned(),
         format!("actors.take=\"{take}\""),
-        format!("actors.max_lag={}", args.max_lag),
+        format!("actors.max_lag={max_lag}"),
         format!("env.step_wall_s={}", args.step_wall_ms / 1000.0),
         format!("transport.zenoh.connect=[\"{endpoint}\"]"),
         "transport.zenoh.mode=\"client\"".to_owned(),

@@ -2,6 +2,7 @@
 //! processes (`scale`), a fleet of remote actors behind a router (`fleet`), and rollout
 //! transport between processes (`transport`).
 
+mod fanout;
 pub mod fleet;
 pub mod ppo;
 pub mod scale;

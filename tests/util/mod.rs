@@ -6,7 +6,7 @@
 mod ports;
 mod python;
 #[allow(unused_imports)] // not every test binary starts servers
-pub use ports::free_port;
+pub use ports::{free_port, free_ports};
 pub use python::python3;
 
 use std::io::Read;

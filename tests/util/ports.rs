@@ -16,18 +16,37 @@ const BLOCK: u32 = 256;
 
 /// A TCP port on 127.0.0.1 that is free now and that no other test of this process gets.
 pub fn free_port() -> u16 {
+    free_ports(1)
+}
+
+/// The first of `n` consecutive TCP ports on 127.0.0.1 that are free now and that no other
+/// test of this process gets (for a command that counts up from a `--port`).
+pub fn free_ports(n: u32) -> u16 {
     static NEXT: AtomicU32 = AtomicU32::new(0);
+    assert!(
+        (1..=BLOCK / 4).contains(&n),
+        "1 to {} ports at once",
+        BLOCK / 4
+    );
     let high = ephemeral_low().unwrap_or(32_768).max(LOW + BLOCK);
     let blocks = (high - LOW) / BLOCK;
     let base = LOW + (std::process::id() % blocks) * BLOCK;
     for _ in 0..BLOCK {
-        let port = base + NEXT.fetch_add(1, Ordering::Relaxed) % BLOCK;
-        let port = u16::try_from(port).expect("ports stay below 65536");
-        if TcpListener::bind(("127.0.0.1", port)).is_ok() {
-            return port;
+        let start = NEXT.fetch_add(n, Ordering::Relaxed) % BLOCK;
+        if start + n > BLOCK {
+            continue;
+        }
+        let free =
+            (0..n).all(|k| TcpListener::bind(("127.0.0.1", port_of(base + start + k))).is_ok());
+        if free {
+            return port_of(base + start);
         }
     }
-    panic!("no free port in {base}..{}", base + BLOCK);
+    panic!("no {n} free ports in {base}..{}", base + BLOCK);
+}
+
+fn port_of(port: u32) -> u16 {
+    u16::try_from(port).expect("ports stay below 65536")
 }
 
 /// The low end of the kernel's ephemeral port range, when it can be read.
