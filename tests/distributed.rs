@@ -904,7 +904,9 @@ fn with_take_all_every_actor_of_a_fleet_trains_and_its_batches_are_not_wasted() 
 
 #[test]
 fn with_take_all_and_a_lag_the_versions_wait_for_the_fleet_and_its_batches_are_used() {
-    take_all_with_remote_actors("actors.max_lag=1");
+    // A lag window of 2, as docs/fleet.md advises: with 1 the batches of an actor starved of
+    // CPU by the tests beside it fall 2 versions behind and go stale (llpm bench fleet).
+    take_all_with_remote_actors("actors.max_lag=2");
 }
 
 /// One local and two remote actors, `take = "all"`, with `lag` set.

@@ -11,6 +11,9 @@ use crate::error::{ActionError, ConfigError, StateError};
 use crate::rng::{env_rng, reseed, standard_normal, symmetric_uniform};
 use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
+/// Largest progress factor of a step's reward: twice the nominal advance `V_t Δt`.
+const MAX_PROGRESS: f64 = 2.0;
+
 /// Car path tracking with the kinematic bicycle model of PythonRobotics' path-tracking
 /// examples.
 ///
@@ -25,10 +28,13 @@ use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 ///   lateral distance of the rear axle to the path (positive left of it), both at the
 ///   rear axle's projection onto the path; plus optional Gaussian sensor noise.
 /// - Goal `s* = (0, 0, 0, V_t)`.
-/// - Reward `exp(−cost) ∈ (0, 1]` with
-///   `cost = (d_e/d_ref)² + (θ_e/θ_ref)² + ((V_t − v)/V_t)² + w (a² + δ²)`
-///   (noise-free errors, clipped normalised action). Non-negative per step, so
-///   leaving the track early only forfeits reward.
+/// - Reward `exp(−cost) · progress ∈ [0, 2]`: tracking quality per unit of path progress,
+///   with `cost = (d_e/d_ref)² + (θ_e/θ_ref)² + ((V_t − v)/V_t)² + w (a² + δ²)` (noise-free
+///   errors, clipped normalised action) and `progress = clamp(Δs / (V_t Δt), 0, 2)`, the arc
+///   length the rear axle's projection advanced this step over its nominal advance. So the
+///   return counts how well the path was driven, not how long: stopping earns nothing,
+///   driving slowly covers less path before the time limit and pays the speed error, and
+///   leaving the track early forfeits the rest (non-negative per step).
 /// - Termination (= **failure**): `|d_e| > track_half_width_m`. Truncation: the rear axle
 ///   reaches the end of the path, or `max_episode_steps = ⌈1.5 L_path / (V_t Δt)⌉ + 20`.
 /// - Reset: at the path start with lateral offset `U(±reset_lateral_m)`, heading error
@@ -223,15 +229,17 @@ impl Car {
         *o = obs.map(|c| c as f32);
     }
 
-    fn reward(&self, action: [f64; 2]) -> f64 {
+    /// The reward of a step that advanced the projection by `ds` metres (see the type's doc).
+    fn reward(&self, action: [f64; 2], ds: f64) -> f64 {
         let p = &self.params;
+        let progress = (ds / (p.target_speed_mps * p.dt_s)).clamp(0.0, MAX_PROGRESS);
         let (theta_e, d_e) = self.errors();
         let speed = (p.target_speed_mps - self.pose[3]) / p.target_speed_mps;
         let cost = (d_e / p.reward_lateral_m).powi(2)
             + (theta_e / p.reward_heading_rad).powi(2)
             + speed * speed
             + p.reward_action_weight * (action[0] * action[0] + action[1] * action[1]);
-        (-cost).exp()
+        (-cost).exp() * progress
     }
 }
 
@@ -282,6 +290,7 @@ impl Env for Car {
             oldest
         };
         let mut pose = self.pose;
+        let s_before = self.proj.s;
         let lag = self.lag_substeps;
         if lag > 0 {
             self.integrate_substeps(&mut pose, self.previous, lag);
@@ -296,7 +305,7 @@ impl Env for Car {
         let terminated = self.proj.lateral.abs() > self.params.track_half_width_m;
         let at_end = self.tracker.at_end(&self.proj);
         let truncated = at_end || self.steps >= self.spec.max_episode_steps;
-        let task_reward = self.reward(u) as f32;
+        let task_reward = self.reward(u, self.proj.s - s_before) as f32;
         self.write_noisy_obs(obs_out);
         Ok(StepInfo {
             task_reward,

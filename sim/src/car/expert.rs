@@ -76,7 +76,7 @@ mod tests {
         mean_return: f64,
     }
 
-    fn measure(config: &CarConfig, expert: &mut StanleyExpert, episodes: u64) -> Tracking {
+    fn measure(config: &CarConfig, expert: &mut impl Expert<Car>, episodes: u64) -> Tracking {
         let mut env = Car::from_config(config).unwrap();
         let (mut sum_d, mut sum_th, mut max_d, mut n, mut ends, mut ret) =
             (0.0, 0.0, 0.0f64, 0usize, 0, 0.0);
@@ -155,6 +155,66 @@ mod tests {
                 "{path}: {t:?}"
             );
             assert!(t.mean_return > 0.0);
+        }
+    }
+
+    /// A driver that steers as the expert and does something else with the pedals or wheel.
+    struct Variant {
+        stanley: StanleyExpert,
+        /// Speed held, as a fraction of `V_t` (0: brake to a stop).
+        speed_fraction: f64,
+        /// Full left lock instead of the expert's steering.
+        steer_off: bool,
+    }
+
+    impl Expert<Car> for Variant {
+        fn act(&mut self, env: &Car, obs: &[f32], action_out: &mut [f32]) {
+            self.stanley.act(env, obs, action_out);
+            let p = env.params();
+            let v = env.pose_after_delay()[3];
+            let target = self.speed_fraction * p.target_speed_mps;
+            let accel = if self.speed_fraction == 0.0 {
+                -p.max_accel_mps2
+            } else {
+                self.stanley.k_p * (target - v)
+            };
+            action_out[0] = (accel / p.max_accel_mps2).clamp(-1.0, 1.0) as f32;
+            if self.steer_off {
+                action_out[1] = 1.0;
+            }
+        }
+    }
+
+    #[test]
+    fn driving_slowly_stopping_or_leaving_the_track_scores_below_the_expert() {
+        // The task return counts tracking quality per unit of path progress: a slow car that
+        // tracks the centreline perfectly must not out-score the expert by driving longer.
+        for config in cases() {
+            let env = Car::from_config(&config).unwrap();
+            let path = config.path.as_str();
+            let expert = measure(&config, &mut StanleyExpert::for_env(&env), 5).mean_return;
+            let variant = |speed_fraction, steer_off| Variant {
+                stanley: StanleyExpert::for_env(&env),
+                speed_fraction,
+                steer_off,
+            };
+            for (name, mut driver) in [
+                ("half speed on the centreline", variant(0.5, false)),
+                ("two-thirds speed", variant(2.0 / 3.0, false)),
+                ("stops", variant(0.0, false)),
+                ("drives off", variant(1.0, true)),
+            ] {
+                let t = measure(&config, &mut driver, 5);
+                eprintln!(
+                    "{path}: {name}: {:.1} vs the expert's {expert:.1}",
+                    t.mean_return
+                );
+                assert!(
+                    t.mean_return < 0.9 * expert,
+                    "{path}: {name} returns {:.1}, the expert {expert:.1}: {t:?}",
+                    t.mean_return
+                );
+            }
         }
     }
 
