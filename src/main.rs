@@ -3,14 +3,17 @@
 //! subcommand and prints errors with their full context.
 
 mod cli;
+mod panic_hook;
 
 use std::process::ExitCode;
 
 use clap::Parser;
 
 fn main() -> ExitCode {
+    panic_hook::install();
     let args = cli::Cli::parse();
     init_logging(args.verbose);
+    panic_hook::inject_fault();
     // A bare `llpm` runs the main job on the built-in default.
     let result = match args.command {
         Some(command) => cli::run(command),

@@ -649,3 +649,39 @@ fn eval_with_env_takes_the_shipped_scores_and_reports_a_normalized_score() {
     assert!(random.abs() < 0.5, "random policy scored {random}");
     assert!((expert - 1.0).abs() < 0.2, "the expert scored {expert}");
 }
+
+#[test]
+fn a_panic_prints_an_internal_error_line_and_exits_non_zero_in_main_and_in_threads() {
+    let sb = Sandbox::new();
+    let args = ["eval", "--env", "car", "--policy", "random", "-n", "1"];
+    for (fault, thread) in [("1", None), ("thread", Some("thread `llpm-fault`"))] {
+        let run = sb.llpm_with_env(
+            &[("LLPM_FAULT_PANIC", fault), ("RUST_BACKTRACE", "0")],
+            &args,
+        );
+        assert_eq!(run.code, Some(101), "{fault}: {run:?}");
+        let err = &run.stderr;
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("error: internal error: "))
+            .unwrap_or_else(|| panic!("{fault}: no `error: internal error:` line in\n{err}"));
+        assert!(
+            line.contains("(test-only fault injection) at src/panic_hook.rs:"),
+            "{fault}: {line}"
+        );
+        if let Some(thread) = thread {
+            assert!(line.contains(thread), "{fault}: {line}");
+        }
+        assert!(err.contains("please report"), "{fault}: {err}");
+        assert!(err.contains("RUST_BACKTRACE=1"), "{fault}: {err}");
+        assert!(!err.contains("panicked at"), "the default hook ran: {err}");
+        assert_eq!(err.matches("internal error").count(), 1, "{fault}: {err}");
+    }
+    // RUST_BACKTRACE keeps its meaning.
+    let run = sb.llpm_with_env(&[("LLPM_FAULT_PANIC", "1"), ("RUST_BACKTRACE", "1")], &args);
+    assert_eq!(run.code, Some(101), "{run:?}");
+    assert!(run.stderr.contains("backtrace:\n"), "{}", run.stderr);
+    assert!(!run.stderr.contains("note: run with"), "{}", run.stderr);
+    // Unset, nothing happens.
+    sb.llpm(&args).ok();
+}
