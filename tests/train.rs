@@ -110,6 +110,38 @@ fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
     assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
 }
 
+/// The progress lines of a run whose output is piped: exactly after iterations `at` (of
+/// [`SMOKE_ITERATIONS`]), each with env steps, rate, returns, score, elapsed time and ETA.
+fn check_progress_lines(stderr: &str, at: &[usize]) {
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains(" INFO iteration "))
+        .collect();
+    let done: Vec<usize> = lines
+        .iter()
+        .map(|l| {
+            let tail = l.split(" INFO iteration ").nth(1).unwrap();
+            let (n, total) = tail.split(' ').next().unwrap().split_once('/').unwrap();
+            assert_eq!(total, SMOKE_ITERATIONS.to_string(), "{l}");
+            n.parse().unwrap()
+        })
+        .collect();
+    assert_eq!(done, at, "progress lines in\n{stderr}");
+    for (line, n) in lines.iter().zip(at) {
+        let steps = format!("): {} env steps, ", n * 512);
+        for part in [&steps[..], " env steps/s, ", "elapsed ", "ETA "] {
+            assert!(line.contains(part), "{part:?} missing in {line}");
+        }
+        assert!(
+            line.contains("no episode ended yet")
+                || (line.contains("task return ") && line.contains("normalized score ")),
+            "{line}"
+        );
+    }
+    assert!(lines.last().unwrap().contains("normalized score "), "{lines:?}");
+    assert!(lines.last().unwrap().ends_with("ETA 0.0s"), "{lines:?}");
+}
+
 /// `proxy.safetensors` loads as the reward model of `method`: a discriminator for `gaifo`,
 /// otherwise a proxy V whose `v.method` names the method and whose scale is positive.
 fn check_proxy_file(path: &Path, method: &str) {
@@ -156,7 +188,10 @@ fn the_paper_loss_trains_on_car_with_seed_2() {
     // this seed the fit is not degenerate: the run must succeed, so that a fit that wrongly
     // collapses, or a degenerate check that wrongly fires, turns this test red.
     let sb = Sandbox::new();
-    train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE).ok();
+    let run = train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE);
+    run.ok();
+    // Piped, the bar is hidden: a progress line after every one of the 8 iterations.
+    check_progress_lines(&run.stderr, &[1, 2, 3, 4, 5, 6, 7, 8]);
     let summary = check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
     assert_eq!(summary["method"], "llpm-paper");
     check_proxy_file(&sb.join("paper/proxy.safetensors"), "llpm-paper");
@@ -172,7 +207,10 @@ fn training_reads_an_expert_dataset_written_by_llpm_expert() {
     .ok();
     let mut args = SMOKE.to_vec();
     args.extend(["--expert", "experts", "--trajectories", "3"]);
-    train(&sb, "car", "llpm", 1, "from-dir", &args).ok();
+    args.extend(["--set", "train.log_every=3"]);
+    let run = train(&sb, "car", "llpm", 1, "from-dir", &args);
+    run.ok();
+    check_progress_lines(&run.stderr, &[3, 6, 8]);
     let summary = check_run_dir(&sb.join("from-dir"), SMOKE_ITERATIONS);
     assert_eq!(summary["trajectories"], 3);
     // The run keeps the 3 trajectories it learned from.

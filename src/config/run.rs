@@ -33,6 +33,10 @@ pub struct TrainConfig {
     /// Write `checkpoints/latest.safetensors` every this many iterations (0: only at the end
     /// and on SIGINT/SIGTERM).
     pub checkpoint_every: usize,
+    /// Off a terminal (a pipe, nohup, SLURM, or `CI` set), where the progress bar is hidden,
+    /// log a progress line every this many iterations and after the last (0: about 20 lines
+    /// per run).
+    pub log_every: usize,
     /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
@@ -46,6 +50,7 @@ impl Default for TrainConfig {
             trajectories: 10,
             eval_episodes: 50,
             checkpoint_every: 1,
+            log_every: 0,
             foxglove: None,
         }
     }

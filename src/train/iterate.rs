@@ -13,6 +13,7 @@ use llpm_transport::RolloutExpect;
 use super::checkpoint::{self, CheckpointMeta};
 use super::evaluate::normalized_score;
 use super::metrics::{MetricsCsv, MetricsRow};
+use super::progress_log::ProgressLog;
 use super::push::{CarPusher, PushRecord};
 use super::record::TrainRecorder;
 use super::run_dir::RunDir;
@@ -141,6 +142,13 @@ pub fn iterate(
         (plan.iterations - first_it.min(plan.iterations)) as u64,
         "train",
     );
+    // Off a terminal the bar is hidden: progress lines on stderr instead.
+    let mut progress_log = ProgressLog::new(
+        bar.is_hidden(),
+        config.train.log_every,
+        first_it,
+        plan.iterations,
+    );
     let start = Instant::now();
     let wall_offset = resumed.map_or(0.0, |m| m.wall_s);
     let wall = || wall_offset + start.elapsed().as_secs_f64();
@@ -189,6 +197,7 @@ pub fn iterate(
         );
         metrics.row(&row)?;
         recorder.metrics(&row)?;
+        progress_log.after(&row);
         bar.inc(1);
         if stats.episodes.count > 0 {
             bar.set_message(format!("R {:.1}", stats.episodes.task_return));

@@ -7,6 +7,7 @@ mod evaluate;
 mod finish;
 mod iterate;
 mod metrics;
+mod progress_log;
 mod push;
 mod record;
 mod run_dir;
