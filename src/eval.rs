@@ -16,6 +16,7 @@ use serde::Serialize;
 
 use crate::config::EnvArgs;
 use crate::episodes::{run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind};
+use crate::policy_info::PolicyInfo;
 use crate::progress;
 
 /// Evaluate a policy: mean/std task return and episode length over N seeded episodes.
@@ -46,14 +47,32 @@ pub struct EvalReport {
     seed: u64,
     /// `(R − random) / (expert − random)` when the config has `[scores]`.
     normalized_score: Option<f64>,
+    /// What a trained policy's file says of its inputs and outputs (`llpm.*` metadata).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy_file: Option<PolicyInfo>,
     #[serde(flatten)]
     scores: EpisodeSummary,
 }
 
 /// Loads a trained policy file and checks it fits the env.
 pub fn load_policy(path: &Path, spec: &EnvSpec) -> Result<Policy> {
+    Ok(load_policy_with_info(path, spec)?.0)
+}
+
+/// [`load_policy`], with what the file says of its inputs and outputs; warns when it names
+/// other observations than the env's.
+pub fn load_policy_with_info(path: &Path, spec: &EnvSpec) -> Result<(Policy, PolicyInfo)> {
     let (policy, file) =
         Policy::load(path).with_context(|| format!("loading policy file {path:?}"))?;
+    let info = PolicyInfo::read(&file);
+    if !info.obs_names.is_empty() && info.obs_names != spec.obs_names {
+        tracing::warn!(
+            "{path:?} was trained on observations ({}), env `{}` observes ({})",
+            info.obs_names.join(", "),
+            spec.name,
+            spec.obs_names.join(", ")
+        );
+    }
     if policy.obs_dim() != spec.obs_dim() || policy.action.wire_dim() != spec.action_dim() {
         bail!(
             "{path:?}: the policy maps {} observations to {} action entries, env `{}` has {} and {}{}",
@@ -66,7 +85,7 @@ pub fn load_policy(path: &Path, spec: &EnvSpec) -> Result<Policy> {
                 .map_or_else(String::new, |e| format!(" (the policy was trained on `{e}`)"))
         );
     }
-    Ok(policy)
+    Ok((policy, info))
 }
 
 /// Runs `llpm eval`.
@@ -78,9 +97,12 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         bail!("--episodes must be at least 1");
     }
     let (file, env) = args.env.build()?;
-    let trained = match args.policy.as_str() {
-        "random" | "expert" => None,
-        path => Some(load_policy(Path::new(path), env.spec())?),
+    let (trained, info) = match args.policy.as_str() {
+        "random" | "expert" => (None, None),
+        path => {
+            let (policy, info) = load_policy_with_info(Path::new(path), env.spec())?;
+            (Some(policy), Some(info))
+        }
     };
     let policy = match (&trained, args.policy.as_str()) {
         (Some(p), _) => EpisodePolicy::Trained(p),
@@ -99,6 +121,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         policy: args.policy.clone(),
         seed: args.seed,
         normalized_score: normalized,
+        policy_file: info,
         scores: summary,
     })
 }
@@ -124,6 +147,9 @@ impl EvalReport {
         );
         if let Some(n) = r.normalized_score {
             out += &format!("normalized score {n:.4}\n");
+        }
+        if let Some(info) = &r.policy_file {
+            out += &info.describe();
         }
         out
     }

@@ -19,6 +19,7 @@ pub mod files;
 #[cfg(feature = "train")]
 pub mod fit;
 pub mod live_view;
+pub mod policy_info;
 #[cfg(feature = "train")]
 pub mod progress;
 #[cfg(feature = "train")]

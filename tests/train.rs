@@ -138,8 +138,100 @@ fn check_progress_lines(stderr: &str, at: &[usize]) {
             "{line}"
         );
     }
-    assert!(lines.last().unwrap().contains("normalized score "), "{lines:?}");
+    assert!(
+        lines.last().unwrap().contains("normalized score "),
+        "{lines:?}"
+    );
     assert!(lines.last().unwrap().ends_with("ETA 0.0s"), "{lines:?}");
+}
+
+/// The policy file of run `dir` says what its inputs and outputs are, as the env's spec
+/// names them, and `llpm eval` shows it.
+fn check_policy_metadata(sb: &Sandbox, env: &str, dir: &str) {
+    let path = sb.join(dir).join("policy.safetensors");
+    let file = TensorFile::open(&path).unwrap();
+    let spec = llpm_sim::Env::spec(
+        &llpm_sim::AnyEnv::from_config(&llpm_sim::EnvConfig::named(env).unwrap()).unwrap(),
+    )
+    .clone();
+    let meta = |k: &str| {
+        file.metadata(k)
+            .unwrap_or_else(|| panic!("{path:?} lacks {k}"))
+            .to_string()
+    };
+    assert_eq!(meta("llpm.obs_names"), spec.obs_names.join(","));
+    assert_eq!(meta("llpm.action_names"), spec.action_names.join(","));
+    assert_eq!(meta("llpm.action_low"), "-1,-1");
+    assert_eq!(meta("llpm.action_high"), "1,1");
+    assert!(meta("llpm.action_output").contains("Gaussian"));
+    let scaling = json(&meta("llpm.action_scaling"));
+    let scaling = scaling.as_array().unwrap();
+    assert_eq!(scaling.len(), spec.action_names.len());
+    for ((entry, name), s) in scaling
+        .iter()
+        .zip(&spec.action_names)
+        .zip(&spec.action_scaling)
+    {
+        assert_eq!(entry["name"], name.as_str());
+        assert_eq!(entry["unit"], s.unit.as_str());
+        assert_eq!(entry["scale"].as_f64(), Some(s.scale));
+    }
+    let goal: Vec<f32> = meta("llpm.goal_obs")
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(goal, spec.goal_obs);
+    let policy = path.to_str().unwrap();
+    let table = sb
+        .llpm(&["eval", "--env", env, "--policy", policy, "-n", "1"])
+        .ok()
+        .to_string();
+    assert!(
+        table.contains(&format!("observations: {}", spec.obs_names.join(", "))),
+        "{table}"
+    );
+    assert!(
+        table.contains("actions: accel (acceleration = 0 + "),
+        "{table}"
+    );
+    let report = json(
+        sb.llpm(&[
+            "eval", "--env", env, "--policy", policy, "-n", "1", "--json",
+        ])
+        .ok(),
+    );
+    assert_eq!(
+        report["policy_file"]["obs_names"],
+        serde_json::json!(spec.obs_names)
+    );
+    // A file written before these keys (names only, no action scaling nor goal) still
+    // evaluates and shows what it has.
+    let mut old = TensorFile::new();
+    for name in file.names() {
+        let t = file.tensor(name).unwrap().clone();
+        old.insert(name, t.shape, t.data).unwrap();
+    }
+    for (k, v) in file.metadata_map() {
+        let new_key = k.starts_with("llpm.action_") && k != "llpm.action_names";
+        if !new_key && k != "llpm.goal_obs" {
+            old.set_metadata(k, v);
+        }
+    }
+    assert!(old.metadata("llpm.action_scaling").is_none());
+    old.save(sb.join("old-policy.safetensors")).unwrap();
+    let table = sb
+        .llpm(&[
+            "eval",
+            "--env",
+            env,
+            "--policy",
+            "old-policy.safetensors",
+            "-n",
+            "1",
+        ])
+        .ok()
+        .to_string();
+    assert!(table.contains("\nactions: accel, steer\n"), "{table}");
 }
 
 /// `proxy.safetensors` loads as the reward model of `method`: a discriminator for `gaifo`,
@@ -192,6 +284,7 @@ fn the_paper_loss_trains_on_car_with_seed_2() {
     run.ok();
     // Piped, the bar is hidden: a progress line after every one of the 8 iterations.
     check_progress_lines(&run.stderr, &[1, 2, 3, 4, 5, 6, 7, 8]);
+    check_policy_metadata(&sb, "car", "paper");
     let summary = check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
     assert_eq!(summary["method"], "llpm-paper");
     check_proxy_file(&sb.join("paper/proxy.safetensors"), "llpm-paper");

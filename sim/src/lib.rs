@@ -31,6 +31,6 @@ pub use env::{Env, Expert};
 pub use error::{ActionError, ConfigError, StateError, VecEnvError};
 pub use quadrotor::{Quadrotor, QuadrotorConfig, QuadrotorLqr};
 pub use rng::{derive_seed, env_rng, standard_normal, streams, ENV_STREAM};
-pub use spec::{ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+pub use spec::{ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 pub use standing::{BalanceGains, Robot, Standing, StandingConfig, StandingExpert};
 pub use vec_env::{EpisodeStats, VecEnv, VecStepOut};

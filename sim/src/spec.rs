@@ -68,6 +68,33 @@ impl ActionSpace {
     }
 }
 
+/// What one action entry does in the env: the physical command is
+/// `offset + scale × a`, with `a` the entry clipped to the action space's box (for a discrete
+/// space, `a` is the index), in `unit`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionScaling {
+    /// The physical quantity commanded (`acceleration`, `torque`, ...).
+    pub quantity: String,
+    /// Its unit (`m/s^2`, `rad`, `N m`, `rad/s`).
+    pub unit: String,
+    /// The command at `a = 0`.
+    pub offset: f64,
+    /// The command per unit of `a`.
+    pub scale: f64,
+}
+
+impl ActionScaling {
+    /// `offset + scale × a` of `quantity` in `unit`.
+    pub fn new(quantity: &str, unit: &str, offset: f64, scale: f64) -> Self {
+        Self {
+            quantity: quantity.into(),
+            unit: unit.into(),
+            offset,
+            scale,
+        }
+    }
+}
+
 /// What `terminated = true` means for an env.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TerminationMeaning {
@@ -91,6 +118,9 @@ pub struct EnvSpec {
     pub action_names: Vec<String>,
     /// The action space.
     pub action_space: ActionSpace,
+    /// What each action entry commands, one per entry of `action_names` (the nominal
+    /// mapping: configured actuator biases and delays of a sim-to-real gap are left out).
+    pub action_scaling: Vec<ActionScaling>,
     /// Control period `Δt` in seconds: simulated time per [`crate::Env::step`].
     pub dt_s: f64,
     /// Steps after which an episode is truncated.

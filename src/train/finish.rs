@@ -15,6 +15,7 @@ use super::setup::{Plan, Setup};
 use crate::config::{RunConfig, Scores};
 use crate::episodes::EpisodeSummary;
 use crate::files::write_atomic;
+use crate::policy_info::PolicyInfo;
 use crate::report;
 use crate::runtime::Counters;
 
@@ -68,18 +69,16 @@ pub fn finish(
     let policy = setup.learner.policy();
     // What the policy's inputs and outputs mean, and the env it was trained on (whose
     // parameters `llpm push` tells a car).
-    let env_config = serde_json::to_string(&config.env)?;
-    let (obs_names, action_names) = (spec.obs_names.join(","), spec.action_names.join(","));
-    policy.save(
-        dir.join("policy.safetensors"),
-        &[
-            ("llpm.env", &spec.name),
-            ("llpm.method", method.as_str()),
-            ("llpm.env_config", &env_config),
-            ("llpm.obs_names", &obs_names),
-            ("llpm.action_names", &action_names),
-        ],
-    )?;
+    let mut metadata = PolicyInfo::of(spec, method.as_str()).metadata();
+    metadata.push((
+        "llpm.env_config".into(),
+        serde_json::to_string(&config.env)?,
+    ));
+    let metadata: Vec<(&str, &str)> = metadata
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.as_str()))
+        .collect();
+    policy.save(dir.join("policy.safetensors"), &metadata)?;
     let episodes = evaluate_policy(
         env,
         policy,

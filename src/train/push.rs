@@ -18,6 +18,7 @@ use super::evaluate::{evaluate_policy, normalized_score};
 use crate::car::{unix_ms, Operator, PolicyUpdate};
 use crate::config::{PushConfig, RunConfig, Scores};
 use crate::episodes::EpisodeSummary;
+use crate::policy_info::PolicyInfo;
 use crate::runtime::keys::read_signing_key;
 
 /// The RNG stream of the push evaluations (apart from the final evaluation's).
@@ -103,7 +104,13 @@ impl CarPusher {
                 }
             })
             .context("starting the car-push thread")?;
-        let env_config = serde_json::to_string(&config.env)?;
+        // The metadata of `policy.safetensors` (what goes in and comes out), and the env config.
+        let spec = llpm_sim::Env::spec(&llpm_sim::AnyEnv::from_config(&config.env)?).clone();
+        let mut metadata = PolicyInfo::of(&spec, config.train.method.as_str()).metadata();
+        metadata.push((
+            "llpm.env_config".into(),
+            serde_json::to_string(&config.env)?,
+        ));
         tracing::info!(
             "pushing to car {car} every {} iterations when the policy beats the last one the car took ({} evaluation episodes)",
             push.every,
@@ -117,11 +124,7 @@ impl CarPusher {
             in_flight: false,
             best: f64::NEG_INFINITY,
             last_version: 0,
-            metadata: vec![
-                ("llpm.env".into(), "car".into()),
-                ("llpm.method".into(), config.train.method.as_str().into()),
-                ("llpm.env_config".into(), env_config),
-            ],
+            metadata,
             records: Vec::new(),
         })
     }

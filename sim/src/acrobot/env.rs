@@ -9,7 +9,7 @@ use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, StateError};
 use crate::rk4::rk4_step;
 use crate::rng::{env_rng, reseed};
-use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+use crate::spec::{names, ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Link 1 mass (kg).
 pub const LINK_MASS_1: f64 = 1.0;
@@ -79,6 +79,8 @@ impl Acrobot {
             state_names: names(&["theta1", "theta2", "dtheta1", "dtheta2", "step"]),
             action_names: names(&["torque_index"]),
             action_space: ActionSpace::Discrete { n: 3 },
+            // Index 0, 1, 2: torque AVAIL_TORQUE = −1, 0, +1.
+            action_scaling: vec![ActionScaling::new("torque", "N m", AVAIL_TORQUE[0], 1.0)],
             dt_s: DT_S,
             max_episode_steps: MAX_EPISODE_STEPS,
             goal_obs: vec![-1.0, 0.0, 1.0, 0.0, 0.0, 0.0],

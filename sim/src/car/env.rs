@@ -9,7 +9,7 @@ use super::tracking::PathTracker;
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::rng::{env_rng, reseed, standard_normal, symmetric_uniform};
-use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+use crate::spec::{names, ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Car path tracking with the kinematic bicycle model of PythonRobotics' path-tracking
 /// examples.
@@ -82,6 +82,10 @@ impl Car {
                 low: vec![-1.0; 2],
                 high: vec![1.0; 2],
             },
+            action_scaling: vec![
+                ActionScaling::new("acceleration", "m/s^2", 0.0, params.max_accel_mps2),
+                ActionScaling::new("steering angle", "rad", 0.0, params.max_steer_rad),
+            ],
             dt_s: params.dt_s,
             max_episode_steps,
             goal_obs: vec![0.0, 0.0, 0.0, params.target_speed_mps as f32],

@@ -8,7 +8,7 @@ use crate::car::wrap_angle;
 use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::rng::{env_rng, reseed, symmetric_uniform};
-use crate::spec::{names, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+use crate::spec::{names, ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Bounds past which the quadrotor has crashed or diverged (termination, failure).
 const MAX_POSITION_ERROR_M: f64 = 5.0;
@@ -62,6 +62,15 @@ impl Quadrotor {
                 low: vec![-1.0; 4],
                 high: vec![1.0; 4],
             },
+            action_scaling: vec![
+                ActionScaling::new(
+                    "rotor speed",
+                    "rad/s",
+                    params.hover_speed_radps(),
+                    params.hover_speed_radps() * config.speed_range_frac,
+                );
+                4
+            ],
             dt_s: config.control_period_s,
             max_episode_steps: config.max_episode_steps,
             goal_obs: vec![0.0; STATE_DIM],

@@ -11,7 +11,7 @@ use crate::env::{check_state_with_steps, Env};
 use crate::error::{ActionError, ConfigError, StateError};
 use crate::physics::{forward, step_n, Data, Model};
 use crate::rng::{env_rng, reseed, symmetric_uniform};
-use crate::spec::{ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
+use crate::spec::{ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 
 /// Physics steps per control step (Gymnasium's `frame_skip`): `dt = 4 × 0.002 s = 0.008 s`.
 pub const FRAME_SKIP: usize = 4;
@@ -125,6 +125,11 @@ impl Standing {
                 low: vec![-1.0; nu],
                 high: vec![1.0; nu],
             },
+            action_scaling: model
+                .actuators
+                .iter()
+                .map(|a| ActionScaling::new("torque", "N m", 0.0, a.gear))
+                .collect(),
             dt_s: FRAME_SKIP as f64 * model.opt.timestep_s,
             max_episode_steps: config.max_episode_steps,
             goal_obs,
