@@ -110,6 +110,130 @@ fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
     assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
 }
 
+/// The progress lines of a run whose output is piped: exactly after iterations `at` (of
+/// [`SMOKE_ITERATIONS`]), each with env steps, rate, returns, score, elapsed time and ETA.
+fn check_progress_lines(stderr: &str, at: &[usize]) {
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains(" INFO iteration "))
+        .collect();
+    let done: Vec<usize> = lines
+        .iter()
+        .map(|l| {
+            let tail = l.split(" INFO iteration ").nth(1).unwrap();
+            let (n, total) = tail.split(' ').next().unwrap().split_once('/').unwrap();
+            assert_eq!(total, SMOKE_ITERATIONS.to_string(), "{l}");
+            n.parse().unwrap()
+        })
+        .collect();
+    assert_eq!(done, at, "progress lines in\n{stderr}");
+    for (line, n) in lines.iter().zip(at) {
+        let steps = format!("): {} env steps, ", n * 512);
+        for part in [&steps[..], " env steps/s, ", "elapsed ", "ETA "] {
+            assert!(line.contains(part), "{part:?} missing in {line}");
+        }
+        assert!(
+            line.contains("no episode ended yet")
+                || (line.contains("task return ") && line.contains("normalized score ")),
+            "{line}"
+        );
+    }
+    assert!(
+        lines.last().unwrap().contains("normalized score "),
+        "{lines:?}"
+    );
+    assert!(lines.last().unwrap().ends_with("ETA 0.0s"), "{lines:?}");
+}
+
+/// The policy file of run `dir` says what its inputs and outputs are, as the env's spec
+/// names them, and `llpm eval` shows it.
+fn check_policy_metadata(sb: &Sandbox, env: &str, dir: &str) {
+    let path = sb.join(dir).join("policy.safetensors");
+    let file = TensorFile::open(&path).unwrap();
+    let spec = llpm_sim::Env::spec(
+        &llpm_sim::AnyEnv::from_config(&llpm_sim::EnvConfig::named(env).unwrap()).unwrap(),
+    )
+    .clone();
+    let meta = |k: &str| {
+        file.metadata(k)
+            .unwrap_or_else(|| panic!("{path:?} lacks {k}"))
+            .to_string()
+    };
+    assert_eq!(meta("llpm.obs_names"), spec.obs_names.join(","));
+    assert_eq!(meta("llpm.action_names"), spec.action_names.join(","));
+    assert_eq!(meta("llpm.action_low"), "-1,-1");
+    assert_eq!(meta("llpm.action_high"), "1,1");
+    assert!(meta("llpm.action_output").contains("Gaussian"));
+    let scaling = json(&meta("llpm.action_scaling"));
+    let scaling = scaling.as_array().unwrap();
+    assert_eq!(scaling.len(), spec.action_names.len());
+    for ((entry, name), s) in scaling
+        .iter()
+        .zip(&spec.action_names)
+        .zip(&spec.action_scaling)
+    {
+        assert_eq!(entry["name"], name.as_str());
+        assert_eq!(entry["unit"], s.unit.as_str());
+        assert_eq!(entry["scale"].as_f64(), Some(s.scale));
+    }
+    let goal: Vec<f32> = meta("llpm.goal_obs")
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(goal, spec.goal_obs);
+    let policy = path.to_str().unwrap();
+    let table = sb
+        .llpm(&["eval", "--env", env, "--policy", policy, "-n", "1"])
+        .ok()
+        .to_string();
+    assert!(
+        table.contains(&format!("observations: {}", spec.obs_names.join(", "))),
+        "{table}"
+    );
+    assert!(
+        table.contains("actions: accel (acceleration = 0 + "),
+        "{table}"
+    );
+    let report = json(
+        sb.llpm(&[
+            "eval", "--env", env, "--policy", policy, "-n", "1", "--json",
+        ])
+        .ok(),
+    );
+    assert_eq!(
+        report["policy_file"]["obs_names"],
+        serde_json::json!(spec.obs_names)
+    );
+    // A file written before these keys (names only, no action scaling nor goal) still
+    // evaluates and shows what it has.
+    let mut old = TensorFile::new();
+    for name in file.names() {
+        let t = file.tensor(name).unwrap().clone();
+        old.insert(name, t.shape, t.data).unwrap();
+    }
+    for (k, v) in file.metadata_map() {
+        let new_key = k.starts_with("llpm.action_") && k != "llpm.action_names";
+        if !new_key && k != "llpm.goal_obs" {
+            old.set_metadata(k, v);
+        }
+    }
+    assert!(old.metadata("llpm.action_scaling").is_none());
+    old.save(sb.join("old-policy.safetensors")).unwrap();
+    let table = sb
+        .llpm(&[
+            "eval",
+            "--env",
+            env,
+            "--policy",
+            "old-policy.safetensors",
+            "-n",
+            "1",
+        ])
+        .ok()
+        .to_string();
+    assert!(table.contains("\nactions: accel, steer\n"), "{table}");
+}
+
 /// `proxy.safetensors` loads as the reward model of `method`: a discriminator for `gaifo`,
 /// otherwise a proxy V whose `v.method` names the method and whose scale is positive.
 fn check_proxy_file(path: &Path, method: &str) {
@@ -156,7 +280,11 @@ fn the_paper_loss_trains_on_car_with_seed_2() {
     // this seed the fit is not degenerate: the run must succeed, so that a fit that wrongly
     // collapses, or a degenerate check that wrongly fires, turns this test red.
     let sb = Sandbox::new();
-    train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE).ok();
+    let run = train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE);
+    run.ok();
+    // Piped, the bar is hidden: a progress line after every one of the 8 iterations.
+    check_progress_lines(&run.stderr, &[1, 2, 3, 4, 5, 6, 7, 8]);
+    check_policy_metadata(&sb, "car", "paper");
     let summary = check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
     assert_eq!(summary["method"], "llpm-paper");
     check_proxy_file(&sb.join("paper/proxy.safetensors"), "llpm-paper");
@@ -172,7 +300,10 @@ fn training_reads_an_expert_dataset_written_by_llpm_expert() {
     .ok();
     let mut args = SMOKE.to_vec();
     args.extend(["--expert", "experts", "--trajectories", "3"]);
-    train(&sb, "car", "llpm", 1, "from-dir", &args).ok();
+    args.extend(["--set", "train.log_every=3"]);
+    let run = train(&sb, "car", "llpm", 1, "from-dir", &args);
+    run.ok();
+    check_progress_lines(&run.stderr, &[3, 6, 8]);
     let summary = check_run_dir(&sb.join("from-dir"), SMOKE_ITERATIONS);
     assert_eq!(summary["trajectories"], 3);
     // The run keeps the 3 trajectories it learned from.
