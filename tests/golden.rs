@@ -64,6 +64,10 @@ const CASES: [(&str, &str, &str, u64, &[&str]); 5] = [
     ),
 ];
 
+/// Set (to anything) to record the runs instead of comparing them: for a change that is meant
+/// to change results, on the recording CPU family (see tests/golden/README.md).
+const RECORD: &str = "LLPM_RECORD_GOLDEN";
+
 /// Columns that measure the machine, not the run.
 const WALL_CLOCK: [&str; 2] = ["wall_s", "fps"];
 /// Columns that do not depend on floating point.
@@ -159,6 +163,13 @@ fn short_runs_give_the_bits_recorded_before_the_redesign() {
         sb.llpm(&args).ok();
         let golden = repo_root().join("tests/golden").join(case);
         let new = sb.join(case);
+        if std::env::var_os(RECORD).is_some() {
+            for file in ["metrics.csv", "policy.safetensors"] {
+                std::fs::copy(new.join(file), golden.join(file)).unwrap();
+            }
+            eprintln!("{case}: recorded");
+            continue;
+        }
         compare_metrics(
             case,
             &golden.join("metrics.csv"),

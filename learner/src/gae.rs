@@ -18,15 +18,15 @@ pub struct GaeInput<'a> {
     pub terminated: &'a [f32],
     /// `truncated[T][E]` as 0.0/1.0.
     pub truncated: &'a [f32],
-    /// The value of a terminal state: 0 when nothing follows, or the value of the absorbing
-    /// state that the env's termination meaning implies.
-    pub terminal_value: f32,
+    /// `terminal_value[T][E]`: the value of the terminal state an episode ended in (read
+    /// only where `terminated` is set): what its absorbing state is worth.
+    pub terminal_value: &'a [f32],
 }
 
 /// Computes advantages and returns (advantage + value) into `adv_out` and `ret_out`
 /// (`[T][E]` each), with discount `gamma` and GAE parameter `lambda`.
 ///
-/// At step `t` the next state's value is `terminal_value` if the episode terminated,
+/// At step `t` the next state's value is `terminal_value[t]` if the episode terminated,
 /// `final_value[t]` if it was truncated (the time limit is not part of the state, so the
 /// critic bootstraps), else `value[t+1]`; the advantage recursion restarts at either end.
 ///
@@ -48,6 +48,7 @@ pub fn gae_into(
     assert_eq!(input.value.len(), n + e, "value must be [T+1][E]");
     for len in [
         input.final_value.len(),
+        input.terminal_value.len(),
         input.terminated.len(),
         input.truncated.len(),
         adv_out.len(),
@@ -63,7 +64,7 @@ pub fn gae_into(
             let terminated = input.terminated[i] != 0.0;
             let truncated = input.truncated[i] != 0.0;
             let next_value = if terminated {
-                input.terminal_value
+                input.terminal_value[i]
             } else if truncated {
                 input.final_value[i]
             } else {
@@ -122,6 +123,7 @@ pub fn vtrace_into(
     assert_eq!(input.value.len(), n + e, "value must be [T+1][E]");
     for len in [
         input.final_value.len(),
+        input.terminal_value.len(),
         input.terminated.len(),
         input.truncated.len(),
         ratio.len(),
@@ -138,7 +140,7 @@ pub fn vtrace_into(
             let terminated = input.terminated[i] != 0.0;
             let truncated = input.truncated[i] != 0.0;
             let next_value = if terminated {
-                input.terminal_value
+                input.terminal_value[i]
             } else if truncated {
                 input.final_value[i]
             } else {
@@ -166,7 +168,7 @@ mod tests {
         let (g, l) = (gamma as f64, lambda as f64);
         let delta = |i: usize| -> f64 {
             let next = if input.terminated[i] != 0.0 {
-                input.terminal_value as f64
+                input.terminal_value[i] as f64
             } else if input.truncated[i] != 0.0 {
                 input.final_value[i] as f64
             } else {
@@ -203,7 +205,7 @@ mod tests {
             final_value: &[0.0; 3],
             terminated: &[0.0, 0.0, 1.0],
             truncated: &[0.0; 3],
-            terminal_value: 0.0,
+            terminal_value: &[0.0; 3],
         };
         let (gamma, lambda) = (0.9f32, 0.8f32);
         let mut adv = [0.0; 3];
@@ -233,6 +235,8 @@ mod tests {
         truncated[3 * envs + 1] = 1.0;
         terminated[5 * envs + 2] = 1.0;
         truncated[6 * envs] = 1.0;
+        // Each terminal state its own value (the state-only treatment gives each its own).
+        let terminal_value: Vec<f32> = (0..n).map(|i| -2.5 + f(i, 4.0)).collect();
         let input = GaeInput {
             envs,
             reward: &reward,
@@ -240,7 +244,7 @@ mod tests {
             final_value: &final_value,
             terminated: &terminated,
             truncated: &truncated,
-            terminal_value: -2.5,
+            terminal_value: &terminal_value,
         };
         let mut adv = vec![0.0; n];
         let mut ret = vec![0.0; n];
@@ -277,6 +281,8 @@ mod tests {
     fn vtrace_with_unit_ratios_is_gae_bit_for_bit() {
         let (steps, envs) = (7, 3);
         let [reward, value, final_value, terminated, truncated] = rollout(steps, envs);
+        let n = steps * envs;
+        let terminal_value = vec![0.7; n];
         let input = GaeInput {
             envs,
             reward: &reward,
@@ -284,9 +290,8 @@ mod tests {
             final_value: &final_value,
             terminated: &terminated,
             truncated: &truncated,
-            terminal_value: 0.7,
+            terminal_value: &terminal_value,
         };
-        let n = steps * envs;
         let (mut adv, mut ret) = (vec![0.0; n], vec![0.0; n]);
         gae_into(&input, 0.97, 0.9, &mut adv, &mut ret);
         let (mut vadv, mut vret) = (vec![0.0; n], vec![0.0; n]);
@@ -303,6 +308,8 @@ mod tests {
     fn vtrace_equals_its_direct_sum_and_truncates_large_ratios() {
         let (steps, envs) = (7, 3);
         let [reward, value, final_value, terminated, truncated] = rollout(steps, envs);
+        let n = steps * envs;
+        let terminal_value = vec![-1.5; n];
         let input = GaeInput {
             envs,
             reward: &reward,
@@ -310,9 +317,8 @@ mod tests {
             final_value: &final_value,
             terminated: &terminated,
             truncated: &truncated,
-            terminal_value: -1.5,
+            terminal_value: &terminal_value,
         };
-        let n = steps * envs;
         let ratio: Vec<f32> = (0..n).map(|i| [0.3, 1.0, 2.5, 0.8][i % 4]).collect();
         let cut = Truncation {
             rho_bar: 1.0,

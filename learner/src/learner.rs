@@ -4,7 +4,7 @@
 //! transport, checkpoints, plots) lives with the caller.
 
 use llpm_nn::Policy;
-use llpm_proxy::{Discriminator, GaifoStats, RewardModel};
+use llpm_proxy::{Discriminator, GaifoStats, RewardModel, RewardScratch};
 use llpm_transport::{RolloutBatch, EPISODE_RECORD};
 
 use crate::ppo::{Ppo, PpoStats};
@@ -63,6 +63,19 @@ pub struct IterationStats {
     pub env_steps: usize,
 }
 
+/// What the state an episode terminated in is worth to GAE.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TerminalValue {
+    /// State-only: the terminal state absorbs, repeating for ever with the reward model's
+    /// own reward at it, `r(s_T, s_T) / (1 − γ)`; nothing of the env's success test is used.
+    /// The task reward absorbs at 0.
+    Absorb,
+    /// The same value for every terminal state: what the env's termination meaning implies
+    /// ([`RewardModel::terminal_value`]: a goal at the model's greatest reward, a failure at
+    /// its least).
+    Constant(f32),
+}
+
 /// The learner: PPO and, for GAIfO, the discriminator whose reward the actors use.
 #[derive(Debug)]
 pub struct Learner {
@@ -70,31 +83,35 @@ pub struct Learner {
     discriminator: Option<Discriminator>,
     reward: RewardModel,
     reward_changed: bool,
-    terminal_value: f32,
+    terminal: TerminalValue,
+    terminal_values: Vec<f32>,
+    one_reward: RewardScratch,
     learner_s: Vec<f32>,
     learner_next: Vec<f32>,
 }
 
 impl Learner {
     /// A learner training `ppo` for actors that use `reward`; with a `discriminator`
-    /// (GAIfO) the reward becomes the discriminator's after every step. `terminal_value`
-    /// is the value of a terminal state in GAE (see [`RewardModel::terminal_value`]).
+    /// (GAIfO) the reward becomes the discriminator's after every step. `terminal` is what a
+    /// terminal state is worth in GAE.
     pub fn new(
         ppo: Ppo,
         discriminator: Option<Discriminator>,
         reward: RewardModel,
-        terminal_value: f32,
+        terminal: TerminalValue,
     ) -> Self {
         let reward = match &discriminator {
             Some(disc) => RewardModel::Gaifo(disc.reward().clone()),
             None => reward,
         };
         Self {
+            one_reward: reward.scratch(1),
             ppo,
             discriminator,
             reward,
             reward_changed: true,
-            terminal_value,
+            terminal,
+            terminal_values: Vec::new(),
             learner_s: Vec::new(),
             learner_next: Vec::new(),
         }
@@ -116,9 +133,13 @@ impl Learner {
             }
             None => None,
         };
+        // With the reward model the batches were collected with (GAIfO's changes below).
+        let mut terminal_values = std::mem::take(&mut self.terminal_values);
+        self.terminal_values_into(batches, &mut terminal_values);
         let ppo = self
             .ppo
-            .update(batches, version, self.terminal_value, progress);
+            .update(batches, version, &terminal_values, progress);
+        self.terminal_values = terminal_values;
         if let Some(disc) = &self.discriminator {
             self.reward = RewardModel::Gaifo(disc.reward().clone());
         }
@@ -159,9 +180,37 @@ impl Learner {
         self.discriminator.as_ref()
     }
 
-    /// The value of a terminal state this learner bootstraps with.
-    pub fn terminal_value(&self) -> f32 {
-        self.terminal_value
+    /// What a terminal state is worth to this learner.
+    pub fn terminal(&self) -> TerminalValue {
+        self.terminal
+    }
+
+    /// The value of each step's terminal state, for every step of `batches` in order
+    /// (`Σ T·E`; 0 where no episode terminated), into `out`.
+    pub fn terminal_values_into(&mut self, batches: &[RolloutBatch<'_>], out: &mut Vec<f32>) {
+        out.clear();
+        let gamma = self.ppo.config.gamma;
+        for batch in batches {
+            let l = batch.layout();
+            let (te, d) = (l.steps * l.envs, l.obs_dim);
+            let base = out.len();
+            out.resize(base + te, 0.0);
+            for i in 0..te {
+                if batch.terminated()[i] == 0.0 {
+                    continue;
+                }
+                out[base + i] = match self.terminal {
+                    TerminalValue::Constant(v) => v,
+                    TerminalValue::Absorb => {
+                        let s_t = &batch.final_obs()[i * d..(i + 1) * d];
+                        let mut r = [0.0f32];
+                        self.reward
+                            .rewards_into(s_t, s_t, &[0.0], &mut self.one_reward, &mut r);
+                        r[0] / (1.0 - gamma)
+                    }
+                };
+            }
+        }
     }
 }
 
@@ -182,5 +231,107 @@ fn learner_transitions(batches: &[RolloutBatch<'_>], s: &mut Vec<f32>, next: &mu
                     .copy_from_slice(&batch.final_obs()[i * d..(i + 1) * d]);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use llpm_nn::PolicyAction;
+    use llpm_proxy::{ExpertDataset, GaifoConfig};
+    use llpm_transport::{RolloutBatchMut, RolloutExpect, RolloutHeader, RolloutLayout};
+
+    use super::*;
+    use crate::PpoConfig;
+
+    const OBS: usize = 3;
+
+    /// A 4 × 2 rollout whose steps 1 (env 0) and 6 (env 1) terminate, in final observations
+    /// that differ.
+    fn rollout() -> (RolloutHeader, Vec<f32>) {
+        let layout = RolloutLayout {
+            steps: 4,
+            envs: 2,
+            obs_dim: OBS,
+            act_dim: 1,
+        };
+        let mut body = vec![0.0; layout.body_len()];
+        let b = RolloutBatchMut::new(&mut body, &layout);
+        for (i, v) in b.obs.iter_mut().enumerate() {
+            *v = (i as f32 * 0.37).sin();
+        }
+        for i in [1, 6] {
+            b.terminated[i] = 1.0;
+            for (k, v) in b.final_obs[i * OBS..(i + 1) * OBS].iter_mut().enumerate() {
+                *v = 0.5 * i as f32 - k as f32;
+            }
+        }
+        b.episodes[..6].copy_from_slice(&[0.0, 1.0, 0.0, 0.0, 1.0, 0.0]);
+        let mut header = RolloutHeader::new(1, 0, 0, layout);
+        header.episode_count = 2;
+        (header, body)
+    }
+
+    fn learner(terminal: TerminalValue) -> Learner {
+        let obs: Vec<f32> = (0..40 * OBS).map(|i| (i as f32 * 0.61).cos()).collect();
+        let data = ExpertDataset::new(obs, OBS, vec![10; 4]).unwrap();
+        let config = GaifoConfig {
+            hidden: vec![8],
+            ..GaifoConfig::default()
+        };
+        let disc = Discriminator::new(&data, config, 3);
+        let reward = RewardModel::Gaifo(disc.reward().clone());
+        let ppo_config = PpoConfig {
+            hidden: vec![8],
+            ..PpoConfig::default()
+        };
+        let ppo = Ppo::new(OBS, PolicyAction::Continuous { act_dim: 1 }, ppo_config, 1);
+        Learner::new(ppo, None, reward, terminal)
+    }
+
+    #[test]
+    fn a_terminal_state_absorbs_at_the_reward_models_own_reward_there() {
+        let (header, body) = rollout();
+        let expect = RolloutExpect {
+            run_id: 1,
+            obs_dim: OBS,
+            act_dim: 1,
+            steps: 4,
+            envs: 2,
+            discrete_actions: None,
+            max_episode_steps: 1000,
+        };
+        let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
+        let batches = [batch];
+        let mut absorb = learner(TerminalValue::Absorb);
+        let mut values = Vec::new();
+        absorb.terminal_values_into(&batches, &mut values);
+        assert_eq!(values.len(), 8);
+        let gamma = absorb.ppo().config.gamma;
+        let mut scratch = absorb.reward().scratch(1);
+        for i in 0..8 {
+            if ![1, 6].contains(&i) {
+                assert_eq!(values[i], 0.0, "step {i} did not terminate");
+                continue;
+            }
+            let s = &batches[0].final_obs()[i * OBS..(i + 1) * OBS];
+            let mut r = [0.0];
+            absorb
+                .reward()
+                .rewards_into(s, s, &[0.0], &mut scratch, &mut r);
+            let want = r[0] / (1.0 - gamma);
+            assert!(
+                (values[i] - want).abs() <= 1e-5 * want.abs().max(1.0),
+                "step {i}"
+            );
+        }
+        // Each terminal state its own value: the two differ, as their states do.
+        assert_ne!(values[1], values[6]);
+        // The ablation: the same value wherever an episode terminated.
+        let mut meaning = learner(TerminalValue::Constant(-7.5));
+        meaning.terminal_values_into(&batches, &mut values);
+        let want: Vec<f32> = (0..8)
+            .map(|i| if [1, 6].contains(&i) { -7.5 } else { 0.0 })
+            .collect();
+        assert_eq!(values, want);
     }
 }

@@ -202,21 +202,36 @@ impl Ppo {
     /// One PPO update on the iteration's batches, collected with policy `version` (the one
     /// being trained) or an older one: those older get V-trace advantages (`ppo.vtrace`).
     ///
-    /// `terminal_value` is the value of a terminal state (see [`GaeInput`](crate::GaeInput));
-    /// `progress` in [0, 1] is the fraction of the run done, for learning-rate annealing.
-    /// Afterwards the observation statistics absorb the batches' observations, for the next
-    /// iteration.
+    /// `terminal_values` holds, for every step of every batch in order (`Σ T·E`), the value
+    /// of the terminal state an episode ended in there (read only where `terminated` is set;
+    /// see [`GaeInput`](crate::GaeInput)); `progress` in [0, 1] is the fraction of the run
+    /// done, for learning-rate annealing. Afterwards the observation statistics absorb the
+    /// batches' observations, for the next iteration.
+    ///
+    /// # Panics
+    /// If `terminal_values` is not as long as the batches' steps.
     pub fn update(
         &mut self,
         batches: &[RolloutBatch<'_>],
         version: u64,
-        terminal_value: f32,
+        terminal_values: &[f32],
         progress: f32,
     ) -> PpoStats {
         self.samples.clear();
+        let mut at = 0;
         for batch in batches {
-            self.add_batch(batch, version, terminal_value);
+            let te = batch.layout().steps * batch.layout().envs;
+            let values = terminal_values
+                .get(at..at + te)
+                .expect("a terminal value for every step of every batch");
+            self.add_batch(batch, version, values);
+            at += te;
         }
+        assert_eq!(
+            at,
+            terminal_values.len(),
+            "terminal values of other batches"
+        );
         let n = self.samples.len();
         let mut stats = PpoStats {
             samples: n,

@@ -235,11 +235,12 @@ impl UpdateBench {
         let batch = RolloutBatch::parse(self.header, &self.body, &expect(&self.spec, &self.header))
             .expect("the bench's own batch validates");
         let batches = [batch];
-        self.ppo.update(&batches, 0, 0.0, 0.0);
+        let terminal = terminal_zeros(&batches);
+        self.ppo.update(&batches, 0, &terminal, 0.0);
         let mut secs: Vec<f64> = (0..n)
             .map(|_| {
                 let start = Instant::now();
-                self.ppo.update(&batches, 0, 0.0, 0.0);
+                self.ppo.update(&batches, 0, &terminal, 0.0);
                 start.elapsed().as_secs_f64()
             })
             .collect();
@@ -305,12 +306,23 @@ impl IterationBench {
             .map(|(h, body)| RolloutBatch::parse(h, body, &expect(&self.spec, &h)))
             .collect::<Result<Vec<_>, _>>()?;
         let collect_s = start.elapsed().as_secs_f64();
+        let terminal = terminal_zeros(&batches);
         let start = Instant::now();
-        self.ppo.update(&batches, 0, 0.0, 0.0);
+        self.ppo.update(&batches, 0, &terminal, 0.0);
         for actor in &mut self.actors {
             actor.set_weights(self.ppo.policy.clone(), RewardModel::Task)?;
         }
         self.version += 1;
         Ok((collect_s, start.elapsed().as_secs_f64()))
     }
+}
+
+/// A terminal value of 0 for every step of `batches` (the bench's env terminates rarely, and
+/// what a terminal state is worth does not change an update's cost).
+fn terminal_zeros(batches: &[RolloutBatch<'_>]) -> Vec<f32> {
+    let steps = batches
+        .iter()
+        .map(|b| b.layout().steps * b.layout().envs)
+        .sum();
+    vec![0.0; steps]
 }

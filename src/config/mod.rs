@@ -13,6 +13,9 @@ mod shipped;
 pub use env_args::{EnvArgs, EnvFile, Scores};
 pub use load::{load, load_str};
 #[cfg(feature = "train")]
-pub use run::{method_value_parser, Method, PushConfig, RunConfig, TrainConfig, TransportConfig};
+pub use run::{
+    method_value_parser, Method, PushConfig, RunConfig, TerminalTreatment, TrainConfig,
+    TransportConfig,
+};
 #[cfg(feature = "train")]
 pub use shipped::{load_run_config, shipped_config};

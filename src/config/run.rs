@@ -40,6 +40,21 @@ pub struct TrainConfig {
     /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
+    /// What the state an episode terminated in is worth (docs/method.md §4).
+    pub terminal: TerminalTreatment,
+}
+
+/// `[train] terminal`: how GAE values the state an episode terminated in.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TerminalTreatment {
+    /// State-only (the default): it absorbs, repeating for ever with the reward model's own
+    /// reward at it, so that nothing of the env's success test reaches the learner.
+    #[default]
+    Absorb,
+    /// The ablation: the env's termination meaning — a goal absorbs at the reward model's
+    /// greatest reward, a failure at its least.
+    Meaning,
 }
 
 impl Default for TrainConfig {
@@ -52,6 +67,7 @@ impl Default for TrainConfig {
             checkpoint_every: 1,
             log_every: 0,
             foxglove: None,
+            terminal: TerminalTreatment::Absorb,
         }
     }
 }

@@ -98,7 +98,7 @@ pub fn iterate(
         format!("{} actor threads", plan.batches)
     };
     tracing::info!(
-        "training {} on {} with {how}: {} batches × {} envs × {} steps = {} steps per iteration, {} iterations; terminal value {:.3}",
+        "training {} on {} with {how}: {} batches × {} envs × {} steps = {} steps per iteration, {} iterations; {}",
         config.train.method,
         config.env.name.as_str(),
         plan.batches,
@@ -106,7 +106,12 @@ pub fn iterate(
         config.actors.steps_per_env,
         plan.steps_per_iteration,
         plan.iterations,
-        learner.terminal_value()
+        match learner.terminal() {
+            llpm_learner::TerminalValue::Absorb =>
+                "a terminal state absorbs at the reward model's own reward".to_owned(),
+            llpm_learner::TerminalValue::Constant(v) =>
+                format!("terminal value {v:.3} (the termination's meaning)"),
+        }
     );
     let (mut recorder, mut metrics) = match resumed {
         Some(_) => (

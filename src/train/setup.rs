@@ -3,7 +3,7 @@
 //! iterations.
 
 use anyhow::{Context, Result};
-use llpm_learner::{load_checkpoint, DiscriminatorSpec, Learner, Ppo};
+use llpm_learner::{load_checkpoint, DiscriminatorSpec, Learner, Ppo, TerminalValue};
 use llpm_nn::{PolicyAction, TensorFile};
 use llpm_proxy::{BuiltReward, ExpertDataset, FitReport, FitTask, RewardModel, Terminal};
 use llpm_sim::{derive_seed, streams, ActionSpace, EnvSpec, TerminationMeaning};
@@ -11,7 +11,7 @@ use llpm_sim::{derive_seed, streams, ActionSpace, EnvSpec, TerminationMeaning};
 use super::checkpoint::CheckpointMeta;
 use super::evaluate::reference_scores;
 use super::run_dir::{Prepared, RunDir, Start};
-use crate::config::{RunConfig, Scores};
+use crate::config::{RunConfig, Scores, TerminalTreatment};
 
 /// How many iterations of how many steps a run trains for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,7 +163,12 @@ fn learner(
         TerminationMeaning::Success => Terminal::Goal,
         TerminationMeaning::Failure => Terminal::Failure,
     };
-    let terminal_value = reward.terminal_value(terminal, ppo_config.gamma);
+    let terminal_value = match config.train.terminal {
+        TerminalTreatment::Absorb => TerminalValue::Absorb,
+        TerminalTreatment::Meaning => {
+            TerminalValue::Constant(reward.terminal_value(terminal, ppo_config.gamma))
+        }
+    };
     let Some(dir) = resume_from else {
         let seed = derive_seed(config.seed, streams::LEARNER_STREAM, 0);
         let ppo = Ppo::new(spec.obs_dim(), action, ppo_config, seed);

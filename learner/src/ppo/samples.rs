@@ -101,13 +101,13 @@ impl Ppo {
     }
 
     /// Adds one rollout batch to the iteration's samples: normalised observations, values,
-    /// and GAE with `terminal_value` for terminal states — or, for a batch collected with a
+    /// and GAE with `terminal_value[T][E]` for terminal states — or, for a batch collected with a
     /// policy older than `version` (and `ppo.vtrace`), V-trace's truncated form of it.
     pub(super) fn add_batch(
         &mut self,
         batch: &RolloutBatch<'_>,
         version: u64,
-        terminal_value: f32,
+        terminal_value: &[f32],
     ) {
         let layout = batch.layout();
         let (t, e, d) = (layout.steps, layout.envs, layout.obs_dim);

@@ -236,7 +236,7 @@ fn update_on(vtrace: bool, policy_version: u64, shift: f32, version: u64) -> [Ve
         max_episode_steps: 1000,
     };
     let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
-    ppo.update(&[batch], version, 0.0, 0.0);
+    ppo.update(&[batch], version, &[0.0; 64], 0.0);
     [
         ppo.samples.adv.clone(),
         ppo.samples.ret.clone(),

@@ -133,7 +133,8 @@ pub(super) fn iterate(
                 .iter()
                 .map(|(h, b)| RolloutBatch::parse(*h, b, &expect).unwrap())
                 .collect();
-            let stats = ppo.update(&batches, 0, 0.0, k as f32 / K as f32);
+            let zeros = vec![0.0; 2 * 16 * 4];
+            let stats = ppo.update(&batches, 0, &zeros, k as f32 / K as f32);
             (stats, gaifo)
         })
         .collect()

@@ -65,7 +65,8 @@ fn resume(mut ck: Checkpoint) {
     let expect = expect(&ck.ppo.policy);
     let (header, body) = rollout(&ck.ppo, 7);
     if let Ok(batch) = RolloutBatch::parse(header, &body, &expect) {
-        ck.ppo.update(&[batch], 0, 0.0, 0.5);
+        let zeros = vec![0.0; batch.layout().steps * batch.layout().envs];
+        ck.ppo.update(&[batch], 0, &zeros, 0.5);
     }
 }
 
