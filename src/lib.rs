@@ -14,6 +14,8 @@ pub mod episodes;
 #[cfg(feature = "train")]
 pub mod eval;
 #[cfg(feature = "train")]
+pub mod experiment;
+#[cfg(feature = "train")]
 pub mod expert;
 pub mod files;
 #[cfg(feature = "train")]

@@ -6,6 +6,8 @@ mod actor;
 mod bench;
 mod certs;
 #[cfg(feature = "train")]
+mod experiment;
+#[cfg(feature = "train")]
 mod report;
 #[cfg(feature = "train")]
 mod sim;
@@ -50,6 +52,10 @@ pub enum Command {
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
     #[cfg(feature = "train")]
+    /// Run a grid of trainings (envs × methods × trajectories × seeds) from one TOML file;
+    /// skips finished cells, resumes interrupted ones; `--list` prints their commands.
+    Experiment(experiment::ExperimentArgs),
+    #[cfg(feature = "train")]
     /// Join a running training as an actor process (local or remote over Zenoh).
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
@@ -67,8 +73,9 @@ pub enum Command {
     /// Send `estop` or `resume` to a car; waits for its answer.
     CarControl(llpm::car::ControlArgs),
     #[cfg(feature = "train")]
-    /// Reports: `car-paths` (the paper's hardware figure: policies driven along the target
-    /// paths by the car runtime, and a table per method).
+    /// Reports: `llpm report DIR` aggregates the runs under DIR (tables, Fig. 1(b), 2, 3
+    /// into DIR/report); `car-paths` (the paper's hardware figure: policies driven along the
+    /// target paths by the car runtime, and a table per method).
     Report(report::ReportArgs),
     #[cfg(feature = "train")]
     /// Simulator tools: `replay` an action CSV, `bench` the step rate.
@@ -108,6 +115,8 @@ pub fn run(command: Command) -> Result<()> {
         Command::Fit(args) => println!("{}", llpm::fit::run(&args)?),
         #[cfg(feature = "train")]
         Command::Train(args) => train::run(args)?,
+        #[cfg(feature = "train")]
+        Command::Experiment(args) => experiment::run(args)?,
         #[cfg(feature = "train")]
         Command::Actor(args) => actor::run(args)?,
         Command::Router(args) => llpm::runtime::router::run(args)?,

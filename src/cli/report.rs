@@ -1,13 +1,20 @@
 //! `llpm report`: reports drawn from runs and car logs.
 
-use anyhow::Result;
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 
-/// `llpm report <kind>`.
+/// `llpm report DIR` or `llpm report <kind>`.
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct ReportArgs {
+    /// A directory of runs (an `llpm experiment --out DIR`, or any tree of run directories
+    /// with summary.json): results.csv, report.md and the figures go to DIR/report.
+    #[arg(value_name = "DIR")]
+    dir: Option<PathBuf>,
     #[command(subcommand)]
-    kind: ReportKind,
+    kind: Option<ReportKind>,
 }
 
 /// A report.
@@ -21,8 +28,8 @@ enum ReportKind {
 
 /// Runs `llpm report`.
 pub fn run(args: ReportArgs) -> Result<()> {
-    match args.kind {
-        ReportKind::CarPaths(args) => {
+    match (args.kind, args.dir) {
+        (Some(ReportKind::CarPaths(args)), _) => {
             let report = llpm::car_paths::run(&args)?;
             print!("{}", llpm::car_paths::markdown_table(&report.table));
             println!(
@@ -32,6 +39,20 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 args.out.join("car_paths.json").display()
             );
         }
+        (None, Some(dir)) => {
+            let written = llpm::report::experiment::report(&dir)?;
+            println!(
+                "{} runs ({} finished, {} failed) -> {}",
+                written.runs,
+                written.finished,
+                written.runs - written.finished,
+                written.dir.display()
+            );
+            for file in &written.files {
+                println!("  {}", file.display());
+            }
+        }
+        (None, None) => bail!("give a directory of runs (`llpm report DIR`) or a report kind (`llpm report car-paths --help`)"),
     }
     Ok(())
 }

@@ -36,6 +36,10 @@ pub struct TrainConfig {
     /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
+    /// The experiment variant (ablation) this run is a cell of (`llpm experiment`'s
+    /// `[variants.NAME]`): a label that `llpm report` groups by; training ignores it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
 }
 
 impl Default for TrainConfig {
@@ -47,6 +51,7 @@ impl Default for TrainConfig {
             eval_episodes: 50,
             checkpoint_every: 1,
             foxglove: None,
+            variant: None,
         }
     }
 }

@@ -34,6 +34,38 @@ pub fn landscape(
     names: (&str, &str),
     out_png: &Path,
 ) -> Result<()> {
+    check_dims(model, dataset, dims)?;
+    ensure_font()?;
+    create_parent(out_png)?;
+    let root = BitMapBackend::new(out_png, LANDSCAPE_SIZE).into_drawing_area();
+    draw_landscape(&root, model, dataset, dims, names)?;
+    root.present()
+        .with_context(|| format!("writing {out_png:?}"))?;
+    Ok(())
+}
+
+/// [`landscape`]'s picture as an SVG document (the checks are the same).
+///
+/// # Errors
+/// As [`landscape`], but for writing.
+pub fn landscape_svg(
+    model: &ProxyModel,
+    dataset: &ExpertDataset,
+    dims: (usize, usize),
+    names: (&str, &str),
+) -> Result<String> {
+    check_dims(model, dataset, dims)?;
+    ensure_font()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, LANDSCAPE_SIZE).into_drawing_area();
+        draw_landscape(&root, model, dataset, dims, names)?;
+        root.present().context("drawing the SVG landscape")?;
+    }
+    Ok(svg)
+}
+
+fn check_dims(model: &ProxyModel, dataset: &ExpertDataset, dims: (usize, usize)) -> Result<()> {
     let d = model.obs_dim();
     ensure!(
         dataset.obs_dim() == d,
@@ -44,16 +76,27 @@ pub fn landscape(
         dims.0 < d && dims.1 < d && dims.0 != dims.1,
         "landscape: dims {dims:?} must be two different observation indices below {d}"
     );
+    Ok(())
+}
+
+/// Draws the landscape (heat map, trajectories, goal, colour bar) on `root`.
+fn draw_landscape<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    model: &ProxyModel,
+    dataset: &ExpertDataset,
+    dims: (usize, usize),
+    names: (&str, &str),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let d = model.obs_dim();
     let goal = model.goal();
     let x_range = expert_range(dataset, dims.0, goal[dims.0]);
     let y_range = expert_range(dataset, dims.1, goal[dims.1]);
     let values = grid_values(model, dims, x_range, y_range);
     let (v_min, v_max) = finite_range(&values).unwrap_or((0.0, 1.0));
     let v_max = if v_max > v_min { v_max } else { v_min + 1.0 };
-    ensure_font()?;
-    create_parent(out_png)?;
-
-    let root = BitMapBackend::new(out_png, LANDSCAPE_SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let title = format!(
         "proxy V({}, {}), other entries at the goal",
@@ -134,8 +177,6 @@ pub fn landscape(
         .draw()?;
 
     draw_colour_bar(&bar_area, v_min, v_max)?;
-    root.present()
-        .with_context(|| format!("writing {out_png:?}"))?;
     Ok(())
 }
 

@@ -1,0 +1,363 @@
+//! The experiment report's figures, each as PNG and SVG: Fig. 2 (normalized score against
+//! the number of expert trajectories), Fig. 3 (learning curves), Fig. 1(b) (the fitted V of
+//! one llpm run per env with its expert trajectories).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::aggregate::{groups, mean_std, Group, RunOutcome, RunRecord};
+use super::draw::{ensure_font, format_count, format_value, padded, FONT};
+use super::{landscape, landscape_svg, method_color};
+use crate::files::write_atomic;
+
+/// One panel's size in pixels.
+const PANEL: (u32, u32) = (560, 440);
+/// A figure is at least this wide, so that its title fits.
+const MIN_WIDTH: u32 = 900;
+
+/// Draws one figure with `draw` on a PNG (`stem.png`) and an SVG (`stem.svg`) backend, each
+/// written atomically (a temporary file renamed into place), and returns both paths.
+macro_rules! png_and_svg {
+    ($stem:expr, $size:expr, $draw:expr) => {{
+        let stem: &Path = $stem;
+        let png = stem.with_extension("png");
+        let tmp = stem.with_file_name(format!(
+            ".{}.tmp.png",
+            stem.file_name()
+                .map_or("figure".into(), |n| n.to_string_lossy())
+        ));
+        {
+            let root = BitMapBackend::new(&tmp, $size).into_drawing_area();
+            $draw(&root)?;
+            root.present().with_context(|| format!("writing {tmp:?}"))?;
+        }
+        std::fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .with_context(|| format!("syncing {tmp:?}"))?;
+        std::fs::rename(&tmp, &png).with_context(|| format!("renaming {tmp:?} to {png:?}"))?;
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, $size).into_drawing_area();
+            $draw(&root)?;
+            root.present().context("drawing the SVG")?;
+        }
+        let svg = stem.with_extension("svg");
+        write_atomic(&svg, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+        Ok::<Vec<PathBuf>, anyhow::Error>(vec![png, svg])
+    }};
+}
+
+/// The envs of `runs` in order, with their groups.
+fn by_env<'a>(all: &'a [Group<'a>]) -> Vec<(String, Vec<&'a Group<'a>>)> {
+    let mut out: Vec<(String, Vec<&Group<'_>>)> = Vec::new();
+    for g in all {
+        match out.iter_mut().find(|(e, _)| *e == g.env) {
+            Some((_, list)) => list.push(g),
+            None => out.push((g.env.clone(), vec![g])),
+        }
+    }
+    out
+}
+
+/// Method rows in their first-seen order.
+fn labels_of(groups: &[&Group<'_>]) -> Vec<String> {
+    let mut labels: Vec<String> = Vec::new();
+    for g in groups {
+        if !labels.contains(&g.label) {
+            labels.push(g.label.clone());
+        }
+    }
+    labels
+}
+
+/// Panels in a grid of at most 3 columns.
+fn layout(n: usize) -> (usize, usize) {
+    let cols = n.clamp(1, 3);
+    (n.div_ceil(cols).max(1), cols)
+}
+
+/// Fig. 2: per env a panel of normalized score (mean ± std over seeds) against the number of
+/// expert trajectories, a line per method row. Writes `dir/fig2_score_vs_trajectories.{png,svg}`.
+///
+/// # Errors
+/// No font, or a file that cannot be written.
+pub fn fig2(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
+    ensure_font()?;
+    let all = groups(runs);
+    let envs = by_env(&all);
+    let (rows, cols) = layout(envs.len());
+    let size = (
+        (PANEL.0 * cols as u32).max(MIN_WIDTH),
+        PANEL.1 * rows as u32 + 40,
+    );
+    let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
+    png_and_svg!(&dir.join("fig2_score_vs_trajectories"), size, |root| {
+        fig2_on(root, &envs, &all_labels, rows, cols)
+    })
+}
+
+fn fig2_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    envs: &[(String, Vec<&Group<'_>>)],
+    all_labels: &[String],
+    rows: usize,
+    cols: usize,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        "Fig. 2: normalized score vs. expert trajectories (mean ± std over seeds)",
+        (FONT, 22),
+    )?;
+    let panels = root.split_evenly((rows, cols));
+    for ((env, groups), area) in envs.iter().zip(panels.iter()) {
+        let ks: Vec<f64> = groups.iter().map(|g| g.trajectories as f64).collect();
+        let (k_lo, k_hi) = ks
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &k| {
+                (a.min(k), b.max(k))
+            });
+        let x = padded(k_lo, k_hi, 0.08);
+        let (mut y_lo, mut y_hi) = (0.0f64, 1.05f64);
+        for g in groups {
+            if let Some((m, s, _)) = g.score() {
+                y_lo = y_lo.min(m - s);
+                y_hi = y_hi.max(m + s);
+            }
+        }
+        let y = padded(y_lo, y_hi, 0.05);
+        let mut chart = ChartBuilder::on(area)
+            .caption(env, (FONT, 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+        chart
+            .configure_mesh()
+            .x_desc("expert trajectories")
+            .y_desc("normalized score")
+            .x_label_formatter(&|v| format_value(*v))
+            .y_label_formatter(&|v| format_value(*v))
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 15))
+            .draw()?;
+        for label in labels_of(groups) {
+            let color = method_color(all_labels.iter().position(|l| *l == label).unwrap_or(0));
+            let mut points: Vec<(f64, f64, f64)> = groups
+                .iter()
+                .filter(|g| g.label == label)
+                .filter_map(|g| g.score().map(|(m, s, _)| (g.trajectories as f64, m, s)))
+                .collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let style = color.stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), style))?
+                .label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            chart.draw_series(
+                points.iter().map(|&(k, m, s)| {
+                    ErrorBar::new_vertical(k, m - s, m, m + s, color.filled(), 8)
+                }),
+            )?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// Mean and std over the seeds' curves, aligned by iteration (the runs of one group share
+/// their config, so their iterations are the same env steps): `(env_steps, mean, std)`.
+fn mean_curve(runs: &[&RunRecord]) -> Vec<(f64, f64, f64)> {
+    let len = runs.iter().map(|r| r.curve.len()).max().unwrap_or(0);
+    (0..len)
+        .filter_map(|i| {
+            let at: Vec<(f64, f64)> = runs
+                .iter()
+                .filter_map(|r| r.curve.get(i).copied())
+                .collect();
+            let x = at.first()?.0;
+            let (m, s) = mean_std(&at.iter().map(|p| p.1).collect::<Vec<_>>());
+            Some((x, m, s))
+        })
+        .collect()
+}
+
+/// Fig. 3: per env a panel of learning curves (the training episodes' normalized score of
+/// metrics.csv against env steps, mean and ± std band over seeds) of each method row at the
+/// env's largest trajectory count. Writes `dir/fig3_learning_curves.{png,svg}`.
+///
+/// # Errors
+/// No font, or a file that cannot be written.
+pub fn fig3(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
+    ensure_font()?;
+    let all = groups(runs);
+    let envs = by_env(&all);
+    let (rows, cols) = layout(envs.len());
+    let size = (
+        (PANEL.0 * cols as u32).max(MIN_WIDTH),
+        PANEL.1 * rows as u32 + 40,
+    );
+    let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
+    png_and_svg!(&dir.join("fig3_learning_curves"), size, |root| fig3_on(
+        root,
+        &envs,
+        &all_labels,
+        rows,
+        cols
+    ))
+}
+
+fn fig3_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    envs: &[(String, Vec<&Group<'_>>)],
+    all_labels: &[String],
+    rows: usize,
+    cols: usize,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        "Fig. 3: learning curves (training episodes, mean and ± std over seeds)",
+        (FONT, 22),
+    )?;
+    let panels = root.split_evenly((rows, cols));
+    for ((env, groups), area) in envs.iter().zip(panels.iter()) {
+        let k = groups.iter().map(|g| g.trajectories).max().unwrap_or(0);
+        let curves: Vec<(String, Vec<(f64, f64, f64)>)> = groups
+            .iter()
+            .filter(|g| g.trajectories == k)
+            .map(|g| (g.label.clone(), mean_curve(&g.runs)))
+            .filter(|(_, c)| !c.is_empty())
+            .collect();
+        let (mut x_hi, mut y_lo, mut y_hi) = (1.0f64, 0.0f64, 1.05f64);
+        for (_, c) in &curves {
+            for &(x, m, s) in c {
+                x_hi = x_hi.max(x);
+                y_lo = y_lo.min(m - s);
+                y_hi = y_hi.max(m + s);
+            }
+        }
+        let y = padded(y_lo, y_hi, 0.05);
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("{env} (k = {k})"), (FONT, 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..x_hi * 1.02, y.0..y.1)?;
+        chart
+            .configure_mesh()
+            .x_desc("env steps")
+            .y_desc("normalized score")
+            .x_label_formatter(&|v| format_count(*v))
+            .y_label_formatter(&|v| format_value(*v))
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 15))
+            .draw()?;
+        for (label, curve) in &curves {
+            let color = method_color(all_labels.iter().position(|l| l == label).unwrap_or(0));
+            let band: Vec<(f64, f64)> = curve
+                .iter()
+                .map(|&(x, m, s)| (x, m + s))
+                .chain(curve.iter().rev().map(|&(x, m, s)| (x, m - s)))
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                color.mix(0.18).filled(),
+            )))?;
+            let style = color.stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(
+                    curve.iter().map(|&(x, m, _)| (x, m)),
+                    style,
+                ))?
+                .label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// Fig. 1(b): for each env, the fitted V of one finished plain `llpm` run (largest trajectory
+/// count, lowest seed) over the env's two picture dimensions with its expert trajectories on
+/// top. Writes `dir/fig1b_landscape_ENV.{png,svg}`; envs without such a run are skipped.
+///
+/// # Errors
+/// A run whose proxy, expert data or config cannot be read; a file that cannot be written.
+pub fn fig1b(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let mut envs: Vec<&str> = Vec::new();
+    for r in runs {
+        if !envs.contains(&r.env.as_str()) {
+            envs.push(&r.env);
+        }
+    }
+    for env in envs {
+        let pick = runs
+            .iter()
+            .filter(|r| {
+                r.env == env
+                    && r.label() == "llpm"
+                    && matches!(r.outcome, RunOutcome::Finished { .. })
+                    && r.dir.join("proxy.safetensors").is_file()
+            })
+            .min_by_key(|r| (std::cmp::Reverse(r.trajectories), r.seed));
+        let Some(run) = pick else { continue };
+        written.extend(fig1b_of(run, &dir.join(format!("fig1b_landscape_{env}")))?);
+    }
+    Ok(written)
+}
+
+fn fig1b_of(run: &RunRecord, stem: &Path) -> Result<Vec<PathBuf>> {
+    let config: crate::config::RunConfig =
+        crate::config::load(Some(&run.dir.join("config.toml")), &[])?;
+    let env = llpm_sim::AnyEnv::from_config(&config.env).context("building the run's env")?;
+    let spec = llpm_sim::Env::spec(&env).clone();
+    let proxy_path = run.dir.join("proxy.safetensors");
+    let file = llpm_nn::TensorFile::open(&proxy_path)
+        .with_context(|| format!("reading {proxy_path:?}"))?;
+    let llpm_proxy::RewardModel::Proxy(proxy) = llpm_proxy::RewardModel::read_from(&file)
+        .with_context(|| format!("reading {proxy_path:?}"))?
+    else {
+        anyhow::bail!("{proxy_path:?} holds no proxy V");
+    };
+    let expert = run.dir.join("expert/observations.npz");
+    let dataset =
+        llpm_proxy::ExpertDataset::read(&expert).with_context(|| format!("reading {expert:?}"))?;
+    let dims = spec.landscape_dims;
+    let names = spec.landscape_names();
+    let png = stem.with_extension("png");
+    let tmp = stem.with_file_name(format!(
+        ".{}.tmp.png",
+        stem.file_name()
+            .map_or("figure".into(), |n| n.to_string_lossy())
+    ));
+    landscape(&proxy.model, &dataset, dims, names, &tmp)?;
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("syncing {tmp:?}"))?;
+    std::fs::rename(&tmp, &png).with_context(|| format!("renaming {tmp:?} to {png:?}"))?;
+    let text = landscape_svg(&proxy.model, &dataset, dims, names)?;
+    let svg = stem.with_extension("svg");
+    write_atomic(&svg, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    Ok(vec![png, svg])
+}
