@@ -145,7 +145,10 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
                         if g.failed() > 0 {
                             notes.push(format!("{} failed", g.failed()));
                         }
-                        format!("**{}** ({})", fmt_score(g), notes.join("; "))
+                        match g.score() {
+                            Some(_) => format!("**{}** ({})", fmt_score(g), notes.join("; ")),
+                            None => format!("– ({})", notes.join("; ")),
+                        }
                     }
                 })
                 .collect();
@@ -168,7 +171,10 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
                             .iter()
                             .filter_map(|r| r.steps_to(THRESHOLD))
                             .collect();
-                        if reached.is_empty() {
+                        let finished = g.runs.iter().filter(|r| r.status() == "finished").count();
+                        if finished == 0 {
+                            "– (no finished run)".into()
+                        } else if reached.is_empty() {
                             "not reached".into()
                         } else {
                             let mean = reached.iter().sum::<f64>() / reached.len() as f64;

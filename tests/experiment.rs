@@ -1,0 +1,371 @@
+//! End-to-end tests of `llpm experiment` and `llpm report DIR`: a tiny grid (car, two methods
+//! and a variant that fails, one trajectory count, two seeds, 4096 steps) runs, a second
+//! invocation skips every cell, `--retry-failed` reruns the failed one, `--list` prints
+//! commands that reproduce a cell bit for bit, SIGINT stops a grid that the next invocation
+//! resumes, bad grid files are refused naming the key, and the report writes its table,
+//! CSV and figures.
+
+mod util;
+
+use std::path::Path;
+use std::time::Duration;
+
+use util::{json, read_csv, Sandbox};
+
+/// The tiny budget of tests/train.rs: 2 actors × 4 envs × 64 steps = 512 steps per
+/// iteration, 8 iterations, a short proxy fit, 3 evaluation episodes.
+const TINY: &str = r#"
+envs = ["car"]
+methods = ["llpm", "quadratic"]
+trajectories = [2]
+seeds = [1, 2]
+set = ["actors.actors=2", "actors.steps_per_env=64", "train.eval_episodes=3", "proxy.updates=200"]
+
+[steps]
+car = 4096
+
+# A cell that fails at run time (its signing key does not exist); the config itself is valid.
+[variants.broken]
+methods = ["quadratic"]
+set = ['transport.signing_key="no-such.key"']
+"#;
+
+/// The finished cells of [`TINY`] and its failing one.
+const FINISHED: [&str; 4] = [
+    "out/car/llpm/k2/seed1",
+    "out/car/llpm/k2/seed2",
+    "out/car/quadratic/k2/seed1",
+    "out/car/quadratic/k2/seed2",
+];
+const BROKEN: [&str; 2] = [
+    "out/car/quadratic+broken/k2/seed1",
+    "out/car/quadratic+broken/k2/seed2",
+];
+
+/// A summary without what differs between two runs of the same bits (wall time, waits).
+fn comparable(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap_or_else(|e| panic!("{dir:?}/summary.json: {e}"));
+    let mut s = json(&text);
+    let o = s.as_object_mut().unwrap();
+    o.remove("train_seconds");
+    let t = o["transport"].as_object_mut().unwrap();
+    t.remove("wait_s");
+    t.remove("wait_cpu_s");
+    s
+}
+
+fn modified(path: &Path) -> std::time::SystemTime {
+    std::fs::metadata(path).unwrap().modified().unwrap()
+}
+
+#[test]
+fn a_grid_runs_skips_retries_lists_and_reports() {
+    let sb = Sandbox::new();
+    sb.write("tiny.toml", TINY);
+
+    // 1. Every cell runs; the broken ones fail without stopping the others.
+    let first = sb.llpm(&["experiment", "tiny.toml", "--out", "out"]);
+    let out = first.ok();
+    assert!(
+        out.contains("4 of 6 cells finished (0 before this run, 4 now), 2 failed"),
+        "{out}\n{}",
+        first.stderr
+    );
+    for cell in FINISHED {
+        let dir = sb.join(cell);
+        let summary = comparable(&dir);
+        assert_eq!(summary["iterations"], 8, "{cell}");
+        assert!(dir.join("stdout.txt").is_file() && dir.join("stderr.txt").is_file());
+        assert!(!dir.join("failed.txt").exists(), "{cell}");
+    }
+    for cell in BROKEN {
+        let failed = std::fs::read_to_string(sb.join(cell).join("failed.txt"))
+            .unwrap_or_else(|e| panic!("{cell}/failed.txt: {e}"));
+        assert!(
+            failed.starts_with("exit status 1: error:") && failed.contains("no-such.key"),
+            "{failed}"
+        );
+        assert!(!sb.join(cell).join("summary.json").exists());
+    }
+    let config = std::fs::read_to_string(sb.join(BROKEN[0]).join("config.toml")).unwrap();
+    assert!(config.contains("variant = \"broken\""), "{config}");
+
+    // 2. A second invocation skips the finished cells and leaves the failed ones.
+    let stamps: Vec<_> = FINISHED
+        .iter()
+        .map(|c| modified(&sb.join(c).join("summary.json")))
+        .collect();
+    let failed_stamp = modified(&sb.join(BROKEN[0]).join("failed.txt"));
+    let again = sb.llpm(&["experiment", "tiny.toml", "--out", "out"]);
+    let out = again.ok();
+    assert!(
+        out.contains("4 of 6 cells finished (4 before this run, 0 now), 2 failed"),
+        "{out}\n{}",
+        again.stderr
+    );
+    for (cell, stamp) in FINISHED.iter().zip(&stamps) {
+        assert_eq!(
+            modified(&sb.join(cell).join("summary.json")),
+            *stamp,
+            "{cell} ran again"
+        );
+    }
+    assert_eq!(
+        modified(&sb.join(BROKEN[0]).join("failed.txt")),
+        failed_stamp
+    );
+
+    // 3. --retry-failed runs the failed cells again (and they fail again).
+    let retry = sb.llpm(&["experiment", "tiny.toml", "--out", "out", "--retry-failed"]);
+    assert!(
+        retry.ok().contains("(4 before this run, 0 now), 2 failed"),
+        "{}",
+        retry.stdout
+    );
+    let log = std::fs::read_to_string(sb.join(BROKEN[0]).join("stderr.txt")).unwrap();
+    assert_eq!(log.matches("# llpm experiment:").count(), 2, "{log}");
+
+    // 4. --list: nothing for the finished cells, a train command for each unfinished one;
+    // one of them, run by a shell, reproduces the grid's cell bit for bit.
+    let listed = sb.llpm(&["experiment", "tiny.toml", "--out", "out", "--list"]);
+    let lines: Vec<&str> = listed.ok().lines().collect();
+    assert_eq!(
+        lines.len(),
+        2,
+        "only the failed cells are unfinished: {lines:?}"
+    );
+    assert!(
+        lines.iter().all(|l| l.contains("quadratic+broken")),
+        "{lines:?}"
+    );
+    let fresh = sb.llpm(&["experiment", "tiny.toml", "--out", "elsewhere", "--list"]);
+    let lines: Vec<String> = fresh.ok().lines().map(String::from).collect();
+    assert_eq!(lines.len(), 6, "{lines:?}");
+    let line = &lines[0];
+    assert!(
+        line.contains(" train --env car --method llpm --trajectories 2 --seed 1 --steps 4096 --run-dir elsewhere/car/llpm/k2/seed1 --set actors.actors=2"),
+        "{line}"
+    );
+    let quoted = lines.iter().find(|l| l.contains("broken")).unwrap();
+    assert!(
+        quoted.contains("'transport.signing_key=\"no-such.key\"'"),
+        "{quoted}"
+    );
+    let status = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(line)
+        .current_dir(sb.path())
+        .env("CI", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "{line}");
+    assert_eq!(
+        comparable(&sb.join("elsewhere/car/llpm/k2/seed1")),
+        comparable(&sb.join(FINISHED[0])),
+        "the listed command trains the same bits as the grid's cell"
+    );
+
+    // 5. The report: one CSV row per run, a table per env, figures that parse.
+    let report = sb.llpm(&["report", "out"]);
+    assert!(
+        report.ok().contains("6 runs (4 finished, 2 failed)"),
+        "{}\n{}",
+        report.stdout,
+        report.stderr
+    );
+    let (header, rows) = read_csv(&sb.join("out/report/results.csv"));
+    assert_eq!(
+        header[..7],
+        [
+            "env",
+            "method",
+            "variant",
+            "row",
+            "trajectories",
+            "seed",
+            "status"
+        ]
+    );
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    let status: Vec<&str> = rows.iter().map(|r| r[6].as_str()).collect();
+    assert_eq!(
+        status.iter().filter(|s| **s == "finished").count(),
+        4,
+        "{status:?}"
+    );
+    assert_eq!(
+        status.iter().filter(|s| **s == "failed").count(),
+        2,
+        "{status:?}"
+    );
+    let md = std::fs::read_to_string(sb.join("out/report/report.md")).unwrap();
+    assert!(md.contains("## car"), "{md}");
+    assert!(md.contains("| method | k = 2 |"), "{md}");
+    for row in [
+        "| llpm | **",
+        "| quadratic | **",
+        "| quadratic+broken | – (seeds 1, 2; 2 failed) |",
+    ] {
+        assert!(md.contains(row), "no `{row}` in\n{md}");
+    }
+    assert!(md.contains("seeds 1, 2"), "{md}");
+    assert!(md.contains("2 failed"), "{md}");
+    assert!(md.contains("car: llpm "), "no comparison sentence in\n{md}");
+    for figure in [
+        "fig2_score_vs_trajectories",
+        "fig3_learning_curves",
+        "fig1b_landscape_car",
+    ] {
+        let png = std::fs::read(sb.join(&format!("out/report/{figure}.png"))).unwrap();
+        assert_eq!(
+            png[..8],
+            [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a],
+            "{figure}.png"
+        );
+        let svg = std::fs::read_to_string(sb.join(&format!("out/report/{figure}.svg"))).unwrap();
+        let root = svg
+            .trim_start()
+            .trim_start_matches(|c| c != '<')
+            .split_whitespace()
+            .next()
+            .unwrap_or_default()
+            .to_string();
+        assert_eq!(
+            root,
+            "<svg",
+            "{figure}.svg starts {:?}",
+            &svg[..svg.len().min(80)]
+        );
+        assert!(
+            svg.trim_end().ends_with("</svg>"),
+            "{figure}.svg is cut short"
+        );
+    }
+
+    // The report finds runs by their own files: the listed run under elsewhere/ is one run.
+    let other = sb.llpm(&["report", "elsewhere"]);
+    assert!(
+        other.ok().contains("1 runs (1 finished, 0 failed)"),
+        "{}",
+        other.stdout
+    );
+    // `llpm report` still has its car-paths subcommand.
+    let help = sb.llpm(&["report", "car-paths", "--help"]);
+    assert!(help.ok().contains("--out"), "{}", help.stdout);
+}
+
+#[test]
+fn sigint_stops_the_grid_and_the_next_run_resumes() {
+    let sb = Sandbox::new();
+    // Each actor step waits 2 ms: 64 steps ≈ 0.13 s per iteration, 40 iterations per cell.
+    sb.write(
+        "slow.toml",
+        r#"
+envs = ["car"]
+methods = ["quadratic"]
+trajectories = [2]
+seeds = [1, 2]
+set = ["actors.actors=2", "actors.steps_per_env=64", "train.eval_episodes=3", "env.step_wall_s=0.002"]
+[steps]
+car = 20480
+"#,
+    );
+    let mut grid = sb.spawn_llpm(&["experiment", "slow.toml", "--out", "out"]);
+    let cell = sb.join("out/car/quadratic/k2/seed1");
+    let start = std::time::Instant::now();
+    while read_rows(&cell.join("metrics.csv")) < 3 {
+        assert!(
+            grid.is_running() && start.elapsed() < Duration::from_secs(60),
+            "the first cell wrote no metrics rows:\n{}",
+            grid.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    grid.signal("INT");
+    let stopped = grid.finish(Duration::from_secs(60));
+    assert_eq!(
+        stopped.code,
+        Some(130),
+        "{}\n{}",
+        stopped.stdout,
+        stopped.stderr
+    );
+    assert!(
+        stopped
+            .stderr
+            .contains("interrupted car/quadratic k=2 seed 1"),
+        "{}",
+        stopped.stderr
+    );
+    assert!(cell.join("checkpoints/latest.safetensors").is_file());
+    assert!(
+        !cell.join("summary.json").exists(),
+        "SIGINT came too late to test anything"
+    );
+    assert!(
+        !cell.join("failed.txt").exists(),
+        "an interrupted cell is not a failed one"
+    );
+    assert!(
+        !sb.join("out/car/quadratic/k2/seed2").exists(),
+        "the grid stopped"
+    );
+    let done_before = read_rows(&cell.join("metrics.csv"));
+    assert!(done_before < 40, "{done_before}");
+
+    let resumed = sb.llpm(&["experiment", "slow.toml", "--out", "out"]);
+    assert!(
+        resumed
+            .ok()
+            .contains("2 of 2 cells finished (0 before this run, 2 now), 0 failed"),
+        "{}\n{}",
+        resumed.stdout,
+        resumed.stderr
+    );
+    let log = std::fs::read_to_string(cell.join("stderr.txt")).unwrap();
+    assert!(
+        log.contains(" train --resume out/car/quadratic/k2/seed1"),
+        "{log}"
+    );
+    assert_eq!(
+        read_rows(&cell.join("metrics.csv")),
+        40,
+        "the resumed run went on to the end"
+    );
+    assert_eq!(comparable(&cell)["iterations"], 40);
+}
+
+fn read_rows(metrics: &Path) -> usize {
+    match std::fs::read_to_string(metrics) {
+        Ok(text) => text.lines().count().saturating_sub(1),
+        Err(_) => 0,
+    }
+}
+
+#[test]
+fn bad_grid_files_are_refused_naming_the_file_and_key() {
+    let sb = Sandbox::new();
+    let good = "envs = [\"car\"]\nmethods = [\"llpm\"]\ntrajectories = [2]\nseeds = [1]\n";
+    let cases = [
+        (format!("{good}seed = 3\n"), "unknown field `seed`"),
+        (good.replace("\"llpm\"", "\"lpm\""), "`methods`: unknown method \"lpm\", expected one of llpm, llpm-paper, gaifo, quadratic, lyap-risk, true-reward"),
+        (good.replace("\"car\"", "\"cart\""), "`envs`: unknown env \"cart\""),
+        (good.replace("[2]", "[]"), "`trajectories`: empty list"),
+        (format!("{good}[variants.v]\nmethods = []\n"), "`variants.v.methods`: empty list"),
+        (format!("{good}[steps]\nacrobot = 10\n"), "`steps.acrobot`"),
+        (format!("{good}set = [\"ppo.lrr=1\"]\n"), "`set`"),
+    ];
+    for (text, expected) in cases {
+        sb.write("bad.toml", &text);
+        let run = sb.llpm(&["experiment", "bad.toml", "--out", "out"]);
+        let err = run.failed();
+        assert!(err.contains("bad.toml"), "{err}");
+        assert!(err.contains(expected), "expected {expected:?} in {err}");
+        assert!(!sb.join("out").exists(), "nothing runs from a bad grid");
+    }
+    let run = sb.llpm(&["report", "nothing-here"]);
+    assert!(run.failed().contains("nothing-here"), "{}", run.stderr);
+}
