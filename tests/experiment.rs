@@ -1,6 +1,7 @@
 //! End-to-end tests of `llpm experiment` and `llpm report DIR`: a tiny grid (car, two methods
-//! and a variant that fails, one trajectory count, two seeds, 4096 steps) runs, a second
-//! invocation skips every cell, `--retry-failed` reruns the failed one, `--list` prints
+//! and a variant that fails, one trajectory count, two seeds, 4096 steps) runs two cells at
+//! a time, a second invocation skips every cell, `--retry-failed` reruns the failed ones, a
+//! grid of other configs leaves the directories alone, `--list` prints
 //! commands that reproduce a cell bit for bit, SIGINT stops a grid that the next invocation
 //! resumes, bad grid files are refused naming the key, and the report writes its table,
 //! CSV and figures.
@@ -65,7 +66,7 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     sb.write("tiny.toml", TINY);
 
     // 1. Every cell runs; the broken ones fail without stopping the others.
-    let first = sb.llpm(&["experiment", "tiny.toml", "--out", "out"]);
+    let first = sb.llpm(&["experiment", "tiny.toml", "--out", "out", "--jobs", "2"]);
     let out = first.ok();
     assert!(
         out.contains("4 of 6 cells finished (0 before this run, 4 now), 2 failed"),
@@ -126,6 +127,31 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     let log = std::fs::read_to_string(sb.join(BROKEN[0]).join("stderr.txt")).unwrap();
     assert_eq!(log.matches("# llpm experiment:").count(), 2, "{log}");
 
+    // 3b. A grid asking for other configs in the same directories overwrites nothing.
+    sb.write("changed.toml", &TINY.replace("car = 4096", "car = 8192"));
+    let changed = sb.llpm(&["experiment", "changed.toml", "--out", "out"]);
+    assert!(
+        changed
+            .ok()
+            .contains("0 of 6 cells finished (0 before this run, 0 now), 6 failed"),
+        "{}",
+        changed.stdout
+    );
+    assert!(
+        changed
+            .stderr
+            .contains("`train.total_steps` is 4096 there, the grid asks for 8192"),
+        "{}",
+        changed.stderr
+    );
+    for (cell, stamp) in FINISHED.iter().zip(&stamps) {
+        assert_eq!(
+            modified(&sb.join(cell).join("summary.json")),
+            *stamp,
+            "{cell} ran again"
+        );
+    }
+
     // 4. --list: nothing for the finished cells, a train command for each unfinished one;
     // one of them, run by a shell, reproduces the grid's cell bit for bit.
     let listed = sb.llpm(&["experiment", "tiny.toml", "--out", "out", "--list"]);
@@ -171,7 +197,9 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     // 5. The report: one CSV row per run, a table per env, figures that parse.
     let report = sb.llpm(&["report", "out"]);
     assert!(
-        report.ok().contains("6 runs (4 finished, 2 failed)"),
+        report
+            .ok()
+            .contains("6 runs (4 finished, 0 with the fit rejected, 2 failed otherwise)"),
         "{}\n{}",
         report.stdout,
         report.stderr
@@ -248,7 +276,9 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     // The report finds runs by their own files: the listed run under elsewhere/ is one run.
     let other = sb.llpm(&["report", "elsewhere"]);
     assert!(
-        other.ok().contains("1 runs (1 finished, 0 failed)"),
+        other
+            .ok()
+            .contains("1 runs (1 finished, 0 with the fit rejected, 0 failed otherwise)"),
         "{}",
         other.stdout
     );

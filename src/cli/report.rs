@@ -42,10 +42,11 @@ pub fn run(args: ReportArgs) -> Result<()> {
         (None, Some(dir)) => {
             let written = llpm::report::experiment::report(&dir)?;
             println!(
-                "{} runs ({} finished, {} failed) -> {}",
+                "{} runs ({} finished, {} with the fit rejected, {} failed otherwise) -> {}",
                 written.runs,
                 written.finished,
-                written.runs - written.finished,
+                written.fit_rejected,
+                written.runs - written.finished - written.fit_rejected,
                 written.dir.display()
             );
             for file in &written.files {

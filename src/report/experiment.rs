@@ -18,6 +18,8 @@ pub struct Written {
     pub runs: usize,
     /// Of those, finished.
     pub finished: usize,
+    /// Of those, failed with a degenerate proxy fit.
+    pub fit_rejected: usize,
     /// Every file written.
     pub files: Vec<PathBuf>,
 }
@@ -60,6 +62,7 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
         dir,
         runs: runs.len(),
         finished: runs.iter().filter(|r| r.status() == "finished").count(),
+        fit_rejected: runs.iter().filter(|r| r.status() == "fit-rejected").count(),
         files,
     })
 }

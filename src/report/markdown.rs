@@ -5,7 +5,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::aggregate::{groups, Group, RunOutcome, RunRecord, THRESHOLD};
-use super::draw::format_count;
 
 /// `results.csv`: a header and one row per run.
 pub fn results_csv(runs: &[RunRecord]) -> String {
@@ -180,7 +179,7 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
                             let mean = reached.iter().sum::<f64>() / reached.len() as f64;
                             format!(
                                 "{} ({} of {} seeds)",
-                                format_count(mean),
+                                format_steps(mean),
                                 reached.len(),
                                 g.runs.len()
                             )
@@ -255,4 +254,30 @@ fn comparisons<'a>(
         out.push(format!("{env}: {}.", parts.join("; ")));
     }
     out
+}
+
+/// Env steps for a table: `950`, `24.6k`, `1.25M`.
+fn format_steps(steps: f64) -> String {
+    if steps >= 1e6 {
+        format!("{:.2}M", steps / 1e6)
+    } else if steps >= 1e3 {
+        format!("{:.1}k", steps / 1e3)
+    } else {
+        format!("{steps:.0}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_and_csv_fields_print_plainly() {
+        assert_eq!(format_steps(24_576.0), "24.6k");
+        assert_eq!(format_steps(1_250_000.0), "1.25M");
+        assert_eq!(format_steps(512.0), "512");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"x\""), "\"say \"\"x\"\"\"");
+        assert_eq!(csv_field("plain"), "plain");
+    }
 }
