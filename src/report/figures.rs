@@ -176,9 +176,12 @@ where
     Ok(())
 }
 
+/// `(env_steps, mean, std)` of a learning curve over seeds.
+type CurvePoint = (f64, f64, f64);
+
 /// Mean and std over the seeds' curves, aligned by iteration (the runs of one group share
 /// their config, so their iterations are the same env steps): `(env_steps, mean, std)`.
-fn mean_curve(runs: &[&RunRecord]) -> Vec<(f64, f64, f64)> {
+fn mean_curve(runs: &[&RunRecord]) -> Vec<CurvePoint> {
     let len = runs.iter().map(|r| r.curve.len()).max().unwrap_or(0);
     (0..len)
         .filter_map(|i| {
@@ -236,7 +239,7 @@ where
     let panels = root.split_evenly((rows, cols));
     for ((env, groups), area) in envs.iter().zip(panels.iter()) {
         let k = groups.iter().map(|g| g.trajectories).max().unwrap_or(0);
-        let curves: Vec<(String, Vec<(f64, f64, f64)>)> = groups
+        let curves: Vec<(String, Vec<CurvePoint>)> = groups
             .iter()
             .filter(|g| g.trajectories == k)
             .map(|g| (g.label.clone(), mean_curve(&g.runs)))
