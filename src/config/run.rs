@@ -42,6 +42,10 @@ pub struct TrainConfig {
     pub foxglove: Option<String>,
     /// What the state an episode terminated in is worth (docs/method.md §4).
     pub terminal: TerminalTreatment,
+    /// The experiment variant (ablation) this run is a cell of (`llpm experiment`'s
+    /// `[variants.NAME]`): a label that `llpm report` groups by; training ignores it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
 }
 
 /// `[train] terminal`: how GAE values the state an episode terminated in.
@@ -68,6 +72,7 @@ impl Default for TrainConfig {
             log_every: 0,
             foxglove: None,
             terminal: TerminalTreatment::Absorb,
+            variant: None,
         }
     }
 }
