@@ -308,9 +308,9 @@ mod tests {
         assert_eq!(values.len(), 8);
         let gamma = absorb.ppo().config.gamma;
         let mut scratch = absorb.reward().scratch(1);
-        for i in 0..8 {
+        for (i, &value) in values.iter().enumerate() {
             if ![1, 6].contains(&i) {
-                assert_eq!(values[i], 0.0, "step {i} did not terminate");
+                assert_eq!(value, 0.0, "step {i} did not terminate");
                 continue;
             }
             let s = &batches[0].final_obs()[i * OBS..(i + 1) * OBS];
