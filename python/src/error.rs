@@ -62,10 +62,20 @@ impl From<BindingError> for PyErr {
                     llpm_nn::TensorFileError::Io { .. }
                 ))
         );
+        // The message and its causes (an OS error's text), each once.
+        let mut message = err.to_string();
+        let mut cause = std::error::Error::source(&err);
+        while let Some(c) = cause {
+            let text = c.to_string();
+            if !message.contains(&text) {
+                message = format!("{message}: {text}");
+            }
+            cause = c.source();
+        }
         if io {
-            PyOSError::new_err(err.to_string())
+            PyOSError::new_err(message)
         } else {
-            PyValueError::new_err(err.to_string())
+            PyValueError::new_err(message)
         }
     }
 }
