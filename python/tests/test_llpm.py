@@ -95,6 +95,12 @@ def test_seeding_is_reproducible_and_continues_the_stream() -> None:
         n1, _ = a.reset()
         n2, _ = b.reset()
         assert np.array_equal(n1, n2) and not np.array_equal(n1, o3), env_id
+        n3, _ = a.reset()
+        assert not np.array_equal(n1, n3), f"{env_id}: reset() draws a new start"
+        # A fresh env's reset() is reset(seed=0) (llpm's envs start from seed 0).
+        f1, _ = gym.make(env_id).reset()
+        f2, _ = gym.make(env_id).reset(seed=0)
+        assert np.array_equal(f1, f2), env_id
     assert llpm.derive_seed(7, 1, 3) == FIX["derive_seed_7_1_3"]
 
 
