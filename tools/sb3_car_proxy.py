@@ -22,20 +22,24 @@ import numpy as np
 import llpm
 
 
-def evaluate(model, episodes: int, seed: int) -> float:
-    """Mean task return of the deterministic policy over ``episodes`` seeded episodes."""
+def evaluate(model, episodes: int, seed: int) -> tuple[float, float]:
+    """Mean task return and mean length of the deterministic policy over ``episodes``
+    seeded episodes (episode ``k`` reset with ``derive_seed(seed, 11, k)``, 11 being llpm's
+    EVAL_STREAM)."""
     env = gym.make("llpm/Car-v0")
-    returns = []
+    returns, lengths = [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=llpm.derive_seed(seed, 11, k))
-        total, done = 0.0, False
+        total, done, steps = 0.0, False, 0
         while not done:
             action, _ = model.predict(obs, deterministic=True)
             obs, r, term, trunc, _ = env.step(action)
             total += float(r)
+            steps += 1
             done = term or trunc
         returns.append(total)
-    return float(np.mean(returns))
+        lengths.append(steps)
+    return float(np.mean(returns)), float(np.mean(lengths))
 
 
 def main() -> None:
@@ -61,10 +65,11 @@ def main() -> None:
     model.learn(total_timesteps=args.steps)
     wall = time.perf_counter() - start
     scores = tomllib.loads(llpm.shipped_config("car"))["scores"]
-    ret = evaluate(model, args.episodes, args.seed)
+    ret, length = evaluate(model, args.episodes, args.seed)
     score = (ret - scores["random_return"]) / (scores["expert_return"] - scores["random_return"])
     print(f"SB3 PPO on llpm/Car-v0 with ProxyReward({args.proxy}), {args.steps} steps, seed {args.seed}: "
-          f"{wall:.0f} s; task return {ret:.2f} over {args.episodes} episodes; normalized score {score:.3f}")
+          f"{wall:.0f} s; task return {ret:.2f} over {args.episodes} episodes (mean length {length:.1f} steps); "
+          f"normalized score {score:.3f}")
 
 
 if __name__ == "__main__":
