@@ -16,11 +16,13 @@ class ProxyReward(gym.Wrapper):
     ``proxy.safetensors``, or one of ``llpm train``): ``r(s, s')`` computed in Rust exactly as
     llpm's actors compute it. The task reward goes to ``info['task_reward']``.
 
-    llpm's PPO values a terminal state as ``r_term / (1 − γ)`` (the model's greatest reward
-    at a goal, its least at a failure: see ``RewardModel.terminal_value``). Libraries that
-    stop the return at termination (Stable-Baselines3, ...) miss that value; with
-    ``terminal_gamma=γ`` the terminal step's reward gets ``γ · terminal_value`` added, which
-    gives them the same return (``info['terminal_value']`` holds it on those steps).
+    llpm's PPO values a terminal state ``s_T`` as ``r_term / (1 − γ)``: by default
+    (``terminal="absorb"``, llpm's ``[train] terminal``) ``r_term = r(s_T, s_T)``, the model's
+    own reward of staying there; with ``terminal="meaning"`` the model's greatest reward at a
+    goal, its least at a failure (``RewardModel.terminal_value``). Libraries that stop the
+    return at termination (Stable-Baselines3, ...) miss that value; with ``terminal_gamma=γ``
+    the terminal step's reward gets ``γ · terminal_value`` added, which gives them the same
+    return (``info['terminal_value']`` holds it on those steps).
 
     Raises ``OSError`` / ``ValueError`` (naming the file) for a file that cannot be used,
     and ``ValueError`` if the model was fitted on another env or observation width.
@@ -31,6 +33,7 @@ class ProxyReward(gym.Wrapper):
         env: gym.Env,
         path: str | os.PathLike[str],
         terminal_gamma: float | None = None,
+        terminal: str = "absorb",
     ) -> None:
         super().__init__(env)
         self.model = RewardModel(os.fspath(path))
@@ -46,6 +49,9 @@ class ProxyReward(gym.Wrapper):
                 f"{os.fspath(path)!r}: fitted on env {self.model.env!r} (llpm.env), "
                 f"this env is {name!r}"
             )
+        if terminal not in ("absorb", "meaning"):
+            raise ValueError(f"terminal = {terminal!r}, expected 'absorb' or 'meaning'")
+        self._absorb = terminal == "absorb"
         success = getattr(env.unwrapped, "termination", "failure") == "success"
         self._terminal_value = float("nan")
         if terminal_gamma is not None:
@@ -71,7 +77,11 @@ class ProxyReward(gym.Wrapper):
         info = dict(info)
         info["task_reward"] = float(task_reward)
         if terminated and self._gamma is not None:
-            reward += self._gamma * self._terminal_value
-            info["terminal_value"] = self._terminal_value
+            value = self._terminal_value
+            if self._absorb:
+                here = nxt[None, :]
+                value = float(self.model.rewards(here, here)[0]) / (1.0 - self._gamma)
+            reward += self._gamma * value
+            info["terminal_value"] = value
         self._last = nxt
         return obs, reward, terminated, truncated, info

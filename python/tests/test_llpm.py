@@ -146,14 +146,25 @@ def test_proxy_reward_is_the_rust_proxys_reward() -> None:
         assert np.isclose(r, tr["proxy_rewards"][t], rtol=2e-6, atol=2e-6), f"step {t}: {r} vs {tr['proxy_rewards'][t]}"
         assert np.float32(info["task_reward"]) == np.float32(tr["rewards"][t])
     assert term
-    # The terminal value llpm bootstraps with, added once at termination.
+    # The terminal value llpm bootstraps with, added once at termination: by default the
+    # model's own reward of staying in the terminal state, as llpm's learner computes it.
     env = llpm.ProxyReward(gym.make("llpm/Car-v0"), FIX["proxy"], terminal_gamma=0.99)
+    env.reset(seed=tr["seed"])
+    for a in tr["actions"]:
+        obs, r, term, _, info = env.step(np.float32(a))
+    here = np.asarray(obs, np.float32)[None, :]
+    stay = float(env.model.rewards(here, here)[0])
+    assert np.isclose(info["terminal_value"], stay / (1 - 0.99), rtol=1e-5)
+    assert np.isclose(r, tr["proxy_rewards"][-1] + 0.99 * info["terminal_value"], rtol=1e-5)
+    # terminal="meaning": the model's least reward at a failure (the car leaving the track).
+    env = llpm.ProxyReward(gym.make("llpm/Car-v0"), FIX["proxy"], terminal_gamma=0.99, terminal="meaning")
     env.reset(seed=tr["seed"])
     for a in tr["actions"]:
         _, r, term, _, info = env.step(np.float32(a))
     lo, _ = env.model.bounds
     assert np.isclose(info["terminal_value"], lo / (1 - 0.99), rtol=1e-5)
-    assert np.isclose(r, tr["proxy_rewards"][-1] + 0.99 * info["terminal_value"], rtol=1e-5)
+    assert not np.isclose(lo, stay), "the two treatments differ here"
+    _raises(ValueError, lambda: llpm.ProxyReward(gym.make("llpm/Car-v0"), FIX["proxy"], terminal="goal"), "terminal")
     # The vector env computes the same rewards in Rust.
     venv = llpm.LlpmVectorEnv("car", 1, 0, proxy=FIX["proxy"])
     model = env.model
