@@ -7,6 +7,8 @@ pub mod bench;
 pub mod car;
 #[cfg(feature = "train")]
 pub mod car_paths;
+#[cfg(feature = "train")]
+pub mod certify;
 pub mod certs;
 pub mod config;
 #[cfg(feature = "train")]

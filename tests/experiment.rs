@@ -273,6 +273,40 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
         );
     }
 
+    // 6. `--certify` first certifies every finished run with a fitted V (llpm, quadratic),
+    // and the report gets a section on them.
+    assert!(!md.contains("Stability certificate"), "{md}");
+    let certified = sb.llpm(&["report", "out", "--certify"]);
+    certified.ok();
+    let md = std::fs::read_to_string(sb.join("out/report/report.md")).unwrap();
+    assert!(md.contains("## Stability certificate"), "{md}");
+    for row in ["| car | llpm | 2 | ", "| car | quadratic | 2 | "] {
+        assert!(md.contains(row), "no `{row}` in\n{md}");
+    }
+    let cert = json(
+        &std::fs::read_to_string(sb.join("out/car/llpm/k2/seed1/certify/certify.json")).unwrap(),
+    );
+    assert_eq!(cert["episodes"], 20);
+    let (decreased, held) = (
+        cert["decrease_fraction"].as_f64().unwrap(),
+        cert["hold_fraction"].as_f64().unwrap(),
+    );
+    assert!(
+        0.0 < decreased && decreased <= held && held <= 1.0,
+        "{cert}"
+    );
+    assert!(
+        cert["roa_level"].as_f64().unwrap() >= cert["v_goal"].as_f64().unwrap(),
+        "{cert}"
+    );
+    let png = std::fs::read(sb.join("out/car/llpm/k2/seed1/certify/certify.png")).unwrap();
+    assert_eq!(png[..4], [0x89, b'P', b'N', b'G']);
+    let err = sb.llpm(&["certify", "out"]).failed().to_owned();
+    assert!(
+        err.contains("config.toml") && err.contains("run directory"),
+        "{err}"
+    );
+
     // The report finds runs by their own files: the listed run under elsewhere/ is one run.
     let other = sb.llpm(&["report", "elsewhere"]);
     assert!(

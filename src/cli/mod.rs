@@ -49,6 +49,10 @@ pub enum Command {
     /// Fit a proxy model (llpm, llpm-paper, lyap-risk, quadratic) to expert observations.
     Fit(llpm::fit::FitArgs),
     #[cfg(feature = "train")]
+    /// An empirical stability certificate of a trained run: how often its fitted V decreases
+    /// along closed-loop rollouts, and the largest sub-level set of V where it always did.
+    Certify(llpm::certify::CertifyArgs),
+    #[cfg(feature = "train")]
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
     #[cfg(feature = "train")]
@@ -113,6 +117,8 @@ pub fn run(command: Command) -> Result<()> {
         }
         #[cfg(feature = "train")]
         Command::Fit(args) => println!("{}", llpm::fit::run(&args)?),
+        #[cfg(feature = "train")]
+        Command::Certify(args) => println!("{}", llpm::certify::run(&args)?),
         #[cfg(feature = "train")]
         Command::Train(args) => train::run(args)?,
         #[cfg(feature = "train")]

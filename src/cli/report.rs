@@ -13,6 +13,10 @@ pub struct ReportArgs {
     /// with summary.json): results.csv, report.md and the figures go to DIR/report.
     #[arg(value_name = "DIR")]
     dir: Option<PathBuf>,
+    /// First run `llpm certify` (20 start states, seed 1000) on every finished run with a
+    /// fitted V that has no certificate yet, so that the report includes them.
+    #[arg(long)]
+    certify: bool,
     #[command(subcommand)]
     kind: Option<ReportKind>,
 }
@@ -40,6 +44,23 @@ pub fn run(args: ReportArgs) -> Result<()> {
             );
         }
         (None, Some(dir)) => {
+            if args.certify {
+                for run in llpm::report::aggregate::find_runs(&dir)? {
+                    let with_v = !matches!(run.method.as_str(), "gaifo" | "true-reward");
+                    let done = llpm::certify::read_certificate(&run.dir).is_some();
+                    if run.status() != "finished" || !with_v || done {
+                        continue;
+                    }
+                    let outcome = llpm::certify::run(&llpm::certify::CertifyArgs {
+                        run: run.dir.clone(),
+                        episodes: 20,
+                        seed: 1000,
+                        goal_fraction: 0.01,
+                        out: None,
+                    })?;
+                    tracing::info!("certified {:?}", outcome.files.0);
+                }
+            }
             let written = llpm::report::experiment::report(&dir)?;
             println!(
                 "{} runs ({} finished, {} with the fit rejected, {} failed otherwise) -> {}",

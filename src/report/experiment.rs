@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::aggregate::{find_runs, ReportError};
+use super::aggregate::{find_runs, ReportError, RunRecord};
 use super::figures::{fig1b, fig2, fig3};
 use super::markdown::{report_md, results_csv};
 use crate::files::write_atomic;
@@ -54,7 +54,8 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
         .collect();
     let md = dir.join("report.md");
     write_atomic(&md, |w| {
-        w.write_all(report_md(root, &runs, &names).as_bytes())
+        w.write_all(report_md(root, &runs, &names).as_bytes())?;
+        w.write_all(certificates_md(&runs).as_bytes())
     })?;
     files.push(md);
     files.extend(figures);
@@ -65,4 +66,54 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
         fit_rejected: runs.iter().filter(|r| r.status() == "fit-rejected").count(),
         files,
     })
+}
+
+/// The section of `report.md` on the runs' stability certificates (`llpm certify`, or
+/// `llpm report --certify`): per env and method row, the means over the certified runs.
+/// Empty when no run has one.
+pub fn certificates_md(runs: &[RunRecord]) -> String {
+    let mut rows: Vec<(String, String, Vec<serde_json::Value>)> = Vec::new();
+    for run in runs {
+        let Some(c) = crate::certify::read_certificate(&run.dir) else {
+            continue;
+        };
+        let label = run.label();
+        match rows
+            .iter_mut()
+            .find(|(e, l, _)| *e == run.env && *l == label)
+        {
+            Some((_, _, list)) => list.push(c),
+            None => rows.push((run.env.clone(), label, vec![c])),
+        }
+    }
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut out = String::from(
+        "\n## Stability certificate (`llpm certify`)\n\nAlong closed-loop rollouts of the trained policy from sampled start states, under the run's own fitted V: the share of steps on which V decreased, the level ℓ* of the largest sub-level set {V ≤ ℓ*} inside which V always decreased (outside the goal neighbourhood, 1% of the median start V), as a fraction of the median start V, and the share of start states inside it. Means over the certified runs.\n\n| env | method | runs | V decreased | ℓ* / median start V | starts inside | ended at the goal |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (env, label, list) in rows {
+        let mean = |f: &dyn Fn(&serde_json::Value) -> Option<f64>| {
+            let v: Vec<f64> = list.iter().filter_map(f).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        let num = |c: &serde_json::Value, k: &str| c[k].as_f64();
+        let decreased = mean(&|c| num(c, "decrease_fraction"));
+        let level = mean(&|c| Some(num(c, "roa_level")? / num(c, "v_start_median")?));
+        let inside = mean(&|c| num(c, "starts_inside"));
+        let goal = mean(&|c| num(c, "reached_goal"));
+        out.push_str(&format!(
+            "| {env} | {label} | {} | {:.1}% | {:.3} | {:.0}% | {:.0}% |\n",
+            list.len(),
+            100.0 * decreased,
+            level,
+            100.0 * inside,
+            100.0 * goal
+        ));
+    }
+    out
 }

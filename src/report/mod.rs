@@ -5,6 +5,7 @@
 
 pub mod aggregate;
 mod car_paths;
+mod certify;
 mod draw;
 pub mod experiment;
 pub mod figures;
@@ -13,6 +14,7 @@ mod learning_curve;
 pub mod markdown;
 
 pub use car_paths::{car_paths, method_color, PathPanel};
+pub use certify::certify_plot;
 pub use draw::FONT_PATHS;
 pub use landscape::{landscape, landscape_of_env, landscape_svg};
 pub use learning_curve::learning_curve;
