@@ -136,6 +136,9 @@ impl std::fmt::Display for FitOutcome {
         r.v_peak_median,
         r.descending_fraction * 100.0
         )?;
+        if let Some(reason) = &r.degenerate {
+            writeln!(f, "  warning: {reason} (kept: llpm-paper trains on it)")?;
+        }
         writeln!(
             f,
             "  reward in [{:.4}, {:.4}]",

@@ -275,10 +275,9 @@ fn every_method_trains_end_to_end_on_car_and_its_policy_evaluates() {
 
 #[test]
 fn the_paper_loss_trains_on_car_with_seed_2() {
-    // The paper-exact LLPM loss can collapse (see issue 5), and llpm then fails naming a
-    // degenerate fit (`fit::tests::a_constant_landscape_is_reported_as_degenerate`). With
-    // this seed the fit is not degenerate: the run must succeed, so that a fit that wrongly
-    // collapses, or a degenerate check that wrongly fires, turns this test red.
+    // The paper-exact LLPM loss can collapse (see issue 5); a degenerate llpm-paper fit only
+    // warns (`a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one`). With this
+    // seed the fit is not degenerate: the run must succeed and train.
     let sb = Sandbox::new();
     let run = train(&sb, "car", "llpm-paper", 2, "paper", &SMOKE);
     run.ok();
@@ -289,6 +288,38 @@ fn the_paper_loss_trains_on_car_with_seed_2() {
     assert_eq!(summary["method"], "llpm-paper");
     check_proxy_file(&sb.join("paper/proxy.safetensors"), "llpm-paper");
     check_eval(&sb, "car", "paper");
+}
+
+#[test]
+fn a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one() {
+    // On the quadrotor (seed 0) the paper's loss gives a V that is nowhere larger along the
+    // expert trajectories than at the goal: llpm-paper must still train and report its score,
+    // with a warning; the gate that makes llpm refuse such a fit is llpm's own.
+    let sb = Sandbox::new();
+    let run = train(&sb, "quadrotor", "llpm-paper", 0, "paper", &SMOKE);
+    run.ok();
+    assert!(
+        run.stderr.contains("WARN") && run.stderr.contains("fit is degenerate"),
+        "{}",
+        run.stderr
+    );
+    let summary = check_run_dir(&sb.join("paper"), SMOKE_ITERATIONS);
+    let reason = summary["fit"]["degenerate"].as_str().unwrap_or_default();
+    assert!(reason.contains("degenerate"), "{summary}");
+    // The same gate fails an llpm run naming the reason: Acrobot's 10 demonstrations of
+    // seed 101, on which llpm's fit descends along only 57% of the moving transitions (see
+    // docs/results.md, held-out seeds).
+    let extra = [
+        "--trajectories",
+        "10",
+        "--steps",
+        "4096",
+        "--set",
+        "actors.steps_per_env=64",
+    ];
+    let refused = train(&sb, "acrobot", "llpm", 101, "llpm", &extra);
+    let err = refused.failed();
+    assert!(err.contains("llpm fit is degenerate"), "{err}");
 }
 
 #[test]

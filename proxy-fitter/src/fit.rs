@@ -53,6 +53,11 @@ pub struct FitReport {
     pub v_peak_median: f32,
     /// Fraction of moving expert transitions along which V decreases.
     pub descending_fraction: f32,
+    /// Why the fit is degenerate, for `llpm-paper` (whose fit is kept and trained on, as the
+    /// paper's method would, so that the baseline reports what it actually scores); every
+    /// other learned method refuses a degenerate fit instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub degenerate: Option<String>,
 }
 
 /// [`LossTerms`] as a serialisable record.
@@ -371,9 +376,14 @@ pub fn fit_proxy(
         v_max,
         v_peak_median: v_peak * scale,
         descending_fraction: descending,
+        degenerate: None,
     };
-    if config.method != ProxyMethod::Quadratic {
-        check_degenerate(&report)?;
+    let mut report = report;
+    match (config.method, check_degenerate(&report)) {
+        (ProxyMethod::Quadratic, _) | (_, Ok(())) => {}
+        // The 60% gate is llpm's invention: the paper's method trains on its fit regardless.
+        (ProxyMethod::LlpmPaper, Err(err)) => report.degenerate = Some(err.to_string()),
+        (_, Err(err)) => return Err(err),
     }
     Ok((model, report))
 }
@@ -516,6 +526,7 @@ mod tests {
             v_max: 99.00001,
             v_peak_median: 99.0,
             descending_fraction: 0.5,
+            degenerate: None,
         };
         let err = check_degenerate(&report).unwrap_err().to_string();
         assert!(err.contains("constant on the expert states"), "{err}");

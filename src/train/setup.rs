@@ -116,6 +116,11 @@ pub fn setup(
             r.settled_fraction * 100.0,
             r.c
         );
+        if let Some(reason) = &r.degenerate {
+            tracing::warn!(
+                "{reason}; llpm-paper trains on it anyway, as the paper's method would (llpm would refuse it)"
+            );
+        }
     }
     if !matches!(built.reward, RewardModel::Task) && !resume {
         let mut file = TensorFile::new();
