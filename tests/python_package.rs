@@ -7,7 +7,6 @@
 
 mod util;
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -15,6 +14,7 @@ use llpm_nn::TensorFile;
 use llpm_proxy::RewardModel;
 use llpm_sim::{AnyEnv, AnyExpert, Env, EnvConfig, Expert};
 use serde_json::{json, Value};
+use util::python::{run, target_dir, venv};
 use util::{repo_root, Sandbox};
 
 /// The test environment's packages, pinned (maturin builds the package without isolation).
@@ -28,54 +28,11 @@ const PINNED: [&str; 7] = [
     "mcap==1.3.1",
 ];
 
-/// `<target>` of the running test binary (`<target>/<profile>/deps/<test>`).
-fn target_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("the test binary's path");
-    exe.ancestors()
-        .nth(3)
-        .expect("<target>/<profile>/deps")
-        .to_path_buf()
-}
-
-fn run(cmd: &mut Command) -> String {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("running {cmd:?}: {e} (the test needs python3 on PATH)"));
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
 /// The venv's python with the pinned packages and a fresh build of `python/` installed.
 fn python_with_package() -> PathBuf {
     let target = target_dir();
-    let venv = target.join("py-pkg-venv");
-    let python = venv.join("bin").join("python3");
-    std::fs::create_dir_all(&target).expect("creating the target directory");
-    let lock = File::create(target.join("py-pkg-venv.lock")).expect("creating the lock file");
-    lock.lock().expect("locking py-pkg-venv.lock");
-    let stamp = venv.join("llpm-pinned.txt");
-    let want = PINNED.join("\n");
-    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(want.as_str()) || !python.exists() {
-        eprintln!("making the package's test environment {venv:?}");
-        run(Command::new("python3")
-            .args(["-m", "venv", "--clear"])
-            .arg(&venv));
-        run(Command::new(&python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-            ])
-            .args(PINNED));
-        std::fs::write(&stamp, &want).expect("writing the stamp");
-    }
+    let python = venv("py-pkg-venv", &PINNED);
+    let bin = python.parent().expect("<venv>/bin/python3").to_path_buf();
     run(Command::new(&python)
         .args([
             "-m",
@@ -88,7 +45,7 @@ fn python_with_package() -> PathBuf {
             "--force-reinstall",
         ])
         .arg(repo_root().join("python"))
-        .env("PATH", path_with(&venv.join("bin")))
+        .env("PATH", path_with(&bin))
         .env("CARGO_TARGET_DIR", target.join("py-pkg-cargo")));
     python
 }

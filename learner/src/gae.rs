@@ -39,6 +39,23 @@ pub fn gae_into(
     adv_out: &mut [f32],
     ret_out: &mut [f32],
 ) {
+    let (e, steps) = check_lengths(input, &[adv_out.len(), ret_out.len()]);
+    for env in 0..e {
+        let mut next_adv = 0.0f32;
+        for t in (0..steps).rev() {
+            let i = t * e + env;
+            let (delta, ends) = td_error(input, gamma, i);
+            let carry = if ends { 0.0 } else { next_adv };
+            next_adv = delta + gamma * lambda * carry;
+            adv_out[i] = next_adv;
+            ret_out[i] = next_adv + input.value[i];
+        }
+    }
+}
+
+/// Checks that every array is `[T][E]` (`value` `[T+1][E]`), with `extra` the lengths of the
+/// caller's other per-step arrays; returns `(E, T)`.
+fn check_lengths(input: &GaeInput<'_>, extra: &[usize]) -> (usize, usize) {
     let e = input.envs;
     let n = input.reward.len();
     assert!(
@@ -46,41 +63,35 @@ pub fn gae_into(
         "reward length {n} is not T·E with E={e}"
     );
     assert_eq!(input.value.len(), n + e, "value must be [T+1][E]");
-    for len in [
+    let own = [
         input.final_value.len(),
         input.terminal_value.len(),
         input.terminated.len(),
         input.truncated.len(),
-        adv_out.len(),
-        ret_out.len(),
-    ] {
+    ];
+    for len in own.into_iter().chain(extra.iter().copied()) {
         assert_eq!(len, n, "every per-step array must be [T][E]");
     }
-    let steps = n / e;
-    for env in 0..e {
-        let mut next_adv = 0.0f32;
-        for t in (0..steps).rev() {
-            let i = t * e + env;
-            let terminated = input.terminated[i] != 0.0;
-            let truncated = input.truncated[i] != 0.0;
-            let next_value = if terminated {
-                input.terminal_value[i]
-            } else if truncated {
-                input.final_value[i]
-            } else {
-                input.value[i + e]
-            };
-            let delta = input.reward[i] + gamma * next_value - input.value[i];
-            let carry = if terminated || truncated {
-                0.0
-            } else {
-                next_adv
-            };
-            next_adv = delta + gamma * lambda * carry;
-            adv_out[i] = next_adv;
-            ret_out[i] = next_adv + input.value[i];
-        }
-    }
+    (e, n / e)
+}
+
+/// The TD error `δ_t` at flat index `i`, bootstrapping from the terminal value, the final
+/// observation's value or the next state's, and whether the episode ends there.
+#[inline]
+fn td_error(input: &GaeInput<'_>, gamma: f32, i: usize) -> (f32, bool) {
+    let terminated = input.terminated[i] != 0.0;
+    let truncated = input.truncated[i] != 0.0;
+    let next_value = if terminated {
+        input.terminal_value[i]
+    } else if truncated {
+        input.final_value[i]
+    } else {
+        input.value[i + input.envs]
+    };
+    (
+        input.reward[i] + gamma * next_value - input.value[i],
+        terminated || truncated,
+    )
 }
 
 /// V-trace's truncation levels: `rho_bar` caps the importance weight of each TD error,
@@ -114,40 +125,13 @@ pub fn vtrace_into(
     adv_out: &mut [f32],
     ret_out: &mut [f32],
 ) {
-    let e = input.envs;
-    let n = input.reward.len();
-    assert!(
-        e > 0 && n.is_multiple_of(e),
-        "reward length {n} is not T·E with E={e}"
-    );
-    assert_eq!(input.value.len(), n + e, "value must be [T+1][E]");
-    for len in [
-        input.final_value.len(),
-        input.terminal_value.len(),
-        input.terminated.len(),
-        input.truncated.len(),
-        ratio.len(),
-        adv_out.len(),
-        ret_out.len(),
-    ] {
-        assert_eq!(len, n, "every per-step array must be [T][E]");
-    }
-    let steps = n / e;
+    let (e, steps) = check_lengths(input, &[ratio.len(), adv_out.len(), ret_out.len()]);
     for env in 0..e {
         let mut next_w = 0.0f32;
         for t in (0..steps).rev() {
             let i = t * e + env;
-            let terminated = input.terminated[i] != 0.0;
-            let truncated = input.truncated[i] != 0.0;
-            let next_value = if terminated {
-                input.terminal_value[i]
-            } else if truncated {
-                input.final_value[i]
-            } else {
-                input.value[i + e]
-            };
-            let delta = input.reward[i] + gamma * next_value - input.value[i];
-            let carry = if terminated || truncated { 0.0 } else { next_w };
+            let (delta, ends) = td_error(input, gamma, i);
+            let carry = if ends { 0.0 } else { next_w };
             let rho = ratio[i].min(truncation.rho_bar);
             let c = lambda * ratio[i].min(truncation.c_bar);
             adv_out[i] = delta + gamma * lambda * carry;

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 mod ports;
-mod python;
+pub mod python;
 #[allow(unused_imports)] // not every test binary starts servers
 pub use ports::{free_port, free_ports};
 pub use python::python3;
