@@ -3,6 +3,8 @@
 //! zero-control collapse from qpos0, contacts and limits on, 20 000 steps, best of 5.
 //!
 //! `cargo test --release -p llpm-sim --test physics_perf -- --ignored --nocapture`
+//!
+//! `LLPM_PERF_MODEL=hopper` (or `walker2d`) runs one model only, e.g. under `perf record`.
 
 use std::time::Instant;
 
@@ -14,7 +16,11 @@ const REPEATS: usize = 5;
 #[test]
 #[ignore = "measurement"]
 fn physics_steps_per_second() {
+    let only = std::env::var("LLPM_PERF_MODEL").ok();
     for m in [Model::hopper(), Model::walker2d()] {
+        if only.as_deref().is_some_and(|name| name != m.name) {
+            continue;
+        }
         let mut d = Data::new(&m);
         let mut best = f64::INFINITY;
         let mut rows = 0;

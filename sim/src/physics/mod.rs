@@ -31,6 +31,35 @@
 //!
 //! [`step`] (`integrator.rs`) evaluates `forward` at the four RK4 stages.
 //!
+//! # Cost per stage
+//! Share of [`step`]'s time in the `physics_perf` scenario (zero-control collapse from qpos0,
+//! contacts and limits on; `sim/tests/physics_perf.rs`), measured on the 2-core development
+//! machine with `perf record --call-graph dwarf` on a build with debug symbols and every stage
+//! function `#[inline(never)]`, samples attributed to the innermost stage on their stack
+//! (`LLPM_PERF_MODEL=hopper|walker2d` runs one model). Before the issue-15 work (dense
+//! Cholesky of `M`, the dual `(A+R)·f` problem over all rows, 10.7 / 17.0 rows per stage on
+//! average):
+//!
+//! | stage                                                       | Hopper | Walker2d |
+//! |-------------------------------------------------------------|-------:|---------:|
+//! | kinematics (poses, velocities; `sin_cos` included)          |   7.1% |     6.9% |
+//! | CRBA                                                        |   2.8% |     2.3% |
+//! | factorisation of `M` (dense Cholesky)                       |   2.7% |     2.2% |
+//! | `M⁻¹` solves (`qacc_smooth`, `M⁻¹·qfrc_constraint`)         |   6.2% |     5.9% |
+//! | RNE                                                         |   2.1% |     1.7% |
+//! | passive and actuator forces                                 |   1.2% |     0.4% |
+//! | collision (`sin_cos` of the geom frames included)           |  12.0% |     4.3% |
+//! | constraint rows (Jacobians, `R`, `aref`)                    |   5.5% |     3.8% |
+//! | constraint: `Y = L⁻¹·Jᵀ`                                    |   9.8% |    16.3% |
+//! | constraint: `A + R = YᵀY + R`, `b`, `Jᵀ·f`                  |  27.1% |    28.8% |
+//! | constraint: exact solve on the active set (Cholesky, check) |  21.2% |    26.2% |
+//! | `forward` glue and RK4 bookkeeping                          |   2.5% |     1.3% |
+//!
+//! The constraint problem took 64% (Hopper) and 75% (Walker2d) of a step, its cost growing
+//! with the square of the row count (the `nefc × nefc` dual matrix) and the cube of the
+//! active rows; the tree-structured parts (kinematics, CRBA, RNE, the factorisation of `M`)
+//! together under 15%, so a sparse factorisation of `M` alone cannot pay much here.
+//!
 //! Files use only files listed before them (the `use super::…` graph is a DAG):
 //! `model` (the compiled model), `spatial` (planar motion/force algebra) and `linalg`;
 //! `collision` (contacts); `data` (state and buffers); `kinematics`, `forces`; `constraint`;
