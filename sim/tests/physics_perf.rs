@@ -39,7 +39,7 @@ fn physics_steps_per_second() {
         }
         eprintln!(
             "{}: llpm {:.0} physics steps/s (zero-control collapse, {STEPS} steps, best of \
-             {REPEATS}; mean constraint rows {:.1}, solver sweeps {:.1})",
+             {REPEATS}; mean constraint rows {:.1}, factorisations of M + JᵀDJ {:.1})",
             m.name,
             STEPS as f64 / best,
             rows as f64 / STEPS as f64,

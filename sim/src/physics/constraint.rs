@@ -2,12 +2,14 @@
 //! cones), with MuJoCo's impedance `d(r)` from `solimp`, regulariser
 //! `R = (1 − d)/d · diagApprox` (diagApprox from `body_invweight0`/`dof_invweight0` at qpos0,
 //! pyramid edges `R = 2μ²·R₀`) and reference acceleration `aref = −B·J·q̇ − K·d·(pos − margin)`
-//! from `solref`. The regularised dual `min ½ fᵀ(A + R)f + fᵀ(J·a₀ − aref)`, `f ≥ 0`,
-//! `A = J·M⁻¹·Jᵀ`, is strictly convex; projected Gauss–Seidel solves it to the tolerance in
-//! `m.opt`, reaching the solution MuJoCo's Newton solver finds on the same rows. Every few
-//! sweeps the active set the forces suggest is solved exactly and accepted when it satisfies
-//! complementarity, so the result is the exact optimum, usually found at the first try
-//! thanks to the warm start from the previous call's forces.
+//! from `solref`. MuJoCo's primal problem on these rows,
+//! `min_a ½(a − a₀)ᵀM(a − a₀) + Σᵢ ½Dᵢ·min(Jᵢa − arefᵢ, 0)²` with `D = 1/R` (the dual of the
+//! regularised `min ½ fᵀ(J·M⁻¹·Jᵀ + R)f + fᵀ(J·a₀ − aref)`, `f ≥ 0`), is strictly convex and
+//! piecewise quadratic; Newton's method with an exact line search, as MuJoCo's Newton solver,
+//! reaches its exact optimum in finitely many steps, each one Cholesky factorisation of the
+//! `nv × nv` Hessian `M + Σ_active Dᵢ·JᵢᵀJᵢ` (6×6 for Hopper, 9×9 for Walker2d, whatever the
+//! row count). Warm-started from the previous call's active set, one factorisation usually
+//! suffices.
 //!
 //! Known differences from MuJoCo: parallel capsule–capsule pairs give one contact (MuJoCo
 //! two); a capsule–capsule contact with friction (condim 3, unused by these models) takes the
@@ -16,7 +18,7 @@
 use super::collision::{collide, contact_rows};
 use super::data::{ConstraintScratch, Data, DataScratch};
 use super::kinematics::{crb, kinematics};
-use super::linalg::{chol_forward, chol_solve, cholesky};
+use super::linalg::{chol_solve, cholesky};
 use super::model::Model;
 use super::spatial::point_velocity;
 
@@ -147,15 +149,33 @@ pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
     (body, dof)
 }
 
-/// Builds the active rows (limits, then contacts), solves the dual by projected
-/// Gauss–Seidel, and writes `qfrc_constraint = Jᵀ·f`.
-pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
+/// Builds the constraint rows (limits, then contacts), solves the constrained dynamics for
+/// `qacc` (see [`solve_primal`]) and writes `qfrc_constraint`; without rows, `qacc` is
+/// `M⁻¹·qfrc_smooth` by a Cholesky factorisation of `M`.
+pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch, qacc: &mut [f64]) {
+    build_rows(m, qpos, qvel, s);
+    let nv = m.nv();
+    if s.con.nefc == 0 {
+        s.con.iterations = 0;
+        s.con.prev_n = 0;
+        s.qfrc_constraint.fill(0.0);
+        s.chol.copy_from_slice(&s.mass);
+        cholesky(&mut s.chol, nv);
+        qacc.copy_from_slice(&s.qfrc_smooth);
+        chol_solve(&s.chol, nv, qacc);
+        return;
+    }
+    solve_primal(m, s, qacc);
+}
+
+/// The active rows: joint limits within their margin, then contacts from `collision`, each
+/// with its Jacobian row, regulariser `R`, its inverse `D` and reference acceleration.
+fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
     let nv = m.nv();
     let h = m.opt.timestep_s;
     let c = &mut s.con;
     c.nefc = 0;
     c.ncon = 0;
-    s.qfrc_constraint.fill(0.0);
     let mut row = 0;
     // Joint limits: dist = q − lo (lower), hi − q (upper); Jacobian ∓1.
     if m.opt.joint_limits {
@@ -229,146 +249,292 @@ pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) 
             debug_assert_eq!(row - first, n_rows);
         }
     }
+    for i in 0..row {
+        c.d[i] = 1.0 / c.r[i];
+    }
     c.nefc = row;
-    let n = row;
-    if n == 0 {
-        c.iterations = 0;
-        c.prev_n = 0;
-        return;
-    }
-    // Y = L⁻¹Jᵀ, A + R = YᵀY + R, b = J·qacc_smooth − aref.
-    for i in 0..n {
-        let (jr, y) = (
-            &c.jac[i * nv..(i + 1) * nv],
-            &mut c.ljt[i * nv..(i + 1) * nv],
-        );
-        y.copy_from_slice(jr);
-        chol_forward(&s.chol, nv, y);
-        c.b[i] = jr
-            .iter()
-            .zip(&s.qacc_smooth)
-            .map(|(a, b)| a * b)
-            .sum::<f64>()
-            - c.aref[i];
-    }
-    for i in 0..n {
-        for j in 0..=i {
-            let v: f64 = c.ljt[i * nv..(i + 1) * nv]
-                .iter()
-                .zip(&c.ljt[j * nv..(j + 1) * nv])
-                .map(|(a, b)| a * b)
-                .sum();
-            c.ar[i * n + j] = v;
-            c.ar[j * n + i] = v;
-        }
-        c.ar[i * n + i] += c.r[i];
-    }
-    // Projected Gauss–Seidel, warm-started from the previous solve's forces on the same rows
-    // (the solution is unique, so the start only changes the number of sweeps).
+}
+
+/// MuJoCo's primal problem on the rows built by [`build_rows`]:
+/// `min_a ½(a − a₀)ᵀM(a − a₀) + Σᵢ ½Dᵢ·min(Jᵢa − arefᵢ, 0)²`, `a₀ = M⁻¹·qfrc_smooth`,
+/// `D = 1/R` (the dual of the regularised `min ½fᵀ(A+R)f + fᵀ(J·a₀ − aref)`, `f ≥ 0`; the
+/// row forces are `fᵢ = −Dᵢ·min(Jᵢa − arefᵢ, 0)`), solved by Newton's method with an exact
+/// line search as MuJoCo's Newton solver, to the exact optimum: on the active set `S` (rows
+/// with `Jᵢa < arefᵢ`) the cost is quadratic with Hessian `H = M + Σ_S Dᵢ·JᵢᵀJᵢ` (`nv × nv`,
+/// factorised by Cholesky), so each Newton step lands on the minimiser of one region's
+/// quadratic, accepted when that minimiser's own active set is `S` (complementarity within
+/// `m.opt.solver_tolerance`). The first guess of `S` is the rows active in the previous call
+/// (by key), so one factorisation usually suffices; without a warm start it is `S = ∅`.
+fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64]) {
+    let nv = m.nv();
+    let c = &mut s.con;
+    let n = c.nefc;
+    // First guess of the active set: the rows active in the previous solve (keys increase).
     let mut p = 0;
     for i in 0..n {
         while p < c.prev_n && c.prev_keys[p] < c.keys[i] {
             p += 1;
         }
-        c.force[i] = if p < c.prev_n && c.prev_keys[p] == c.keys[i] {
-            c.prev_force[p]
-        } else {
-            0.0
-        };
+        c.active[i] = p < c.prev_n && c.prev_keys[p] == c.keys[i];
     }
-    // Every few sweeps, guess the active set from the current forces and solve its linear
-    // system exactly; accept when the guess satisfies complementarity (then f is the exact
-    // optimum). PGS alone still converges if no guess is ever accepted.
-    c.iterations = m.opt.solver_iterations;
-    for it in 0..m.opt.solver_iterations {
-        if it % 4 == 0 && exact_on_active_set(n, c) {
-            c.iterations = it;
-            break;
-        }
-        let mut change: f64 = 0.0;
-        let mut scale: f64 = 0.0;
+    let tol = m.opt.solver_tolerance;
+    region_minimiser(nv, &s.mass, &s.qfrc_smooth, c, &mut s.chol, qacc);
+    residuals(nv, n, c, qacc, Buf::Jar);
+    let mut factorisations = 1;
+    let mut converged = consistent(n, c, &c.jar, tol);
+    while !converged && factorisations < m.opt.solver_iterations.max(1) {
+        // Newton: S = the active set at the current point a; a' = its quadratic's minimiser.
         for i in 0..n {
-            let arow = &c.ar[i * n..(i + 1) * n];
-            let g: f64 = c.b[i]
-                + arow
-                    .iter()
-                    .zip(&c.force[..n])
-                    .map(|(a, f)| a * f)
-                    .sum::<f64>();
-            let old = c.force[i];
-            let new = (old - g / arow[i]).max(0.0);
-            c.force[i] = new;
-            change = change.max((new - old).abs());
-            scale = scale.max(new.abs());
+            c.active[i] = c.jar[i] < 0.0;
         }
-        if change <= m.opt.solver_tolerance * scale.max(1.0) {
-            c.iterations = it + 1;
+        let a_new = &mut s.qacc_newton;
+        region_minimiser(nv, &s.mass, &s.qfrc_smooth, c, &mut s.chol, a_new);
+        factorisations += 1;
+        residuals(nv, n, c, a_new, Buf::JarNew);
+        if consistent(n, c, &c.jar_new, tol) {
+            qacc.copy_from_slice(a_new);
+            c.jar[..n].copy_from_slice(&c.jar_new[..n]);
+            converged = true;
             break;
         }
+        // Exact line search from a towards a'.
+        for k in 0..nv {
+            c.dir[k] = a_new[k] - qacc[k];
+        }
+        for i in 0..n {
+            c.jdir[i] = c.jar_new[i] - c.jar[i];
+        }
+        let t = line_search(nv, n, &s.mass, &s.qfrc_smooth, qacc, c);
+        for k in 0..nv {
+            qacc[k] += t * c.dir[k];
+        }
+        residuals(nv, n, c, qacc, Buf::Jar);
     }
-    c.prev_n = n;
-    c.prev_keys[..n].copy_from_slice(&c.keys[..n]);
-    c.prev_force[..n].copy_from_slice(&c.force[..n]);
+    c.iterations = factorisations;
+    if !converged {
+        // Out of iterations after a line search: the forces of the point reached.
+        for i in 0..n {
+            c.active[i] = c.jar[i] < 0.0;
+        }
+    }
+    // Forces fᵢ = −Dᵢ·(Jᵢa − arefᵢ) on the active set, qfrc_constraint = Jᵀf.
+    s.qfrc_constraint.fill(0.0);
+    c.prev_n = 0;
     for i in 0..n {
-        let f = c.force[i];
-        for (q, jv) in s
-            .qfrc_constraint
-            .iter_mut()
-            .zip(&c.jac[i * nv..(i + 1) * nv])
-        {
-            *q += jv * f;
+        c.force[i] = if c.active[i] { -c.d[i] * c.jar[i] } else { 0.0 };
+        if c.active[i] {
+            c.prev_keys[c.prev_n] = c.keys[i];
+            c.prev_n += 1;
+            let f = c.force[i];
+            for (q, jv) in s
+                .qfrc_constraint
+                .iter_mut()
+                .zip(&c.jac[i * nv..(i + 1) * nv])
+            {
+                *q += jv * f;
+            }
         }
     }
 }
 
-/// Solves `(A+R)_SS·f_S = −b_S` on the rows with positive force; if `f_S ≥ 0` and every other
-/// row's residual `b_i + (A+R)_iS·f_S ≥ 0`, writes `f` and returns true (the KKT point).
-fn exact_on_active_set(n: usize, c: &mut ConstraintScratch) -> bool {
-    let mut k = 0;
-    for i in 0..n {
-        if c.force[i] > 0.0 {
-            c.active[k] = i;
-            k += 1;
-        }
-    }
-    for (a, &i) in c.active[..k].iter().enumerate() {
-        for (bcol, &j) in c.active[..k].iter().enumerate() {
-            c.sub[a * k + bcol] = c.ar[i * n + j];
-        }
-        c.rhs[a] = -c.b[i];
-    }
-    cholesky(&mut c.sub[..k * k], k);
-    chol_solve(&c.sub[..k * k], k, &mut c.rhs[..k]);
-    if c.rhs[..k].iter().any(|&f| f.is_nan() || f < 0.0) {
-        return false;
-    }
-    let scale = c.rhs[..k].iter().fold(1.0_f64, |a, &f| a.max(f));
-    let mut next = 0;
-    for i in 0..n {
-        if next < k && c.active[next] == i {
-            next += 1;
+/// Which residual buffer [`residuals`] writes.
+#[derive(Clone, Copy)]
+enum Buf {
+    Jar,
+    JarNew,
+}
+
+/// The minimiser of the cost's quadratic on the active set `c.active`: solves
+/// `(M + Σ_S Dᵢ·JᵢᵀJᵢ)·a = qfrc_smooth + Σ_S Dᵢ·arefᵢ·Jᵢᵀ` into `a` (`chol` holds the factor).
+fn region_minimiser(
+    nv: usize,
+    mass: &[f64],
+    qfrc_smooth: &[f64],
+    c: &ConstraintScratch,
+    chol: &mut [f64],
+    a: &mut [f64],
+) {
+    chol.copy_from_slice(mass);
+    a.copy_from_slice(qfrc_smooth);
+    for i in 0..c.nefc {
+        if !c.active[i] {
             continue;
         }
-        let g: f64 = c.b[i]
-            + c.active[..k]
-                .iter()
-                .zip(&c.rhs[..k])
-                .map(|(&j, f)| c.ar[i * n + j] * f)
-                .sum::<f64>();
-        if g < -1e-12 * scale {
-            return false;
+        let jr = &c.jac[i * nv..(i + 1) * nv];
+        let di = c.d[i];
+        let da = di * c.aref[i];
+        for k in 0..nv {
+            let jk = jr[k];
+            if jk == 0.0 {
+                continue;
+            }
+            a[k] += da * jk;
+            let djk = di * jk;
+            // Lower triangle only: `cholesky` reads nothing else.
+            for l in 0..=k {
+                chol[k * nv + l] += djk * jr[l];
+            }
         }
     }
-    c.force[..n].fill(0.0);
-    for a in 0..k {
-        c.force[c.active[a]] = c.rhs[a];
+    cholesky(chol, nv);
+    chol_solve(chol, nv, a);
+}
+
+/// `J·a − aref` into `c.jar` or `c.jar_new`.
+fn residuals(nv: usize, n: usize, c: &mut ConstraintScratch, a: &[f64], out: Buf) {
+    for i in 0..n {
+        let jr = &c.jac[i * nv..(i + 1) * nv];
+        let v = jr.iter().zip(a).map(|(j, x)| j * x).sum::<f64>() - c.aref[i];
+        match out {
+            Buf::Jar => c.jar[i] = v,
+            Buf::JarNew => c.jar_new[i] = v,
+        }
     }
-    true
+}
+
+/// Whether the point with residuals `jar` lies in the region of `c.active`: active rows
+/// push (`Jᵢa ≤ arefᵢ`) and inactive ones would not (`Jᵢa ≥ arefᵢ`), each up to a force of
+/// `tol · max(1, largest force)`.
+fn consistent(n: usize, c: &ConstraintScratch, jar: &[f64], tol: f64) -> bool {
+    let mut scale: f64 = 1.0;
+    for i in 0..n {
+        if c.active[i] {
+            scale = scale.max(-c.d[i] * jar[i]);
+        }
+    }
+    let bound = tol * scale;
+    (0..n).all(|i| {
+        let f = -c.d[i] * jar[i];
+        if c.active[i] {
+            f >= -bound
+        } else {
+            f <= bound
+        }
+    })
+}
+
+/// Exact minimiser `t ≥ 0` of the (convex, piecewise quadratic) cost along `a + t·dir`,
+/// with `c.jar` the residuals at `a` and `c.jdir = J·dir`: the derivative
+/// `dirᵀ(M·a − qfrc_smooth) + t·dirᵀM·dir + Σᵢ Dᵢ·jdirᵢ·min(jarᵢ + t·jdirᵢ, 0)` is piecewise
+/// linear and increasing; walk its pieces from `t = 0` to the one holding its root.
+fn line_search(
+    nv: usize,
+    n: usize,
+    mass: &[f64],
+    qfrc_smooth: &[f64],
+    a: &[f64],
+    c: &ConstraintScratch,
+) -> f64 {
+    let (mut alpha, mut beta) = (0.0, 0.0);
+    for k in 0..nv {
+        let row = &mass[k * nv..(k + 1) * nv];
+        let ma: f64 = row.iter().zip(a).map(|(x, y)| x * y).sum();
+        let md: f64 = row.iter().zip(&c.dir[..nv]).map(|(x, y)| x * y).sum();
+        alpha += c.dir[k] * (ma - qfrc_smooth[k]);
+        beta += c.dir[k] * md;
+    }
+    let mut t = 0.0;
+    // Each pass crosses at least one breakpoint; n + 1 passes reach the last piece.
+    for _ in 0..=n {
+        let mut next = f64::INFINITY;
+        for i in 0..n {
+            if c.jdir[i] != 0.0 {
+                let ti = -c.jar[i] / c.jdir[i];
+                if ti > t && ti < next {
+                    next = ti;
+                }
+            }
+        }
+        let probe = if next.is_finite() {
+            0.5 * (t + next)
+        } else {
+            t + 1.0
+        };
+        let (mut c0, mut c1) = (alpha, beta);
+        for i in 0..n {
+            if c.jar[i] + probe * c.jdir[i] < 0.0 {
+                c0 += c.d[i] * c.jdir[i] * c.jar[i];
+                c1 += c.d[i] * c.jdir[i] * c.jdir[i];
+            }
+        }
+        let root = -c0 / c1;
+        if root <= next || !root.is_finite() {
+            return if root.is_finite() { root.max(t) } else { t };
+        }
+        t = next;
+    }
+    t
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::physics::{forward, step_n};
+
+    /// The primal cost's gradient at `d.qacc`, from the rows alone:
+    /// `M·a − qfrc_smooth + Σᵢ Dᵢ·Jᵢᵀ·min(Jᵢa − arefᵢ, 0)` (zero exactly at the optimum, the
+    /// cost being convex and continuously differentiable), relative to `|qfrc_smooth| + 1`.
+    fn relative_gradient(m: &Model, d: &Data) -> f64 {
+        let (nv, s) = (m.nv(), &d.scratch);
+        let c = &s.con;
+        let mut g = vec![0.0; nv];
+        for k in 0..nv {
+            g[k] = (0..nv).map(|l| s.mass[k * nv + l] * d.qacc[l]).sum::<f64>() - s.qfrc_smooth[k];
+        }
+        for i in 0..c.nefc {
+            let jr = &c.jac[i * nv..(i + 1) * nv];
+            let jar = jr.iter().zip(&d.qacc).map(|(j, a)| j * a).sum::<f64>() - c.aref[i];
+            for k in 0..nv {
+                g[k] += jr[k] * jar.min(0.0) / c.r[i];
+            }
+        }
+        let scale = 1.0 + s.qfrc_smooth.iter().fold(0.0_f64, |a, f| a.max(f.abs()));
+        g.iter().fold(0.0_f64, |a, x| a.max(x.abs())) / scale
+    }
+
+    #[test]
+    fn newton_reaches_the_optimum_from_cold_and_warm_starts() {
+        for m in [Model::hopper(), Model::walker2d()] {
+            let mut d = Data::new(&m);
+            let (mut cold_multi, mut solves) = (0, 0);
+            for k in 0..300 {
+                // A falling, kicking robot: contacts come and go, friction sticks and slips.
+                for (a, u) in d.ctrl.iter_mut().enumerate() {
+                    *u = (0.37 * (k * (a + 1)) as f64).sin();
+                }
+                step_n(&m, &mut d, 4);
+                d.scratch.con.prev_n = 0;
+                forward(&m, &mut d);
+                if d.n_constraint_rows() == 0 {
+                    continue;
+                }
+                solves += 1;
+                let cold = d.qacc.clone();
+                let cold_iters = d.solver_iterations();
+                cold_multi += usize::from(cold_iters > 2);
+                let g = relative_gradient(&m, &d);
+                assert!(g < 1e-10, "{} step {k}: cold gradient {g:e}", m.name);
+                let forces = &d.scratch.con.force[..d.n_constraint_rows()];
+                assert!(forces.iter().all(|&f| f >= 0.0), "{} step {k}", m.name);
+                // Warm: the same state again, the previous solve's active set as the guess.
+                forward(&m, &mut d);
+                assert_eq!(d.solver_iterations(), 1, "{} step {k}: warm", m.name);
+                for (w, c) in d.qacc.iter().zip(&cold) {
+                    assert!(
+                        (w - c).abs() <= 1e-9 * (1.0 + c.abs()),
+                        "{} step {k}",
+                        m.name
+                    );
+                }
+            }
+            // The Newton loop and its line search ran, not only the first guess.
+            assert!(
+                solves > 100 && cold_multi > 0,
+                "{}: {solves} {cold_multi}",
+                m.name
+            );
+        }
+    }
 
     #[test]
     fn invweights_match_mujoco() {

@@ -29,7 +29,8 @@ pub struct DataScratch {
     pub(crate) crb: Vec<[f64; 9]>,
     /// Mass matrix, row-major nv×nv (armature included).
     pub(crate) mass: Vec<f64>,
-    /// Cholesky factor of the mass matrix, row-major lower triangle.
+    /// Cholesky factor of the mass matrix, or of the constraint solver's Hessian
+    /// `M + JᵀDJ` on the active rows; row-major lower triangle.
     pub(crate) chol: Vec<f64>,
     /// Bias force C(q, q̇)·q̇ + g(q).
     pub(crate) qfrc_bias: Vec<f64>,
@@ -39,8 +40,8 @@ pub struct DataScratch {
     pub(crate) qfrc_actuator: Vec<f64>,
     /// passive + actuator − bias.
     pub(crate) qfrc_smooth: Vec<f64>,
-    /// Unconstrained acceleration M⁻¹·qfrc_smooth.
-    pub(crate) qacc_smooth: Vec<f64>,
+    /// The constraint solver's Newton point (nv).
+    pub(crate) qacc_newton: Vec<f64>,
     /// Constraint force in joint space.
     pub(crate) qfrc_constraint: Vec<f64>,
     /// RK4: state at the start of the step.
@@ -49,8 +50,6 @@ pub struct DataScratch {
     /// RK4: stage velocities and accelerations, 4 × nv each.
     pub(crate) rk_vel: Vec<f64>,
     pub(crate) rk_acc: Vec<f64>,
-    /// Temporary nv vector.
-    pub(crate) tmp: Vec<f64>,
     /// Constraint rows and solver state.
     pub(crate) con: ConstraintScratch,
 }
@@ -77,13 +76,12 @@ impl DataScratch {
             qfrc_passive: vec![0.0; nv],
             qfrc_actuator: vec![0.0; nv],
             qfrc_smooth: vec![0.0; nv],
-            qacc_smooth: vec![0.0; nv],
+            qacc_newton: vec![0.0; nv],
             qfrc_constraint: vec![0.0; nv],
             rk_qpos0: vec![0.0; nv],
             rk_qvel0: vec![0.0; nv],
             rk_vel: vec![0.0; 4 * nv],
             rk_acc: vec![0.0; 4 * nv],
-            tmp: vec![0.0; nv],
             con: ConstraintScratch::new(model),
         }
     }
@@ -104,28 +102,28 @@ pub struct ConstraintScratch {
     pub(crate) jac: Vec<f64>,
     /// Per row: regulariser R.
     pub(crate) r: Vec<f64>,
+    /// Per row: its inverse D = 1/R (the primal cost's weight).
+    pub(crate) d: Vec<f64>,
     /// Per row: reference acceleration.
     pub(crate) aref: Vec<f64>,
     /// Per row: force.
     pub(crate) force: Vec<f64>,
-    /// Per row: J·qacc_smooth − aref.
-    pub(crate) b: Vec<f64>,
-    /// L⁻¹·Jᵀ with M = L·Lᵀ, row-major nefc×nv (row i = L⁻¹·J_iᵀ), so A = Yᵀ·Y.
-    pub(crate) ljt: Vec<f64>,
-    /// A + R, row-major nefc×nefc.
-    pub(crate) ar: Vec<f64>,
-    /// Sweeps the last solve took.
+    /// Per row: J·qacc − aref at the solver's current point, and at its Newton point.
+    pub(crate) jar: Vec<f64>,
+    pub(crate) jar_new: Vec<f64>,
+    /// Per row: J·dir along the line search.
+    pub(crate) jdir: Vec<f64>,
+    /// Line search direction (nv).
+    pub(crate) dir: Vec<f64>,
+    /// Per row: in the active set (J·qacc < aref, the row pushes).
+    pub(crate) active: Vec<bool>,
+    /// Factorisations the last solve took.
     pub(crate) iterations: usize,
     /// Per row: identity (limits `2·joint + side`, contacts offset by `2·njoint`), increasing.
     pub(crate) keys: Vec<usize>,
-    /// Rows, keys and forces of the previous solve (warm start).
+    /// Keys of the rows active at the end of the previous solve (warm start), increasing.
     pub(crate) prev_n: usize,
     pub(crate) prev_keys: Vec<usize>,
-    pub(crate) prev_force: Vec<f64>,
-    /// Active-set solve: row indices, (A+R) sub-matrix and right-hand side.
-    pub(crate) active: Vec<usize>,
-    pub(crate) sub: Vec<f64>,
-    pub(crate) rhs: Vec<f64>,
 }
 
 impl ConstraintScratch {
@@ -145,19 +143,18 @@ impl ConstraintScratch {
             nefc: 0,
             jac: vec![0.0; max_rows * nv],
             r: vec![0.0; max_rows],
+            d: vec![0.0; max_rows],
             aref: vec![0.0; max_rows],
             force: vec![0.0; max_rows],
-            b: vec![0.0; max_rows],
-            ljt: vec![0.0; max_rows * nv],
-            ar: vec![0.0; max_rows * max_rows],
+            jar: vec![0.0; max_rows],
+            jar_new: vec![0.0; max_rows],
+            jdir: vec![0.0; max_rows],
+            dir: vec![0.0; nv],
+            active: vec![false; max_rows],
             iterations: 0,
             keys: vec![0; max_rows],
             prev_n: 0,
             prev_keys: vec![0; max_rows],
-            prev_force: vec![0.0; max_rows],
-            active: vec![0; max_rows],
-            sub: vec![0.0; max_rows * max_rows],
-            rhs: vec![0.0; max_rows],
         }
     }
 }
@@ -277,7 +274,8 @@ impl Data {
         self.scratch.con.contacts[i].dist
     }
 
-    /// Sweeps the constraint solver took in the last [`forward`](super::forward).
+    /// Factorisations of `M + JᵀDJ` (Newton steps) the constraint solver took in the last
+    /// [`forward`](super::forward); 0 without constraint rows.
     pub fn solver_iterations(&self) -> usize {
         self.scratch.con.iterations
     }

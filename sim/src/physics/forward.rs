@@ -5,7 +5,6 @@ use super::constraint;
 use super::data::Data;
 use super::forces::{passive_and_actuation, rne};
 use super::kinematics::{crb, kinematics, velocities};
-use super::linalg::{chol_solve, cholesky};
 use super::model::Model;
 
 /// Computes `qacc` (and every intermediate quantity) from `qpos`, `qvel`, `ctrl`:
@@ -30,19 +29,5 @@ pub fn forward(m: &Model, d: &mut Data) {
     for j in 0..nv {
         s.qfrc_smooth[j] = s.qfrc_passive[j] + s.qfrc_actuator[j] - s.qfrc_bias[j];
     }
-    s.chol.copy_from_slice(&s.mass);
-    cholesky(&mut s.chol, nv);
-    s.qacc_smooth.copy_from_slice(&s.qfrc_smooth);
-    chol_solve(&s.chol, nv, &mut s.qacc_smooth);
-    constraint::solve(m, &d.qpos, &d.qvel, s);
-    d.qacc.copy_from_slice(&s.qacc_smooth);
-    for j in 0..nv {
-        s.tmp[j] = s.qfrc_constraint[j];
-    }
-    if s.con.nefc > 0 {
-        chol_solve(&s.chol, nv, &mut s.tmp);
-        for j in 0..nv {
-            d.qacc[j] += s.tmp[j];
-        }
-    }
+    constraint::solve(m, &d.qpos, &d.qvel, s, &mut d.qacc);
 }

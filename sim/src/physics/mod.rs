@@ -23,11 +23,10 @@
 //!    composite-rigid-body algorithm.
 //! 2. `forces.rs`: the bias force by recursive Newton–Euler, passive and actuator forces;
 //!    their sum is the smooth force.
-//! 3. `linalg.rs`: `M = L·Lᵀ` (Cholesky) and the unconstrained acceleration
-//!    `qacc_smooth = M⁻¹·qfrc_smooth`.
-//! 4. `constraint.rs`: joint-limit rows, contact rows (contacts from `collision.rs`), the
-//!    dual problem solved for the row forces, `qfrc_constraint = Jᵀ·f`.
-//! 5. `forward.rs`: `qacc = qacc_smooth + M⁻¹·qfrc_constraint`.
+//! 3. `constraint.rs`: joint-limit rows, contact rows (contacts from `collision.rs`), then
+//!    MuJoCo's primal constrained problem solved for `qacc` by Newton's method (each step a
+//!    Cholesky factorisation of `M + JᵀDJ`, `linalg.rs`), `qfrc_constraint = Jᵀ·f`; without
+//!    rows, `qacc = M⁻¹·qfrc_smooth` by a Cholesky factorisation of `M`.
 //!
 //! [`step`] (`integrator.rs`) evaluates `forward` at the four RK4 stages.
 //!
@@ -82,9 +81,9 @@
 //! - The two out-of-plane friction rows of a pyramidal cone act identically in 2-D and are
 //!   merged into one row (exact; about 25% fewer constraint rows).
 //! - A contact's margin is the sum of its geoms' margins, as MuJoCo 4.0.1 does.
-//! - The constraint problem is solved to its optimum at every RK4 stage (MuJoCo: Newton to
-//!   1e-8); the solver starts cold each control step in the standing envs so that replay
-//!   from a saved state is bit-exact.
+//! - The constraint problem is solved to its exact optimum at every RK4 stage (MuJoCo's
+//!   Newton stops at a gradient tolerance of 1e-8); the solver starts cold each control step
+//!   in the standing envs so that replay from a saved state is bit-exact.
 //!
 //! # Examples
 //! One Gymnasium-style control step of Hopper (action held for 4 physics steps):

@@ -150,9 +150,10 @@ pub struct Options {
     pub contacts: bool,
     /// Joint limits on (MuJoCo `mjDSBL_LIMIT` off).
     pub joint_limits: bool,
-    /// Constraint solver: maximum sweeps of projected Gauss–Seidel.
+    /// Constraint solver: maximum Newton steps (factorisations of `M + JᵀDJ`).
     pub solver_iterations: usize,
-    /// Constraint solver: stop when the largest force change in a sweep is below this.
+    /// Constraint solver: a Newton point is the optimum when no row's force violates
+    /// complementarity by more than this times `max(1, largest force)`.
     pub solver_tolerance: f64,
 }
 
