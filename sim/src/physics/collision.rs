@@ -3,7 +3,7 @@
 //! them, plus the contact parameter mixing of `mj_contactParam`.
 
 use super::model::{GeomShape, Model};
-use super::spatial::rot;
+use super::spatial::rot_sc;
 
 /// One contact point between two geoms (MuJoCo's `mjContact`, planar).
 #[derive(Debug, Clone, Copy, Default)]
@@ -78,9 +78,9 @@ pub(crate) fn contact_rows(dim: u32) -> usize {
 fn capsule_world(
     m: &Model,
     xpos: &[[f64; 2]],
-    xangle: &[f64],
+    xsincos: &[(f64, f64)],
     g: usize,
-) -> ([f64; 2], [f64; 2], f64) {
+) -> ([f64; 2], [f64; 2], f64, f64) {
     let geom = &m.geoms[g];
     let b = geom.body;
     let GeomShape::Capsule {
@@ -90,13 +90,19 @@ fn capsule_world(
     else {
         unreachable!("capsule_world called on a non-capsule geom");
     };
-    let off = rot(xangle[b], geom.pos);
+    let off = rot_sc(xsincos[b], geom.pos);
     let c = [xpos[b][0] + off[0], xpos[b][1] + off[1]];
-    let ax = rot(xangle[b], geom.axis);
-    (c, [ax[0] * half_length, ax[1] * half_length], radius)
+    let ax = rot_sc(xsincos[b], geom.axis);
+    (
+        c,
+        [ax[0] * half_length, ax[1] * half_length],
+        radius,
+        half_length,
+    )
 }
 
-fn params(m: &Model, g1: usize, g2: usize) -> Contact {
+/// The contact parameters of a pair (MuJoCo's `mj_contactParam`), geometry left zero.
+pub(crate) fn params(m: &Model, g1: usize, g2: usize) -> Contact {
     let (a, b) = (&m.geoms[g1], &m.geoms[g2]);
     let mut solref = [0.0; 2];
     let mut solimp = [0.0; 5];
@@ -123,20 +129,21 @@ fn params(m: &Model, g1: usize, g2: usize) -> Contact {
     }
 }
 
-/// Finds all contacts (after kinematics) into `out`; returns how many.
+/// Finds all contacts (after kinematics) into `out`; returns how many. `pairs` holds each
+/// candidate pair's [`params`] (its geoms in `geom1`, `geom2`).
 pub(crate) fn collide(
     m: &Model,
     xpos: &[[f64; 2]],
-    xangle: &[f64],
-    pairs: &[(usize, usize)],
+    xsincos: &[(f64, f64)],
+    pairs: &[Contact],
     out: &mut [Contact],
 ) -> usize {
     let mut n = 0;
-    for (pi, &(g1, g2)) in pairs.iter().enumerate() {
-        let proto = params(m, g1, g2);
+    for (pi, proto) in pairs.iter().enumerate() {
+        let (g1, g2, proto) = (proto.geom1, proto.geom2, *proto);
         match m.geoms[g1].shape {
             GeomShape::Plane => {
-                let (c, seg, r) = capsule_world(m, xpos, xangle, g2);
+                let (c, seg, r, _) = capsule_world(m, xpos, xsincos, g2);
                 for (end, sign) in [(0, 1.0), (1, -1.0)] {
                     let p = [c[0] + sign * seg[0], c[1] + sign * seg[1]];
                     let dist = p[1] - r;
@@ -155,9 +162,15 @@ pub(crate) fn collide(
                 }
             }
             GeomShape::Capsule { .. } => {
-                let (c1, a1, r1) = capsule_world(m, xpos, xangle, g1);
-                let (c2, a2, r2) = capsule_world(m, xpos, xangle, g2);
+                let (c1, a1, r1, h1) = capsule_world(m, xpos, xsincos, g1);
+                let (c2, a2, r2, h2) = capsule_world(m, xpos, xsincos, g2);
                 let dif = [c1[0] - c2[0], c1[1] - c2[1]];
+                // Too far apart to touch: the surfaces are at least |dif| − h1 − h2 − r1 − r2
+                // apart (with a slack far above rounding, so no touching pair is skipped).
+                let reach = h1 + h2 + r1 + r2 + proto.margin + 1e-9;
+                if dif[0] * dif[0] + dif[1] * dif[1] > reach * reach {
+                    continue;
+                }
                 let ma = a1[0] * a1[0] + a1[1] * a1[1];
                 let mb = -(a1[0] * a2[0] + a1[1] * a2[1]);
                 let mc = a2[0] * a2[0] + a2[1] * a2[1];

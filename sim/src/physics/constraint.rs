@@ -101,6 +101,25 @@ fn add_point_jacobian(
     }
 }
 
+/// Adds `sign ·` (Jacobian of world point `p` on body `b`) to `jx` (its x velocity) and `jz`.
+fn add_point_jacobian_xz(
+    m: &Model,
+    s_cdof: &[[f64; 3]],
+    b: usize,
+    p: [f64; 2],
+    sign: f64,
+    jx: &mut [f64],
+    jz: &mut [f64],
+) {
+    let mut j = m.body_last_dof(b);
+    while let Some(jj) = j {
+        let v = point_velocity(s_cdof[jj], p);
+        jx[jj] += sign * v[0];
+        jz[jj] += sign * v[1];
+        j = m.dof_parent[jj];
+    }
+}
+
 /// MuJoCo's `body_invweight0` (translation, rotation) and `dof_invweight0` at qpos0.
 pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
     let nv = m.nv();
@@ -202,7 +221,7 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
     }
     // Contacts.
     if m.opt.contacts {
-        c.ncon = collide(m, &s.xpos, &s.xangle, &c.pairs, &mut c.contacts);
+        c.ncon = collide(m, &s.xpos, &s.xsincos, &c.pairs, &mut c.contacts);
         for ci in 0..c.ncon {
             let con = c.contacts[ci];
             let (b1, b2) = (m.geoms[con.geom1].body, m.geoms[con.geom2].body);
@@ -220,6 +239,14 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
             // normal ± μ·(out-of-plane tangent) merged into one: their Jacobians are both the
             // normal's (the tangent's is zero), so they share the optimum f/2 each, which is
             // exactly one row with force f and regulariser R/2.
+            // The contact point's Jacobian (x and z rows; b2's point minus b1's) and velocity,
+            // once per contact: each row's is their projection on its direction.
+            c.jpx.fill(0.0);
+            c.jpz.fill(0.0);
+            add_point_jacobian_xz(m, &s.cdof, b2, con.pos, 1.0, &mut c.jpx, &mut c.jpz);
+            add_point_jacobian_xz(m, &s.cdof, b1, con.pos, -1.0, &mut c.jpx, &mut c.jpz);
+            let vx: f64 = c.jpx.iter().zip(qvel).map(|(a, b)| a * b).sum();
+            let vz: f64 = c.jpz.iter().zip(qvel).map(|(a, b)| a * b).sum();
             let first = row;
             for e in 0..n_rows {
                 let (tw, mu_sign) = match e {
@@ -234,10 +261,10 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
                 ];
                 c.keys[row] = 2 * nv + 4 * con.key + e;
                 let jr = &mut c.jac[row * nv..(row + 1) * nv];
-                jr.fill(0.0);
-                add_point_jacobian(m, &s.cdof, b2, con.pos, dir, 1.0, jr);
-                add_point_jacobian(m, &s.cdof, b1, con.pos, dir, -1.0, jr);
-                let vel: f64 = jr.iter().zip(qvel).map(|(a, b)| a * b).sum();
+                for ((j, x), z) in jr.iter_mut().zip(&c.jpx).zip(&c.jpz) {
+                    *j = dir[0] * x + dir[1] * z;
+                }
+                let vel = dir[0] * vx + dir[1] * vz;
                 c.r[row] = if e == 2 {
                     0.5 * r.max(MIN_VAL)
                 } else {

@@ -1,6 +1,6 @@
 //! Simulation state and every buffer the step needs, sized once from the model.
 
-use super::collision::{candidate_pairs, contact_rows, Contact, MAX_CONTACTS_PER_PAIR};
+use super::collision::{candidate_pairs, contact_rows, params, Contact, MAX_CONTACTS_PER_PAIR};
 use super::model::Model;
 use super::spatial::Spatial;
 
@@ -11,6 +11,8 @@ pub struct DataScratch {
     pub(crate) xpos: Vec<[f64; 2]>,
     /// Body rotation about +y in the world (rad).
     pub(crate) xangle: Vec<f64>,
+    /// `xangle.sin_cos()`, per body.
+    pub(crate) xsincos: Vec<(f64, f64)>,
     /// Body centre of mass in the world.
     pub(crate) xcom: Vec<[f64; 2]>,
     /// Each dof's motion subspace in world coordinates.
@@ -62,6 +64,7 @@ impl DataScratch {
         Self {
             xpos: vec![[0.0; 2]; nb],
             xangle: vec![0.0; nb],
+            xsincos: vec![(0.0, 1.0); nb],
             xcom: vec![[0.0; 2]; nb],
             cdof: vec![[0.0; 3]; nv],
             cdof_dot: vec![[0.0; 3]; nv],
@@ -90,8 +93,8 @@ impl DataScratch {
 /// Constraint rows and solver buffers, sized once from the model.
 #[derive(Debug, Clone)]
 pub struct ConstraintScratch {
-    /// Geom pairs that may collide.
-    pub(crate) pairs: Vec<(usize, usize)>,
+    /// Geom pairs that may collide, each with its contact parameters.
+    pub(crate) pairs: Vec<Contact>,
     /// Contacts found by the last collision pass (first `ncon`).
     pub(crate) contacts: Vec<Contact>,
     /// Number of contacts.
@@ -113,6 +116,9 @@ pub struct ConstraintScratch {
     pub(crate) jar_new: Vec<f64>,
     /// Per row: J·dir along the line search.
     pub(crate) jdir: Vec<f64>,
+    /// A contact point's Jacobian, x and z rows (nv each).
+    pub(crate) jpx: Vec<f64>,
+    pub(crate) jpz: Vec<f64>,
     /// Line search direction (nv).
     pub(crate) dir: Vec<f64>,
     /// Per row: in the active set (J·qacc < aref, the row pushes).
@@ -137,7 +143,7 @@ impl ConstraintScratch {
         let max_rows = 2 * m.joints.iter().filter(|j| j.limited).count()
             + pairs.iter().map(rows_per_contact).sum::<usize>() * MAX_CONTACTS_PER_PAIR;
         Self {
-            pairs,
+            pairs: pairs.iter().map(|&(g1, g2)| params(m, g1, g2)).collect(),
             contacts: vec![Contact::default(); max_contacts],
             ncon: 0,
             nefc: 0,
@@ -149,6 +155,8 @@ impl ConstraintScratch {
             jar: vec![0.0; max_rows],
             jar_new: vec![0.0; max_rows],
             jdir: vec![0.0; max_rows],
+            jpx: vec![0.0; nv],
+            jpz: vec![0.0; nv],
             dir: vec![0.0; nv],
             active: vec![false; max_rows],
             iterations: 0,

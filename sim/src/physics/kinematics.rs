@@ -4,27 +4,34 @@
 
 use super::data::DataScratch;
 use super::model::{JointKind, Model};
-use super::spatial::{cross_motion, dot, mul_inert, rot};
+use super::spatial::{cross_motion, dot, mul_inert, rot_sc};
 
 /// Body poses, centres of mass, dof motion subspaces and spatial inertias from `qpos`.
 pub(crate) fn kinematics(m: &Model, qpos: &[f64], s: &mut DataScratch) {
     s.xpos[0] = [0.0; 2];
     s.xangle[0] = 0.0;
+    s.xsincos[0] = (0.0, 1.0);
     s.xcom[0] = [0.0; 2];
     s.cinert[0] = [0.0; 9];
     for (b, body) in m.bodies.iter().enumerate().skip(1) {
         let p = body.parent;
-        let off = rot(s.xangle[p], body.pos);
+        // `sin_cos` once per distinct angle: the parent's, then after each hinge.
+        let off = rot_sc(s.xsincos[p], body.pos);
         let mut pos = [s.xpos[p][0] + off[0], s.xpos[p][1] + off[1]];
         let mut ang = s.xangle[p] + body.angle;
+        let mut sc = if ang == s.xangle[p] {
+            s.xsincos[p]
+        } else {
+            ang.sin_cos()
+        };
         for j in body.joint_start..body.joint_start + body.joint_count {
             let jnt = &m.joints[j];
-            let a = rot(ang, jnt.pos);
+            let a = rot_sc(sc, jnt.pos);
             let anchor = [pos[0] + a[0], pos[1] + a[1]];
             let dq = qpos[j] - jnt.qpos0;
             match jnt.kind {
                 JointKind::Slide => {
-                    let ax = rot(ang, jnt.axis);
+                    let ax = rot_sc(sc, jnt.axis);
                     s.cdof[j] = [0.0, ax[0], ax[1]];
                     pos = [pos[0] + ax[0] * dq, pos[1] + ax[1] * dq];
                 }
@@ -32,14 +39,16 @@ pub(crate) fn kinematics(m: &Model, qpos: &[f64], s: &mut DataScratch) {
                     let sg = jnt.hinge_sign;
                     s.cdof[j] = [sg, -sg * anchor[1], sg * anchor[0]];
                     ang += sg * dq;
-                    let a = rot(ang, jnt.pos);
+                    sc = ang.sin_cos();
+                    let a = rot_sc(sc, jnt.pos);
                     pos = [anchor[0] - a[0], anchor[1] - a[1]];
                 }
             }
         }
         s.xpos[b] = pos;
         s.xangle[b] = ang;
-        let c = rot(ang, body.com);
+        s.xsincos[b] = sc;
+        let c = rot_sc(sc, body.com);
         let c = [pos[0] + c[0], pos[1] + c[1]];
         s.xcom[b] = c;
         let mass = body.mass;

@@ -9,7 +9,12 @@ pub(crate) type Spatial = [f64; 3];
 /// Rotates `[x, z]` by `angle` about +y.
 #[inline]
 pub(crate) fn rot(angle: f64, p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = angle.sin_cos();
+    rot_sc(angle.sin_cos(), p)
+}
+
+/// [`rot`] with `(sin, cos)` of the angle given (the same bits as [`rot`]).
+#[inline]
+pub(crate) fn rot_sc((s, c): (f64, f64), p: [f64; 2]) -> [f64; 2] {
     [c * p[0] + s * p[1], -s * p[0] + c * p[1]]
 }
 
