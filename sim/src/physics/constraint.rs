@@ -390,16 +390,16 @@ fn region_minimiser(
         let jr = &c.jac[i * nv..(i + 1) * nv];
         let di = c.d[i];
         let da = di * c.aref[i];
-        for k in 0..nv {
-            let jk = jr[k];
+        for (k, (&jk, ak)) in jr.iter().zip(a.iter_mut()).enumerate() {
             if jk == 0.0 {
                 continue;
             }
-            a[k] += da * jk;
+            *ak += da * jk;
             let djk = di * jk;
             // Lower triangle only: `cholesky` reads nothing else.
-            for l in 0..=k {
-                chol[k * nv + l] += djk * jr[l];
+            let hrow = &mut chol[k * nv..k * nv + k + 1];
+            for (h, &jl) in hrow.iter_mut().zip(jr) {
+                *h += djk * jl;
             }
         }
     }
