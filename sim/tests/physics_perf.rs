@@ -5,7 +5,8 @@
 //!
 //! `cargo test --release -p llpm-sim --test physics_perf -- --ignored --nocapture`
 //!
-//! `LLPM_PERF_MODEL=hopper` (or `walker2d`) runs one model only, e.g. under `perf record`.
+//! `LLPM_PERF_MODEL=hopper` (or `walker2d`, `hopper-standing`, `walker2d-standing`) runs one
+//! scenario only, e.g. under `perf record`.
 
 use std::time::Instant;
 
@@ -66,7 +67,8 @@ fn standing_envs() {
         Standing::hopper(&config).unwrap(),
         Standing::walker(&config).unwrap(),
     ] {
-        if only.as_deref().is_some_and(|name| name != env.model().name) {
+        let name = format!("{}-standing", env.model().name);
+        if only.as_deref().is_some_and(|only| only != name) {
             continue;
         }
         let mut expert = StandingExpert::for_env(&env);
@@ -88,9 +90,8 @@ fn standing_envs() {
             best = best.min(t0.elapsed().as_secs_f64());
         }
         eprintln!(
-            "{}-standing: {:.0} env steps/s = {:.0} physics steps/s (balance expert, {ENV_STEPS} \
+            "{name}: {:.0} env steps/s = {:.0} physics steps/s (balance expert, {ENV_STEPS} \
              env steps, best of {REPEATS})",
-            env.model().name,
             ENV_STEPS as f64 / best,
             (ENV_STEPS * llpm_sim::standing::FRAME_SKIP) as f64 / best,
         );

@@ -188,6 +188,10 @@ pub struct Data {
 
 impl Data {
     /// State at the model's default pose (`qpos0`), at rest, zero control, time 0.
+    ///
+    /// The candidate contact pairs and their mixed contact parameters (friction, `solref`,
+    /// `solimp`, margins) are taken from `model` here: after editing its geoms, make a new
+    /// `Data`.
     pub fn new(model: &Model) -> Self {
         let nv = model.nv();
         let mut qpos = vec![0.0; nv];

@@ -57,7 +57,32 @@
 //! The constraint problem took 64% (Hopper) and 75% (Walker2d) of a step, its cost growing
 //! with the square of the row count (the `nefc × nefc` dual matrix) and the cube of the
 //! active rows; the tree-structured parts (kinematics, CRBA, RNE, the factorisation of `M`)
-//! together under 15%, so a sparse factorisation of `M` alone cannot pay much here.
+//! together under 15%, so a sparse factorisation of `M` alone could not pay much here.
+//!
+//! After it (the primal Newton solver on the `nv × nv` Hessian, one factorisation per stage
+//! with the warm start; `sin_cos` once per body; contact parameters mixed once per pair; a
+//! contact's point Jacobian walked once for its rows), the same measurement, and the standing
+//! envs' control step under the balance expert (`hopper-standing`, `walker2d-standing`:
+//! 99% of that step is [`step`]; the solver starts cold each control step):
+//!
+//! | stage                                                       | Hopper | Walker2d | Hopper standing | Walker2d standing |
+//! |-------------------------------------------------------------|-------:|---------:|------:|------:|
+//! | kinematics (poses, velocities)                              |  11.0% |     9.7% | 10.1% |  8.3% |
+//! | CRBA                                                        |   5.7% |     6.8% |  8.1% |  7.6% |
+//! | RNE                                                         |   4.5% |     4.3% |  5.5% |  5.5% |
+//! | passive and actuator forces                                 |   1.8% |     1.4% |  1.5% |  1.8% |
+//! | collision                                                   |   9.1% |     3.1% |  6.0% |  3.5% |
+//! | constraint rows (Jacobians, `R`, `aref`)                    |  18.8% |    21.8% | 20.0% | 18.9% |
+//! | `H = M + JᵀDJ`, its Cholesky factorisation and solve        |  25.1% |    25.9% | 25.3% | 29.9% |
+//! | residuals `J·a − aref`, complementarity check               |   6.0% |     6.3% |  4.5% |  5.9% |
+//! | warm start, forces, `Jᵀ·f`                                  |  15.0% |    17.6% | 13.9% | 16.1% |
+//! | `forward` glue and RK4 bookkeeping                          |   2.9% |     3.0% |  5.0% |  2.5% |
+//!
+//! The line search is almost never reached (well under 0.1%). What is left is spread over
+//! the stages, none dominant; the biggest, the `nv × nv` factorisation, keeps MuJoCo-like
+//! dense Cholesky with divisions (the Hopper collapse fixture starts at an exact joint limit,
+//! where rounding decides whether the limit row exists, and a reciprocal-diagonal variant
+//! flipped it).
 //!
 //! Files use only files listed before them (the `use super::…` graph is a DAG):
 //! `model` (the compiled model), `spatial` (planar motion/force algebra) and `linalg`;
@@ -68,7 +93,7 @@
 //! Coordinates are planar: positions `[x, z]`, angles about +y. Agreement with MuJoCo 4.0.1
 //! is tested against traces in `sim/tests/fixtures/mujoco/` (`tools/mujoco_reference.py`):
 //! the largest relative qpos/qvel error over 100 control steps is 1e-14 (Hopper) and 1e-11
-//! (Walker2d) without contacts, and 2.5e-14 / 9e-12 with contacts and random controls; the
+//! (Walker2d) without contacts, and 4e-14 / 1.5e-11 with contacts and random controls; the
 //! step at which the torso falls below the healthy height is the same step.
 //!
 //! # Where it differs from MuJoCo
