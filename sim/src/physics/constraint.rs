@@ -195,6 +195,16 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
     let c = &mut s.con;
     c.nefc = 0;
     c.ncon = 0;
+    if c.kb_timestep != h {
+        // `solref`'s stiffness and damping per limit and per contact pair, once per timestep.
+        for (kb, jnt) in c.limit_kb.iter_mut().zip(&m.joints) {
+            *kb = ref_kb(&jnt.solref, &jnt.solimp, h);
+        }
+        for (kb, pair) in c.pair_kb.iter_mut().zip(&c.pairs) {
+            *kb = ref_kb(&pair.solref, &pair.solimp, h);
+        }
+        c.kb_timestep = h;
+    }
     let mut row = 0;
     // Joint limits: dist = q − lo (lower), hi − q (upper); Jacobian ∓1.
     if m.opt.joint_limits {
@@ -212,7 +222,7 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
                 jr[j] = -side;
                 c.keys[row] = 2 * j + usize::from(side > 0.0);
                 let imp = impedance(&jnt.solimp, dist, jnt.margin);
-                let (k, bb) = ref_kb(&jnt.solref, &jnt.solimp, h);
+                let (k, bb) = c.limit_kb[j];
                 c.r[row] = ((1.0 - imp) * m.dof_invweight0[j] / imp).max(MIN_VAL);
                 c.aref[row] = -bb * (-side * qvel[j]) - k * imp * (dist - jnt.margin);
                 row += 1;
@@ -226,7 +236,7 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
             let con = c.contacts[ci];
             let (b1, b2) = (m.geoms[con.geom1].body, m.geoms[con.geom2].body);
             let imp = impedance(&con.solimp, con.dist, con.margin);
-            let (k, bb) = ref_kb(&con.solref, &con.solimp, h);
+            let (k, bb) = c.pair_kb[con.key / 2];
             let tran = m.body_invweight0[b1][0] + m.body_invweight0[b2][0];
             let n_rows = contact_rows(con.dim);
             let r = if con.dim == 1 {

@@ -95,6 +95,11 @@ impl DataScratch {
 pub struct ConstraintScratch {
     /// Geom pairs that may collide, each with its contact parameters.
     pub(crate) pairs: Vec<Contact>,
+    /// `solref`'s (stiffness, damping) per joint limit and per pair, for the timestep
+    /// `kb_timestep` (NaN until the first solve).
+    pub(crate) limit_kb: Vec<(f64, f64)>,
+    pub(crate) pair_kb: Vec<(f64, f64)>,
+    pub(crate) kb_timestep: f64,
     /// Contacts found by the last collision pass (first `ncon`).
     pub(crate) contacts: Vec<Contact>,
     /// Number of contacts.
@@ -144,6 +149,9 @@ impl ConstraintScratch {
             + pairs.iter().map(rows_per_contact).sum::<usize>() * MAX_CONTACTS_PER_PAIR;
         Self {
             pairs: pairs.iter().map(|&(g1, g2)| params(m, g1, g2)).collect(),
+            limit_kb: vec![(0.0, 0.0); m.joints.len()],
+            pair_kb: vec![(0.0, 0.0); pairs.len()],
+            kb_timestep: f64::NAN,
             contacts: vec![Contact::default(); max_contacts],
             ncon: 0,
             nefc: 0,
@@ -190,8 +198,9 @@ impl Data {
     /// State at the model's default pose (`qpos0`), at rest, zero control, time 0.
     ///
     /// The candidate contact pairs and their mixed contact parameters (friction, `solref`,
-    /// `solimp`, margins) are taken from `model` here: after editing its geoms, make a new
-    /// `Data`.
+    /// `solimp`, margins) are taken from `model` here, and the limits' and contacts' `solref`
+    /// stiffness and damping at the first step (again whenever the timestep changes): after
+    /// editing the model's geoms or joints, make a new `Data`.
     pub fn new(model: &Model) -> Self {
         let nv = model.nv();
         let mut qpos = vec![0.0; nv];
