@@ -18,7 +18,7 @@
 use super::collision::{collide, contact_rows};
 use super::data::{ConstraintScratch, Data, DataScratch};
 use super::kinematics::{crb, kinematics};
-use super::linalg::{chol_solve, cholesky};
+use super::linalg::{chol_solve, cholesky, with_dim, Dim, Dyn};
 use super::model::Model;
 use super::spatial::point_velocity;
 
@@ -128,13 +128,13 @@ pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
     kinematics(m, &d.qpos, s);
     crb(m, s);
     s.chol.copy_from_slice(&s.mass);
-    cholesky(&mut s.chol, nv);
+    cholesky(&mut s.chol, Dyn(nv));
     let mut dof = vec![0.0; nv];
     let mut e = vec![0.0; nv];
     for (i, w) in dof.iter_mut().enumerate() {
         e.fill(0.0);
         e[i] = 1.0;
-        chol_solve(&s.chol, nv, &mut e);
+        chol_solve(&s.chol, Dyn(nv), &mut e);
         *w = e[i];
     }
     let mut body = vec![[0.0; 2]; m.nbody()];
@@ -154,7 +154,7 @@ pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
         let mut quad = [0.0; 3];
         for (q, r) in quad.iter_mut().zip(&rows) {
             e.copy_from_slice(r);
-            chol_solve(&s.chol, nv, &mut e);
+            chol_solve(&s.chol, Dyn(nv), &mut e);
             *q = r.iter().zip(&e).map(|(a, b)| a * b).sum();
         }
         let (mut tran, mut rot) = ((quad[0] + quad[1]) / 3.0, quad[2] / 3.0);
@@ -172,8 +172,19 @@ pub(crate) fn invweights(m: &Model) -> (Vec<[f64; 2]>, Vec<f64>) {
 /// `qacc` (see [`solve_primal`]) and writes `qfrc_constraint`; without rows, `qacc` is
 /// `M⁻¹·qfrc_smooth` by a Cholesky factorisation of `M`.
 pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch, qacc: &mut [f64]) {
-    build_rows(m, qpos, qvel, s);
-    let nv = m.nv();
+    with_dim!(m.nv(), |nv| solve_dim(m, qpos, qvel, s, qacc, nv));
+}
+
+/// [`solve`] with the dof count as a [`Dim`].
+fn solve_dim(
+    m: &Model,
+    qpos: &[f64],
+    qvel: &[f64],
+    s: &mut DataScratch,
+    qacc: &mut [f64],
+    nv: impl Dim,
+) {
+    build_rows(m, qpos, qvel, s, nv);
     if s.con.nefc == 0 {
         s.con.iterations = 0;
         s.con.prev_n = 0;
@@ -184,13 +195,13 @@ pub(crate) fn solve(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch, 
         chol_solve(&s.chol, nv, qacc);
         return;
     }
-    solve_primal(m, s, qacc);
+    solve_primal(m, s, qacc, nv);
 }
 
 /// The active rows: joint limits within their margin, then contacts from `collision`, each
 /// with its Jacobian row, regulariser `R`, its inverse `D` and reference acceleration.
-fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
-    let nv = m.nv();
+fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch, nv: impl Dim) {
+    let nv = nv.get();
     let h = m.opt.timestep_s;
     let c = &mut s.con;
     c.nefc = 0;
@@ -302,8 +313,8 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch) {
 /// quadratic, accepted when that minimiser's own active set is `S` (complementarity within
 /// `m.opt.solver_tolerance`). The first guess of `S` is the rows active in the previous call
 /// (by key), so one factorisation usually suffices; without a warm start it is `S = ∅`.
-fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64]) {
-    let nv = m.nv();
+fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64], dim: impl Dim) {
+    let nv = dim.get();
     let c = &mut s.con;
     let n = c.nefc;
     // First guess of the active set: the rows active in the previous solve (keys increase).
@@ -315,8 +326,8 @@ fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64]) {
         c.active[i] = p < c.prev_n && c.prev_keys[p] == c.keys[i];
     }
     let tol = m.opt.solver_tolerance;
-    region_minimiser(nv, &s.mass, &s.qfrc_smooth, c, &mut s.chol, qacc);
-    residuals(nv, n, c, qacc, Buf::Jar);
+    region_minimiser(dim, &s.mass, &s.qfrc_smooth, c, &mut s.chol, qacc);
+    residuals(dim, n, c, qacc, Buf::Jar);
     let mut factorisations = 1;
     let mut converged = consistent(n, c, &c.jar, tol);
     while !converged && factorisations < m.opt.solver_iterations.max(1) {
@@ -325,9 +336,9 @@ fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64]) {
             c.active[i] = c.jar[i] < 0.0;
         }
         let a_new = &mut s.qacc_newton;
-        region_minimiser(nv, &s.mass, &s.qfrc_smooth, c, &mut s.chol, a_new);
+        region_minimiser(dim, &s.mass, &s.qfrc_smooth, c, &mut s.chol, a_new);
         factorisations += 1;
-        residuals(nv, n, c, a_new, Buf::JarNew);
+        residuals(dim, n, c, a_new, Buf::JarNew);
         if consistent(n, c, &c.jar_new, tol) {
             qacc.copy_from_slice(a_new);
             c.jar[..n].copy_from_slice(&c.jar_new[..n]);
@@ -341,11 +352,11 @@ fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64]) {
         for i in 0..n {
             c.jdir[i] = c.jar_new[i] - c.jar[i];
         }
-        let t = line_search(nv, n, &s.mass, &s.qfrc_smooth, qacc, c);
+        let t = line_search(dim, n, &s.mass, &s.qfrc_smooth, qacc, c);
         for k in 0..nv {
             qacc[k] += t * c.dir[k];
         }
-        residuals(nv, n, c, qacc, Buf::Jar);
+        residuals(dim, n, c, qacc, Buf::Jar);
     }
     c.iterations = factorisations;
     if !converged {
@@ -384,13 +395,14 @@ enum Buf {
 /// The minimiser of the cost's quadratic on the active set `c.active`: solves
 /// `(M + Σ_S Dᵢ·JᵢᵀJᵢ)·a = qfrc_smooth + Σ_S Dᵢ·arefᵢ·Jᵢᵀ` into `a` (`chol` holds the factor).
 fn region_minimiser(
-    nv: usize,
+    dim: impl Dim,
     mass: &[f64],
     qfrc_smooth: &[f64],
     c: &ConstraintScratch,
     chol: &mut [f64],
     a: &mut [f64],
 ) {
+    let nv = dim.get();
     chol.copy_from_slice(mass);
     a.copy_from_slice(qfrc_smooth);
     for i in 0..c.nefc {
@@ -413,12 +425,14 @@ fn region_minimiser(
             }
         }
     }
-    cholesky(chol, nv);
-    chol_solve(chol, nv, a);
+    cholesky(chol, dim);
+    chol_solve(chol, dim, a);
 }
 
 /// `J·a − aref` into `c.jar` or `c.jar_new`.
-fn residuals(nv: usize, n: usize, c: &mut ConstraintScratch, a: &[f64], out: Buf) {
+fn residuals(nv: impl Dim, n: usize, c: &mut ConstraintScratch, a: &[f64], out: Buf) {
+    let nv = nv.get();
+    let a = &a[..nv];
     for i in 0..n {
         let jr = &c.jac[i * nv..(i + 1) * nv];
         let v = jr.iter().zip(a).map(|(j, x)| j * x).sum::<f64>() - c.aref[i];
@@ -455,13 +469,14 @@ fn consistent(n: usize, c: &ConstraintScratch, jar: &[f64], tol: f64) -> bool {
 /// `dirᵀ(M·a − qfrc_smooth) + t·dirᵀM·dir + Σᵢ Dᵢ·jdirᵢ·min(jarᵢ + t·jdirᵢ, 0)` is piecewise
 /// linear and increasing; walk its pieces from `t = 0` to the one holding its root.
 fn line_search(
-    nv: usize,
+    nv: impl Dim,
     n: usize,
     mass: &[f64],
     qfrc_smooth: &[f64],
     a: &[f64],
     c: &ConstraintScratch,
 ) -> f64 {
+    let nv = nv.get();
     let (mut alpha, mut beta) = (0.0, 0.0);
     for k in 0..nv {
         let row = &mass[k * nv..(k + 1) * nv];
