@@ -60,10 +60,13 @@
 //! together under 15%, so a sparse factorisation of `M` alone could not pay much here.
 //!
 //! After it (the primal Newton solver on the `nv × nv` Hessian, one factorisation per stage
-//! with the warm start; `sin_cos` once per body; contact parameters mixed once per pair; a
-//! contact's point Jacobian walked once for its rows), the same measurement, and the standing
-//! envs' control step under the balance expert (`hopper-standing`, `walker2d-standing`:
-//! 99% of that step is [`step`]; the solver starts cold each control step):
+//! with the warm start; `sin_cos` once per body; contact parameters and `solref` gains once
+//! per pair; a contact's point Jacobian walked once for its rows; the solver's loops over
+//! dofs with constant bounds for nv 6 and 9, `linalg::Dim`), the same measurement, profiled
+//! before the last two (the constant bounds then made Hopper's step about 20% and Walker2d's
+//! 3% faster in CPU time), and the standing envs' control step under the balance expert
+//! (`hopper-standing`, `walker2d-standing`: 99% of that step is [`step`]; the solver starts
+//! cold each control step):
 //!
 //! | stage                                                       | Hopper | Walker2d | Hopper standing | Walker2d standing |
 //! |-------------------------------------------------------------|-------:|---------:|------:|------:|
