@@ -589,6 +589,34 @@ mod tests {
     }
 
     #[test]
+    fn fixed_and_run_time_sizes_give_the_same_bits() {
+        use crate::physics::linalg::Fixed;
+        let m = Model::walker2d();
+        let mut d = Data::new(&m);
+        for k in 0..200 {
+            for (a, u) in d.ctrl.iter_mut().enumerate() {
+                *u = (0.29 * (k * (a + 2)) as f64).cos();
+            }
+            step_n(&m, &mut d, 4);
+            forward(&m, &mut d);
+            let (mut fixed, mut dynamic) = (d.clone(), d.clone());
+            for (e, dim) in [(&mut fixed, None), (&mut dynamic, Some(Dyn(9)))] {
+                e.scratch.con.prev_n = 0;
+                let s = &mut e.scratch;
+                match dim {
+                    None => solve_dim(&m, &e.qpos, &e.qvel, s, &mut e.qacc, Fixed::<9>),
+                    Some(dim) => solve_dim(&m, &e.qpos, &e.qvel, s, &mut e.qacc, dim),
+                }
+            }
+            assert_eq!(fixed.qacc, dynamic.qacc, "step {k}");
+            assert_eq!(
+                fixed.scratch.qfrc_constraint,
+                dynamic.scratch.qfrc_constraint
+            );
+        }
+    }
+
+    #[test]
     fn invweights_match_mujoco() {
         let m = Model::hopper();
         // MuJoCo 4.0.1 `body_invweight0`, `dof_invweight0` of hopper.xml.
