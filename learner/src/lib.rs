@@ -15,4 +15,4 @@ pub use checkpoint::{
 pub use config::{PpoConfig, PpoConfigError, MAX_EPOCHS, MAX_MINIBATCH};
 pub use gae::{gae_into, vtrace_into, GaeInput, Truncation};
 pub use learner::{EpisodeStats, IterationStats, Learner, TerminalValue};
-pub use ppo::{Ppo, PpoState, PpoStats};
+pub use ppo::{Ppo, PpoState, PpoStats, PpoTimes};

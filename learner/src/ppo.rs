@@ -1,28 +1,31 @@
 //! PPO, top to bottom: assemble the iteration's rollouts (normalise, value, GAE: `samples.rs`),
 //! then epochs × minibatches of the clipped surrogate, value loss and entropy bonus, gradients
 //! computed in parallel over fixed-size chunks (`chunk.rs`), one global-norm clip and an Adam
-//! step; the figures of each update in `stats.rs`.
+//! step per network. The policy and the critic share no parameters and neither loss reads the
+//! other network, so each epoch runs the policy's side and the critic's side on two rayon
+//! tasks (`sides.rs`); the figures of each update in `stats.rs`.
 
 mod chunk;
 mod samples;
+mod sides;
 mod stats;
 #[cfg(test)]
 mod tests;
 
-use llpm_nn::{
-    clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp, MlpScratch, Policy, PolicyAction,
-};
+use std::time::Instant;
+
+use llpm_nn::{Activation, Adam, AdamConfig, Init, Mlp, MlpScratch, Policy, PolicyAction};
 use llpm_transport::RolloutBatch;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 use crate::config::PpoConfig;
-use chunk::{Chunk, Grads, MinibatchInfo};
+use chunk::{CriticChunk, PolicyChunk, PolicyGrads};
 use samples::Samples;
-pub use stats::PpoStats;
+use sides::{CriticSide, PolicySide};
 use stats::{explained_variance, LossStats};
+pub use stats::{PpoStats, PpoTimes};
 
 /// The PPO learner: policy, critic, their optimizers, and all reused buffers.
 #[derive(Debug)]
@@ -39,8 +42,11 @@ pub struct Ppo {
     rng: ChaCha8Rng,
     updates: u64,
     samples: Samples,
-    chunks: Vec<Chunk>,
-    grads: Grads,
+    policy_chunks: Vec<PolicyChunk>,
+    critic_chunks: Vec<CriticChunk>,
+    policy_grads: PolicyGrads,
+    critic_grads: Vec<f32>,
+    times: PpoTimes,
     value_scratch: MlpScratch,
     norm_buf: Vec<f32>,
     values_buf: Vec<f32>,
@@ -112,15 +118,20 @@ impl Ppo {
         };
         let n_chunks = config.minibatch_size.div_ceil(config.chunk_size.max(1));
         let chunk = config.chunk_size.max(1).min(config.minibatch_size.max(1));
-        let chunks = (0..n_chunks)
-            .map(|_| Chunk::new(chunk, &policy, &critic))
+        let policy_chunks = (0..n_chunks)
+            .map(|_| PolicyChunk::new(chunk, &policy))
+            .collect();
+        let critic_chunks = (0..n_chunks)
+            .map(|_| CriticChunk::new(chunk, obs_dim, &critic))
             .collect();
         let policy_scratch = policy.net.scratch(VALUE_BATCH);
         Self {
             adam_actor: adam(policy.net.num_params()),
             adam_log_std: adam(policy.log_std.len()),
             adam_critic: adam(critic.num_params()),
-            grads: Grads::zeros(&policy, &critic),
+            policy_grads: PolicyGrads::zeros(&policy),
+            critic_grads: vec![0.0; critic.num_params()],
+            times: PpoTimes::default(),
             value_scratch: critic.scratch(VALUE_BATCH),
             policy,
             critic,
@@ -128,7 +139,8 @@ impl Ppo {
             rng,
             updates: 0,
             samples: Samples::default(),
-            chunks,
+            policy_chunks,
+            critic_chunks,
             norm_buf: Vec::new(),
             values_buf: Vec::new(),
             final_values: Vec::new(),
@@ -142,6 +154,11 @@ impl Ppo {
     /// Number of updates done.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// Where the last [`update`](Ppo::update)'s wall time went.
+    pub fn last_times(&self) -> PpoTimes {
+        self.times
     }
 
     /// A copy of the training state (for a checkpoint).
@@ -217,6 +234,7 @@ impl Ppo {
         terminal_values: &[f32],
         progress: f32,
     ) -> PpoStats {
+        let prepare = Instant::now();
         self.samples.clear();
         let mut at = 0;
         for batch in batches {
@@ -244,6 +262,8 @@ impl Ppo {
             self.config.lr
         };
         stats.lr = lr;
+        self.times.prepare_s = prepare.elapsed().as_secs_f64();
+        let epochs = Instant::now();
         for adam in [
             &mut self.adam_actor,
             &mut self.adam_log_std,
@@ -255,20 +275,15 @@ impl Ppo {
         self.index.extend(0..n);
         let mb = self.config.minibatch_size.min(n).max(1);
         let mut minibatches = 0usize;
-        let mut sums = LossStats::default();
+        let (mut sums, mut v_loss) = (LossStats::default(), 0.0f32);
         for _epoch in 0..self.config.epochs {
             self.index.shuffle(&mut self.rng);
-            let mut epoch_kl = 0.0;
-            let mut epoch_mbs = 0usize;
-            let mut start = 0;
-            while start + mb <= n {
-                let s = self.minibatch_step(start, mb);
-                sums.add(&s);
-                epoch_kl += s.approx_kl;
-                epoch_mbs += 1;
-                minibatches += 1;
-                start += mb;
-            }
+            let (mut policy, mut critic, s, index, config) = self.sides();
+            let ((epoch_kl, epoch_mbs), ()) = rayon::join(
+                || policy.epoch(s, index, mb, config, &mut sums),
+                || critic.epoch(s, index, mb, config, &mut v_loss),
+            );
+            minibatches += epoch_mbs;
             stats.epochs += 1;
             if self.config.target_kl > 0.0
                 && epoch_mbs > 0
@@ -277,6 +292,9 @@ impl Ppo {
                 break;
             }
         }
+        sums.v_loss = v_loss;
+        self.times.epochs_s = epochs.elapsed().as_secs_f64();
+        let finish = Instant::now();
         let m = minibatches.max(1) as f32;
         stats.pg_loss = sums.pg_loss / m;
         stats.v_loss = sums.v_loss / m;
@@ -290,62 +308,38 @@ impl Ppo {
                 .update(&batch.obs()[..te * batch.layout().obs_dim]);
         }
         self.updates += 1;
+        self.times.finish_s = finish.elapsed().as_secs_f64();
         stats
     }
 
-    /// Gradient step on the minibatch `index[start..start + mb]`; returns its summed stats.
-    fn minibatch_step(&mut self, start: usize, mb: usize) -> LossStats {
-        let idx = &self.index[start..start + mb];
-        let (mut mean, mut sq) = (0.0f64, 0.0f64);
-        for &i in idx {
-            let a = self.samples.adv[i] as f64;
-            mean += a;
-            sq += a * a;
-        }
-        mean /= mb as f64;
-        let std = (sq / mb as f64 - mean * mean).max(0.0).sqrt();
-        let info = MinibatchInfo {
-            size: mb,
-            adv_mean: if self.config.norm_adv {
-                mean as f32
-            } else {
-                0.0
+    /// The policy's and the critic's sides of an epoch, borrowed apart, and what both read:
+    /// the samples, the shuffled index and the config.
+    fn sides(
+        &mut self,
+    ) -> (
+        PolicySide<'_>,
+        CriticSide<'_>,
+        &Samples,
+        &[usize],
+        &PpoConfig,
+    ) {
+        (
+            PolicySide {
+                policy: &mut self.policy,
+                adam_net: &mut self.adam_actor,
+                adam_log_std: &mut self.adam_log_std,
+                chunks: &mut self.policy_chunks,
+                grads: &mut self.policy_grads,
             },
-            adv_std: if self.config.norm_adv {
-                std as f32 + 1e-8
-            } else {
-                1.0
+            CriticSide {
+                critic: &mut self.critic,
+                adam: &mut self.adam_critic,
+                chunks: &mut self.critic_chunks,
+                grads: &mut self.critic_grads,
             },
-        };
-        let chunk_size = self.chunks[0].capacity();
-        let (policy, critic, samples, config) =
-            (&self.policy, &self.critic, &self.samples, &self.config);
-        self.chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let lo = (k * chunk_size).min(mb);
-                let hi = ((k + 1) * chunk_size).min(mb);
-                chunk.compute(policy, critic, samples, &idx[lo..hi], info, config);
-            });
-        // Sum chunk gradients in chunk order: the same bits for any thread count.
-        self.grads.clear();
-        let mut stats = LossStats::default();
-        for chunk in &self.chunks {
-            self.grads.add(&chunk.grads);
-            stats.add(&chunk.stats);
-        }
-        // Policy and critic share no parameters, so each is clipped on its own: a large value
-        // error must not scale the policy gradient down.
-        let g = &mut self.grads;
-        clip_grad_norm(
-            &mut [&mut g.actor, &mut g.log_std],
-            self.config.max_grad_norm,
-        );
-        clip_grad_norm(&mut [&mut g.critic], self.config.max_grad_norm);
-        self.adam_actor.step(self.policy.net.params_mut(), &g.actor);
-        self.adam_log_std.step(&mut self.policy.log_std, &g.log_std);
-        self.adam_critic.step(self.critic.params_mut(), &g.critic);
-        stats
+            &self.samples,
+            &self.index,
+            &self.config,
+        )
     }
 }

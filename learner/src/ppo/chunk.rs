@@ -1,6 +1,7 @@
-//! One chunk of a minibatch: the clipped surrogate, entropy bonus and value loss of its
-//! samples, and their gradients. Chunks run in parallel; their gradients add up to the
-//! minibatch's.
+//! One chunk of a minibatch, on each side of the update: the policy's clipped surrogate and
+//! entropy bonus ([`PolicyChunk`]) and the critic's value loss ([`CriticChunk`]) of the
+//! chunk's samples, and their gradients. Chunks run in parallel; their gradients add up to
+//! the minibatch's.
 
 use llpm_nn::{Categorical, DiagGaussian, Mlp, MlpScratch, Policy, PolicyAction};
 
@@ -12,24 +13,21 @@ use crate::config::PpoConfig;
 /// `e^±20` (about 5·10^8), finite in `f32` with room for the sums over a minibatch.
 pub(crate) const MAX_LOG_RATIO: f32 = 20.0;
 
-/// Gradients of the three parameter groups: actor network, log-std, critic.
+/// Gradients of the policy's two parameter groups: its network and its log-std.
 #[derive(Debug)]
-pub(super) struct Grads {
+pub(super) struct PolicyGrads {
     /// Of the actor network's parameters.
     pub actor: Vec<f32>,
     /// Of the log-std.
     pub log_std: Vec<f32>,
-    /// Of the critic's parameters.
-    pub critic: Vec<f32>,
 }
 
-impl Grads {
-    /// Zero gradients for `policy` and `critic`.
-    pub fn zeros(policy: &Policy, critic: &Mlp) -> Self {
+impl PolicyGrads {
+    /// Zero gradients for `policy`.
+    pub fn zeros(policy: &Policy) -> Self {
         Self {
             actor: vec![0.0; policy.net.num_params()],
             log_std: vec![0.0; policy.log_std.len()],
-            critic: vec![0.0; critic.num_params()],
         }
     }
 
@@ -37,20 +35,19 @@ impl Grads {
     pub fn clear(&mut self) {
         self.actor.fill(0.0);
         self.log_std.fill(0.0);
-        self.critic.fill(0.0);
     }
 
     /// Adds `other` element by element.
-    pub fn add(&mut self, other: &Grads) {
-        for (acc, x) in [
-            (&mut self.actor, &other.actor),
-            (&mut self.log_std, &other.log_std),
-            (&mut self.critic, &other.critic),
-        ] {
-            for (a, &v) in acc.iter_mut().zip(x) {
-                *a += v;
-            }
-        }
+    pub fn add(&mut self, other: &PolicyGrads) {
+        add_into(&mut self.actor, &other.actor);
+        add_into(&mut self.log_std, &other.log_std);
+    }
+}
+
+/// `acc[i] += x[i]`.
+pub(super) fn add_into(acc: &mut [f32], x: &[f32]) {
+    for (a, &v) in acc.iter_mut().zip(x) {
+        *a += v;
     }
 }
 
@@ -65,9 +62,16 @@ pub(super) struct MinibatchInfo {
     pub adv_std: f32,
 }
 
-/// Per-chunk buffers and gradients, reused across minibatches.
+/// Copies the rows `idx` of `src` (`[n][d]`) into the front of `out`.
+fn gather_rows(src: &[f32], d: usize, idx: &[usize], out: &mut [f32]) {
+    for (j, &i) in idx.iter().enumerate() {
+        out[j * d..(j + 1) * d].copy_from_slice(&src[i * d..(i + 1) * d]);
+    }
+}
+
+/// The policy's per-chunk buffers and gradients, reused across minibatches.
 #[derive(Debug)]
-pub(super) struct Chunk {
+pub(super) struct PolicyChunk {
     x: Vec<f32>,
     act: Vec<f32>,
     logp: Vec<f32>,
@@ -75,18 +79,17 @@ pub(super) struct Chunk {
     ent: Vec<f32>,
     d_ent: Vec<f32>,
     d_out: Vec<f32>,
-    d_v: Vec<f32>,
-    actor: MlpScratch,
-    critic: MlpScratch,
-    /// The chunk's share of the minibatch gradient, after [`Chunk::compute`].
-    pub grads: Grads,
-    /// The chunk's share of the minibatch stats, after [`Chunk::compute`].
+    scratch: MlpScratch,
+    /// The chunk's share of the minibatch gradient, after [`PolicyChunk::compute`].
+    pub grads: PolicyGrads,
+    /// The chunk's share of the minibatch stats (all but `v_loss`), after
+    /// [`PolicyChunk::compute`].
     pub stats: LossStats,
 }
 
-impl Chunk {
-    /// Buffers for up to `size` samples of `policy` and `critic`.
-    pub fn new(size: usize, policy: &Policy, critic: &Mlp) -> Self {
+impl PolicyChunk {
+    /// Buffers for up to `size` samples of `policy`.
+    pub fn new(size: usize, policy: &Policy) -> Self {
         let d = policy.obs_dim();
         Self {
             x: vec![0.0; size * d],
@@ -96,10 +99,8 @@ impl Chunk {
             ent: vec![0.0; size],
             d_ent: vec![0.0; size],
             d_out: vec![0.0; size * policy.action.head_dim()],
-            d_v: vec![0.0; size],
-            actor: policy.net.scratch(size),
-            critic: critic.scratch(size),
-            grads: Grads::zeros(policy, critic),
+            scratch: policy.net.scratch(size),
+            grads: PolicyGrads::zeros(policy),
             stats: LossStats::default(),
         }
     }
@@ -109,12 +110,12 @@ impl Chunk {
         self.logp.len()
     }
 
-    /// Gradients of the minibatch loss restricted to the samples `idx`, each sample weighted
-    /// `1 / info.size` so that the chunks' gradients add up to the minibatch's.
+    /// Gradients of the minibatch's policy loss (clipped surrogate, entropy bonus) restricted
+    /// to the samples `idx`, each sample weighted `1 / info.size` so that the chunks'
+    /// gradients add up to the minibatch's.
     pub fn compute(
         &mut self,
         policy: &Policy,
-        critic: &Mlp,
         s: &Samples,
         idx: &[usize],
         info: MinibatchInfo,
@@ -129,15 +130,12 @@ impl Chunk {
         let d = policy.obs_dim();
         let w = policy.action.wire_dim();
         let head_dim = policy.action.head_dim();
-        for (j, &i) in idx.iter().enumerate() {
-            self.x[j * d..(j + 1) * d].copy_from_slice(&s.obs[i * d..(i + 1) * d]);
-            self.act[j * w..(j + 1) * w].copy_from_slice(&s.act[i * w..(i + 1) * w]);
-        }
+        gather_rows(&s.obs, d, idx, &mut self.x);
+        gather_rows(&s.act, w, idx, &mut self.act);
         let (x, act) = (&self.x[..c * d], &self.act[..c * w]);
         let inv_m = 1.0 / info.size as f32;
 
-        // Policy: clipped surrogate and entropy bonus.
-        let out = policy.net.forward(x, c, &mut self.actor);
+        let out = policy.net.forward(x, c, &mut self.scratch);
         let (logp, d_logp) = (&mut self.logp[..c], &mut self.d_logp[..c]);
         let d_out = &mut self.d_out[..c * head_dim];
         d_out.fill(0.0);
@@ -189,10 +187,60 @@ impl Chunk {
         }
         policy
             .net
-            .backward(x, d_out, &mut self.actor, &mut self.grads.actor, None);
+            .backward(x, d_out, &mut self.scratch, &mut self.grads.actor, None);
+    }
+}
 
-        // Critic: (optionally clipped) squared error.
-        let v = critic.forward(x, c, &mut self.critic);
+/// The critic's per-chunk buffers and gradient, reused across minibatches.
+#[derive(Debug)]
+pub(super) struct CriticChunk {
+    x: Vec<f32>,
+    d_v: Vec<f32>,
+    scratch: MlpScratch,
+    /// The chunk's share of the minibatch gradient, after [`CriticChunk::compute`].
+    pub grads: Vec<f32>,
+    /// The chunk's share of the minibatch's value loss, after [`CriticChunk::compute`].
+    pub v_loss: f32,
+}
+
+impl CriticChunk {
+    /// Buffers for up to `size` samples of `critic` on `obs_dim` observations.
+    pub fn new(size: usize, obs_dim: usize, critic: &Mlp) -> Self {
+        Self {
+            x: vec![0.0; size * obs_dim],
+            d_v: vec![0.0; size],
+            scratch: critic.scratch(size),
+            grads: vec![0.0; critic.num_params()],
+            v_loss: 0.0,
+        }
+    }
+
+    /// Most samples the chunk holds.
+    pub fn capacity(&self) -> usize {
+        self.d_v.len()
+    }
+
+    /// Gradients of the minibatch's (optionally clipped) squared value error restricted to
+    /// the samples `idx`, each weighted `1 / size` (the minibatch's).
+    pub fn compute(
+        &mut self,
+        critic: &Mlp,
+        s: &Samples,
+        idx: &[usize],
+        size: usize,
+        cfg: &PpoConfig,
+    ) {
+        self.grads.fill(0.0);
+        self.v_loss = 0.0;
+        let c = idx.len();
+        if c == 0 {
+            return;
+        }
+        let d = critic.sizes()[0];
+        gather_rows(&s.obs, d, idx, &mut self.x);
+        let x = &self.x[..c * d];
+        let inv_m = 1.0 / size as f32;
+        let v = critic.forward(x, c, &mut self.scratch);
         let d_v = &mut self.d_v[..c];
         for (j, &i) in idx.iter().enumerate() {
             let (ret, old) = (s.ret[i], s.value[i]);
@@ -209,9 +257,9 @@ impl Chunk {
             } else {
                 (0.5 * err * err, err)
             };
-            self.stats.v_loss += loss * inv_m;
+            self.v_loss += loss * inv_m;
             d_v[j] = cfg.vf_coef * grad * inv_m;
         }
-        critic.backward(x, d_v, &mut self.critic, &mut self.grads.critic, None);
+        critic.backward(x, d_v, &mut self.scratch, &mut self.grads, None);
     }
 }

@@ -24,6 +24,17 @@ pub struct PpoStats {
     pub samples: usize,
 }
 
+/// Where the wall time of one update went, in seconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PpoTimes {
+    /// Assembling the samples: normalising, valuing, GAE or V-trace.
+    pub prepare_s: f64,
+    /// The epochs of gradient steps.
+    pub epochs_s: f64,
+    /// Absorbing the batches' observations into the normaliser.
+    pub finish_s: f64,
+}
+
 /// The loss terms and diagnostics of one minibatch, each a mean over its samples; a chunk
 /// holds its samples' share (each sample weighted `1 / minibatch size`), so that the chunks'
 /// stats add up to the minibatch's.

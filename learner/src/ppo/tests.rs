@@ -1,5 +1,6 @@
 //! PPO's gradients against finite differences, and chunked against unchunked.
 
+use super::chunk::MinibatchInfo;
 use super::*;
 
 fn samples(n: usize, d: usize, w: usize, discrete: bool) -> Samples {
@@ -24,10 +25,11 @@ fn samples(n: usize, d: usize, w: usize, discrete: bool) -> Samples {
 
 /// The minibatch loss recomputed from scratch in f64-accumulated f32, for finite differences.
 fn total_loss(ppo: &mut Ppo, s: &Samples, idx: &[usize], info: MinibatchInfo) -> f32 {
-    let chunk = &mut ppo.chunks[0];
-    chunk.compute(&ppo.policy, &ppo.critic, s, idx, info, &ppo.config);
+    let (policy, critic) = (&mut ppo.policy_chunks[0], &mut ppo.critic_chunks[0]);
+    policy.compute(&ppo.policy, s, idx, info, &ppo.config);
+    critic.compute(&ppo.critic, s, idx, info.size, &ppo.config);
     let c = &ppo.config;
-    chunk.stats.pg_loss + c.vf_coef * chunk.stats.v_loss - c.ent_coef * chunk.stats.entropy
+    policy.stats.pg_loss + c.vf_coef * critic.v_loss - c.ent_coef * policy.stats.entropy
 }
 
 /// Parameter `p` of the actor (0), the log-std (1) or the critic (2).
@@ -78,15 +80,15 @@ fn check_gradients(action: PolicyAction) {
         adv_std: 0.7,
     };
     total_loss(&mut ppo, &s, &idx, info);
-    let clip_frac = ppo.chunks[0].stats.clip_frac;
+    let clip_frac = ppo.policy_chunks[0].stats.clip_frac;
     assert!(
         (clip_frac - 2.0 / 6.0).abs() < 1e-6,
         "{action:?}: {clip_frac} of the samples clipped, expected 2 of 6"
     );
     let (ga, gl, gc) = (
-        ppo.chunks[0].grads.actor.clone(),
-        ppo.chunks[0].grads.log_std.clone(),
-        ppo.chunks[0].grads.critic.clone(),
+        ppo.policy_chunks[0].grads.actor.clone(),
+        ppo.policy_chunks[0].grads.log_std.clone(),
+        ppo.critic_chunks[0].grads.clone(),
     );
     let h = 1e-2f32;
     let mut checked = 0;
@@ -149,10 +151,12 @@ fn chunked_gradient_equals_single_chunk_gradient() {
             ret: s.ret.clone(),
             value: s.value.clone(),
         };
-        ppo.index = (0..32).collect();
-        ppo.minibatch_step(0, 32);
-        let g = &ppo.grads;
-        [g.actor.clone(), g.log_std.clone(), g.critic.clone()]
+        let idx: Vec<usize> = (0..32).collect();
+        let (mut policy, mut critic, s, _, config) = ppo.sides();
+        policy.step(s, &idx, config);
+        critic.step(s, &idx, config);
+        let g = &ppo.policy_grads;
+        [g.actor.clone(), g.log_std.clone(), ppo.critic_grads.clone()]
     };
     let (one, four) = (run(32), run(8));
     for (part, (one, four)) in ["actor", "log-std", "critic"]
@@ -265,4 +269,91 @@ fn a_lagged_batch_gets_vtrace_advantages_and_targets() {
     }
     // The same batch stamped with the current version is not corrected.
     assert_eq!(plain, update_on(true, 4, 1.0, 4));
+}
+
+/// The bits of `xs`, so that a comparison tells -0.0 from 0.0 and NaN from NaN.
+fn bits(xs: &[f32]) -> Vec<u32> {
+    xs.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Everything two updates leave behind (networks, log-std, Adam moments, the stats of both
+/// updates), as bits, from a learner whose update runs on a rayon pool of `threads`.
+fn two_updates_on(threads: usize) -> Vec<Vec<u32>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let action = PolicyAction::Continuous { act_dim: 2 };
+    let config = PpoConfig {
+        hidden: vec![8, 8],
+        minibatch_size: 32,
+        // 4 chunks per minibatch: with more than one thread they run in parallel.
+        chunk_size: 8,
+        epochs: 3,
+        ..PpoConfig::default()
+    };
+    let mut ppo = Ppo::new(3, action, config, 7);
+    let expect = llpm_transport::RolloutExpect {
+        run_id: 1,
+        obs_dim: 3,
+        act_dim: 2,
+        steps: 16,
+        envs: 4,
+        discrete_actions: None,
+        max_episode_steps: 1000,
+    };
+    let mut out = Vec::new();
+    for version in [1, 2] {
+        // One batch of the current version (GAE) and one a version behind (V-trace).
+        let (h_now, b_now) = rollout(&ppo, version, 0.0);
+        let (h_old, b_old) = rollout(&ppo, version - 1, 0.5);
+        let batches = [
+            RolloutBatch::parse(h_now, &b_now, &expect).unwrap(),
+            RolloutBatch::parse(h_old, &b_old, &expect).unwrap(),
+        ];
+        let stats = pool.install(|| ppo.update(&batches, version, &[0.0; 128], 0.3));
+        let p = stats;
+        out.push(bits(&[
+            p.pg_loss,
+            p.v_loss,
+            p.entropy,
+            p.approx_kl,
+            p.clip_frac,
+            p.explained_var,
+        ]));
+    }
+    let s = ppo.state();
+    out.push(bits(s.policy.net.params()));
+    out.push(bits(&s.policy.log_std));
+    out.push(bits(s.critic.params()));
+    for adam in [&s.adam_actor, &s.adam_log_std, &s.adam_critic] {
+        out.push(bits(adam.first_moment()));
+    }
+    out
+}
+
+#[test]
+fn an_update_gives_the_same_bits_on_1_2_and_3_threads() {
+    let one = two_updates_on(1);
+    // The update changed the networks, so equal bits are not two untouched inits.
+    let fresh = Ppo::new(
+        3,
+        PolicyAction::Continuous { act_dim: 2 },
+        PpoConfig {
+            hidden: vec![8, 8],
+            ..PpoConfig::default()
+        },
+        7,
+    );
+    assert_ne!(
+        one[2],
+        bits(fresh.policy.net.params()),
+        "the update did nothing"
+    );
+    for threads in [2, 3] {
+        let many = two_updates_on(threads);
+        for (k, (a, b)) in one.iter().zip(&many).enumerate() {
+            assert_eq!(a, b, "part {k}: 1 thread vs {threads}");
+        }
+    }
 }
