@@ -1,6 +1,8 @@
 //! `llpm bench scale`: env steps per second of whole training runs (actor processes over
 //! iceoryx2, proxy reward in the actors, PPO in the learner) with 1 and 2 actor processes,
-//! synchronous and with `max_lag = 1`, and the learner's CPU while it waits for rollouts.
+//! synchronous and with `max_lag = 1`, and the learner's CPU while it waits for rollouts;
+//! then each run's phases (publish, collect, validate, reward, advantages, update, record)
+//! as shares of its training loop, so that the serial part of an iteration is visible.
 //!
 //! Each run is a real `llpm train` pipeline in a temporary directory; the figure is
 //! `env steps / training-loop seconds` (the proxy fit and the evaluation are not timed).
@@ -11,7 +13,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use crate::config::load_run_config;
-use crate::train::{train, ExpertSource, Start};
+use crate::train::{train, ExpertSource, PhaseTimes, Start};
 
 /// Measure training throughput against the number of actor processes.
 #[derive(Debug, Args)]
@@ -67,6 +69,7 @@ pub fn run(args: ScaleBenchArgs) -> Result<()> {
         "stale",
         "learner wait CPU"
     );
+    let mut phases: Vec<(String, usize, u64, PhaseTimes)> = Vec::new();
     for env in &envs {
         let mut first = None;
         for &lag in &args.max_lag {
@@ -103,8 +106,38 @@ pub fn run(args: ScaleBenchArgs) -> Result<()> {
                     t.stale,
                     100.0 * t.wait_cpu_s / t.wait_s.max(1e-9)
                 );
+                phases.push((env.clone(), actors, lag, summary.phases));
             }
         }
     }
+    print_phases(&phases, args.iterations);
     Ok(())
+}
+
+/// The table of each run's phases as shares of its training loop, and the loop's
+/// milliseconds per iteration.
+fn print_phases(rows: &[(String, usize, u64, PhaseTimes)], iterations: usize) {
+    println!();
+    println!(
+        "phases of the training loop, % of its wall time (collect: the learner waits for the actors' batches; the rest runs on the learner while synchronous actors wait)"
+    );
+    print!("{:<16} {:>7} {:>7}", "env", "actors", "max_lag");
+    for (name, _) in PhaseTimes::default().named() {
+        print!(" {name:>10}");
+    }
+    println!(" {:>10} {:>9}", "other", "ms/iter");
+    for (env, actors, lag, p) in rows {
+        let total = p.total_s.max(1e-9);
+        print!("{env:<16} {actors:>7} {lag:>7}");
+        let mut timed = 0.0;
+        for (_, s) in p.named() {
+            timed += s;
+            print!(" {:>9.1}%", 100.0 * s / total);
+        }
+        println!(
+            " {:>9.1}% {:>9.2}",
+            100.0 * (total - timed).max(0.0) / total,
+            1e3 * p.total_s / iterations as f64
+        );
+    }
 }

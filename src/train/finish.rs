@@ -46,6 +46,8 @@ pub struct TrainSummary {
     pub fit: Option<FitReport>,
     /// Counts and waiting time of the transport (zero for actor threads).
     pub transport: Counters,
+    /// Where the training loop's wall time went, phase by phase.
+    pub phases: super::PhaseTimes,
     /// The policies pushed to a car (`[push]`, `--push-to`) and its answers.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub pushes: Vec<super::PushRecord>,
@@ -113,6 +115,7 @@ pub fn finish(
         eval,
         fit: setup.fit,
         transport: trained.counters,
+        phases: trained.phases,
         pushes: trained.pushes,
     };
     let json = serde_json::to_string_pretty(&summary)?;

@@ -6,13 +6,14 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use llpm_learner::IterationStats;
+use llpm_learner::{IterationStats, Learner};
 use llpm_sim::{AnyEnv, EnvSpec};
 use llpm_transport::RolloutExpect;
 
 use super::checkpoint::{self, CheckpointMeta};
 use super::evaluate::normalized_score;
 use super::metrics::{MetricsCsv, MetricsRow};
+use super::phases::{Laps, PhaseTimes};
 use super::progress_log::ProgressLog;
 use super::push::{CarPusher, PushRecord};
 use super::record::TrainRecorder;
@@ -34,6 +35,8 @@ pub struct Trained {
     pub env_steps: usize,
     /// The policies pushed to a car (`--push-to`), with its answers.
     pub pushes: Vec<PushRecord>,
+    /// Where the loop's wall time went (of this session's iterations when resuming).
+    pub phases: PhaseTimes,
 }
 
 /// The learner pauses this many milliseconds after each update (fault injection for tests: a
@@ -169,15 +172,18 @@ pub fn iterate(
         .ok()
         .and_then(|ms| ms.parse().ok())
         .map(Duration::from_millis);
+    let mut phases = PhaseTimes::default();
+    let loop_start = Instant::now();
+    // Whether the current iteration's version went out at the end of the one before.
+    let mut published = false;
     for it in first_it..plan.iterations {
         let version = it as u64;
-        collector.publish(
-            version,
-            learner.policy(),
-            learner.reward(),
-            learner.reward_changed(),
-        )?;
-        recorder.weights(version, collector.counters())?;
+        let mut laps = Laps::start();
+        if !published {
+            publish(&mut collector, &mut recorder, learner, version)?;
+        }
+        phases.publish_s += laps.lap();
+        let waited_s = collector.counters().wait_s;
         let batches = match collector.gather(plan.batches, &expect) {
             Ok(b) => b,
             Err(err) if err.is::<Interrupted>() => {
@@ -186,12 +192,31 @@ pub fn iterate(
             }
             Err(err) => return Err(err),
         };
+        let gather_s = laps.lap();
         let stats = learner.step(&batches, version, it as f32 / plan.iterations as f32);
+        let step_s = laps.lap();
+        let ppo = learner.ppo().last_times();
+        let ppo_s = ppo.prepare_s + ppo.epochs_s + ppo.finish_s;
+        phases.advantages_s += ppo.prepare_s + ppo.finish_s;
+        phases.update_s += ppo.epochs_s;
+        phases.reward_s += (step_s - ppo_s).max(0.0);
         drop(batches);
+        // The time `gather` spent waiting; the rest of it validated the batches.
+        let wait_s = collector.counters().wait_s - waited_s;
+        phases.collect_s += wait_s;
+        phases.validate_s += (gather_s - wait_s).max(0.0);
         env_steps += stats.env_steps;
         if let Some(pause) = slow_update {
             std::thread::sleep(pause);
         }
+        phases.record_s += laps.lap();
+        // The next version goes out before the bookkeeping below (metrics, MCAP, a push, a
+        // checkpoint), which then overlaps the actors' collection even when synchronous.
+        published = it + 1 < plan.iterations && !collector.termination_requested();
+        if published {
+            publish(&mut collector, &mut recorder, learner, version + 1)?;
+        }
+        phases.publish_s += laps.lap();
         let row = metrics_row(
             it,
             &stats,
@@ -225,11 +250,13 @@ pub fn iterate(
             let meta = checkpoint_meta(done, env_steps, &collector, finished_counters, wall());
             checkpoint::save(&dir.checkpoint(), learner, &meta)?;
         }
+        phases.record_s += laps.lap();
         if done < plan.iterations && collector.termination_requested() {
             interrupted = true;
             break;
         }
     }
+    phases.total_s = loop_start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let meta = checkpoint_meta(done, env_steps, &collector, finished_counters, wall());
     checkpoint::save(&dir.checkpoint(), learner, &meta)?;
@@ -266,7 +293,24 @@ pub fn iterate(
         env_steps,
         pushes,
         train_seconds: wall(),
+        phases,
     })
+}
+
+/// Hands weights `version` of `learner` to the actors and records that it did.
+fn publish(
+    collector: &mut Collector,
+    recorder: &mut TrainRecorder,
+    learner: &Learner,
+    version: u64,
+) -> Result<()> {
+    collector.publish(
+        version,
+        learner.policy(),
+        learner.reward(),
+        learner.reward_changed(),
+    )?;
+    recorder.weights(version, collector.counters())
 }
 
 fn checkpoint_meta(
