@@ -50,6 +50,7 @@ fn comparable(dir: &Path) -> serde_json::Value {
     let mut s = json(&text);
     let o = s.as_object_mut().unwrap();
     o.remove("train_seconds");
+    o.remove("phases");
     let t = o["transport"].as_object_mut().unwrap();
     t.remove("wait_s");
     t.remove("wait_cpu_s");

@@ -92,6 +92,26 @@ fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
         .as_f64()
         .unwrap_or_else(|| panic!("normalized_score is not a number: {summary}"));
     assert!(score.is_finite(), "normalized_score {score}");
+    // Where the loop's time went: the learner updated and waited for rollouts, and the timed
+    // phases fit in the loop.
+    let phases = &summary["phases"];
+    let secs = |name: &str| {
+        phases[name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("phases.{name} in {summary}"))
+    };
+    let names = [
+        "publish_s",
+        "collect_s",
+        "validate_s",
+        "reward_s",
+        "advantages_s",
+        "update_s",
+        "record_s",
+    ];
+    let timed: f64 = names.iter().map(|n| secs(n)).sum();
+    assert!(secs("update_s") > 0.0 && secs("collect_s") > 0.0, "{phases}");
+    assert!(timed <= secs("total_s") * 1.001, "{phases}");
     summary
 }
 
@@ -560,4 +580,44 @@ fn a_slow_env_changes_the_wall_time_and_nothing_else_and_every_batch_is_used() {
         &["--set", "env.step_wall_s=2"],
     );
     assert!(err.failed().contains("step_wall_s"), "{}", err.stderr);
+}
+
+#[test]
+fn bench_scale_prints_each_runs_phases_as_shares_of_its_loop() {
+    let sb = Sandbox::new();
+    let args = [
+        "bench",
+        "scale",
+        "--env",
+        "car",
+        "--iterations",
+        "3",
+        "--actors",
+        "1,2",
+        "--max-lag",
+        "0",
+    ];
+    let out = sb.llpm(&args).ok().to_owned();
+    // env, actors, max_lag, 7 phases, other, ms/iter, sync bound.
+    let rows: Vec<Vec<&str>> = out
+        .lines()
+        .skip_while(|l| !l.starts_with("phases of the training loop"))
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .filter(|cells| cells.len() == 13 && cells[0] == "car")
+        .collect();
+    assert_eq!(rows.len(), 2, "a phase row per run:\n{out}");
+    for (row, actors) in rows.iter().zip(["1", "2"]) {
+        assert_eq!((row[1], row[2]), (actors, "0"), "{out}");
+        let shares: Vec<f64> = row[3..11]
+            .iter()
+            .map(|c| c.trim_end_matches('%').parse().unwrap())
+            .collect();
+        let sum: f64 = shares.iter().sum();
+        assert!((sum - 100.0).abs() < 0.5, "shares add up to {sum}:\n{out}");
+        // collect and update, both measured.
+        assert!(shares[1] > 0.0 && shares[5] > 0.0, "{out}");
+    }
+    assert_eq!(rows[0][12], "-", "{out}");
+    let bound: f64 = rows[1][12].trim_end_matches('x').parse().unwrap();
+    assert!(bound > 1.0 && bound <= 2.0, "2 actors' bound {bound}:\n{out}");
 }

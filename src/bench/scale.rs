@@ -114,8 +114,9 @@ pub fn run(args: ScaleBenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The table of each run's phases as shares of its training loop, and the loop's
-/// milliseconds per iteration.
+/// The table of each run's phases as shares of its training loop, the loop's milliseconds
+/// per iteration, and for a synchronous run of N > 1 actors the most N actors can gain over
+/// one (see [`sync_bound`]).
 fn print_phases(rows: &[(String, usize, u64, PhaseTimes)], iterations: usize) {
     println!();
     println!(
@@ -125,7 +126,7 @@ fn print_phases(rows: &[(String, usize, u64, PhaseTimes)], iterations: usize) {
     for (name, _) in PhaseTimes::default().named() {
         print!(" {name:>10}");
     }
-    println!(" {:>10} {:>9}", "other", "ms/iter");
+    println!(" {:>10} {:>9} {:>10}", "other", "ms/iter", "sync bound");
     for (env, actors, lag, p) in rows {
         let total = p.total_s.max(1e-9);
         print!("{env:<16} {actors:>7} {lag:>7}");
@@ -134,10 +135,32 @@ fn print_phases(rows: &[(String, usize, u64, PhaseTimes)], iterations: usize) {
             timed += s;
             print!(" {:>9.1}%", 100.0 * s / total);
         }
+        let one = rows
+            .iter()
+            .find(|(e, a, l, _)| e == env && *a == 1 && *l == 0)
+            .map(|r| &r.3);
+        let bound = match one {
+            Some(one) if *lag == 0 && *actors > 1 => format!("{:.2}x", sync_bound(one, *actors)),
+            _ => "-".into(),
+        };
         println!(
-            " {:>9.1}% {:>9.2}",
+            " {:>9.1}% {:>9.2} {:>10}",
             100.0 * (total - timed).max(0.0) / total,
-            1e3 * p.total_s / iterations as f64
+            1e3 * p.total_s / iterations as f64,
+            bound
         );
     }
+    println!(
+        "sync bound: N actors over 1, synchronous, if the N actors collect in the time one does (a core each) and the learner's phases that grow with the samples (validate, reward, advantages, update) take N times as long: N / (1 + (N - 1) x their share of the 1-actor loop)"
+    );
+}
+
+/// The most `actors` synchronous actors can gain over the 1-actor run `one`: their batches
+/// are collected in parallel in the time of one, publish and record stay as they are, and the
+/// phases proportional to the samples grow `actors`-fold.
+fn sync_bound(one: &PhaseTimes, actors: usize) -> f64 {
+    let per_sample = one.validate_s + one.reward_s + one.advantages_s + one.update_s;
+    let share = per_sample / one.total_s.max(1e-9);
+    let n = actors as f64;
+    n / (1.0 + (n - 1.0) * share)
 }
