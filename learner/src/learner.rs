@@ -1,6 +1,7 @@
 //! [`Learner`]: the learner's role, as Acme names it — `step(batches) -> IterationStats`.
 //! One step takes an iteration's validated rollout batches, trains the GAIfO discriminator
-//! on them (for GAIfO), then runs the PPO update; the wiring around it (run directory,
+//! on them (for GAIfO: every `update_every`-th iteration, and its reward normalisation every
+//! iteration), then runs the PPO update; the wiring around it (run directory,
 //! transport, checkpoints, plots) lives with the caller.
 
 use llpm_nn::Policy;
@@ -55,7 +56,7 @@ impl EpisodeStats {
 pub struct IterationStats {
     /// The PPO update.
     pub ppo: PpoStats,
-    /// The discriminator update, for GAIfO.
+    /// The discriminator update, for GAIfO in an iteration where it trained.
     pub discriminator: Option<GaifoStats>,
     /// The episodes that ended in the batches.
     pub episodes: EpisodeStats,
@@ -129,7 +130,7 @@ impl Learner {
         let discriminator = match &mut self.discriminator {
             Some(disc) => {
                 learner_transitions(batches, &mut self.learner_s, &mut self.learner_next);
-                Some(disc.update(&self.learner_s, &self.learner_next))
+                disc.iteration(&self.learner_s, &self.learner_next)
             }
             None => None,
         };
@@ -286,6 +287,51 @@ mod tests {
         };
         let ppo = Ppo::new(OBS, PolicyAction::Continuous { act_dim: 1 }, ppo_config, 1);
         Learner::new(ppo, None, reward, terminal)
+    }
+
+    #[test]
+    fn the_discriminator_trains_every_update_every_th_step_and_the_reward_follows() {
+        let (header, body) = rollout();
+        let expect = RolloutExpect {
+            run_id: 1,
+            obs_dim: OBS,
+            act_dim: 1,
+            steps: 4,
+            envs: 2,
+            discrete_actions: None,
+            max_episode_steps: 1000,
+        };
+        let batches = [RolloutBatch::parse(header, &body, &expect).unwrap()];
+        let obs: Vec<f32> = (0..40 * OBS).map(|i| (i as f32 * 0.61).cos()).collect();
+        let data = ExpertDataset::new(obs, OBS, vec![10; 4]).unwrap();
+        let config = GaifoConfig {
+            hidden: vec![8],
+            batch_size: 8,
+            update_every: 2,
+            normalize_reward: true,
+            ..GaifoConfig::default()
+        };
+        let disc = Discriminator::new(&data, config, 3);
+        let ppo_config = PpoConfig {
+            hidden: vec![8],
+            minibatch_size: 8,
+            ..PpoConfig::default()
+        };
+        let ppo = Ppo::new(OBS, PolicyAction::Continuous { act_dim: 1 }, ppo_config, 1);
+        let placeholder = RewardModel::Gaifo(disc.reward().clone());
+        let mut learner = Learner::new(ppo, Some(disc), placeholder, TerminalValue::Absorb);
+        let mut trained = Vec::new();
+        for k in 0..3 {
+            let stats = learner.step(&batches, k, k as f32 / 3.0);
+            trained.push(stats.discriminator.is_some());
+            // The actors get the discriminator's reward as it now is, normalisation included.
+            let RewardModel::Gaifo(reward) = learner.reward() else {
+                panic!("GAIfO's reward model is the discriminator's");
+            };
+            assert_eq!(reward, learner.discriminator().unwrap().reward());
+            assert!(reward.reward_norm().is_some());
+        }
+        assert_eq!(trained, [true, false, true]);
     }
 
     #[test]

@@ -24,8 +24,11 @@ pub use config_checks::MAX_BATCH_SIZE;
 pub use dataset::{DatasetFormat, ExpertDataset};
 pub use error::{DatasetError, GaifoConfigError, ProxyConfigError, ProxyError};
 pub use fit::{fit_proxy, FitReport, FitTask, LossTermsReport};
-pub use gaifo::{Discriminator, GaifoReward, GaifoScratch, GaifoStats, LOGIT_CLIP};
-pub use gaifo_config::{GaifoConfig, MAX_GAIFO_UPDATES};
+pub use gaifo::{
+    Discriminator, GaifoReward, GaifoScratch, GaifoStats, LOGIT_CLIP, PENALTY_STEP,
+    REWARD_NORM_EPSILON,
+};
+pub use gaifo_config::{GaifoConfig, MAX_GAIFO_UPDATES, MAX_GAIFO_UPDATE_EVERY, MAX_GRAD_PENALTY};
 pub use loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
 pub use method::{build_reward, BuiltReward, Method, UnknownMethod};
 pub use model::{ProxyModel, ProxyScratch};

@@ -1,5 +1,6 @@
 //! The grid file of `llpm experiment`: envs × methods (and variants) × trajectory counts ×
-//! seeds, read from TOML and checked, each error naming the file and the key.
+//! seeds, with each method's tuned settings per env (`[tuned.METHOD]`, chosen on other
+//! seeds, `tuned_seeds`), read from TOML and checked, each error naming the file and the key.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -56,6 +57,11 @@ struct GridFile {
     set: Vec<String>,
     #[serde(default)]
     variants: BTreeMap<String, VariantFile>,
+    #[serde(default)]
+    tuned_seeds: Vec<u64>,
+    /// `[tuned.METHOD]`: `all = [...]` and `ENV = [...]` lists of `--set` overrides.
+    #[serde(default)]
+    tuned: BTreeMap<String, BTreeMap<String, Vec<String>>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -77,6 +83,26 @@ pub struct Variant {
     pub set: Vec<String>,
 }
 
+/// One method's tuned settings (`[tuned.METHOD]`): the `--set` overrides its cells get in
+/// every env (`all`) and in one env (`ENV`), in that order, before any variant's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tuned {
+    /// The method.
+    pub method: Method,
+    /// Overrides for every env (`all`).
+    pub all: Vec<String>,
+    /// Overrides for one env.
+    pub per_env: Vec<(EnvName, Vec<String>)>,
+}
+
+impl Tuned {
+    /// The overrides of `env`'s cells: `all`, then the env's own.
+    pub fn sets(&self, env: EnvName) -> impl Iterator<Item = &String> {
+        let own = self.per_env.iter().filter(move |(e, _)| *e == env);
+        self.all.iter().chain(own.flat_map(|(_, set)| set))
+    }
+}
+
 /// A checked grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
@@ -96,6 +122,10 @@ pub struct Grid {
     pub set: Vec<String>,
     /// Ablation variants.
     pub variants: Vec<Variant>,
+    /// The seeds the tuned settings were chosen on (none of the grid's).
+    pub tuned_seeds: Vec<u64>,
+    /// Tuned settings per method.
+    pub tuned: Vec<Tuned>,
 }
 
 fn names<T: Copy>(all: &[T], name: fn(T) -> &'static str) -> String {
@@ -108,7 +138,9 @@ impl Grid {
     /// # Errors
     /// A [`GridError`] naming the file and the key: unreadable, not TOML, an unknown key, an
     /// empty list, an unknown env or method (with the valid names), a repeated entry, a
-    /// `set` entry without `=`, a variant name unfit for a directory.
+    /// `set` entry without `=`, a variant name unfit for a directory, `[tuned.METHOD]`
+    /// tables without `tuned_seeds` or with an unknown method or env, `tuned_seeds` that
+    /// share a seed with `seeds` (a grid must not report the seeds it was tuned on).
     pub fn read(path: &Path) -> Result<Self, GridError> {
         let text = std::fs::read_to_string(path).map_err(|source| GridError::Read {
             path: path.to_path_buf(),
@@ -243,6 +275,47 @@ impl Grid {
                 set: v.set,
             });
         }
+        let mut tuned = Vec::new();
+        if !file.tuned.is_empty() && file.tuned_seeds.is_empty() {
+            return Err(invalid(
+                "tuned_seeds",
+                "missing: a grid with [tuned.METHOD] tables names the seeds they were chosen on"
+                    .into(),
+            ));
+        }
+        if let Some(seed) = file.tuned_seeds.iter().find(|s| file.seeds.contains(s)) {
+            return Err(invalid(
+                "tuned_seeds",
+                format!("seed {seed} is also one of the grid's seeds: a grid must not report the seeds it was tuned on"),
+            ));
+        }
+        for (name, table) in file.tuned {
+            let key = format!("tuned.{name}");
+            let method = method(&key, &name)?;
+            let mut t = Tuned {
+                method,
+                all: Vec::new(),
+                per_env: Vec::new(),
+            };
+            for (env_name, set) in table {
+                let key = format!("{key}.{env_name}");
+                sets(&key, &set)?;
+                if env_name == "all" {
+                    t.all = set;
+                } else {
+                    let e = env(&key, &env_name).map_err(|_| {
+                        invalid(
+                            &key,
+                            format!(
+                                "unknown env {env_name:?}, expected `all` or one of {env_names}"
+                            ),
+                        )
+                    })?;
+                    t.per_env.push((e, set));
+                }
+            }
+            tuned.push(t);
+        }
         Ok(Self {
             path: path.to_path_buf(),
             envs,
@@ -252,16 +325,20 @@ impl Grid {
             steps,
             set: file.set,
             variants,
+            tuned_seeds: file.tuned_seeds,
+            tuned,
         })
     }
 
     /// Every cell of the grid under `out`, in order: env, then method (its plain cells, then
-    /// its variants'), trajectories, seed. Each cell's run config is built once here, so that
-    /// a bad `set` fails before anything runs.
+    /// its variants'), trajectories, seed. A cell's overrides are the grid's `set`, its
+    /// method's tuned ones for its env, then its variant's. Each cell's run config is built
+    /// and validated once here, so that a bad `set` (an unknown key or a value out of
+    /// range) fails before anything runs.
     ///
     /// # Errors
-    /// [`GridError::Invalid`] naming the `set` key (the grid's or the variant's) whose
-    /// overrides do not make a valid run config.
+    /// [`GridError::Invalid`] naming the `set` key (the grid's, the tuned table's or the
+    /// variant's) whose overrides do not make a valid run config.
     pub fn cells(&self, out: &Path) -> Result<Vec<Cell>, GridError> {
         let mut rows: Vec<(Method, Option<&Variant>)> = Vec::new();
         let mut methods = self.methods.clone();
@@ -298,6 +375,10 @@ impl Grid {
                 for &trajectories in &self.trajectories {
                     for &seed in &self.seeds {
                         let mut set = self.set.clone();
+                        let tuned = self.tuned.iter().find(|t| t.method == method);
+                        if let Some(t) = tuned {
+                            set.extend(t.sets(env).cloned());
+                        }
                         if let Some(v) = variant {
                             set.extend(v.set.iter().cloned());
                             set.push(format!("train.variant={}", v.name));
@@ -312,10 +393,14 @@ impl Grid {
                             steps,
                             set,
                         );
-                        cell.expected_config().map_err(|e| GridError::Invalid {
+                        let checked = cell.expected_config().and_then(|c| c.validate());
+                        checked.map_err(|e| GridError::Invalid {
                             path: self.path.clone(),
-                            key: variant
-                                .map_or("set".into(), |v| format!("variants.{}.set", v.name)),
+                            key: match (variant, tuned) {
+                                (Some(v), _) => format!("variants.{}.set", v.name),
+                                (None, Some(_)) => format!("tuned.{}", method.as_str()),
+                                (None, None) => "set".into(),
+                            },
                             message: format!("{e:#}"),
                         })?;
                         cells.push(cell);
@@ -369,6 +454,81 @@ set = ["proxy.quadratic_prior=0"]
         assert_eq!(config.proxy.quadratic_prior, 0.0);
         assert_eq!(config.proxy.updates, 200);
         assert_eq!(config.train.variant.as_deref(), Some("no-prior"));
+    }
+
+    #[test]
+    fn tuned_settings_reach_their_methods_cells_in_their_envs_before_variants() {
+        let text = format!(
+            "tuned_seeds = [0, 1, 2]\n{OK}\
+             [variants.strong]\nmethods = [\"gaifo\"]\nset = [\"gaifo.lr=0.01\"]\n\
+             [tuned.gaifo]\nall = [\"gaifo.normalize_reward=true\", \"gaifo.lr=0.001\"]\n\
+             car = [\"gaifo.grad_penalty=10\"]\n"
+        );
+        let grid = parse(&text).unwrap();
+        let cells = grid.cells(Path::new("out")).unwrap();
+        let config = |dir: &str| {
+            let cell = cells
+                .iter()
+                .find(|c| c.dir == Path::new(dir))
+                .unwrap_or_else(|| panic!("no cell {dir}"));
+            cell.expected_config().unwrap()
+        };
+        let car = config("out/car/gaifo/k2/seed100");
+        assert!(car.gaifo.normalize_reward);
+        assert_eq!((car.gaifo.lr, car.gaifo.grad_penalty), (1e-3, 10.0));
+        let acrobot = config("out/acrobot/gaifo/k2/seed101");
+        assert!(acrobot.gaifo.normalize_reward);
+        assert_eq!((acrobot.gaifo.lr, acrobot.gaifo.grad_penalty), (1e-3, 0.0));
+        // A variant's overrides come after the tuned ones.
+        let strong = config("out/car/gaifo+strong/k2/seed100");
+        assert_eq!((strong.gaifo.lr, strong.gaifo.grad_penalty), (0.01, 10.0));
+        // Other methods are untouched.
+        let llpm = config("out/car/llpm/k2/seed100");
+        assert!(!llpm.gaifo.normalize_reward);
+        // The commands `--list` prints carry them.
+        let cell = cells
+            .iter()
+            .find(|c| c.dir == Path::new("out/car/gaifo/k2/seed100"))
+            .unwrap();
+        let args = cell.train_args().join(" ");
+        assert!(args.contains("--set gaifo.grad_penalty=10"), "{args}");
+    }
+
+    #[test]
+    fn tuned_tables_name_their_seeds_and_never_the_grids() {
+        let e = err(&format!("{OK}[tuned.gaifo]\nall = [\"gaifo.lr=0.001\"]\n"));
+        assert!(e.contains("`tuned_seeds`: missing"), "{e}");
+        let e = err(&format!(
+            "tuned_seeds = [0, 101]\n{OK}[tuned.gaifo]\nall = [\"gaifo.lr=0.001\"]\n"
+        ));
+        assert!(e.contains("`tuned_seeds`") && e.contains("seed 101"), "{e}");
+        let e = err(&format!(
+            "tuned_seeds = [0]\n{OK}[tuned.gaif]\nall = [\"gaifo.lr=0.001\"]\n"
+        ));
+        assert!(
+            e.contains("`tuned.gaif`") && e.contains("unknown method"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "tuned_seeds = [0]\n{OK}[tuned.gaifo]\ncart = [\"gaifo.lr=0.001\"]\n"
+        ));
+        assert!(
+            e.contains("`tuned.gaifo.cart`") && e.contains("`all`"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "tuned_seeds = [0]\n{OK}[tuned.gaifo]\ncar = [\"gaifo.lr\"]\n"
+        ));
+        assert!(e.contains("`tuned.gaifo.car`"), "{e}");
+        let grid = parse(&format!(
+            "tuned_seeds = [0]\n{OK}[tuned.gaifo]\ncar = [\"gaifo.grad_penalty=-1\"]\n"
+        ))
+        .unwrap();
+        let e = grid.cells(Path::new("out")).unwrap_err().to_string();
+        assert!(
+            e.contains("`tuned.gaifo`") && e.contains("grad_penalty"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -30,7 +30,10 @@
 //! `ppo.hidden`, `ppo.config` (JSON, for reference), `ppo.updates`,
 //! `ppo.adam_{actor,log_std,critic}.t`, `ppo.rng.{seed,stream,word_pos}`,
 //! `ppo.obs_norm.{count,mean,m2,epsilon}`, and with a discriminator its `disc.*` entries
-//! and `disc.config` (JSON, for reference). The entries are written and read with
+//! (with `[gaifo] update_every > 1` also `disc.iterations`, with `normalize_reward` also
+//! `disc.reward_stats.{count,mean,m2,epsilon}`; without them a checkpoint is the bytes it
+//! was before those keys existed, and such a checkpoint loads with 0 iterations and empty
+//! reward statistics) and `disc.config` (JSON, for reference). The entries are written and read with
 //! [`llpm_nn::StateWriter`] and [`llpm_nn::StateReader`].
 //!
 //! Not stored: the hyperparameters (the caller passes them again, so they may be changed on
