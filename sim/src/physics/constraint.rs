@@ -188,7 +188,6 @@ fn solve_dim(
     if s.con.nefc == 0 {
         s.con.iterations = 0;
         s.con.prev_n = 0;
-        s.con.warm = true;
         s.qfrc_constraint.fill(0.0);
         s.chol.copy_from_slice(&s.mass);
         cholesky(&mut s.chol, nv);
@@ -313,21 +312,19 @@ fn build_rows(m: &Model, qpos: &[f64], qvel: &[f64], s: &mut DataScratch, nv: im
 /// factorised by Cholesky), so each Newton step lands on the minimiser of one region's
 /// quadratic, accepted when that minimiser's own active set is `S` (complementarity within
 /// `m.opt.solver_tolerance`). The first guess of `S` is the rows active in the previous call
-/// (by key), so one factorisation usually suffices; without a warm start, every row.
+/// (by key), so one factorisation usually suffices; without a warm start it is `S = ∅`.
 fn solve_primal(m: &Model, s: &mut DataScratch, qacc: &mut [f64], dim: impl Dim) {
     let nv = dim.get();
     let c = &mut s.con;
     let n = c.nefc;
-    // First guess of the active set: the rows active in the previous solve (keys increase);
-    // without one, every row (a body resting on the floor pushes with all its rows).
+    // First guess of the active set: the rows active in the previous solve (keys increase).
     let mut p = 0;
     for i in 0..n {
         while p < c.prev_n && c.prev_keys[p] < c.keys[i] {
             p += 1;
         }
-        c.active[i] = !c.warm || (p < c.prev_n && c.prev_keys[p] == c.keys[i]);
+        c.active[i] = p < c.prev_n && c.prev_keys[p] == c.keys[i];
     }
-    c.warm = true;
     let tol = m.opt.solver_tolerance;
     region_minimiser(dim, &s.mass, &s.qfrc_smooth, c, &mut s.chol, qacc);
     residuals(dim, n, c, qacc, Buf::Jar);
@@ -558,7 +555,7 @@ mod tests {
                     *u = (0.37 * (k * (a + 1)) as f64).sin();
                 }
                 step_n(&m, &mut d, 4);
-                d.scratch.con.forget_warm_start();
+                d.scratch.con.prev_n = 0;
                 forward(&m, &mut d);
                 if d.n_constraint_rows() == 0 {
                     continue;
@@ -604,7 +601,7 @@ mod tests {
             forward(&m, &mut d);
             let (mut fixed, mut dynamic) = (d.clone(), d.clone());
             for (e, dim) in [(&mut fixed, None), (&mut dynamic, Some(Dyn(9)))] {
-                e.scratch.con.forget_warm_start();
+                e.scratch.con.prev_n = 0;
                 let s = &mut e.scratch;
                 match dim {
                     None => solve_dim(&m, &e.qpos, &e.qvel, s, &mut e.qacc, Fixed::<9>),

@@ -132,8 +132,6 @@ pub struct ConstraintScratch {
     pub(crate) iterations: usize,
     /// Per row: identity (limits `2·joint + side`, contacts offset by `2·njoint`), increasing.
     pub(crate) keys: Vec<usize>,
-    /// Whether a solve ran since the last reset (else the first guess is every row active).
-    pub(crate) warm: bool,
     /// Keys of the rows active at the end of the previous solve (warm start), increasing.
     pub(crate) prev_n: usize,
     pub(crate) prev_keys: Vec<usize>,
@@ -171,18 +169,9 @@ impl ConstraintScratch {
             active: vec![false; max_rows],
             iterations: 0,
             keys: vec![0; max_rows],
-            warm: false,
             prev_n: 0,
             prev_keys: vec![0; max_rows],
         }
-    }
-}
-
-impl ConstraintScratch {
-    /// Drops the warm start: the next solve guesses every row active.
-    pub(crate) fn forget_warm_start(&mut self) {
-        self.warm = false;
-        self.prev_n = 0;
     }
 }
 
@@ -234,7 +223,7 @@ impl Data {
         self.qacc.fill(0.0);
         self.ctrl.fill(0.0);
         // Forget the solver's warm start so a reset rollout repeats bit for bit.
-        self.scratch.con.forget_warm_start();
+        self.scratch.con.prev_n = 0;
     }
 
     /// World position `[x, z]` of body `b`'s origin, as of the last kinematics pass.
