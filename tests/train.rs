@@ -110,7 +110,10 @@ fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
         "record_s",
     ];
     let timed: f64 = names.iter().map(|n| secs(n)).sum();
-    assert!(secs("update_s") > 0.0 && secs("collect_s") > 0.0, "{phases}");
+    assert!(
+        secs("update_s") > 0.0 && secs("collect_s") > 0.0,
+        "{phases}"
+    );
     assert!(timed <= secs("total_s") * 1.001, "{phases}");
     summary
 }
@@ -327,9 +330,9 @@ fn a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one() {
     let reason = summary["fit"]["degenerate"].as_str().unwrap_or_default();
     assert!(reason.contains("degenerate"), "{summary}");
     // The same gate fails an llpm run naming the reason: Acrobot's 10 demonstrations of
-    // seed 101, on which llpm's fit descends along only 57% of the moving transitions (see
-    // docs/results.md, held-out seeds).
-    let extra = [
+    // seed 101, on which llpm's fit with the squared rate term on every trajectory descends
+    // along only 57% of the moving transitions (docs/method.md, "Robust rate term").
+    let mut extra = vec![
         "--trajectories",
         "10",
         "--steps",
@@ -337,9 +340,28 @@ fn a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one() {
         "--set",
         "actors.steps_per_env=64",
     ];
-    let refused = train(&sb, "acrobot", "llpm", 101, "llpm", &extra);
+    let plain = [
+        "--set",
+        "proxy.rate_horizon_frac=0",
+        "--set",
+        "proxy.rate_huber=0",
+        "--set",
+        "proxy.max_length_ratio=0",
+    ];
+    let mut plain_extra = extra.clone();
+    plain_extra.extend(plain);
+    let refused = train(&sb, "acrobot", "llpm", 101, "llpm", &plain_extra);
     let err = refused.failed();
     assert!(err.contains("llpm fit is degenerate"), "{err}");
+    // The shipped Acrobot config's fit (bounded, Huber rate term; the 183-step looping
+    // trajectory left out) passes the gate on the same demonstrations.
+    extra.extend(["--set", "train.eval_episodes=2"]);
+    train(&sb, "acrobot", "llpm", 101, "shipped", &extra).ok();
+    let text = std::fs::read_to_string(sb.join("shipped/summary.json")).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(summary["fit"]["left_out"], 1, "{summary}");
+    let descending = summary["fit"]["descending_fraction"].as_f64().unwrap();
+    assert!(descending >= 0.6, "{summary}");
 }
 
 #[test]
@@ -619,5 +641,8 @@ fn bench_scale_prints_each_runs_phases_as_shares_of_its_loop() {
     }
     assert_eq!(rows[0][12], "-", "{out}");
     let bound: f64 = rows[1][12].trim_end_matches('x').parse().unwrap();
-    assert!(bound > 1.0 && bound <= 2.0, "2 actors' bound {bound}:\n{out}");
+    assert!(
+        bound > 1.0 && bound <= 2.0,
+        "2 actors' bound {bound}:\n{out}"
+    );
 }

@@ -78,8 +78,9 @@ pub struct ProxyConfig {
     pub method: ProxyMethod,
     /// Hidden layer widths of the V network.
     pub hidden: Vec<usize>,
-    /// Descent rate `c` (V units per second). 0 picks it from the data (`llpm`: V ≈ 1 at the
-    /// start of the average expert trajectory; `llpm-paper`: 1).
+    /// Descent rate `c` (V units per second); for `lyap-risk` its margin, the Lie derivative
+    /// asked for being `≤ −c`. 0 picks it from the data (`llpm` and `lyap-risk`:
+    /// `1 / (L̄·Δt)`, V ≈ 1 at the start of the average expert trajectory; `llpm-paper`: 1).
     pub c: f32,
     /// Weight `β1` of the rate term.
     pub beta1: f32,
@@ -105,8 +106,20 @@ pub struct ProxyConfig {
     /// observation normalised by the expert statistics).
     pub quadratic_prior: f32,
     /// `llpm`: how many expert steps ahead the rate term may pair a state with (0: up to the
-    /// next settled state or the trajectory's end; 1: the paper's one-step transitions).
+    /// next settled state or the trajectory's end, limited by `rate_horizon_frac`; 1: the
+    /// paper's one-step transitions).
     pub rate_horizon: usize,
+    /// `llpm`, with `rate_horizon = 0`: the spans reach at most this fraction of the mean
+    /// moving length of the expert trajectories (at least one step); 0: up to the next settled
+    /// state or the trajectory's end.
+    pub rate_horizon_frac: f32,
+    /// `llpm`: rate residuals beyond this many expert steps' descent (`c·Δt`) count linearly
+    /// (a Huber loss) instead of squared; 0: squared everywhere.
+    pub rate_huber: f32,
+    /// `llpm`: expert trajectories longer than this many times the median length are left
+    /// out of the fit (an expert that loops back to states it passed cannot be followed by a
+    /// V of the state alone); 0 keeps every one, else at least 1.
+    pub max_length_ratio: f32,
     /// Adam learning rate of the fit.
     pub lr: f32,
     /// Minibatch size of the fit.
@@ -133,6 +146,9 @@ impl Default for ProxyConfig {
             sos_dim: 16,
             quadratic_prior: 0.1,
             rate_horizon: 0,
+            rate_horizon_frac: 0.0,
+            rate_huber: 0.0,
+            max_length_ratio: 0.0,
             lr: 1e-3,
             batch_size: 256,
             updates: 3000,
@@ -144,7 +160,8 @@ impl Default for ProxyConfig {
 impl ProxyConfig {
     /// Checks the table: hidden widths as a stored network allows (at most 15 layers of 1
     /// to 4096), `c`, `beta1`, `settle_radius`, `quadratic_prior` finite and ≥ 0, `beta2` in
-    /// [0, 1e6], `k` and `v_clip` in (0, 1e6], `epsilon` in (0, 1], `lr` in (0, 1],
+    /// [0, 1e6], `k` and `v_clip` in (0, 1e6], `epsilon` in (0, 1], `rate_horizon_frac` in
+    /// [0, 1], `rate_huber` in [0, 1e6], `max_length_ratio` 0 or in [1, 1e6], `lr` in (0, 1],
     /// `batch_size` 1 to 2^20, `sos_dim` at most 4096, `updates` at most 10^8. A table that
     /// passes builds a fit and a reward transform that cannot panic.
     ///
@@ -209,6 +226,25 @@ impl ProxyConfig {
                 self.quadratic_prior,
                 in_range(self.quadratic_prior, 0.0, false, f32::MAX),
                 non_negative,
+            ),
+            (
+                "rate_horizon_frac",
+                self.rate_horizon_frac,
+                in_range(self.rate_horizon_frac, 0.0, false, 1.0),
+                "expected a value in [0, 1]",
+            ),
+            (
+                "rate_huber",
+                self.rate_huber,
+                in_range(self.rate_huber, 0.0, false, MAX_TRANSFORM_PARAM),
+                "expected a value in [0, 1e6]",
+            ),
+            (
+                "max_length_ratio",
+                self.max_length_ratio,
+                self.max_length_ratio == 0.0
+                    || in_range(self.max_length_ratio, 1.0, false, MAX_TRANSFORM_PARAM),
+                "expected 0 (keep every trajectory) or a value in [1, 1e6]",
             ),
         ];
         for (field, value, ok, expected) in floats {

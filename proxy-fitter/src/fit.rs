@@ -41,6 +41,9 @@ pub struct FitReport {
     pub final_loss: LossTermsReport,
     /// Expert transitions used.
     pub transitions: usize,
+    /// Expert trajectories left out for their length (`max_length_ratio`).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub left_out: usize,
     /// Fraction of transitions counted as settled (anchored to 0 instead of descending).
     pub settled_fraction: f32,
     /// V at the goal.
@@ -110,6 +113,51 @@ pub(crate) fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>)
     (mean.iter().map(|&m| m as f32).collect(), inv_std)
 }
 
+/// How many expert steps ahead `llpm`'s rate term may look (0: to the span's end):
+/// `rate_horizon`, or where that is 0, `rate_horizon_frac` × the mean moving length of a
+/// trajectory (at least 1 step).
+fn span_horizon(config: &ProxyConfig, steps_per_traj: f32) -> usize {
+    if config.rate_horizon == 0 && config.rate_horizon_frac > 0.0 {
+        ((config.rate_horizon_frac * steps_per_traj).round() as usize).max(1)
+    } else {
+        config.rate_horizon
+    }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// `llpm`'s fit data: without the trajectories longer than `max_length_ratio` × the median
+/// length, or `None` when that leaves out none (or the ratio is 0, or the method another).
+fn without_long_trajectories(
+    data: &ExpertDataset,
+    config: &ProxyConfig,
+) -> Result<Option<ExpertDataset>, ProxyError> {
+    if config.method != ProxyMethod::Llpm || config.max_length_ratio == 0.0 {
+        return Ok(None);
+    }
+    let mut lengths: Vec<f32> = data.traj_lengths().iter().map(|&n| n as f32).collect();
+    let limit = config.max_length_ratio * median(&mut lengths);
+    let keep = |k: usize| data.traj_lengths()[k] as f32 <= limit;
+    if (0..data.num_trajectories()).all(keep) {
+        return Ok(None);
+    }
+    // The median trajectory and every shorter one stay (ratio >= 1), so the rest is a dataset.
+    let (mut obs, mut kept) = (Vec::new(), Vec::new());
+    for k in (0..data.num_trajectories()).filter(|&k| keep(k)) {
+        obs.extend_from_slice(data.trajectory(k));
+        kept.push(data.traj_lengths()[k]);
+    }
+    ExpertDataset::new(obs, data.obs_dim(), kept)
+        .map(Some)
+        .map_err(|e| ProxyError::Config {
+            field: "max_length_ratio",
+            value: format!("{} ({e})", config.max_length_ratio),
+            expected: "a ratio that keeps a dataset with at least one transition",
+        })
+}
+
 fn median(values: &mut [f32]) -> f32 {
     values.sort_by(f32::total_cmp);
     values[values.len() / 2]
@@ -132,7 +180,9 @@ pub fn fit_proxy(
     seed: u64,
 ) -> Result<(ProxyModel, FitReport), ProxyError> {
     config.validate()?;
-    let data = task.dataset;
+    let shortened = without_long_trajectories(task.dataset, config)?;
+    let data = shortened.as_ref().unwrap_or(task.dataset);
+    let left_out = task.dataset.num_trajectories() - data.num_trajectories();
     let d = data.obs_dim();
     if !(task.dt_s.is_finite() && task.dt_s > 0.0) {
         return Err(ProxyError::Config {
@@ -185,12 +235,13 @@ pub fn fit_proxy(
     // Every method's report counts descents on the same moving transitions; only llpm's
     // loss anchors settled states and looks further than one step.
     let report_spans = Spans::new(data, near_goal, task.final_is_goal);
+    let moving = report_spans.moving();
+    let steps_per_traj = moving as f32 / data.num_trajectories() as f32;
     let (fit_spans, horizon) = if config.method == ProxyMethod::Llpm {
-        (report_spans.clone(), config.rate_horizon)
+        (report_spans.clone(), span_horizon(config, steps_per_traj))
     } else {
         (Spans::new(data, |_| false, false), 1)
     };
-    let moving = report_spans.moving();
     if moving == 0 {
         return Err(ProxyError::Config {
             field: "settle_radius",
@@ -198,7 +249,6 @@ pub fn fit_proxy(
             expected: "a radius that leaves some expert transitions moving",
         });
     }
-    let steps_per_traj = moving as f32 / data.num_trajectories() as f32;
     let c = if config.c > 0.0 {
         config.c
     } else if config.method == ProxyMethod::LlpmPaper {
@@ -255,6 +305,11 @@ pub fn fit_proxy(
                 beta1: config.beta1,
                 dt_s: dt,
                 per_step: method == ProxyMethod::Llpm,
+                huber: if method == ProxyMethod::Llpm {
+                    config.rate_huber * c * dt
+                } else {
+                    0.0
+                },
             };
             let shell = ProxyModel::mlp(
                 method,
@@ -370,6 +425,7 @@ pub fn fit_proxy(
         },
         final_loss: report_terms.into(),
         transitions: data.num_transitions(),
+        left_out,
         settled_fraction: 1.0 - moving as f32 / report_spans.len() as f32,
         v_goal: v_goal_raw * scale,
         v_min,
@@ -484,6 +540,23 @@ mod tests {
     }
 
     #[test]
+    fn the_span_horizon_is_a_fraction_of_the_mean_trajectory_unless_set_in_steps() {
+        let frac = |f: f32, steps: usize| ProxyConfig {
+            rate_horizon_frac: f,
+            rate_horizon: steps,
+            ..ProxyConfig::default()
+        };
+        assert_eq!(span_horizon(&frac(0.25, 0), 73.0), 18);
+        assert_eq!(span_horizon(&frac(0.25, 0), 2.0), 1, "at least one step");
+        assert_eq!(span_horizon(&frac(0.0, 0), 73.0), 0, "0: to the span's end");
+        assert_eq!(
+            span_horizon(&frac(0.25, 1), 73.0),
+            1,
+            "steps win over the fraction"
+        );
+    }
+
+    #[test]
     fn same_seed_gives_the_same_bits() {
         let data = contracting_dataset();
         let config = ProxyConfig {
@@ -512,6 +585,42 @@ mod tests {
     }
 
     #[test]
+    fn trajectories_much_longer_than_the_median_are_left_out_of_an_llpm_fit() {
+        let plain = contracting_dataset();
+        // The same five trajectories and a sixth that circles the goal for 100 steps.
+        let mut obs = plain.observations().to_vec();
+        for t in 0..100 {
+            let a = t as f32 * 0.3;
+            obs.extend_from_slice(&[0.8 * a.cos(), 0.8 * a.sin()]);
+        }
+        let looping = ExpertDataset::new(obs, 2, vec![30, 30, 30, 30, 30, 100]).unwrap();
+        let config = |ratio: f32| ProxyConfig {
+            updates: 200,
+            max_length_ratio: ratio,
+            ..ProxyConfig::default()
+        };
+        let (alone, alone_report) = fit_proxy(task(&plain), &config(0.0), 4).unwrap();
+        let (cut, cut_report) = fit_proxy(task(&looping), &config(1.5), 4).unwrap();
+        assert_eq!(cut_report.left_out, 1);
+        assert_eq!(cut_report.transitions, alone_report.transitions);
+        // Without the loop the fit is the one of the five alone, bit for bit.
+        for x in [[0.3f32, -0.2], [0.9, 0.9], [-0.5, 0.1]] {
+            assert_eq!(cut.value(&x), alone.value(&x), "{x:?}");
+        }
+        // Ratio 0, or a limit above the loop's length, keeps it.
+        for ratio in [0.0, 4.0] {
+            let (_, kept) = fit_proxy(task(&looping), &config(ratio), 4).unwrap();
+            assert_eq!(
+                (kept.left_out, kept.transitions),
+                (0, 5 * 29 + 99),
+                "{ratio}"
+            );
+        }
+        let err = fit_proxy(task(&looping), &config(0.5), 4).unwrap_err();
+        assert!(err.to_string().contains("max_length_ratio"), "{err}");
+    }
+
+    #[test]
     fn a_constant_landscape_is_reported_as_degenerate() {
         let report = FitReport {
             method: "llpm-paper",
@@ -520,6 +629,7 @@ mod tests {
             updates: 10,
             final_loss: LossTermsReport::default(),
             transitions: 10,
+            left_out: 0,
             settled_fraction: 0.0,
             v_goal: 99.0,
             v_min: 99.0,

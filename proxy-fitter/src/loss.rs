@@ -13,6 +13,10 @@ pub struct LlpmLossParams {
     /// `true` (llpm): the rate residual in V units per expert step, `ΔV + c·Δt`;
     /// `false` (llpm-paper): per second, `c + ΔV/Δt`, as the paper writes it.
     pub per_step: bool,
+    /// Residuals larger than this count linearly (Huber: `2δ|r| − δ²` instead of `r²`), so
+    /// that a few demonstrations whose spans contradict the rest (an expert that loops) do
+    /// not dominate the fit; 0: squared everywhere.
+    pub huber: f32,
 }
 
 /// The loss and its terms, each already weighted, for a fit report.
@@ -46,7 +50,8 @@ impl LossTerms {
 /// rate residual `r` is `c + (V(s') − V(s))/(k·Δt)` (paper, with `k = 1`) or
 /// `V(s') − V(s) + c·k·Δt` (per step). `V(s')` is a constant (stopped gradient).
 /// `settled[b]` replaces sample `b`'s rate term with the anchor `V(s)²`; pass all `false`
-/// (and all `k = 1`) for the paper's loss.
+/// (and all `k = 1`, `huber = 0`) for the paper's loss. With `huber = δ > 0`, `r²` becomes
+/// `2δ|r| − δ²` where `|r| > δ`.
 ///
 /// Writes `∂L/∂V(s_b)` into `d_v_s` and returns the terms and `∂L/∂V(s*)`.
 ///
@@ -86,8 +91,17 @@ pub fn llpm_loss(
             } else {
                 (p.c + delta / span_s, -1.0 / span_s)
             };
-            terms.rate += p.beta1 * r * r * inv_b;
-            d += p.beta1 * 2.0 * r * dr_dv * inv_b;
+            // r² or, past the Huber threshold, its tangent continuation 2δ|r| − δ².
+            let (loss, dloss_dr) = if p.huber > 0.0 && r.abs() > p.huber {
+                (
+                    2.0 * p.huber * r.abs() - p.huber * p.huber,
+                    2.0 * p.huber * r.signum(),
+                )
+            } else {
+                (r * r, 2.0 * r)
+            };
+            terms.rate += p.beta1 * loss * inv_b;
+            d += p.beta1 * dloss_dr * dr_dv * inv_b;
         }
         d_v_s[i] = d;
     }
@@ -153,6 +167,7 @@ mod tests {
             beta1: 0.1,
             dt_s: 0.5,
             per_step: false,
+            huber: 0.0,
         };
         let v_s = [1.0, -0.5];
         let v_next = [0.5, -0.25];
@@ -179,6 +194,7 @@ mod tests {
             beta1: 2.0,
             dt_s: 0.2,
             per_step: true,
+            huber: 0.0,
         };
         let v_s = [0.4, 0.1];
         let v_next = [0.2, 0.1];
@@ -197,12 +213,41 @@ mod tests {
     }
 
     #[test]
+    fn huber_counts_large_residuals_linearly() {
+        let p = LlpmLossParams {
+            c: 1.0,
+            beta1: 1.0,
+            dt_s: 0.1,
+            per_step: true,
+            huber: 0.1,
+        };
+        let mut d = [0.0; 2];
+        // r = 0.9 − 1.0 + 0.1 = 0 and r = 1.3 − 1.0 + 0.1 = 0.4 (> δ = 0.1):
+        // rate = (0 + 2·0.1·0.4 − 0.01)/2 = 0.035; ∂/∂v1 = 2·0.1·(−1)/2 = −0.1.
+        let (t, _) = llpm_loss(
+            &[1.0, 1.0],
+            &[0.9, 1.3],
+            &[1.0; 2],
+            &[false; 2],
+            0.0,
+            &p,
+            &mut d,
+        );
+        assert!((t.rate - 0.035).abs() < 1e-6, "{t:?}");
+        assert!(d[0].abs() < 1e-6 && (d[1] + 0.1).abs() < 1e-6, "{d:?}");
+        // Inside the threshold it is the squared loss: r = 0.05.
+        let (t, _) = llpm_loss(&[1.0], &[0.95], &[1.0], &[false], 0.0, &p, &mut d[..1]);
+        assert!((t.rate - 0.0025).abs() < 1e-7, "{t:?}");
+    }
+
+    #[test]
     fn a_k_step_span_descends_k_times_as_far() {
         let p = LlpmLossParams {
             c: 1.0,
             beta1: 1.0,
             dt_s: 0.1,
             per_step: true,
+            huber: 0.0,
         };
         let mut d = [0.0];
         // V falls by 0.3 over 3 steps of 0.1 s at rate 1: no residual.
@@ -249,7 +294,13 @@ mod tests {
                 } else {
                     c + delta / span_s
                 };
-                total += p.beta1 as f64 * r * r / b as f64;
+                let h = p.huber as f64;
+                let loss = if h > 0.0 && r.abs() > h {
+                    2.0 * h * r.abs() - h * h
+                } else {
+                    r * r
+                };
+                total += p.beta1 as f64 * loss / b as f64;
             }
         }
         total
@@ -289,12 +340,14 @@ mod tests {
         let settled = [false, true, false, false];
         let steps = [1.0, 1.0, 3.0, 2.0];
         let v_goal = 0.2f32;
-        for per_step in [false, true] {
+        // Per-step residuals −0.05, 0.55, 0.6: with huber 0.2 one quadratic, two linear.
+        for (per_step, huber) in [(false, 0.0), (true, 0.0), (true, 0.2)] {
             let p = LlpmLossParams {
                 c: 1.5,
                 beta1: 0.7,
                 dt_s: 0.1,
                 per_step,
+                huber,
             };
             let mut d = [0.0; 4];
             let (t, d_goal) = llpm_loss(&v_s, &v_next, &steps, &settled, v_goal, &p, &mut d);
