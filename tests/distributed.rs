@@ -826,7 +826,12 @@ fn twenty_kill_9_of_random_actors_at_random_moments_and_every_batch_is_counted_o
     let iterations = 400;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
-    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    // Each update pauses 60 ms, so the run (at least 24 s) outlives the kills (about 10 s)
+    // however fast the machine trains, and every killed actor is restarted before it ends.
+    let mut run = sb.spawn_llpm_with_env(
+        &train_args("run", &steps, &["--actors", "2"]),
+        &[("LLPM_FAULT_SLOW_UPDATE_MS", "60")],
+    );
     wait_rows(&dir, 2, &mut run);
     // A seeded generator, so that a failure can be replayed: gaps of 0.1 to 0.9 s, and about
     // every fourth round a burst that kills every actor process at once.
