@@ -225,14 +225,17 @@ fn comparisons<'a>(
             let (Some((ma, sa, _)), Some((mb, sb, _))) = (a.score(), b.score()) else {
                 continue;
             };
-            let text = format!("k = {k}: {ma:.2} ± {sa:.2} vs {mb:.2} ± {sb:.2}");
+            // The sentence's subject first: llpm's score, except where the other wins.
+            let text = |(m1, s1): (f64, f64), (m2, s2): (f64, f64)| {
+                format!("k = {k}: {m1:.2} ± {s1:.2} vs {m2:.2} ± {s2:.2}")
+            };
             let margin = sa.max(sb);
             if ma - mb > margin {
-                beats.push(text);
+                beats.push(text((ma, sa), (mb, sb)));
             } else if mb - ma > margin {
-                loses.push(text);
+                loses.push(text((mb, sb), (ma, sa)));
             } else {
-                ties.push(text);
+                ties.push(text((ma, sa), (mb, sb)));
             }
         }
         if beats.is_empty() && loses.is_empty() && ties.is_empty() {
