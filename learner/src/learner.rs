@@ -289,10 +289,9 @@ mod tests {
         Learner::new(ppo, None, reward, terminal)
     }
 
-    #[test]
-    fn the_discriminator_trains_every_update_every_th_step_and_the_reward_follows() {
-        let (header, body) = rollout();
-        let expect = RolloutExpect {
+    /// What [`rollout`]'s batch is expected to hold.
+    fn rollout_expect() -> RolloutExpect {
+        RolloutExpect {
             run_id: 1,
             obs_dim: OBS,
             act_dim: 1,
@@ -300,7 +299,13 @@ mod tests {
             envs: 2,
             discrete_actions: None,
             max_episode_steps: 1000,
-        };
+        }
+    }
+
+    #[test]
+    fn the_discriminator_trains_every_update_every_th_step_and_the_reward_follows() {
+        let (header, body) = rollout();
+        let expect = rollout_expect();
         let batches = [RolloutBatch::parse(header, &body, &expect).unwrap()];
         let obs: Vec<f32> = (0..40 * OBS).map(|i| (i as f32 * 0.61).cos()).collect();
         let data = ExpertDataset::new(obs, OBS, vec![10; 4]).unwrap();
@@ -337,15 +342,7 @@ mod tests {
     #[test]
     fn a_terminal_state_absorbs_at_the_reward_models_own_reward_there() {
         let (header, body) = rollout();
-        let expect = RolloutExpect {
-            run_id: 1,
-            obs_dim: OBS,
-            act_dim: 1,
-            steps: 4,
-            envs: 2,
-            discrete_actions: None,
-            max_episode_steps: 1000,
-        };
+        let expect = rollout_expect();
         let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
         let batches = [batch];
         let mut absorb = learner(TerminalValue::Absorb);
