@@ -27,6 +27,7 @@ use super::cpu::cpu_seconds;
 use super::local_actors::{ActorThreads, LocalActors};
 use super::supervisor::Supervisor;
 use super::take::TakeRule;
+use super::waiting::Waiting;
 use super::{run_key, WeightsParts};
 use crate::config::RunConfig;
 
@@ -51,6 +52,10 @@ pub struct Collector {
     admission: Admission,
     counters: Counters,
     held: Vec<HeldBatch>,
+    /// Read off the sources, not judged yet (kept across versions: lagged batches).
+    waiting: Waiting,
+    /// How many may wait: every batch the actors may have sent for the versions admitted.
+    waiting_limit: usize,
     run_id: u64,
     version: u64,
     request: u64,
@@ -167,6 +172,8 @@ impl Collector {
             admission: Admission::new(config.actors.max_lag),
             counters: Counters::default(),
             held: Vec::new(),
+            waiting: Waiting::default(),
+            waiting_limit: waiting_limit(config),
             run_id,
             version: 0,
             request: 0,
@@ -256,6 +263,7 @@ impl Collector {
     /// exit within `timeout`) and returns the final counts.
     pub fn shutdown(mut self, timeout: Duration) -> Counters {
         self.held.clear();
+        self.waiting.clear();
         if let Err(err) = self.send(WeightsKind::Shutdown) {
             tracing::warn!("sending the shutdown message: {err:#}");
         }
@@ -358,13 +366,14 @@ impl Collector {
         }
     }
 
-    /// Takes what every source has waiting, until `need` batches are held.
+    /// Reads what every source has waiting (up to the waiting limit) and judges the waiting
+    /// batches oldest version first until `need` are held; the rest waits for the next call.
     fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         for i in 0..self.sources.len() {
-            while self.held.len() < need {
-                let remote = self.sources[i].remote();
+            let remote = self.sources[i].remote();
+            while self.waiting.room(self.waiting_limit.max(need)) > 0 {
                 match self.sources[i].try_next()? {
-                    Some(Incoming::Batch(held)) => self.admit(held, remote, expect),
+                    Some(Incoming::Batch(held)) => self.waiting.push(held, remote),
                     Some(Incoming::Undecodable(err)) => {
                         self.counters.received += 1;
                         self.counters.rejected += 1;
@@ -374,6 +383,12 @@ impl Collector {
                     None => break,
                 }
             }
+        }
+        while self.held.len() < need {
+            let Some((held, remote)) = self.waiting.pop_oldest() else {
+                break;
+            };
+            self.admit(held, remote, expect);
         }
         let dropped: u64 = self.sources.iter().map(|s| s.dropped()).sum();
         if dropped > self.dropped_unread {
@@ -484,15 +499,36 @@ impl Drop for Collector {
     }
 }
 
+/// How many batches may wait unjudged: every actor's batches of the versions admission still
+/// accepts and one more (`max_lag + 2` per batch an iteration takes), so that all an actor
+/// sent is seen before any of it goes stale; at most as many as the remote rollout queue
+/// holds, so that a remote flood costs at most twice that queue's memory.
+fn waiting_limit(config: &RunConfig) -> usize {
+    let batches = config.actors.batches_per_iteration();
+    let lag = usize::try_from(config.actors.max_lag).unwrap_or(usize::MAX);
+    batches
+        .saturating_mul(lag.saturating_add(2))
+        .min(remote_rollout_messages(config))
+}
+
 /// The queue of remote rollouts: messages of exactly the run's batch size, four per batch
 /// an iteration takes (and at least 64), so that a flood, or a fleet far larger than the run
 /// needs, costs a bounded amount of memory while the learner is busy with an update.
 fn remote_rollout_capacity(config: &RunConfig, policy: &Policy) -> InboxCapacity {
     let body_bytes = batch_layout(config, policy).body_len().saturating_mul(4);
     InboxCapacity::Bounded {
-        messages: (4 * config.actors.batches_per_iteration()).max(64),
+        messages: remote_rollout_messages(config),
         message_bytes: ROLLOUT_HEADER_BYTES.saturating_add(body_bytes),
     }
+}
+
+/// Messages the remote rollout queue holds: four per batch an iteration takes, at least 64.
+fn remote_rollout_messages(config: &RunConfig) -> usize {
+    config
+        .actors
+        .batches_per_iteration()
+        .saturating_mul(4)
+        .max(64)
 }
 
 /// The batch layout of `config`'s actors for a policy of `policy`'s widths.

@@ -25,6 +25,8 @@ mod supervisor;
 #[cfg(feature = "train")]
 mod take;
 #[cfg(feature = "train")]
+mod waiting;
+#[cfg(feature = "train")]
 pub mod weights_codec;
 #[cfg(feature = "train")]
 mod weights_inbox;

@@ -7,6 +7,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::ReceiveError;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 
@@ -73,14 +74,16 @@ impl RolloutReceiver {
         })
     }
 
-    /// The next rollout, if one is waiting.
+    /// The next rollout, if one is waiting; none while the learner holds as many samples of
+    /// every actor with more waiting as the service lets it borrow (until it drops some).
     ///
     /// # Errors
-    /// [`ShmError::Service`] if the learner holds too many samples or a connection broke.
+    /// [`ShmError::Service`] if a connection broke.
     pub fn receive(&self) -> Result<Option<RolloutSample>, ShmError> {
-        self.subscriber
-            .receive()
-            .map_err(|e| fail(&self.names.rollouts, "receiving")(&e))
+        match self.subscriber.receive() {
+            Err(ReceiveError::ExceedsMaxBorrows) => Ok(None),
+            other => other.map_err(|e| fail(&self.names.rollouts, "receiving")(&e)),
+        }
     }
 
     /// Sleeps until an actor announces a rollout or `timeout` passes (no busy loop).
