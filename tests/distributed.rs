@@ -757,12 +757,14 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let lagged = summary["transport"]["accepted_lagged"].as_u64().unwrap();
-    // By design 2 per iteration after the first (38 of 40): the learner reads every batch
-    // waiting and takes the oldest first. (When it read only until an iteration was full,
-    // iceoryx2's first publisher came first, the other actor's batches went stale and CI runs
-    // beside the other tests saw 3 to 19; 36 to 38 now, also beside four busy loops.)
+    // Up to 2 per iteration after the first (38 of 40): the batches collected during the
+    // pause, unless the actors deliver the new version's first. The learner reads every
+    // batch waiting and takes the newest, one of each actor at a time; when it read only
+    // until an iteration was full, iceoryx2's first publisher came first, the other actor's
+    // batches went stale and CI runs beside the other tests saw 3 to 19. Now 23 to 34 (also
+    // beside four busy loops): at least a quarter.
     assert!(
-        lagged >= 2 * (iterations as u64 - 1) * 3 / 4,
+        lagged >= iterations as u64 / 2,
         "actors collecting during the slow update should deliver batches one version old: {}",
         summary["transport"]
     );

@@ -367,7 +367,8 @@ impl Collector {
     }
 
     /// Reads what every source has waiting (up to the waiting limit) and judges the waiting
-    /// batches oldest version first until `need` are held; the rest waits for the next call.
+    /// batches, newest version first and each sender in turn (see [`Waiting`]), until `need`
+    /// are held; the rest waits for the next call (to be trained on lagged, or go stale).
     fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         for i in 0..self.sources.len() {
             let remote = self.sources[i].remote();
@@ -385,7 +386,7 @@ impl Collector {
             }
         }
         while self.held.len() < need {
-            let Some((held, remote)) = self.waiting.pop_oldest() else {
+            let Some((held, remote)) = self.waiting.pop_next() else {
                 break;
             };
             self.admit(held, remote, expect);
