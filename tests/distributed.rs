@@ -739,15 +739,23 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     let sb = Sandbox::new();
     let iterations = 20;
     let steps = (iterations * STEPS_PER_ITER).to_string();
-    // Each update takes 100 ms more (fault injection): while it runs, each actor, done with its
-    // batch of the current version, collects one more with the same weights.
+    // Actors that wait 0.5 ms per step (128 ms a batch, far longer than an update): done with
+    // a batch before the next version is out, each collects a second one with the same
+    // weights, which reaches the learner after it has moved on. So every iteration after the
+    // first trains on batches one version old, and none goes stale, whatever the load.
     let args = train_args(
         "run",
         &steps,
-        &["--actors", "2", "--set", "actors.max_lag=1"],
+        &[
+            "--actors",
+            "2",
+            "--set",
+            "actors.max_lag=1",
+            "--set",
+            "env.step_wall_s=0.0005",
+        ],
     );
-    let run = sb.spawn_llpm_with_env(&args, &[("LLPM_FAULT_SLOW_UPDATE_MS", "100")]);
-    run.finish(Duration::from_secs(120)).ok();
+    sb.llpm(&args).ok();
     let dir = sb.join("run");
     let (header, rows) = check_counts(&dir, iterations, 2);
     assert_eq!(
@@ -756,18 +764,50 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    let lagged = summary["transport"]["accepted_lagged"].as_u64().unwrap();
-    // Up to 2 per iteration after the first (38 of 40): the batches collected during the
-    // pause, unless the actors deliver the new version's first. The learner reads every
-    // batch waiting and takes the newest, one of each actor at a time; when it read only
-    // until an iteration was full, iceoryx2's first publisher came first, the other actor's
-    // batches went stale and CI runs beside the other tests saw 3 to 19. Now 23 to 34 (also
-    // beside four busy loops): at least a quarter.
-    assert!(
-        lagged >= iterations as u64 / 2,
-        "actors collecting during the slow update should deliver batches one version old: {}",
-        summary["transport"]
+    let t = &summary["transport"];
+    let count = |key: &str| t[key].as_u64().unwrap();
+    // Every batch received is counted once: trained on, stale (those still waiting at the
+    // end too) or rejected; none lost (a learner that judged an actor's newer batch before
+    // its older one counted a gap).
+    assert_eq!(count("lost"), 0, "{t}");
+    assert_eq!(
+        count("received"),
+        count("accepted") + count("stale") + count("rejected"),
+        "{t}"
     );
+    // 38 of 40 by design. The learner that read only until an iteration was full served
+    // iceoryx2's first publisher first and let the other actor's batches go stale (CI runs
+    // saw 3 to 19 lagged, with a slow update instead of slow actors).
+    assert!(
+        count("accepted_lagged") >= 2 * (iterations as u64 - 1) - 2,
+        "actors collecting while the learner updates should deliver batches one version old: {t}"
+    );
+    assert!(count("stale") <= 4, "{t}");
+
+    // With fast actors and a slow update (100 ms more, fault injection) each actor sends two
+    // batches per version and the learner takes two: a surplus, which goes stale. Whichever
+    // batches the learner prefers, each is counted once and none as lost.
+    let args = train_args(
+        "surplus",
+        &steps,
+        &["--actors", "2", "--set", "actors.max_lag=1"],
+    );
+    let run = sb.spawn_llpm_with_env(&args, &[("LLPM_FAULT_SLOW_UPDATE_MS", "100")]);
+    run.finish(Duration::from_secs(120)).ok();
+    check_counts(&sb.join("surplus"), iterations, 2);
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(sb.join("surplus").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    let t = &summary["transport"];
+    let count = |key: &str| t[key].as_u64().unwrap();
+    assert_eq!(count("lost"), 0, "{t}");
+    assert_eq!(
+        count("received"),
+        count("accepted") + count("stale") + count("rejected"),
+        "{t}"
+    );
+    assert!(count("stale") >= iterations as u64 / 2, "a surplus: {t}");
 }
 
 #[test]

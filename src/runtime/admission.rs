@@ -1,12 +1,14 @@
-//! [`Admission`]: which received rollout batches the learner trains on. A pure type: it sees
-//! the header and whether the batch validated, decides, and counts; the collector does the
-//! receiving, the logging and the holding.
+//! [`Admission`]: which received rollout batches the learner may train on. A pure type: it
+//! sees the header and whether the batch validated, decides, and counts; the collector does
+//! the receiving, the logging and the holding.
 //!
-//! A batch is, in this order: rejected if it failed validation (malformed, another run,
-//! another shape) or carries a policy version ahead of the learner's; counted as `lost` for
-//! every sequence number its sender skipped; stale if its version is more than `max_lag`
-//! behind; rejected if the same (origin, actor, incarnation, sequence number) came before;
-//! else accepted (`lagged` when collected with an older version).
+//! A batch is, on receipt and in this order: rejected if it failed validation (malformed,
+//! another run, another shape) or carries a policy version ahead of the learner's; counted as
+//! `lost` for every sequence number its sender skipped; stale if its version is more than
+//! `max_lag` behind; rejected if the same (origin, actor, incarnation, sequence number) came
+//! before; else admissible. An admissible batch is `accepted` when an iteration trains on it
+//! ([`Admission::train_on`]; `lagged` when collected with an older version), or stale if it
+//! leaves the lag window first ([`Admission::expired`]).
 
 use std::collections::{HashMap, HashSet};
 
@@ -53,8 +55,8 @@ impl std::fmt::Display for Refusal {
 /// The decision on one batch.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Verdict {
-    /// `Ok(lagged)` to train on it, else why not.
-    pub outcome: Result<bool, Refusal>,
+    /// `Ok(())` if it may be trained on, else why not.
+    pub outcome: Result<(), Refusal>,
     /// Batches of the same sender that this one shows were never received.
     pub lost: u64,
 }
@@ -116,7 +118,7 @@ impl Admission {
             .entry((remote, h.actor_id, h.incarnation))
             .or_insert(0);
         let lost = h.batch_seq.saturating_sub(*next);
-        counters.lost += lost;
+        counters.lost = counters.lost.saturating_add(lost);
         *next = (*next).max(h.batch_seq.saturating_add(1));
         if self.version - h.policy_version > self.max_lag {
             counters.stale += 1;
@@ -129,14 +131,30 @@ impl Admission {
             counters.rejected += 1;
             return refuse(Refusal::Duplicate, lost);
         }
+        Verdict {
+            outcome: Ok(()),
+            lost,
+        }
+    }
+
+    /// The oldest version still within the lag window.
+    pub fn oldest_admissible(&self) -> u64 {
+        self.version.saturating_sub(self.max_lag)
+    }
+
+    /// An iteration trains on the admissible batch with header `h` from `remote`: counts it
+    /// as accepted, and returns whether it is lagged (of an older version than the learner's).
+    pub fn train_on(&self, h: &RolloutHeader, remote: Remote, counters: &mut Counters) -> bool {
         let lagged = h.policy_version < self.version;
         counters.accepted += 1;
         counters.accepted_remote += u64::from(remote);
         counters.accepted_lagged += u64::from(lagged);
-        Verdict {
-            outcome: Ok(lagged),
-            lost,
-        }
+        lagged
+    }
+
+    /// `n` admissible batches left the lag window (or their sender's share) untrained on.
+    pub fn expired(&self, n: usize, counters: &mut Counters) {
+        counters.stale = counters.stale.saturating_add(n as u64);
     }
 }
 
@@ -159,17 +177,22 @@ mod tests {
     }
 
     #[test]
-    fn fresh_batches_are_accepted_and_counted_by_origin() {
-        let (mut a, mut c) = (Admission::new(0), Counters::default());
+    fn batches_count_as_accepted_when_trained_on_by_origin_and_lag() {
+        let (mut a, mut c) = (Admission::new(1), Counters::default());
+        a.set_version(4);
+        let (local, remote) = (header(0, 0, 0, 4), header(0, 0, 0, 3));
+        assert_eq!(a.admit(&local, false, Ok(()), &mut c).outcome, Ok(()));
+        assert_eq!(a.admit(&remote, true, Ok(()), &mut c).outcome, Ok(()));
+        assert_eq!((c.received, c.accepted), (2, 0));
+        assert!(!a.train_on(&local, false, &mut c));
+        assert!(a.train_on(&remote, true, &mut c));
         assert_eq!(
-            a.admit(&header(0, 0, 0, 0), false, Ok(()), &mut c).outcome,
-            Ok(false)
+            (c.accepted, c.accepted_remote, c.accepted_lagged),
+            (2, 1, 1)
         );
-        assert_eq!(
-            a.admit(&header(0, 0, 0, 0), true, Ok(()), &mut c).outcome,
-            Ok(false)
-        );
-        assert_eq!((c.received, c.accepted, c.accepted_remote), (2, 2, 1));
+        // Lagged is judged at training time: a batch admitted fresh may be trained on later.
+        a.set_version(5);
+        assert!(a.train_on(&local, false, &mut c));
         assert_eq!((c.rejected, c.stale, c.lost), (0, 0, 0));
     }
 
@@ -193,7 +216,7 @@ mod tests {
             .is_ok());
         let again = a.admit(&header(1, 0, 0, 3), false, Ok(()), &mut c);
         assert_eq!(again.outcome, Err(Refusal::Duplicate));
-        assert_eq!((c.received, c.accepted, c.rejected), (4, 1, 3));
+        assert_eq!((c.received, c.rejected), (4, 3));
         // Another incarnation of the same actor is another sender.
         assert!(a
             .admit(&header(1, 1, 0, 3), false, Ok(()), &mut c)
@@ -202,26 +225,33 @@ mod tests {
     }
 
     #[test]
-    fn old_versions_are_stale_beyond_the_lag_and_lagged_within_it() {
+    fn old_versions_are_stale_beyond_the_lag_on_receipt_or_when_they_expire() {
         let (mut a, mut c) = (Admission::new(1), Counters::default());
         a.set_version(5);
-        assert_eq!(
-            a.admit(&header(0, 0, 0, 4), false, Ok(()), &mut c).outcome,
-            Ok(true)
-        );
+        assert_eq!(a.oldest_admissible(), 4);
+        assert!(a
+            .admit(&header(0, 0, 0, 4), false, Ok(()), &mut c)
+            .outcome
+            .is_ok());
         let old = a.admit(&header(0, 0, 1, 3), false, Ok(()), &mut c);
         assert_eq!(old.outcome, Err(Refusal::Stale));
-        assert_eq!((c.accepted, c.accepted_lagged, c.stale), (1, 1, 1));
+        assert_eq!(c.stale, 1);
+        a.expired(2, &mut c);
+        assert_eq!((c.accepted, c.stale), (0, 3));
+        assert_eq!(Admission::new(9).oldest_admissible(), 0);
     }
 
     #[test]
-    fn skipped_sequence_numbers_count_as_lost_once() {
+    fn skipped_sequence_numbers_count_as_lost_once_and_a_huge_gap_saturates() {
         let (mut a, mut c) = (Admission::new(0), Counters::default());
         assert_eq!(a.admit(&header(2, 0, 0, 0), false, Ok(()), &mut c).lost, 0);
         assert_eq!(a.admit(&header(2, 0, 3, 0), false, Ok(()), &mut c).lost, 2);
         // A late arrival of a skipped one is no new loss.
         assert_eq!(a.admit(&header(2, 0, 1, 0), false, Ok(()), &mut c).lost, 0);
         assert_eq!(c.lost, 2);
-        assert_eq!(c.accepted, 3);
+        // A forged sequence number far ahead, twice (another sender each time).
+        a.admit(&header(3, 0, u64::MAX, 0), true, Ok(()), &mut c);
+        a.admit(&header(4, 0, u64::MAX, 0), true, Ok(()), &mut c);
+        assert_eq!(c.lost, u64::MAX);
     }
 }

@@ -52,9 +52,9 @@ pub struct Collector {
     admission: Admission,
     counters: Counters,
     held: Vec<HeldBatch>,
-    /// Read off the sources, not judged yet (kept across versions: lagged batches).
+    /// Admissible batches not trained on yet (kept across versions: lagged batches).
     waiting: Waiting,
-    /// How many may wait: every batch the actors may have sent for the versions admitted.
+    /// How many batches one read of the sources may leave waiting.
     waiting_limit: usize,
     run_id: u64,
     version: u64,
@@ -172,7 +172,7 @@ impl Collector {
             admission: Admission::new(config.actors.max_lag),
             counters: Counters::default(),
             held: Vec::new(),
-            waiting: Waiting::default(),
+            waiting: Waiting::new(config.actors.batches_per_iteration()),
             waiting_limit: waiting_limit(config),
             run_id,
             version: 0,
@@ -231,6 +231,11 @@ impl Collector {
         }
         self.version = version;
         self.admission.set_version(version);
+        self.waiting.new_round();
+        let expired = self
+            .waiting
+            .expire_below(self.admission.oldest_admissible());
+        self.admission.expired(expired, &mut self.counters);
         self.request = 0;
         self.send(WeightsKind::Weights)
     }
@@ -263,6 +268,9 @@ impl Collector {
     /// exit within `timeout`) and returns the final counts.
     pub fn shutdown(mut self, timeout: Duration) -> Counters {
         self.held.clear();
+        // Batches still waiting when the run ends were collected for nothing: stale.
+        self.admission
+            .expired(self.waiting.len(), &mut self.counters);
         self.waiting.clear();
         if let Err(err) = self.send(WeightsKind::Shutdown) {
             tracing::warn!("sending the shutdown message: {err:#}");
@@ -319,8 +327,9 @@ impl Collector {
         self.send(WeightsKind::Weights)
     }
 
-    /// Validates `held`, lets [`Admission`] judge it, and keeps it if accepted; logs why not.
-    fn admit(&mut self, held: HeldBatch, remote: bool, expect: &RolloutExpect) {
+    /// Validates a batch just read, lets [`Admission`] judge it, and keeps it waiting if it
+    /// may be trained on; logs why not.
+    fn receive(&mut self, held: HeldBatch, remote: bool, expect: &RolloutExpect) {
         let h = held.header();
         let validation = RolloutBatch::parse(h, held.body(), expect)
             .map(|_| ())
@@ -328,9 +337,8 @@ impl Collector {
         let verdict = self
             .admission
             .admit(&h, remote, validation, &mut self.counters);
-        if matches!(verdict.outcome, Ok(_) | Err(Refusal::Stale)) {
-            let taken = verdict.outcome.is_ok();
-            self.take.arrived((h.actor_id, remote), self.version, taken);
+        if matches!(verdict.outcome, Ok(()) | Err(Refusal::Stale)) {
+            self.take.arrived((h.actor_id, remote), self.version, false);
         }
         let source = if remote { "remote" } else { "local" };
         if verdict.lost > 0 {
@@ -342,13 +350,19 @@ impl Collector {
             );
         }
         match verdict.outcome {
-            Ok(_) => {
-                self.any_accepted = true;
-                self.accepted_since_send += 1;
+            Ok(()) => {
                 if !remote {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
-                self.held.push(held);
+                let sender = (h.actor_id, remote);
+                if let Some(out) = self.waiting.push(held, h.policy_version, sender) {
+                    tracing::debug!(
+                        "stale rollout of actor {} (version {}): its newer batches wait",
+                        h.actor_id,
+                        out.header().policy_version
+                    );
+                    self.admission.expired(1, &mut self.counters);
+                }
             }
             Err(Refusal::Stale) => tracing::debug!(
                 "stale rollout of actor {} (version {}, learner at {})",
@@ -366,30 +380,43 @@ impl Collector {
         }
     }
 
-    /// Reads what every source has waiting (up to the waiting limit) and judges the waiting
-    /// batches, newest version first and each sender in turn (see [`Waiting`]), until `need`
-    /// are held; the rest waits for the next call (to be trained on lagged, or go stale).
+    /// Reads what the sources have waiting, one batch of each in turn, while fewer than the
+    /// waiting limit (at least `need`) wait; then takes waiting batches, newest version first
+    /// and each sender in turn (see [`Waiting`]), until `need` are held. The rest waits for
+    /// the next call: to be trained on lagged, or to go stale.
     fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
-        for i in 0..self.sources.len() {
-            let remote = self.sources[i].remote();
-            while self.waiting.room(self.waiting_limit.max(need)) > 0 {
+        let limit = self.waiting_limit.max(need);
+        let mut read = true;
+        while read && self.waiting.len() < limit {
+            read = false;
+            for i in 0..self.sources.len() {
+                if self.waiting.len() >= limit {
+                    break;
+                }
+                let remote = self.sources[i].remote();
                 match self.sources[i].try_next()? {
-                    Some(Incoming::Batch(held)) => self.waiting.push(held, remote),
+                    Some(Incoming::Batch(held)) => self.receive(held, remote, expect),
                     Some(Incoming::Undecodable(err)) => {
                         self.counters.received += 1;
                         self.counters.rejected += 1;
                         let source = if remote { "remote" } else { "local" };
                         tracing::warn!("dropped a {source} rollout: {err}");
                     }
-                    None => break,
+                    None => continue,
                 }
+                read = true;
             }
         }
         while self.held.len() < need {
-            let Some((held, remote)) = self.waiting.pop_next() else {
+            let Some((held, (actor, remote))) = self.waiting.pop_next() else {
                 break;
             };
-            self.admit(held, remote, expect);
+            self.admission
+                .train_on(&held.header(), remote, &mut self.counters);
+            self.take.arrived((actor, remote), self.version, true);
+            self.any_accepted = true;
+            self.accepted_since_send += 1;
+            self.held.push(held);
         }
         let dropped: u64 = self.sources.iter().map(|s| s.dropped()).sum();
         if dropped > self.dropped_unread {
@@ -493,6 +520,9 @@ impl Drop for Collector {
         // Also on an error path: tell the actors (local and remote) that the run is over and
         // give them a moment to finish their logs before the processes are killed.
         let _ = self.send(WeightsKind::Shutdown);
+        // Release held samples first: an actor blocked on a full connection can then finish.
+        self.held.clear();
+        self.waiting.clear();
         self.stop_actors(Duration::from_secs(2));
         if let Some(session) = &self.session {
             tracing::debug!("closing Zenoh session {}", session.zid());
@@ -500,10 +530,12 @@ impl Drop for Collector {
     }
 }
 
-/// How many batches may wait unjudged: every actor's batches of the versions admission still
-/// accepts and one more (`max_lag + 2` per batch an iteration takes), so that all an actor
-/// sent is seen before any of it goes stale; at most as many as the remote rollout queue
-/// holds, so that a remote flood costs at most twice that queue's memory.
+/// How many batches one read of the sources may leave waiting (with `take = "all"` at least
+/// an iteration's cap): every actor's batches of the versions admission still accepts and
+/// one more (`max_lag + 2` per batch an iteration takes), so that all an actor sent is seen
+/// before any of it goes stale; at most as many as the remote rollout queue holds, so that a
+/// remote flood costs at most about twice that queue's memory. Each sender keeps at most an
+/// iteration's batches waiting (its newest; see [`Waiting`]).
 fn waiting_limit(config: &RunConfig) -> usize {
     let batches = config.actors.batches_per_iteration();
     let lag = usize::try_from(config.actors.max_lag).unwrap_or(usize::MAX);

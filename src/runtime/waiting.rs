@@ -1,82 +1,114 @@
-//! [`Waiting`]: batches taken off the sources but not judged yet, handed to admission newest
-//! policy version first and, within a version, one of each sender before a second of any
-//! (then in arrival order). An iceoryx2 subscriber hands out the first publisher's samples
-//! before any other's, so reading only until an iteration was full let one actor's batches
-//! wait behind another's until they went stale; now every waiting batch is seen, the
-//! freshest are trained on, and every actor gets its turn.
+//! [`Waiting`]: batches that passed admission on receipt (checked in the order each sender sent
+//! them) but are not trained on yet. An iteration takes the newest version first and, within a
+//! version, the sender it took fewest from in this round first (then arrival order); a batch
+//! that falls out of the lag window, or is more than its sender's share behind, goes stale.
+//! An iceoryx2 subscriber hands out its first publisher's samples before any other's: taking
+//! only what was read until an iteration was full let one actor's batches wait behind
+//! another's until they went stale.
+
+use std::collections::HashMap;
 
 use llpm_transport::roles::HeldBatch;
 
 use super::admission::Remote;
 
-/// One batch waiting for judgement.
+/// Who sent a batch, for fairness: an actor of this host or a remote one.
+pub type Sender = (u32, Remote);
+
+/// One admissible batch.
 #[derive(Debug)]
 struct Entry {
-    /// The version its header claims (any value: admission judges it).
     version: u64,
-    /// Earlier arrivals of the same sender and version still waiting.
-    rank: usize,
     arrival: u64,
+    sender: Sender,
     held: HeldBatch,
-    remote: Remote,
 }
 
-/// The waiting batches; at most `limit` of them (see [`Waiting::room`]).
-#[derive(Debug, Default)]
+/// The admissible batches not trained on yet: at most `per_sender` of each sender (see
+/// [`Waiting::new`]).
+#[derive(Debug)]
 pub struct Waiting {
     entries: Vec<Entry>,
     arrivals: u64,
+    per_sender: usize,
+    /// Batches taken from each sender since [`Waiting::new_round`].
+    taken: HashMap<Sender, usize>,
 }
 
 impl Waiting {
-    /// How many more may be read off the sources when at most `limit` may wait.
-    pub fn room(&self, limit: usize) -> usize {
-        limit.saturating_sub(self.entries.len())
+    /// Keeps at most `per_sender` batches of each sender (at least 1): the newest.
+    pub fn new(per_sender: usize) -> Self {
+        Self {
+            entries: Vec::new(),
+            arrivals: 0,
+            per_sender: per_sender.max(1),
+            taken: HashMap::new(),
+        }
     }
 
-    /// Keeps a batch read off a source.
-    pub fn push(&mut self, held: HeldBatch, remote: Remote) {
-        let h = held.header();
-        let rank = self
-            .entries
-            .iter()
-            .filter(|e| {
-                let o = e.held.header();
-                e.remote == remote && o.actor_id == h.actor_id && e.version == h.policy_version
-            })
-            .count();
+    /// How many wait.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Keeps an admissible batch of `version` from `sender`; returns the batch it pushed out
+    /// (the sender's oldest) when the sender already had `per_sender` waiting.
+    pub fn push(&mut self, held: HeldBatch, version: u64, sender: Sender) -> Option<HeldBatch> {
         self.entries.push(Entry {
-            version: h.policy_version,
-            rank,
+            version,
             arrival: self.arrivals,
+            sender,
             held,
-            remote,
         });
         self.arrivals += 1;
+        let mut of_sender = self.entries.iter().filter(|e| e.sender == sender);
+        if of_sender.nth(self.per_sender).is_none() {
+            return None;
+        }
+        let oldest = self
+            .entries
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.sender == sender)
+            .min_by_key(|(_, e)| (e.version, e.arrival))
+            .map(|(i, _)| i)?;
+        Some(self.entries.swap_remove(oldest).held)
     }
 
-    /// The next batch to judge: of the newest version, the sender's earliest waiting one, the
-    /// sender with the fewest batches of that version ahead of it first, then by arrival.
-    pub fn pop_next(&mut self) -> Option<(HeldBatch, Remote)> {
+    /// The next batch to train on, and its sender: of the newest version, the sender's taken
+    /// fewest from in this round first, then the first to arrive.
+    pub fn pop_next(&mut self) -> Option<(HeldBatch, Sender)> {
+        let taken = &self.taken;
         let i = self
             .entries
             .iter()
             .enumerate()
-            .min_by_key(|(_, e)| (std::cmp::Reverse(e.version), e.rank, e.arrival))?
+            .min_by_key(|(_, e)| {
+                let n = taken.get(&e.sender).copied().unwrap_or(0);
+                (std::cmp::Reverse(e.version), n, e.arrival)
+            })?
             .0;
         let e = self.entries.swap_remove(i);
-        Some((e.held, e.remote))
+        *self.taken.entry(e.sender).or_insert(0) += 1;
+        Some((e.held, e.sender))
+    }
+
+    /// A new iteration: every sender's count of batches taken starts again at 0.
+    pub fn new_round(&mut self) {
+        self.taken.clear();
+    }
+
+    /// Removes the batches of versions below `oldest` (out of the lag window); returns how
+    /// many.
+    pub fn expire_below(&mut self, oldest: u64) -> usize {
+        let before = self.entries.len();
+        self.entries.retain(|e| e.version >= oldest);
+        before - self.entries.len()
     }
 
     /// Drops every waiting batch (releasing shared memory).
     pub fn clear(&mut self) {
         self.entries.clear();
-    }
-
-    /// How many wait.
-    #[cfg(test)]
-    pub fn len(&self) -> usize {
-        self.entries.len()
     }
 }
 
@@ -98,6 +130,11 @@ mod tests {
         }
     }
 
+    fn push(w: &mut Waiting, actor: u32, version: u64) -> Option<(u32, u64)> {
+        w.push(batch(actor, version), version, (actor, false))
+            .map(|b| (b.header().actor_id, b.header().policy_version))
+    }
+
     fn drain(w: &mut Waiting) -> Vec<(u32, u64)> {
         std::iter::from_fn(|| w.pop_next())
             .map(|(b, _)| (b.header().actor_id, b.header().policy_version))
@@ -106,43 +143,65 @@ mod tests {
 
     #[test]
     fn the_newest_version_goes_first_one_batch_of_each_sender_at_a_time() {
-        let mut w = Waiting::default();
+        let mut w = Waiting::new(8);
         // What iceoryx2 hands over: all of the first publisher's samples, then the second's.
         for (actor, version) in [(1, 4), (1, 5), (1, 5), (0, 4), (0, 5), (0, 3), (2, 5)] {
-            w.push(batch(actor, version), false);
+            assert_eq!(push(&mut w, actor, version), None);
         }
         assert_eq!(w.len(), 7);
         assert_eq!(
             drain(&mut w),
-            [(1, 5), (0, 5), (2, 5), (1, 5), (1, 4), (0, 4), (0, 3)]
+            [(1, 5), (0, 5), (2, 5), (1, 5), (0, 4), (1, 4), (0, 3)]
         );
         assert_eq!(w.len(), 0);
     }
 
     #[test]
-    fn a_remote_sender_is_not_the_local_actor_of_the_same_id() {
-        let mut w = Waiting::default();
-        w.push(batch(0, 7), false);
-        w.push(batch(0, 7), false);
-        w.push(batch(0, 7), true);
-        assert_eq!((w.room(4), w.room(3), w.room(1)), (1, 0, 0));
-        let order: Vec<bool> = std::iter::from_fn(|| w.pop_next())
-            .map(|(_, r)| r)
+    fn a_sender_taken_from_in_this_round_waits_for_the_others_until_the_next_round() {
+        let mut w = Waiting::new(8);
+        push(&mut w, 0, 6);
+        push(&mut w, 0, 6);
+        assert_eq!(drain(&mut w).len(), 2);
+        // Actor 0 gave two batches this round: a third of its own goes after actor 1's.
+        push(&mut w, 0, 6);
+        push(&mut w, 1, 6);
+        assert_eq!(w.pop_next().map(|(_, s)| s), Some((1, false)));
+        w.new_round();
+        push(&mut w, 1, 6);
+        // A new round: actor 0's waiting batch is the first to have arrived.
+        assert_eq!(drain(&mut w), [(0, 6), (1, 6)]);
+        // The same id from a remote sender is another sender.
+        w.new_round();
+        w.push(batch(0, 7), 7, (0, false));
+        w.push(batch(0, 7), 7, (0, false));
+        w.push(batch(0, 7), 7, (0, true));
+        let senders: Vec<Sender> = std::iter::from_fn(|| w.pop_next())
+            .map(|(_, s)| s)
             .collect();
-        assert_eq!(order, [false, true, false]);
+        assert_eq!(senders, [(0, false), (0, true), (0, false)]);
     }
 
     #[test]
-    fn later_arrivals_take_their_place_among_those_still_waiting() {
-        let mut w = Waiting::default();
-        w.push(batch(0, 6), false);
-        w.push(batch(1, 6), false);
-        let (first, _) = w.pop_next().unwrap();
-        assert_eq!(first.header().actor_id, 0);
-        w.push(batch(0, 6), false);
-        w.push(batch(3, 7), false);
-        assert_eq!(drain(&mut w), [(3, 7), (1, 6), (0, 6)]);
-        w.push(batch(4, 1), false);
+    fn a_sender_beyond_its_share_pushes_out_its_own_oldest_batch() {
+        let mut w = Waiting::new(2);
+        assert_eq!(push(&mut w, 0, 5), None);
+        assert_eq!(push(&mut w, 1, 3), None);
+        assert_eq!(push(&mut w, 0, 4), None);
+        assert_eq!(push(&mut w, 0, 6), Some((0, 4)));
+        assert_eq!(push(&mut w, 0, 6), Some((0, 5)));
+        assert_eq!(drain(&mut w), [(0, 6), (0, 6), (1, 3)]);
+    }
+
+    #[test]
+    fn batches_below_the_window_expire_and_clear_drops_the_rest() {
+        let mut w = Waiting::new(8);
+        for (actor, version) in [(0, 3), (1, 4), (0, 5), (1, 2)] {
+            push(&mut w, actor, version);
+        }
+        assert_eq!(w.expire_below(4), 2);
+        assert_eq!(w.expire_below(4), 0);
+        assert_eq!(drain(&mut w), [(0, 5), (1, 4)]);
+        push(&mut w, 2, 9);
         w.clear();
         assert!(w.pop_next().is_none());
     }
