@@ -31,6 +31,9 @@ use super::waiting::Waiting;
 use super::{run_key, WeightsParts};
 use crate::config::RunConfig;
 
+/// One call of `take_waiting` reads at most this many times the waiting limit.
+const READS_PER_LIMIT: usize = 4;
+
 /// Repeated requests without any batch after which the learner gives up.
 const MAX_STALLS: u32 = 3;
 
@@ -172,7 +175,7 @@ impl Collector {
             admission: Admission::new(config.actors.max_lag),
             counters: Counters::default(),
             held: Vec::new(),
-            waiting: Waiting::new(config.actors.batches_per_iteration()),
+            waiting: Waiting::new(waiting_per_sender(&config.actors)),
             waiting_limit: waiting_limit(config),
             run_id,
             version: 0,
@@ -192,6 +195,14 @@ impl Collector {
     /// The transport's counts so far.
     pub fn counters(&self) -> Counters {
         self.counters
+    }
+
+    /// The counts as a checkpoint keeps them: the batches still waiting, which a resumed run
+    /// will not have, counted as stale (so that `received = accepted + stale + rejected`).
+    pub fn settled_counters(&self) -> Counters {
+        let mut c = self.counters;
+        self.admission.expired(self.waiting.len(), &mut c);
+        c
     }
 
     /// Continues counting from `counters` (those of a checkpoint).
@@ -338,7 +349,7 @@ impl Collector {
             .admission
             .admit(&h, remote, validation, &mut self.counters);
         if matches!(verdict.outcome, Ok(()) | Err(Refusal::Stale)) {
-            self.take.arrived((h.actor_id, remote), self.version, false);
+            self.take.arrived((h.actor_id, remote), self.version);
         }
         let source = if remote { "remote" } else { "local" };
         if verdict.lost > 0 {
@@ -386,13 +397,17 @@ impl Collector {
     /// the next call: to be trained on lagged, or to go stale.
     fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         let limit = self.waiting_limit.max(need);
+        // Batches that do not wait (rejected, stale, pushed out) do not fill `waiting`: a
+        // flood of them must not keep the learner reading.
+        let mut budget = limit.saturating_mul(READS_PER_LIMIT);
         let mut read = true;
-        while read && self.waiting.len() < limit {
+        while read && self.waiting.len() < limit && budget > 0 {
             read = false;
             for i in 0..self.sources.len() {
-                if self.waiting.len() >= limit {
+                if self.waiting.len() >= limit || budget == 0 {
                     break;
                 }
+                budget -= 1;
                 let remote = self.sources[i].remote();
                 match self.sources[i].try_next()? {
                     Some(Incoming::Batch(held)) => self.receive(held, remote, expect),
@@ -413,7 +428,7 @@ impl Collector {
             };
             self.admission
                 .train_on(&held.header(), remote, &mut self.counters);
-            self.take.arrived((actor, remote), self.version, true);
+            self.take.taken((actor, remote));
             self.any_accepted = true;
             self.accepted_since_send += 1;
             self.held.push(held);
@@ -555,6 +570,20 @@ fn remote_rollout_capacity(config: &RunConfig, policy: &Policy) -> InboxCapacity
     }
 }
 
+/// How many admissible batches of one sender may wait (its newest): an iteration's batches,
+/// and with `take = "all"` also all one actor sends per version (`max_lag + 1`), which such
+/// an iteration trains on.
+fn waiting_per_sender(actors: &llpm_actors::ActorsConfig) -> usize {
+    let batches = actors.batches_per_iteration();
+    match actors.take {
+        llpm_actors::Take::Fixed => batches,
+        llpm_actors::Take::All => {
+            let lag = usize::try_from(actors.max_lag).unwrap_or(usize::MAX);
+            batches.max(lag.saturating_add(1))
+        }
+    }
+}
+
 /// Messages the remote rollout queue holds: four per batch an iteration takes, at least 64.
 fn remote_rollout_messages(config: &RunConfig) -> usize {
     config
@@ -616,5 +645,25 @@ mod tests {
         };
         assert_eq!(messages, 4 * config.actors.batches_per_iteration());
         assert!(messages > 64, "{messages}");
+    }
+
+    #[test]
+    fn waiting_holds_what_an_iteration_can_train_on_and_what_the_lag_window_spans() {
+        let mut config = RunConfig::default();
+        config.actors.actors = 3;
+        config.actors.max_lag = 4;
+        // Fixed: three batches an iteration, of any senders; up to 6 per batch wait.
+        assert_eq!(waiting_per_sender(&config.actors), 3);
+        assert_eq!(waiting_limit(&config), 18);
+        // All: an iteration trains on every batch of the window, 5 per version of one actor.
+        config.actors.take = llpm_actors::Take::All;
+        assert_eq!(waiting_per_sender(&config.actors), 5);
+        config.actors.max_lag = u64::MAX;
+        assert_eq!(waiting_per_sender(&config.actors), usize::MAX);
+        assert_eq!(
+            waiting_limit(&config),
+            64,
+            "no more than the remote queue holds"
+        );
     }
 }

@@ -24,8 +24,8 @@ pub trait LocalActors {
     /// The highest incarnation in use.
     fn max_incarnation(&self) -> u32;
 
-    /// Notes that actor `id`'s incarnation `incarnation` delivered a batch that was accepted
-    /// (so that its slot is not taken for one that cannot work).
+    /// Notes that actor `id`'s incarnation `incarnation` delivered an admissible batch (so
+    /// that its slot is not taken for one that cannot work).
     fn delivered(&mut self, _id: u32, _incarnation: u32) {}
 
     /// Waits up to `timeout` for the actors to end (after a shutdown message), calling

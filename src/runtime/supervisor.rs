@@ -30,7 +30,7 @@ struct Slot {
     id: u32,
     incarnation: u32,
     state: SlotState,
-    /// Whether the current incarnation delivered a batch the learner accepted.
+    /// Whether the current incarnation delivered an admissible batch.
     delivered: bool,
     /// Deaths in a row of incarnations that delivered nothing.
     idle_deaths: usize,

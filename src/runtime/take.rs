@@ -55,12 +55,14 @@ impl TakeRule {
         self.round.clear();
     }
 
-    /// A batch of `actor` came while the learner was at `version`; `taken` if it is held.
-    pub fn arrived(&mut self, actor: ActorKey, version: u64, taken: bool) {
+    /// A batch of `actor` came (admissible or stale) while the learner was at `version`.
+    pub fn arrived(&mut self, actor: ActorKey, version: u64) {
         self.seen.insert(actor, version);
-        if taken {
-            self.round.push(actor);
-        }
+    }
+
+    /// The iteration holds a batch of `actor` (which arrived before).
+    pub fn taken(&mut self, actor: ActorKey) {
+        self.round.push(actor);
     }
 
     /// With the iteration's `need` batches held since `full_since`, at `version`: whether it
@@ -100,22 +102,34 @@ mod tests {
     fn all_waits_for_every_actor_live_within_two_versions() {
         let mut r = rule(Take::All, 60.0);
         let now = Instant::now();
-        r.arrived((0, false), 4, true);
-        r.arrived((7, true), 4, false); // stale, but alive
-        r.arrived((9, true), 1, false); // silent since version 1
+        r.arrived((0, false), 4);
+        r.taken((0, false));
+        r.arrived((7, true), 4); // stale, but alive
+        r.arrived((9, true), 1); // silent since version 1
         r.new_round();
-        r.arrived((0, false), 5, true);
+        r.arrived((0, false), 5);
+        r.taken((0, false));
         assert!(!r.complete(5, now), "actor 7 is live");
-        r.arrived((7, true), 5, true);
+        r.arrived((7, true), 5);
+        r.taken((7, true));
         assert!(r.complete(5, now), "actor 9 left 4 versions ago");
         // At version 3, actor 9 (last seen at 1) is still live.
         assert!(!r.complete(3, now));
+        // Taking a batch that came long ago (a lagged one of actor 9) says nothing of when its
+        // actor was last heard of: the next round does not wait for it.
+        r.taken((9, true));
+        r.new_round();
+        for actor in [(0, false), (7, true)] {
+            r.arrived(actor, 6);
+            r.taken(actor);
+        }
+        assert!(r.complete(6, now), "actor 9 was last heard of at version 1");
     }
 
     #[test]
     fn all_stops_waiting_after_elastic_wait() {
         let mut r = rule(Take::All, 0.0);
-        r.arrived((1, true), 0, false);
+        r.arrived((1, true), 0);
         assert!(r.complete(0, Instant::now()));
     }
 }

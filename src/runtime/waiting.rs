@@ -61,8 +61,8 @@ impl Waiting {
             held,
         });
         self.arrivals += 1;
-        let mut of_sender = self.entries.iter().filter(|e| e.sender == sender);
-        if of_sender.nth(self.per_sender).is_none() {
+        let of_sender = self.entries.iter().filter(|e| e.sender == sender).count();
+        if of_sender <= self.per_sender {
             return None;
         }
         let oldest = self

@@ -162,7 +162,7 @@ pub fn iterate(
     let wall = || wall_offset + start.elapsed().as_secs_f64();
     // The counters as of the last finished iteration: an interrupted gather may already
     // have counted batches of an iteration that never happened.
-    let mut finished_counters = collector.counters();
+    let mut finished_counters = collector.settled_counters();
     let mut done = first_it;
     // Env steps trained so far: with `[actors] take = "all"` an iteration's batch grows with
     // the fleet, so they are counted, not derived from the plan.
@@ -233,7 +233,7 @@ pub fn iterate(
             bar.set_message(format!("R {:.1}", stats.episodes.task_return));
         }
         done = it + 1;
-        finished_counters = collector.counters();
+        finished_counters = collector.settled_counters();
         if let Some(pusher) = pusher.as_mut() {
             let policy = learner.policy();
             pusher.after_iteration(
