@@ -811,6 +811,51 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
 }
 
 #[test]
+fn a_lagged_run_stopped_by_sigint_and_resumed_counts_every_batch_once() {
+    let sb = Sandbox::new();
+    let iterations = 60;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let dir = sb.join("lag");
+    // A slow update and max_lag = 1: there are always batches waiting, untrained on, when a
+    // checkpoint is written; the resumed run never sees them.
+    let slow = [("LLPM_FAULT_SLOW_UPDATE_MS", "30")];
+    let args = train_args(
+        "lag",
+        &steps,
+        &["--actors", "2", "--set", "actors.max_lag=1"],
+    );
+    let mut run = sb.spawn_llpm_with_env(&args, &slow);
+    wait_rows(&dir, 10, &mut run);
+    run.signal("INT");
+    let out = run.finish(TIMEOUT);
+    assert_eq!(
+        out.code,
+        Some(130),
+        "exit code after SIGINT:\n{}",
+        out.stderr
+    );
+    assert!(
+        metrics(&dir).1.len() < iterations,
+        "SIGINT came too late to test anything"
+    );
+    let run = sb.spawn_llpm_with_env(&["train", "--resume", "lag"], &slow);
+    let out = run.finish(TIMEOUT);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    check_counts(&dir, iterations, 2);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let t = &summary["transport"];
+    let count = |key: &str| t[key].as_u64().unwrap();
+    assert_eq!(count("lost"), 0, "{t}");
+    assert_eq!(
+        count("received"),
+        count("accepted") + count("stale") + count("rejected"),
+        "the batches waiting at the checkpoint are counted as stale: {t}"
+    );
+    assert!(count("stale") > 0, "a surplus: {t}");
+}
+
+#[test]
 fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     let sb = Sandbox::new();
     let iterations = 400;
