@@ -99,6 +99,22 @@ fn check_counts(
     (header, rows)
 }
 
+/// summary.json's transport counts, after checking that every batch received was counted
+/// once (trained on, stale or rejected) and none as lost.
+fn transport_counted_once(dir: &Path) -> serde_json::Value {
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let t = summary["transport"].clone();
+    let count = |key: &str| t[key].as_u64().unwrap();
+    assert_eq!(count("lost"), 0, "{t}");
+    assert_eq!(
+        count("received"),
+        count("accepted") + count("stale") + count("rejected"),
+        "{t}"
+    );
+    t
+}
+
 #[test]
 fn learner_and_two_actor_processes_train_as_threads_do_and_log_mcap() {
     let sb = Sandbox::new();
@@ -762,19 +778,11 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
         column(&header, &rows, "batches_rejected")[iterations - 1],
         0.0
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    let t = &summary["transport"];
-    let count = |key: &str| t[key].as_u64().unwrap();
     // Every batch received is counted once: trained on, stale (those still waiting at the
     // end too) or rejected; none lost (a learner that judged an actor's newer batch before
     // its older one counted a gap).
-    assert_eq!(count("lost"), 0, "{t}");
-    assert_eq!(
-        count("received"),
-        count("accepted") + count("stale") + count("rejected"),
-        "{t}"
-    );
+    let t = transport_counted_once(&dir);
+    let count = |key: &str| t[key].as_u64().unwrap();
     // 38 of 40 by design. The learner that read only until an iteration was full served
     // iceoryx2's first publisher first and let the other actor's batches go stale (CI runs
     // saw 3 to 19 lagged, with a slow update instead of slow actors).
@@ -795,19 +803,9 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     let run = sb.spawn_llpm_with_env(&args, &[("LLPM_FAULT_SLOW_UPDATE_MS", "100")]);
     run.finish(Duration::from_secs(120)).ok();
     check_counts(&sb.join("surplus"), iterations, 2);
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(sb.join("surplus").join("summary.json")).unwrap(),
-    )
-    .unwrap();
-    let t = &summary["transport"];
-    let count = |key: &str| t[key].as_u64().unwrap();
-    assert_eq!(count("lost"), 0, "{t}");
-    assert_eq!(
-        count("received"),
-        count("accepted") + count("stale") + count("rejected"),
-        "{t}"
-    );
-    assert!(count("stale") >= iterations as u64 / 2, "a surplus: {t}");
+    let t = transport_counted_once(&sb.join("surplus"));
+    let stale = t["stale"].as_u64().unwrap();
+    assert!(stale >= iterations as u64 / 2, "a surplus: {t}");
 }
 
 #[test]
@@ -842,17 +840,9 @@ fn a_lagged_run_stopped_by_sigint_and_resumed_counts_every_batch_once() {
     let out = run.finish(TIMEOUT);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     check_counts(&dir, iterations, 2);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    let t = &summary["transport"];
-    let count = |key: &str| t[key].as_u64().unwrap();
-    assert_eq!(count("lost"), 0, "{t}");
-    assert_eq!(
-        count("received"),
-        count("accepted") + count("stale") + count("rejected"),
-        "the batches waiting at the checkpoint are counted as stale: {t}"
-    );
-    assert!(count("stale") > 0, "a surplus: {t}");
+    // The batches waiting at the checkpoint are counted as stale.
+    let t = transport_counted_once(&dir);
+    assert!(t["stale"].as_u64().unwrap() > 0, "a surplus: {t}");
 }
 
 #[test]
