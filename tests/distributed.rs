@@ -99,6 +99,21 @@ fn check_counts(
     (header, rows)
 }
 
+/// Waits for `rows` metrics rows in `dir`, sends SIGINT and checks that the learner wrote its
+/// checkpoint and exited with 130; returns how many rows it left.
+fn interrupt_after_rows(dir: &Path, rows: usize, mut run: util::Background) -> (usize, util::Run) {
+    wait_rows(dir, rows, &mut run);
+    run.signal("INT");
+    let out = run.finish(TIMEOUT);
+    assert_eq!(
+        out.code,
+        Some(130),
+        "exit code after SIGINT:\n{}",
+        out.stderr
+    );
+    (metrics(dir).1.len(), out)
+}
+
 /// summary.json's transport counts, after checking that every batch received was counted
 /// once (trained on, stale or rejected) and none as lost.
 fn transport_counted_once(dir: &Path) -> serde_json::Value {
@@ -643,19 +658,9 @@ fn sigint_then_kill_9_of_the_learner_both_resume_from_the_checkpoint() {
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
     // 1. SIGINT: the learner writes its checkpoint, stops its actors and exits with 130.
-    let mut run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
-    wait_rows(&dir, 10, &mut run);
-    run.signal("INT");
-    let out = run.finish(TIMEOUT);
-    assert_eq!(
-        out.code,
-        Some(130),
-        "exit code after SIGINT:\n{}",
-        out.stderr
-    );
+    let run = sb.spawn_llpm(&train_args("run", &steps, &["--actors", "2"]));
+    let (first_stop, out) = interrupt_after_rows(&dir, 10, run);
     assert!(out.stderr.contains("--resume"), "{}", out.stderr);
-    let (_, rows) = metrics(&dir);
-    let first_stop = rows.len();
     assert!(
         first_stop < iterations,
         "SIGINT came too late to test anything"
@@ -822,18 +827,10 @@ fn a_lagged_run_stopped_by_sigint_and_resumed_counts_every_batch_once() {
         &steps,
         &["--actors", "2", "--set", "actors.max_lag=1"],
     );
-    let mut run = sb.spawn_llpm_with_env(&args, &slow);
-    wait_rows(&dir, 10, &mut run);
-    run.signal("INT");
-    let out = run.finish(TIMEOUT);
-    assert_eq!(
-        out.code,
-        Some(130),
-        "exit code after SIGINT:\n{}",
-        out.stderr
-    );
+    let run = sb.spawn_llpm_with_env(&args, &slow);
+    let (stopped_at, _) = interrupt_after_rows(&dir, 10, run);
     assert!(
-        metrics(&dir).1.len() < iterations,
+        stopped_at < iterations,
         "SIGINT came too late to test anything"
     );
     let run = sb.spawn_llpm_with_env(&["train", "--resume", "lag"], &slow);
