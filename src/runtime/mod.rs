@@ -21,6 +21,8 @@ pub mod keys;
 mod local_actors;
 pub mod router;
 #[cfg(feature = "train")]
+mod sizes;
+#[cfg(feature = "train")]
 mod supervisor;
 #[cfg(feature = "train")]
 mod take;
