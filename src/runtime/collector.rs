@@ -366,7 +366,7 @@ impl Collector {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
                 let sender = (h.actor_id, remote);
-                if let Some(out) = self.waiting.push(held, h.policy_version, sender) {
+                if let Some(out) = self.waiting.push(held, sender) {
                     tracing::debug!(
                         "stale rollout of actor {} (version {}): its newer batches wait",
                         h.actor_id,

@@ -51,11 +51,11 @@ impl Waiting {
         self.entries.len()
     }
 
-    /// Keeps an admissible batch of `version` from `sender`; returns the batch it pushed out
-    /// (the sender's oldest) when the sender already had `per_sender` waiting.
-    pub fn push(&mut self, held: HeldBatch, version: u64, sender: Sender) -> Option<HeldBatch> {
+    /// Keeps an admissible batch from `sender`; returns the batch it pushed out (the sender's
+    /// oldest) when the sender already had `per_sender` waiting.
+    pub fn push(&mut self, held: HeldBatch, sender: Sender) -> Option<HeldBatch> {
         self.entries.push(Entry {
-            version,
+            version: held.header().policy_version,
             arrival: self.arrivals,
             sender,
             held,
@@ -131,7 +131,7 @@ mod tests {
     }
 
     fn push(w: &mut Waiting, actor: u32, version: u64) -> Option<(u32, u64)> {
-        w.push(batch(actor, version), version, (actor, false))
+        w.push(batch(actor, version), (actor, false))
             .map(|b| (b.header().actor_id, b.header().policy_version))
     }
 
@@ -172,9 +172,9 @@ mod tests {
         assert_eq!(drain(&mut w), [(0, 6), (1, 6)]);
         // The same id from a remote sender is another sender.
         w.new_round();
-        w.push(batch(0, 7), 7, (0, false));
-        w.push(batch(0, 7), 7, (0, false));
-        w.push(batch(0, 7), 7, (0, true));
+        w.push(batch(0, 7), (0, false));
+        w.push(batch(0, 7), (0, false));
+        w.push(batch(0, 7), (0, true));
         let senders: Vec<Sender> = std::iter::from_fn(|| w.pop_next())
             .map(|(_, s)| s)
             .collect();
