@@ -797,20 +797,60 @@ fn with_max_lag_actors_collect_ahead_and_lagged_batches_are_used() {
     );
     assert!(count("stale") <= 4, "{t}");
 
-    // With fast actors and a slow update (100 ms more, fault injection) each actor sends two
-    // batches per version and the learner takes two: a surplus, which goes stale. Whichever
-    // batches the learner prefers, each is counted once and none as lost.
+    // With fast actors and a slow update (100 ms more, fault injection), each actor collects
+    // one batch ahead while the learner updates, and one per version after that: no surplus.
+    // Actors that collected `max_lag + 1` per version sent twice what the learner trained
+    // on, half of it went stale, and on 2 cores that collection took CPU from the update.
     let args = train_args(
-        "surplus",
+        "ahead",
         &steps,
         &["--actors", "2", "--set", "actors.max_lag=1"],
     );
     let run = sb.spawn_llpm_with_env(&args, &[("LLPM_FAULT_SLOW_UPDATE_MS", "100")]);
     run.finish(Duration::from_secs(120)).ok();
-    check_counts(&sb.join("surplus"), iterations, 2);
-    let t = transport_counted_once(&sb.join("surplus"));
-    let stale = t["stale"].as_u64().unwrap();
-    assert!(stale >= iterations as u64 / 2, "a surplus: {t}");
+    check_counts(&sb.join("ahead"), iterations, 2);
+    let t = transport_counted_once(&sb.join("ahead"));
+    let count = |key: &str| t[key].as_u64().unwrap();
+    // Each actor's batch collected ahead for an iteration that never came, and when one
+    // actor's process came up late and the other gave both batches of the first iteration,
+    // the one more each was asked for: a few, where `max_lag + 1` per version made 20.
+    assert!(count("stale") <= 6, "no surplus: {t}");
+    assert!(
+        count("accepted_lagged") >= 2 * (iterations as u64 - 1),
+        "the batch collected during an update is trained on next: {t}"
+    );
+}
+
+#[test]
+fn with_max_lag_a_slow_actor_does_not_hold_up_the_iterations() {
+    let sb = Sandbox::new();
+    let iterations = 30;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    // Actor 1 pauses 300 ms after each batch (fault injection). An iteration short of its
+    // batch asks again once actor 0 is idle, so actor 0 delivers most of the batches; a
+    // learner that waited for both would take one of each per iteration.
+    let args = train_args(
+        "run",
+        &steps,
+        &["--actors", "2", "--set", "actors.max_lag=1"],
+    );
+    let run = sb.spawn_llpm_with_env(&args, &[("LLPM_FAULT_SLOW_ACTOR", "1:300")]);
+    run.finish(Duration::from_secs(120)).ok();
+    let dir = sb.join("run");
+    check_counts(&dir, iterations, 2);
+    let t = transport_counted_once(&dir);
+    assert!(t["requests"].as_u64().unwrap() > 0, "{t}");
+    let episodes = |id: u32| {
+        let counts = mcap_check(&dir.join(format!("actor-{id}.mcap")), &[]);
+        counts[&format!("/actor/{id}/episodes")]
+            .as_u64()
+            .unwrap_or(0)
+    };
+    let (fast, slow) = (episodes(0), episodes(1));
+    assert!(
+        fast >= 3 * slow,
+        "episodes of the fast actor {fast}, of the slow one {slow}: {t}"
+    );
 }
 
 #[test]

@@ -36,7 +36,8 @@ pub struct ActorsConfig {
     /// for remote actors (over Zenoh) to contribute.
     pub local: usize,
     /// Accept batches up to this many policy versions old (0: synchronous PPO). Actors then
-    /// collect without waiting for each new version; PPO's ratio uses the behaviour
+    /// collect one batch ahead, during the update, which the next iteration trains on (with
+    /// `take = "all"`, `max_lag + 1` per version); PPO's ratio uses the behaviour
     /// log-probabilities carried in the batch.
     pub max_lag: u64,
     /// What a local actor slot that keeps dying (6 times in a row without delivering a batch;

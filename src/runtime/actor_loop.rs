@@ -1,7 +1,7 @@
 //! The actor's loop, written once for every medium: take the newest valid weights message from
 //! a [`WeightsSource`], build the actor from the run config it carries (on the first), collect
-//! one batch per (version, request) — or up to `max_lag + 1` per version in lagged mode —
-//! into a [`RolloutWriter`], and record finished episodes to `actor-ID.mcap`.
+//! as many batches as its [`Allowance`] grants into a [`RolloutWriter`], and record finished
+//! episodes to `actor-ID.mcap`.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -14,6 +14,7 @@ use llpm_transport::signing::Trust;
 use llpm_transport::{RolloutLayout, WeightsHeader, WeightsMsg, EPISODE_RECORD};
 use serde_json::json;
 
+use super::allowance::Allowance;
 use super::weights_codec::{build_actor, read_models};
 use super::weights_inbox::{Taken, WeightsInbox};
 use crate::files::fresh_path;
@@ -41,6 +42,8 @@ pub struct ActorSpec {
     pub max_batches: u64,
     /// Whose weights to accept: the learner's key, or (a remote actor told no key) anyone.
     pub trust: Trust,
+    /// A pause after each batch sent (fault injection: a slow actor; zero otherwise).
+    pub pause_per_batch: Duration,
 }
 
 /// What an actor did, when it ends.
@@ -97,17 +100,18 @@ where
             Ok(()) => last_message = Some(Instant::now()),
             Err(reason) => tracing::warn!("actor {id}: dropped a weights message: {reason}"),
         })?;
-        let step = match inbox.take() {
+        match inbox.take() {
             Some(Taken::Shutdown) => break,
             Some(Taken::Weights(header)) => state.apply(header, inbox.body(), &mut open_writer)?,
-            None => Step::Idle,
-        };
-        match step {
-            Step::Collect => state.collect()?,
-            // Lagged mode: keep collecting with the weights at hand, at most `max_lag + 1`
-            // batches per version (older ones would be dropped by the learner anyway).
-            Step::Idle if state.may_collect_again() => state.collect()?,
-            Step::Idle => source.wait(IDLE_WAIT)?,
+            None => {}
+        }
+        if state.may_collect() {
+            state.collect()?;
+            if !spec.pause_per_batch.is_zero() {
+                std::thread::sleep(spec.pause_per_batch);
+            }
+        } else {
+            source.wait(IDLE_WAIT)?;
         }
         if spec.max_batches > 0 && state.sent >= spec.max_batches {
             tracing::info!("actor {id}: sent {} batches, leaving", state.sent);
@@ -127,20 +131,14 @@ where
     Ok(report)
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Step {
-    Collect,
-    Idle,
-}
-
 /// The actor once built, with its writer and log.
 struct Collecting<W> {
     actor: Actor,
     writer: W,
     recorder: Recorder,
     episodes: ChannelId,
-    /// `[actors] max_lag` of the run.
-    max_lag: u64,
+    /// How many batches it may send before the learner's next message.
+    allowance: Allowance,
 }
 
 struct State<'a, W> {
@@ -148,8 +146,6 @@ struct State<'a, W> {
     collecting: Option<Collecting<W>>,
     /// (version, request) of the last weights collected with.
     last: Option<(u64, u64)>,
-    /// Batches sent with the current policy version.
-    with_version: u64,
     sent: u64,
     scratch: Vec<f32>,
 }
@@ -160,29 +156,28 @@ impl<'a, W: RolloutWriter> State<'a, W> {
             spec,
             collecting: None,
             last: None,
-            with_version: 0,
             sent: 0,
             scratch: Vec::new(),
         }
     }
 
-    fn may_collect_again(&self) -> bool {
+    fn may_collect(&self) -> bool {
         self.collecting
             .as_ref()
-            .is_some_and(|c| c.max_lag > 0 && self.with_version <= c.max_lag)
+            .is_some_and(|c| c.allowance.may_send())
     }
 
     /// Acts on validated weights: new models for a new version (the whole actor on the
-    /// first), then one batch per (version, request).
+    /// first), and the allowance they grant.
     fn apply(
         &mut self,
         header: WeightsHeader,
         body: &[u8],
         open_writer: &mut Option<impl FnOnce(RolloutLayout) -> Result<W>>,
-    ) -> Result<Step> {
+    ) -> Result<()> {
         let key = (header.version, header.request);
         if self.last == Some(key) {
-            return Ok(Step::Idle);
+            return Ok(());
         }
         let msg = WeightsMsg::parse(header, body, Some(self.spec.run_id))?;
         let new_version = self.last.is_none_or(|(v, _)| v != header.version);
@@ -199,10 +194,12 @@ impl<'a, W: RolloutWriter> State<'a, W> {
                     self.collecting = Some(self.build(&msg, open)?);
                 }
             }
-            self.with_version = 0;
         }
         self.last = Some(key);
-        Ok(Step::Collect)
+        if let Some(c) = &mut self.collecting {
+            c.allowance.heard(header.version, header.request);
+        }
+        Ok(())
     }
 
     fn build(
@@ -249,7 +246,7 @@ impl<'a, W: RolloutWriter> State<'a, W> {
             writer,
             recorder,
             episodes,
-            max_lag: config.actors.max_lag,
+            allowance: Allowance::new(config.actors.max_lag, config.actors.take),
         })
     }
 
@@ -273,7 +270,7 @@ impl<'a, W: RolloutWriter> State<'a, W> {
             })
             .map_err(|e| anyhow::anyhow!("actor {}: {e}", self.spec.id))?;
         self.sent += 1;
-        self.with_version += 1;
+        c.allowance.sent();
         let t = now_ns();
         for e in episodes.chunks_exact(EPISODE_RECORD) {
             c.recorder.write(

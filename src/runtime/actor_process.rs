@@ -26,6 +26,24 @@ const WEIGHTS_INBOX: InboxCapacity = InboxCapacity::Bounded {
 /// tests of the supervisor: a slot that cannot work).
 pub const FAULT_EXIT_ENV: &str = "LLPM_FAULT_ACTOR_EXIT";
 
+/// `ID:MS`: actor ID pauses MS milliseconds after each batch (fault injection for tests of a
+/// fleet with a slow actor).
+pub const FAULT_SLOW_ENV: &str = "LLPM_FAULT_SLOW_ACTOR";
+
+/// The pause [`FAULT_SLOW_ENV`] asks of actor `id`.
+fn fault_pause(id: u32) -> Duration {
+    let Ok(value) = std::env::var(FAULT_SLOW_ENV) else {
+        return Duration::ZERO;
+    };
+    match value
+        .split_once(':')
+        .map(|(a, ms)| (a.parse::<u32>(), ms.parse::<u64>()))
+    {
+        Some((Ok(actor), Ok(ms))) if actor == id => Duration::from_millis(ms),
+        _ => Duration::ZERO,
+    }
+}
+
 /// Where an actor process gets its weights from and sends its batches to.
 #[derive(Debug, Clone)]
 pub enum Link {
@@ -78,6 +96,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
         leave_when_silent: opts.parent_pid.is_none(),
         max_batches: opts.max_batches,
         trust: opts.trust.clone(),
+        pause_per_batch: fault_pause(id),
     };
     if opts.trust == Trust::Anyone {
         tracing::warn!(

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use llpm_actors::Take;
 use llpm_nn::Policy;
 use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
@@ -73,6 +74,12 @@ pub struct Collector {
     retired: usize,
     /// Batches accepted since the last weights message (version or request).
     accepted_since_send: usize,
+    /// Lagged with a fixed take: a short iteration asks again an actor that is idle.
+    ask_when_short: bool,
+    /// When the last weights message went out, and when the first batch of its version came
+    /// since: that batch's actor has spent its allowance (see `Allowance`).
+    sent_at: Instant,
+    fresh_at: Option<Instant>,
     /// Which batches an iteration trains on (`[actors] take`).
     take: TakeRule,
 }
@@ -135,6 +142,7 @@ impl Collector {
                 leave_when_silent: false,
                 max_batches: 0,
                 trust,
+                pause_per_batch: Duration::ZERO,
             };
             let threads = ActorThreads::spawn(local, &like, &sink, &writer)?;
             sources.push(Box::new(source));
@@ -188,6 +196,9 @@ impl Collector {
             local_slots: local,
             retired: 0,
             accepted_since_send: 0,
+            ask_when_short: config.actors.max_lag > 0 && config.actors.take == Take::Fixed,
+            sent_at: Instant::now(),
+            fresh_at: None,
             take: TakeRule::new(&config.actors),
         })
     }
@@ -318,6 +329,8 @@ impl Collector {
             sink.publish(&header, self.parts.slices())?;
         }
         self.accepted_since_send = 0;
+        self.sent_at = Instant::now();
+        self.fresh_at = None;
         Ok(())
     }
 
@@ -365,6 +378,9 @@ impl Collector {
                 if !remote {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
+                if h.policy_version == self.version && self.fresh_at.is_none() {
+                    self.fresh_at = Some(Instant::now());
+                }
                 let sender = (h.actor_id, remote);
                 if let Some(out) = self.waiting.push(held, sender) {
                     tracing::debug!(
@@ -392,8 +408,8 @@ impl Collector {
     }
 
     /// Reads what the sources have waiting, one batch of each in turn, while fewer than the
-    /// waiting limit (at least `need`) wait; then takes waiting batches, newest version first
-    /// and each sender in turn (see [`Waiting`]), until `need` are held. The rest waits for
+    /// waiting limit (at least `need`) wait; then takes waiting batches, each sender in turn
+    /// and its oldest version first (see [`Waiting`]), until `need` are held. The rest waits for
     /// the next call: to be trained on lagged, or to go stale.
     fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         let limit = self.waiting_limit.max(need);
@@ -444,6 +460,14 @@ impl Collector {
         Ok(())
     }
 
+    /// In lag mode with a fixed take and a batch of the current version in: how long until a
+    /// short iteration asks again (as long as that batch took after the weights went out).
+    fn short_ask_in(&self) -> Option<Duration> {
+        let fresh = self.fresh_at.filter(|_| self.ask_when_short)?;
+        let ask_at = fresh + fresh.duration_since(self.sent_at);
+        Some(ask_at.saturating_duration_since(Instant::now()))
+    }
+
     fn fill(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         let mut last_progress = Instant::now();
         let mut stalls = 0;
@@ -461,6 +485,15 @@ impl Collector {
             if self.held.len() >= need {
                 let since = *full_since.get_or_insert_with(Instant::now);
                 if self.held.len() >= cap || self.take.complete(self.version, since) {
+                    // Lagged: an actor that gave two batches to this iteration has none
+                    // ahead for the next; ask for one more, collected during the update.
+                    if self.ask_when_short && self.take.took_two_of_one() {
+                        tracing::debug!(
+                            "iteration of version {} took two batches of an actor: asking the actors for one more",
+                            self.version
+                        );
+                        self.ask_again()?;
+                    }
                     return Ok(());
                 }
                 // Elastic: the previous iteration's other contributors are on their way.
@@ -482,6 +515,19 @@ impl Collector {
                 tracing::debug!(
                     "{} slot(s) retired: asking the living actors again",
                     self.retired
+                );
+                self.ask_again()?;
+                continue;
+            }
+            // Lagged: each actor sends one batch per version and one ahead. When an actor's
+            // batch of this version came and the iteration is still short as long again
+            // (another actor is slow, or left, not just late), that actor is idle: ask the
+            // actors for one more.
+            let ask_in = self.short_ask_in();
+            if ask_in.is_some_and(|d| d.is_zero()) {
+                tracing::debug!(
+                    "iteration of version {} short of batches: asking the actors again",
+                    self.version
                 );
                 self.ask_again()?;
                 continue;
@@ -525,7 +571,7 @@ impl Collector {
             for sink in &self.sinks {
                 sink.update_connections();
             }
-            self.sources[0].wait(wait)?;
+            self.sources[0].wait(ask_in.map_or(wait, |d| d.min(wait)))?;
         }
     }
 }

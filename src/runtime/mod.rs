@@ -9,6 +9,8 @@ pub mod actor_process;
 #[cfg(feature = "train")]
 mod admission;
 #[cfg(feature = "train")]
+mod allowance;
+#[cfg(feature = "train")]
 mod collector;
 #[cfg(feature = "train")]
 mod counters;

@@ -65,6 +65,12 @@ impl TakeRule {
         self.round.push(actor);
     }
 
+    /// Whether the iteration holds more than one batch of some actor.
+    pub fn took_two_of_one(&self) -> bool {
+        let r = &self.round;
+        (1..r.len()).any(|i| r[..i].contains(&r[i]))
+    }
+
     /// With the iteration's `need` batches held since `full_since`, at `version`: whether it
     /// is complete.
     pub fn complete(&self, version: u64, full_since: Instant) -> bool {
@@ -124,6 +130,20 @@ mod tests {
             r.taken(actor);
         }
         assert!(r.complete(6, now), "actor 9 was last heard of at version 1");
+    }
+
+    #[test]
+    fn a_round_knows_whether_it_took_two_batches_of_one_actor() {
+        let mut r = rule(Take::Fixed, 0.0);
+        r.taken((0, false));
+        r.taken((0, true));
+        r.taken((1, false));
+        assert!(!r.took_two_of_one(), "a remote actor 0 is another actor");
+        r.taken((0, true));
+        assert!(r.took_two_of_one());
+        r.new_round();
+        r.taken((0, true));
+        assert!(!r.took_two_of_one());
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! [`Waiting`]: batches that passed admission on receipt (checked in the order each sender sent
-//! them) but are not trained on yet. An iteration takes the newest version first and, within a
-//! version, the sender it took fewest from in this round first (then arrival order); a batch
-//! that falls out of the lag window, or is more than its sender's share behind, goes stale.
+//! them) but are not trained on yet. An iteration takes from the sender it took fewest from in
+//! this round first, and of those the oldest version first (then arrival order): in lag mode
+//! the batch an actor collected ahead, during the update, is trained on before the one it
+//! collected since, so that the next iteration again finds one waiting. A batch that falls out
+//! of the lag window, or is more than its sender's share behind, goes stale.
 //! An iceoryx2 subscriber hands out its first publisher's samples before any other's: taking
 //! only what was read until an iteration was full let one actor's batches wait behind
 //! another's until they went stale.
@@ -75,8 +77,8 @@ impl Waiting {
         Some(self.entries.swap_remove(oldest).held)
     }
 
-    /// The next batch to train on, and its sender: of the newest version, the sender's taken
-    /// fewest from in this round first, then the first to arrive.
+    /// The next batch to train on, and its sender: of the senders taken fewest from in this
+    /// round, the oldest version, then the first to arrive.
     pub fn pop_next(&mut self) -> Option<(HeldBatch, Sender)> {
         let taken = &self.taken;
         let i = self
@@ -85,7 +87,7 @@ impl Waiting {
             .enumerate()
             .min_by_key(|(_, e)| {
                 let n = taken.get(&e.sender).copied().unwrap_or(0);
-                (std::cmp::Reverse(e.version), n, e.arrival)
+                (n, e.version, e.arrival)
             })?
             .0;
         let e = self.entries.swap_remove(i);
@@ -142,7 +144,7 @@ mod tests {
     }
 
     #[test]
-    fn the_newest_version_goes_first_one_batch_of_each_sender_at_a_time() {
+    fn one_batch_of_each_sender_at_a_time_the_oldest_version_first() {
         let mut w = Waiting::new(8);
         // What iceoryx2 hands over: all of the first publisher's samples, then the second's.
         for (actor, version) in [(1, 4), (1, 5), (1, 5), (0, 4), (0, 5), (0, 3), (2, 5)] {
@@ -151,7 +153,7 @@ mod tests {
         assert_eq!(w.len(), 7);
         assert_eq!(
             drain(&mut w),
-            [(1, 5), (0, 5), (2, 5), (1, 5), (0, 4), (1, 4), (0, 3)]
+            [(0, 3), (1, 4), (2, 5), (0, 4), (1, 5), (1, 5), (0, 5)]
         );
         assert_eq!(w.len(), 0);
     }
@@ -189,7 +191,7 @@ mod tests {
         assert_eq!(push(&mut w, 0, 4), None);
         assert_eq!(push(&mut w, 0, 6), Some((0, 4)));
         assert_eq!(push(&mut w, 0, 6), Some((0, 5)));
-        assert_eq!(drain(&mut w), [(0, 6), (0, 6), (1, 3)]);
+        assert_eq!(drain(&mut w), [(1, 3), (0, 6), (0, 6)]);
     }
 
     #[test]
@@ -200,7 +202,7 @@ mod tests {
         }
         assert_eq!(w.expire_below(4), 2);
         assert_eq!(w.expire_below(4), 0);
-        assert_eq!(drain(&mut w), [(0, 5), (1, 4)]);
+        assert_eq!(drain(&mut w), [(1, 4), (0, 5)]);
         push(&mut w, 2, 9);
         w.clear();
         assert!(w.pop_next().is_none());
