@@ -176,7 +176,8 @@ impl<'a, W: RolloutWriter> State<'a, W> {
         open_writer: &mut Option<impl FnOnce(RolloutLayout) -> Result<W>>,
     ) -> Result<()> {
         let key = (header.version, header.request);
-        if self.last == Some(key) {
+        // A learner's keys only grow: the same or an older message is a replay.
+        if self.last.is_some_and(|last| key <= last) {
             return Ok(());
         }
         let msg = WeightsMsg::parse(header, body, Some(self.spec.run_id))?;

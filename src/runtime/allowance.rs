@@ -3,8 +3,8 @@
 //! per version seen plus one collected ahead, while the learner updates, so that the next
 //! iteration finds it waiting; more would only go stale, and on a small machine take CPU
 //! from the update. Lagged with `take = "all"`: `max_lag + 1` per version, all trained on.
-//! Each request of the learner (a slot retired, a stall, a short lagged iteration) grants
-//! one more.
+//! Each request of the learner (an actor died, a slot retired, a stall, a lagged iteration
+//! that took two batches of one actor or is short) grants one more, within those bounds.
 
 use llpm_actors::Take;
 
@@ -37,14 +37,13 @@ impl Allowance {
         }
     }
 
-    /// The actor took weights `(version, request)`; returns whether they differ from the
-    /// last. An older message than the last comes from a learner that resumed from a
-    /// checkpoint: the actor starts afresh, as with its first.
+    /// The actor took weights `(version, request)`; returns whether they are newer than the
+    /// last. A learner's keys only grow (a resumed run has a new run id), so an older or the
+    /// same message again (a replay) grants nothing.
     pub fn heard(&mut self, version: u64, request: u64) -> bool {
         let key = (version, request);
         match self.last {
-            Some(last) if key == last => return false,
-            Some(last) if key < last => self.left = self.most,
+            Some(last) if key <= last => return false,
             None => self.left = self.most,
             Some((v, _)) if version > v => {
                 self.left = if self.per_version {
@@ -130,14 +129,15 @@ mod tests {
     }
 
     #[test]
-    fn the_same_message_again_grants_nothing_and_an_older_one_starts_afresh() {
+    fn the_same_or_an_older_message_again_grants_nothing() {
         let mut a = Allowance::new(1, Take::Fixed);
         assert!(a.heard(3, 1));
         a.sent();
         a.sent();
         assert!(!a.heard(3, 1));
+        assert!(!a.heard(3, 0));
+        assert!(!a.heard(2, 7));
         assert!(!a.may_send());
-        // The learner resumed from its checkpoint of version 2.
-        assert_eq!(sends(a, &[(2, 0), (3, 0)]), [2, 1]);
+        assert_eq!(sends(a, &[(2, 0), (3, 2)]), [0, 1]);
     }
 }

@@ -80,6 +80,9 @@ pub struct Collector {
     /// since: that batch's actor has spent its allowance (see `Allowance`).
     sent_at: Instant,
     fresh_at: Option<Instant>,
+    /// This iteration asked again because it was short (once per iteration: each ask goes
+    /// to every actor, and a peer's forged batches must not make it ask in a loop).
+    asked_short: bool,
     /// Which batches an iteration trains on (`[actors] take`).
     take: TakeRule,
 }
@@ -199,6 +202,7 @@ impl Collector {
             ask_when_short: config.actors.max_lag > 0 && config.actors.take == Take::Fixed,
             sent_at: Instant::now(),
             fresh_at: None,
+            asked_short: false,
             take: TakeRule::new(&config.actors),
         })
     }
@@ -247,6 +251,7 @@ impl Collector {
     ) -> Result<()> {
         self.held.clear();
         self.take.new_round();
+        self.asked_short = false;
         self.parts.set_policy(policy)?;
         if reward_changed {
             self.parts.set_reward(reward)?;
@@ -508,8 +513,7 @@ impl Collector {
                 return Err(Interrupted.into());
             }
             // With slots retired, the living actors' one batch each falls short: ask them
-            // again as soon as they all delivered (synchronous runs; lagged actors go on
-            // collecting by themselves).
+            // again as soon as they all delivered.
             let living = self.local_slots - self.retired;
             if self.retired > 0 && self.accepted_since_send >= living {
                 tracing::debug!(
@@ -523,12 +527,13 @@ impl Collector {
             // batch of this version came and the iteration is still short as long again
             // (another actor is slow, or left, not just late), that actor is idle: ask the
             // actors for one more.
-            let ask_in = self.short_ask_in();
+            let ask_in = self.short_ask_in().filter(|_| !self.asked_short);
             if ask_in.is_some_and(|d| d.is_zero()) {
                 tracing::debug!(
                     "iteration of version {} short of batches: asking the actors again",
                     self.version
                 );
+                self.asked_short = true;
                 self.ask_again()?;
                 continue;
             }
