@@ -9,6 +9,9 @@ use crate::reward::MAX_TRANSFORM_PARAM;
 /// Most fitting updates a `[proxy]` table may ask for.
 pub const MAX_FIT_UPDATES: usize = 100_000_000;
 
+/// Most passes over the data (`epochs`) a `[proxy]` table may ask for.
+pub const MAX_FIT_EPOCHS: f32 = 1e6;
+
 /// Which model turns expert states into a Lyapunov-like landscape `V(s)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -100,6 +103,10 @@ pub struct ProxyConfig {
     /// instead of the rate term; 0 disables it. Unused where trajectories end in the goal set
     /// (termination means success).
     pub settle_radius: f32,
+    /// `llpm`: weight of the anchor term `V(s)²` on the settled states (1: as much as a
+    /// moving sample's rate term at `beta1 = 1`); 0 leaves V there to the prior and the spans
+    /// that end at them.
+    pub anchor_weight: f32,
     /// `llpm`: outputs `m` of the network `h` in `V = ‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d`.
     pub sos_dim: usize,
     /// `llpm`: weight of the quadratic prior in that form (V ≥ prior·‖x − x*‖²/d, x the
@@ -122,10 +129,17 @@ pub struct ProxyConfig {
     pub max_length_ratio: f32,
     /// Adam learning rate of the fit.
     pub lr: f32,
+    /// Decay the learning rate linearly to 0 over the fit's updates, so that the fit ends
+    /// converged rather than wherever its last minibatches left it; false: constant.
+    pub lr_decay: bool,
     /// Minibatch size of the fit.
     pub batch_size: usize,
-    /// Number of minibatch updates of the fit.
+    /// Number of minibatch updates of the fit (unless `epochs` is set).
     pub updates: usize,
+    /// Passes over the expert transitions: when > 0 the fit runs
+    /// `ceil(epochs × transitions / batch_size)` updates instead of `updates`, so that it
+    /// converges alike whether it gets 2 demonstrations or 18; 0: `updates`.
+    pub epochs: f32,
     /// Quadratic proxy weights: `identity` or `inverse-std`.
     pub quadratic_scale: QuadraticScale,
 }
@@ -143,6 +157,7 @@ impl Default for ProxyConfig {
             epsilon: 1e-2,
             v_clip: 100.0,
             settle_radius: 0.3,
+            anchor_weight: 1.0,
             sos_dim: 16,
             quadratic_prior: 0.1,
             rate_horizon: 0,
@@ -150,8 +165,10 @@ impl Default for ProxyConfig {
             rate_huber: 0.0,
             max_length_ratio: 0.0,
             lr: 1e-3,
+            lr_decay: false,
             batch_size: 256,
             updates: 3000,
+            epochs: 0.0,
             quadratic_scale: QuadraticScale::InverseStd,
         }
     }
@@ -222,6 +239,12 @@ impl ProxyConfig {
                 non_negative,
             ),
             (
+                "anchor_weight",
+                self.anchor_weight,
+                in_range(self.anchor_weight, 0.0, false, f32::MAX),
+                non_negative,
+            ),
+            (
                 "quadratic_prior",
                 self.quadratic_prior,
                 in_range(self.quadratic_prior, 0.0, false, f32::MAX),
@@ -263,6 +286,13 @@ impl ProxyConfig {
                 "sos_dim",
                 self.sos_dim.to_string(),
                 "expected at most 4096",
+            ));
+        }
+        if !(self.epochs.is_finite() && (0.0..=MAX_FIT_EPOCHS).contains(&self.epochs)) {
+            return Err(err(
+                "epochs",
+                self.epochs.to_string(),
+                "expected a value in [0, 1e6]",
             ));
         }
         if self.updates > MAX_FIT_UPDATES {
@@ -337,6 +367,21 @@ mod tests {
                 },
                 "settle_radius = NaN",
             ),
+            (
+                ProxyConfig {
+                    anchor_weight: -0.5,
+                    ..d()
+                },
+                "anchor_weight = -0.5",
+            ),
+            (
+                ProxyConfig {
+                    epochs: f32::NAN,
+                    ..d()
+                },
+                "epochs = NaN",
+            ),
+            (ProxyConfig { epochs: 2e6, ..d() }, "epochs = 2000000"),
             (
                 ProxyConfig {
                     quadratic_prior: -1.0,

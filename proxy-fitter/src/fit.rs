@@ -5,7 +5,7 @@ use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale};
+use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale, MAX_FIT_UPDATES};
 use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
 use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
@@ -158,6 +158,26 @@ fn without_long_trajectories(
         })
 }
 
+/// The fit's update count: `updates`, or with `epochs > 0` that many passes over
+/// `transitions` in minibatches of `batch_size` (rounded up, at most [`MAX_FIT_UPDATES`]).
+fn fit_updates(config: &ProxyConfig, transitions: usize) -> Result<usize, ProxyError> {
+    if config.epochs <= 0.0 {
+        return Ok(config.updates);
+    }
+    let updates = (f64::from(config.epochs) * transitions as f64 / config.batch_size as f64).ceil();
+    if updates > MAX_FIT_UPDATES as f64 {
+        return Err(ProxyError::Config {
+            field: "epochs",
+            value: format!(
+                "{} ({updates} updates for {transitions} transitions)",
+                config.epochs
+            ),
+            expected: "at most 10^8 updates",
+        });
+    }
+    Ok((updates as usize).max(1))
+}
+
 fn median(values: &mut [f32]) -> f32 {
     values.sort_by(f32::total_cmp);
     values[values.len() / 2]
@@ -249,6 +269,7 @@ pub fn fit_proxy(
             expected: "a radius that leaves some expert transitions moving",
         });
     }
+    let updates = fit_updates(config, data.num_transitions())?;
     let c = if config.c > 0.0 {
         config.c
     } else if config.method == ProxyMethod::LlpmPaper {
@@ -310,6 +331,7 @@ pub fn fit_proxy(
                 } else {
                     0.0
                 },
+                anchor: config.anchor_weight,
             };
             let shell = ProxyModel::mlp(
                 method,
@@ -319,8 +341,8 @@ pub fn fit_proxy(
                 net.clone(),
                 prior,
             );
-            let tail_start = config.updates - (config.updates / 10).max(1);
-            for update in 0..config.updates {
+            let tail_start = updates - (updates / 10).max(1);
+            for update in 0..updates {
                 for j in 0..b {
                     let (now, later, k, settled) = fit_spans.sample(&mut rng, horizon);
                     raw[j * d..][..d].copy_from_slice(row(now));
@@ -369,9 +391,12 @@ pub fn fit_proxy(
                 grad.fill(0.0);
                 net.backward(&x, &d_y, &mut scratch, &mut grad, None);
                 clip_grad_norm(&mut [&mut grad[..]], 10.0);
+                if config.lr_decay {
+                    adam.set_lr(config.lr * (1.0 - update as f32 / updates as f32));
+                }
                 adam.step(net.params_mut(), &grad);
                 if update >= tail_start {
-                    report_terms.add_scaled(&terms, 1.0 / (config.updates - tail_start) as f32);
+                    report_terms.add_scaled(&terms, 1.0 / (updates - tail_start) as f32);
                 }
             }
             ProxyModel::mlp(method, task.goal.to_vec(), mean, inv_std, net, prior)
@@ -421,7 +446,7 @@ pub fn fit_proxy(
         updates: if config.method == ProxyMethod::Quadratic {
             0
         } else {
-            config.updates
+            updates
         },
         final_loss: report_terms.into(),
         transitions: data.num_transitions(),
@@ -497,6 +522,38 @@ mod tests {
         ExpertDataset::new(obs, 2, vec![30; 5]).unwrap()
     }
 
+    #[test]
+    fn epochs_set_the_updates_from_the_number_of_transitions() {
+        let config = |epochs: f32| ProxyConfig {
+            epochs,
+            updates: 500,
+            batch_size: 256,
+            ..ProxyConfig::default()
+        };
+        assert_eq!(fit_updates(&config(0.0), 1000).unwrap(), 500);
+        // 2 passes over 1000 transitions in minibatches of 256: 7.8, rounded up.
+        assert_eq!(fit_updates(&config(2.0), 1000).unwrap(), 8);
+        assert_eq!(fit_updates(&config(2.0), 9000).unwrap(), 71);
+        assert_eq!(fit_updates(&config(1e-6), 10).unwrap(), 1);
+        let err = fit_updates(&config(1e6), 1 << 40).unwrap_err().to_string();
+        assert!(err.contains("epochs") && err.contains("10^8"), "{err}");
+        // The count the fit ran goes into its report.
+        let data = contracting_dataset();
+        let task = FitTask {
+            dataset: &data,
+            goal: &[0.0, 0.0],
+            dt_s: 0.1,
+            final_is_goal: false,
+        };
+        let quick = ProxyConfig {
+            epochs: 100.0,
+            batch_size: 64,
+            ..ProxyConfig::default()
+        };
+        let (_, report) = fit_proxy(task, &quick, 0).unwrap();
+        assert_eq!(report.updates, (100 * 145usize).div_ceil(64));
+    }
+
     /// The median over trajectories of `model.value` at each trajectory's first state: where
     /// V peaks along a contracting trajectory, so where the scale puts it at 1.
     fn median_start_value(model: &ProxyModel, data: &ExpertDataset) -> f32 {
@@ -566,6 +623,22 @@ mod tests {
         let (a, _) = fit_proxy(task(&data), &config, 3).unwrap_or_else(|e| panic!("{e}"));
         let (b, _) = fit_proxy(task(&data), &config, 3).unwrap();
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn lr_decay_changes_the_fit_and_keeps_it_reproducible() {
+        let data = contracting_dataset();
+        let constant = ProxyConfig {
+            updates: 200,
+            ..ProxyConfig::default()
+        };
+        let decay = ProxyConfig {
+            lr_decay: true,
+            ..constant.clone()
+        };
+        let fit = |config: &ProxyConfig| fit_proxy(task(&data), config, 3).unwrap().0;
+        assert_ne!(fit(&constant), fit(&decay));
+        assert_eq!(fit(&decay), fit(&decay));
     }
 
     #[test]

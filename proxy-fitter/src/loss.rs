@@ -17,6 +17,8 @@ pub struct LlpmLossParams {
     /// that a few demonstrations whose spans contradict the rest (an expert that loops) do
     /// not dominate the fit; 0: squared everywhere.
     pub huber: f32,
+    /// Weight of the anchor term on settled samples (1 in the llpm default).
+    pub anchor: f32,
 }
 
 /// The loss and its terms, each already weighted, for a fit report.
@@ -81,8 +83,8 @@ pub fn llpm_loss(
             d -= inv_b;
         }
         if settled[i] {
-            terms.anchor += v_s[i] * v_s[i] * inv_b;
-            d += 2.0 * v_s[i] * inv_b;
+            terms.anchor += p.anchor * v_s[i] * v_s[i] * inv_b;
+            d += p.anchor * 2.0 * v_s[i] * inv_b;
         } else {
             let delta = v_next[i] - v_s[i];
             let span_s = steps[i] * p.dt_s;
@@ -167,6 +169,7 @@ mod tests {
             beta1: 0.1,
             dt_s: 0.5,
             per_step: false,
+            anchor: 1.0,
             huber: 0.0,
         };
         let v_s = [1.0, -0.5];
@@ -194,6 +197,7 @@ mod tests {
             beta1: 2.0,
             dt_s: 0.2,
             per_step: true,
+            anchor: 1.0,
             huber: 0.0,
         };
         let v_s = [0.4, 0.1];
@@ -210,6 +214,25 @@ mod tests {
             (d[0] - 0.2).abs() < 1e-6 && (d[1] - 0.1).abs() < 1e-6,
             "{d:?}"
         );
+        // `anchor_weight` scales the anchor and its gradient only.
+        let light = LlpmLossParams { anchor: 0.25, ..p };
+        let (t, _) = llpm_loss(
+            &v_s,
+            &v_next,
+            &[1.0, 0.0],
+            &[false, true],
+            0.0,
+            &light,
+            &mut d,
+        );
+        assert!(
+            (t.rate - 0.01).abs() < 1e-7 && (t.anchor - 0.00125).abs() < 1e-8,
+            "{t:?}"
+        );
+        assert!(
+            (d[0] - 0.2).abs() < 1e-6 && (d[1] - 0.025).abs() < 1e-6,
+            "{d:?}"
+        );
     }
 
     #[test]
@@ -219,6 +242,7 @@ mod tests {
             beta1: 1.0,
             dt_s: 0.1,
             per_step: true,
+            anchor: 1.0,
             huber: 0.1,
         };
         let mut d = [0.0; 2];
@@ -247,6 +271,7 @@ mod tests {
             beta1: 1.0,
             dt_s: 0.1,
             per_step: true,
+            anchor: 1.0,
             huber: 0.0,
         };
         let mut d = [0.0];
@@ -285,7 +310,7 @@ mod tests {
             let v = x[i];
             total += (-v).max(0.0) / b as f64;
             if settled[i] {
-                total += v * v / b as f64;
+                total += p.anchor as f64 * v * v / b as f64;
             } else {
                 let span_s = steps[i] as f64 * p.dt_s as f64;
                 let (c, delta) = (p.c as f64, v_next[i] as f64 - v);
@@ -348,6 +373,7 @@ mod tests {
                 dt_s: 0.1,
                 per_step,
                 huber,
+                anchor: 0.5,
             };
             let mut d = [0.0; 4];
             let (t, d_goal) = llpm_loss(&v_s, &v_next, &steps, &settled, v_goal, &p, &mut d);
