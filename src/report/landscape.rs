@@ -18,10 +18,49 @@ const LANDSCAPE_SIZE: (u32, u32) = (1000, 820);
 const GRID: usize = 120;
 /// Padding of the landscape's range on each side, as a fraction of the expert data's span.
 const PAD: f64 = 0.2;
+/// Decades of V the colours span below the largest V on the map.
+const DECADES: f64 = 4.0;
+
+/// Colours V on a log scale, as the reward `g(V) = −log(V + ε)` sees it: on a linear one the
+/// large values far from the goal set the colours and every slope near the goal looks flat.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LogColours {
+    lo: f64,
+    hi: f64,
+}
+
+impl LogColours {
+    /// The scale of values in `[v_min, v_max]`: `DECADES` decades up to `v_max` (or from
+    /// `v_min` when it is positive and closer), for any `v_max`.
+    fn new(v_min: f64, v_max: f64) -> Self {
+        let hi = if v_max.is_finite() && v_max > 0.0 {
+            v_max
+        } else {
+            1.0
+        };
+        let floor = hi * 10f64.powf(-DECADES);
+        let lo = if v_min > floor && v_min < hi {
+            v_min
+        } else {
+            floor
+        };
+        Self { lo, hi }
+    }
+
+    /// Where `v` sits on the scale, 0 at `lo` (and below) to 1 at `hi`.
+    fn position(&self, v: f64) -> f64 {
+        let (a, b) = (self.lo.log10(), self.hi.log10());
+        ((v.max(self.lo).log10() - a) / (b - a)).clamp(0.0, 1.0)
+    }
+
+    fn colour(&self, v: f64) -> RGBColor {
+        ViridisRGB::get_color_normalized(self.position(v), 0.0, 1.0)
+    }
+}
 
 /// Draws a heat map of `V` over observation dimensions `dims` (the others fixed at the goal
 /// `model.goal()`), over the expert data's range in those dimensions padded by 20%, with a
-/// colour bar of the V range, the expert trajectories on top as polylines (a dot at each
+/// log-scaled colour bar (4 decades up to the largest V), the expert trajectories on top as polylines (a dot at each
 /// start), and the goal marked. `names` label the two axes.
 ///
 /// # Errors
@@ -96,7 +135,7 @@ where
     let y_range = expert_range(dataset, dims.1, goal[dims.1]);
     let values = grid_values(model, dims, x_range, y_range);
     let (v_min, v_max) = finite_range(&values).unwrap_or((0.0, 1.0));
-    let v_max = if v_max > v_min { v_max } else { v_min + 1.0 };
+    let scale = LogColours::new(v_min, v_max);
     root.fill(&WHITE)?;
     let title = format!(
         "proxy V({}, {}), other entries at the goal",
@@ -130,7 +169,7 @@ where
         let x0 = x_range.0 + ix as f64 * cell.0;
         let y0 = y_range.0 + iy as f64 * cell.1;
         let color = if v.is_finite() {
-            ViridisRGB::get_color_normalized(v as f64, v_min, v_max)
+            scale.colour(v as f64)
         } else {
             RGBColor(128, 128, 128)
         };
@@ -176,7 +215,7 @@ where
         .position(SeriesLabelPosition::UpperRight)
         .draw()?;
 
-    draw_colour_bar(&bar_area, v_min, v_max)?;
+    draw_colour_bar(&bar_area, scale)?;
     Ok(())
 }
 
@@ -203,11 +242,11 @@ pub fn landscape_of_env(
     )
 }
 
-/// A vertical colour bar from `v_min` (bottom) to `v_max` (top), labelled `V`.
+/// A vertical colour bar of `scale`, from its low end (bottom) to its high end (top) on a
+/// log axis, labelled `V`.
 fn draw_colour_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
-    v_min: f64,
-    v_max: f64,
+    scale: LogColours,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -217,20 +256,20 @@ where
         .margin_top(5)
         .margin_bottom(70)
         .margin_left(10)
-        .caption("V", (FONT, 22))
+        .caption("V (log)", (FONT, 22))
         .right_y_label_area_size(80)
-        .build_cartesian_2d(0.0..1.0, v_min..v_max)?
-        .set_secondary_coord(0.0..1.0, v_min..v_max);
+        .build_cartesian_2d(0.0..1.0, (scale.lo..scale.hi).log_scale())?
+        .set_secondary_coord(0.0..1.0, (scale.lo..scale.hi).log_scale());
     bar.configure_mesh().disable_mesh().disable_axes().draw()?;
     bar.configure_secondary_axes()
         .y_label_formatter(&|v| format_value(*v))
         .label_style((FONT, 15))
         .draw()?;
-    let step = (v_max - v_min) / STEPS as f64;
+    let ratio = (scale.hi / scale.lo).powf(1.0 / STEPS as f64);
     bar.draw_series((0..STEPS).map(|i| {
-        let v0 = v_min + i as f64 * step;
-        let color = ViridisRGB::get_color_normalized(v0 + step / 2.0, v_min, v_max);
-        Rectangle::new([(0.0, v0), (1.0, v0 + step)], color.filled())
+        let v0 = scale.lo * ratio.powi(i as i32);
+        let color = scale.colour(v0 * ratio.sqrt());
+        Rectangle::new([(0.0, v0), (1.0, v0 * ratio)], color.filled())
     }))?;
     Ok(())
 }
@@ -278,6 +317,25 @@ fn expert_range(dataset: &ExpertDataset, dim: usize, goal: f32) -> (f64, f64) {
 mod tests {
     use super::super::draw::tests::assert_png;
     use super::*;
+
+    #[test]
+    fn colours_follow_log_v_over_four_decades_below_the_largest() {
+        let s = LogColours::new(0.0, 10.0);
+        assert_eq!((s.lo, s.hi), (1e-3, 10.0));
+        // A lean where V is 0.0066 against 0.0002 near the goal: a quarter of the scale
+        // apart, where a linear scale to 10 would put them 0.06% apart.
+        assert!((s.position(0.0066) - s.position(0.0002) - 0.25).abs() < 0.2);
+        assert!(s.position(0.0066) - s.position(0.0002) > 0.2);
+        assert_eq!(s.position(0.0), 0.0);
+        assert_eq!(s.position(10.0), 1.0);
+        assert!((s.position(0.1) - 0.5).abs() < 1e-12);
+        // A positive minimum within four decades starts the scale; no range still draws.
+        assert_eq!(LogColours::new(0.5, 8.0).lo, 0.5);
+        assert_eq!(
+            LogColours::new(-1.0, -0.5),
+            LogColours { lo: 1e-4, hi: 1.0 }
+        );
+    }
 
     /// Four-dimensional car-like data: three trajectories spiralling into the goal in
     /// dims 1 and 2, and the quadratic proxy around that goal.
