@@ -10,7 +10,6 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use llpm_actors::Take;
 use llpm_nn::Policy;
 use llpm_proxy::RewardModel;
 use llpm_transport::inproc::{rollout_channel, InProcWeightsSink};
@@ -22,6 +21,7 @@ use llpm_transport::{RolloutBatch, RolloutExpect, WeightsKind};
 
 use super::actor_loop::ActorSpec;
 use super::admission::{Admission, Refusal};
+use super::asks::LaggedAsks;
 use super::counters::Counters;
 use super::cpu::cpu_seconds;
 use super::local_actors::{ActorThreads, LocalActors};
@@ -74,15 +74,8 @@ pub struct Collector {
     retired: usize,
     /// Batches accepted since the last weights message (version or request).
     accepted_since_send: usize,
-    /// Lagged with a fixed take: a short iteration asks again an actor that is idle.
-    ask_when_short: bool,
-    /// When the last weights message went out, and when the first batch of its version came
-    /// since: that batch's actor has spent its allowance (see `Allowance`).
-    sent_at: Instant,
-    fresh_at: Option<Instant>,
-    /// This iteration asked again because it was short (once per iteration: each ask goes
-    /// to every actor, and a peer's forged batches must not make it ask in a loop).
-    asked_short: bool,
+    /// When a lagged iteration asks the actors again.
+    asks: LaggedAsks,
     /// Which batches an iteration trains on (`[actors] take`).
     take: TakeRule,
 }
@@ -199,10 +192,7 @@ impl Collector {
             local_slots: local,
             retired: 0,
             accepted_since_send: 0,
-            ask_when_short: config.actors.max_lag > 0 && config.actors.take == Take::Fixed,
-            sent_at: Instant::now(),
-            fresh_at: None,
-            asked_short: false,
+            asks: LaggedAsks::new(&config.actors, Instant::now()),
             take: TakeRule::new(&config.actors),
         })
     }
@@ -251,7 +241,7 @@ impl Collector {
     ) -> Result<()> {
         self.held.clear();
         self.take.new_round();
-        self.asked_short = false;
+        self.asks.new_round();
         self.parts.set_policy(policy)?;
         if reward_changed {
             self.parts.set_reward(reward)?;
@@ -334,8 +324,7 @@ impl Collector {
             sink.publish(&header, self.parts.slices())?;
         }
         self.accepted_since_send = 0;
-        self.sent_at = Instant::now();
-        self.fresh_at = None;
+        self.asks.sent(Instant::now());
         Ok(())
     }
 
@@ -383,8 +372,8 @@ impl Collector {
                 if !remote {
                     self.local.delivered(h.actor_id, h.incarnation);
                 }
-                if h.policy_version == self.version && self.fresh_at.is_none() {
-                    self.fresh_at = Some(Instant::now());
+                if h.policy_version == self.version {
+                    self.asks.fresh(Instant::now());
                 }
                 let sender = (h.actor_id, remote);
                 if let Some(out) = self.waiting.push(held, sender) {
@@ -465,14 +454,6 @@ impl Collector {
         Ok(())
     }
 
-    /// In lag mode with a fixed take and a batch of the current version in: how long until a
-    /// short iteration asks again (as long as that batch took after the weights went out).
-    fn short_ask_in(&self) -> Option<Duration> {
-        let fresh = self.fresh_at.filter(|_| self.ask_when_short)?;
-        let ask_at = fresh + fresh.duration_since(self.sent_at);
-        Some(ask_at.saturating_duration_since(Instant::now()))
-    }
-
     fn fill(&mut self, need: usize, expect: &RolloutExpect) -> Result<()> {
         let mut last_progress = Instant::now();
         let mut stalls = 0;
@@ -492,7 +473,7 @@ impl Collector {
                 if self.held.len() >= cap || self.take.complete(self.version, since) {
                     // Lagged: an actor that gave two batches to this iteration has none
                     // ahead for the next; ask for one more, collected during the update.
-                    if self.ask_when_short && self.take.took_two_of_one() {
+                    if self.asks.after_full(self.take.took_two_of_one()) {
                         tracing::debug!(
                             "iteration of version {} took two batches of an actor: asking the actors for one more",
                             self.version
@@ -523,17 +504,15 @@ impl Collector {
                 self.ask_again()?;
                 continue;
             }
-            // Lagged: each actor sends one batch per version and one ahead. When an actor's
-            // batch of this version came and the iteration is still short as long again
-            // (another actor is slow, or left, not just late), that actor is idle: ask the
-            // actors for one more.
-            let ask_in = self.short_ask_in().filter(|_| !self.asked_short);
+            // Lagged and short well after an actor's batch of this version came: that actor
+            // is idle, another slow or gone (see `LaggedAsks`).
+            let ask_in = self.asks.short_due_in(Instant::now());
             if ask_in.is_some_and(|d| d.is_zero()) {
                 tracing::debug!(
                     "iteration of version {} short of batches: asking the actors again",
                     self.version
                 );
-                self.asked_short = true;
+                self.asks.asked_short();
                 self.ask_again()?;
                 continue;
             }

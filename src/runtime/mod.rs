@@ -11,6 +11,8 @@ mod admission;
 #[cfg(feature = "train")]
 mod allowance;
 #[cfg(feature = "train")]
+mod asks;
+#[cfg(feature = "train")]
 mod collector;
 #[cfg(feature = "train")]
 mod counters;
