@@ -142,6 +142,12 @@ pub struct ProxyConfig {
     pub epochs: f32,
     /// Quadratic proxy weights: `identity` or `inverse-std`.
     pub quadratic_scale: QuadraticScale,
+    /// Floor of the per-feature expert std that normalises V's input (and the quadratic
+    /// proxy's `inverse-std` weights): a feature the expert holds tighter than this is
+    /// measured in units of `std_floor`, so that V cannot become far steeper along it than
+    /// along a feature the expert lets drift. The default, 1e-3, only guards constant
+    /// features.
+    pub std_floor: f64,
 }
 
 impl Default for ProxyConfig {
@@ -170,6 +176,7 @@ impl Default for ProxyConfig {
             updates: 3000,
             epochs: 0.0,
             quadratic_scale: QuadraticScale::InverseStd,
+            std_floor: 1e-3,
         }
     }
 }
@@ -178,7 +185,7 @@ impl ProxyConfig {
     /// Checks the table: hidden widths as a stored network allows (at most 15 layers of 1
     /// to 4096), `c`, `beta1`, `settle_radius`, `quadratic_prior` finite and ≥ 0, `beta2` in
     /// [0, 1e6], `k` and `v_clip` in (0, 1e6], `epsilon` in (0, 1], `rate_horizon_frac` in
-    /// [0, 1], `rate_huber` in [0, 1e6], `max_length_ratio` 0 or in [1, 1e6], `lr` in (0, 1],
+    /// [0, 1], `rate_huber` in [0, 1e6], `max_length_ratio` 0 or in [1, 1e6], `std_floor` in (0, 1e6], `lr` in (0, 1],
     /// `batch_size` 1 to 2^20, `sos_dim` at most 4096, `updates` at most 10^8. A table that
     /// passes builds a fit and a reward transform that cannot panic.
     ///
@@ -274,6 +281,13 @@ impl ProxyConfig {
             if !ok {
                 return Err(err(field, value.to_string(), expected));
             }
+        }
+        if !(self.std_floor > 0.0 && self.std_floor <= f64::from(MAX_TRANSFORM_PARAM)) {
+            return Err(err(
+                "std_floor",
+                self.std_floor.to_string(),
+                "expected a value in (0, 1e6]",
+            ));
         }
         if let Some(expected) = lr(self.lr) {
             return Err(err("lr", self.lr.to_string(), expected));
@@ -388,6 +402,20 @@ mod tests {
                     ..d()
                 },
                 "quadratic_prior = -1",
+            ),
+            (
+                ProxyConfig {
+                    std_floor: 0.0,
+                    ..d()
+                },
+                "std_floor = 0",
+            ),
+            (
+                ProxyConfig {
+                    std_floor: f64::NAN,
+                    ..d()
+                },
+                "std_floor = NaN",
             ),
             (ProxyConfig { lr: 0.0, ..d() }, "lr = 0"),
             (

@@ -90,8 +90,8 @@ impl From<LossTerms> for LossTermsReport {
     }
 }
 
-/// Per-feature mean and `1/std` of the expert states (std floored at 1e-3).
-pub(crate) fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>) {
+/// Per-feature mean and `1/std` of the expert states, the std floored at `std_floor`.
+pub(crate) fn expert_normalizer(dataset: &ExpertDataset, std_floor: f64) -> (Vec<f32>, Vec<f32>) {
     let d = dataset.obs_dim();
     let n = dataset.num_states() as f64;
     let mut mean = vec![0.0f64; d];
@@ -108,7 +108,7 @@ pub(crate) fn expert_normalizer(dataset: &ExpertDataset) -> (Vec<f32>, Vec<f32>)
     }
     let inv_std = var
         .iter()
-        .map(|v| 1.0 / v.sqrt().max(1e-3) as f32)
+        .map(|v| 1.0 / v.sqrt().max(std_floor) as f32)
         .collect();
     (mean.iter().map(|&m| m as f32).collect(), inv_std)
 }
@@ -226,7 +226,7 @@ pub fn fit_proxy(
         });
     }
     let dt = task.dt_s as f32;
-    let (mean, inv_std) = expert_normalizer(data);
+    let (mean, inv_std) = expert_normalizer(data, config.std_floor);
     let obs = data.observations();
     let row = |r: usize| &obs[r * d..(r + 1) * d];
 
@@ -639,6 +639,41 @@ mod tests {
         let fit = |config: &ProxyConfig| fit_proxy(task(&data), config, 3).unwrap().0;
         assert_ne!(fit(&constant), fit(&decay));
         assert_eq!(fit(&decay), fit(&decay));
+    }
+
+    #[test]
+    fn std_floor_measures_tightly_held_features_in_units_of_the_floor() {
+        // Feature 0 spreads with std 0.5, feature 1 with std 0.02.
+        let obs: Vec<f32> = (0..40)
+            .flat_map(|i| {
+                let sign = if i % 2 == 0 { 1.0f32 } else { -1.0 };
+                [0.5 * sign, 0.02 * sign]
+            })
+            .collect();
+        let data = ExpertDataset::new(obs, 2, vec![40]).unwrap();
+        let (mean, inv) = expert_normalizer(&data, 1e-3);
+        assert!(mean.iter().all(|m| m.abs() < 1e-6), "{mean:?}");
+        assert!(
+            (inv[0] - 2.0).abs() < 1e-4 && (inv[1] - 50.0).abs() < 1e-2,
+            "{inv:?}"
+        );
+        let (_, floored) = expert_normalizer(&data, 0.1);
+        assert!((floored[0] - 2.0).abs() < 1e-4 && (floored[1] - 10.0).abs() < 1e-4);
+        // The quadratic proxy weighs features by the same floored 1/std: with a floor above
+        // both spreads it is isotropic, so a step along either feature costs the same.
+        let contracting = contracting_dataset();
+        let quadratic = |std_floor: f64| {
+            let config = ProxyConfig {
+                method: ProxyMethod::Quadratic,
+                std_floor,
+                ..ProxyConfig::default()
+            };
+            fit_proxy(task(&contracting), &config, 0).unwrap().0
+        };
+        let wide = quadratic(10.0);
+        let (a, b) = (wide.value(&[0.3, 0.0]), wide.value(&[0.0, 0.3]));
+        assert!(a > 0.0 && (a - b).abs() < 1e-6 * a, "{a} vs {b}");
+        assert_ne!(quadratic(1e-3).value(&[0.3, 0.0]), a);
     }
 
     #[test]

@@ -269,7 +269,7 @@ impl Discriminator {
     /// panics on one that does.
     pub fn new(dataset: &ExpertDataset, config: GaifoConfig, seed: u64) -> Self {
         let d = dataset.obs_dim();
-        let (mean, inv_std) = crate::fit::expert_normalizer(dataset);
+        let (mean, inv_std) = crate::fit::expert_normalizer(dataset, 1e-3);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut sizes = vec![2 * d];
         sizes.extend(&config.hidden);
