@@ -204,8 +204,33 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
     md
 }
 
+/// The smallest difference of mean normalized score that the report calls a win: 0.02, the
+/// precision its tables print, so that 1.00 ± 0.00 against 1.00 ± 0.00 is never "beats".
+const MIN_WIN: f64 = 0.02;
+
+/// How llpm's (mean, std) compares with another row's.
+#[derive(Debug, PartialEq, Eq)]
+enum Verdict {
+    Beats,
+    Loses,
+    Ties,
+}
+
+/// A win needs a mean above the other's by more than the larger of the two stds and of
+/// [`MIN_WIN`].
+fn verdict((ma, sa): (f64, f64), (mb, sb): (f64, f64)) -> Verdict {
+    let margin = sa.max(sb).max(MIN_WIN);
+    if ma - mb > margin {
+        Verdict::Beats
+    } else if mb - ma > margin {
+        Verdict::Loses
+    } else {
+        Verdict::Ties
+    }
+}
+
 /// Plain sentences: for each other method row, where llpm's mean is above it by more than
-/// the larger of the two stds, where below, and where neither.
+/// the larger of the two stds (and of [`MIN_WIN`]), where below, and where neither.
 fn comparisons<'a>(
     env: &str,
     labels: &[&str],
@@ -229,13 +254,10 @@ fn comparisons<'a>(
             let text = |(m1, s1): (f64, f64), (m2, s2): (f64, f64)| {
                 format!("k = {k}: {m1:.2} ± {s1:.2} vs {m2:.2} ± {s2:.2}")
             };
-            let margin = sa.max(sb);
-            if ma - mb > margin {
-                beats.push(text((ma, sa), (mb, sb)));
-            } else if mb - ma > margin {
-                loses.push(text((mb, sb), (ma, sa)));
-            } else {
-                ties.push(text((ma, sa), (mb, sb)));
+            match verdict((ma, sa), (mb, sb)) {
+                Verdict::Beats => beats.push(text((ma, sa), (mb, sb))),
+                Verdict::Loses => loses.push(text((mb, sb), (ma, sa))),
+                Verdict::Ties => ties.push(text((ma, sa), (mb, sb))),
             }
         }
         if beats.is_empty() && loses.is_empty() && ties.is_empty() {
@@ -250,7 +272,7 @@ fn comparisons<'a>(
         }
         if !ties.is_empty() {
             parts.push(format!(
-                "llpm does not beat {other} beyond the std ({})",
+                "llpm does not beat {other} beyond the std or 0.02 ({})",
                 ties.join("; ")
             ));
         }
@@ -273,6 +295,17 @@ fn format_steps(steps: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_win_needs_more_than_the_larger_std_and_more_than_two_hundredths() {
+        assert_eq!(verdict((0.98, 0.01), (0.90, 0.03)), Verdict::Beats);
+        assert_eq!(verdict((0.90, 0.03), (0.98, 0.01)), Verdict::Loses);
+        // Within the larger std.
+        assert_eq!(verdict((0.98, 0.10), (0.90, 0.03)), Verdict::Ties);
+        // Seeds that all agree: a 0.003 difference is beyond the std but not a win.
+        assert_eq!(verdict((1.003, 0.001), (1.000, 0.002)), Verdict::Ties);
+        assert_eq!(verdict((0.975, 0.001), (1.000, 0.002)), Verdict::Loses);
+    }
 
     #[test]
     fn steps_and_csv_fields_print_plainly() {
