@@ -236,11 +236,17 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     for row in [
         "| llpm | **",
         "| quadratic | **",
-        "| quadratic+broken | – (seeds 1, 2; 2 failed) |",
+        "| quadratic+broken | – (2 failed) |",
     ] {
         assert!(md.contains(row), "no `{row}` in\n{md}");
     }
-    assert!(md.contains("seeds 1, 2"), "{md}");
+    // Every cell has seeds 1 and 2, so the table names them once.
+    assert!(md.contains("every cell over seeds 1, 2"), "{md}");
+    // Whether llpm's runs meet issue 13's bar (≥ 0.9 each, no fit rejected).
+    assert!(
+        md.contains("car: llpm meets the bar") || md.contains("car: **llpm misses the bar**"),
+        "{md}"
+    );
     assert!(md.contains("2 failed"), "{md}");
     assert!(md.contains("car: llpm "), "no comparison sentence in\n{md}");
     for figure in [

@@ -124,9 +124,14 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
             let _ = writeln!(md, "|---|{}", "---|".repeat(ks.len()));
         };
         let _ = writeln!(md, "## {env}\n");
+        let common = common_seeds(&here);
+        let seeds_note = match &common {
+            Some(seeds) => format!("every cell over seeds {}", seeds.join(", ")),
+            None => "seeds per cell".into(),
+        };
         let _ = writeln!(
             md,
-            "Normalized score against the number of expert trajectories k (mean ± std; seeds; fits rejected):\n"
+            "Normalized score against the number of expert trajectories k (mean ± std, {seeds_note}; fits rejected):\n"
         );
         header(&mut md);
         for label in &labels {
@@ -135,18 +140,26 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
                 .map(|&k| match find(label, k) {
                     None => "–".into(),
                     Some(g) => {
-                        let seeds: Vec<String> =
-                            g.runs.iter().map(|r| r.seed.to_string()).collect();
-                        let mut notes = vec![format!("seeds {}", seeds.join(", "))];
+                        let mut notes = Vec::new();
+                        if common.is_none() {
+                            let seeds: Vec<String> =
+                                g.runs.iter().map(|r| r.seed.to_string()).collect();
+                            notes.push(format!("seeds {}", seeds.join(", ")));
+                        }
                         if g.fit_rejected() > 0 {
                             notes.push(format!("{} fit rejected", g.fit_rejected()));
                         }
                         if g.failed() > 0 {
                             notes.push(format!("{} failed", g.failed()));
                         }
+                        let notes = if notes.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" ({})", notes.join("; "))
+                        };
                         match g.score() {
-                            Some(_) => format!("**{}** ({})", fmt_score(g), notes.join("; ")),
-                            None => format!("– ({})", notes.join("; ")),
+                            Some(_) => format!("**{}**{notes}", fmt_score(g)),
+                            None => format!("–{notes}"),
                         }
                     }
                 })
@@ -190,6 +203,14 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
             let _ = writeln!(md, "| {label} | {} |", cells.join(" | "));
         }
         let _ = writeln!(md);
+        let llpm: Vec<&RunRecord> = here
+            .iter()
+            .filter(|g| g.label == "llpm")
+            .flat_map(|g| g.runs.iter().copied())
+            .collect();
+        if let Some(sentence) = bar_sentence(env, &llpm) {
+            let _ = writeln!(md, "- {sentence}");
+        }
         for sentence in comparisons(env, &labels, &ks, &find) {
             let _ = writeln!(md, "- {sentence}");
         }
@@ -202,6 +223,66 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
         }
     }
     md
+}
+
+/// The score every llpm run must reach (issue 13's bar, above the paper's 0.85).
+const BAR: f64 = 0.9;
+
+/// The seeds of the env's cells when every cell has the same ones, so the table names them
+/// once.
+fn common_seeds(here: &[&Group<'_>]) -> Option<Vec<String>> {
+    let seeds = |g: &Group<'_>| -> Vec<String> {
+        let mut s: Vec<u64> = g.runs.iter().map(|r| r.seed).collect();
+        s.sort_unstable();
+        s.iter().map(u64::to_string).collect()
+    };
+    let first = seeds(here.first()?);
+    here.iter().all(|g| seeds(g) == first).then_some(first)
+}
+
+/// Whether llpm's own runs meet the bar: no fit rejected, every run at [`BAR`] or above;
+/// where not, how many fall short and the lowest (k, seed). None without llpm runs.
+fn bar_sentence(env: &str, llpm: &[&RunRecord]) -> Option<String> {
+    if llpm.is_empty() {
+        return None;
+    }
+    let rejected = llpm
+        .iter()
+        .filter(|r| matches!(r.outcome, RunOutcome::FitRejected(_)))
+        .count();
+    let failed = llpm.iter().filter(|r| r.score().is_none()).count();
+    let below: Vec<(f64, &&RunRecord)> = llpm
+        .iter()
+        .filter_map(|r| r.score().map(|s| (s, r)))
+        .filter(|(s, _)| *s < BAR)
+        .collect();
+    let mut text = if below.is_empty() && failed == 0 {
+        format!(
+            "{env}: llpm meets the bar: every one of its {} runs scores ≥ {BAR}, no fit rejected",
+            llpm.len()
+        )
+    } else {
+        let mut parts = vec![format!(
+            "{env}: **llpm misses the bar** (every run ≥ {BAR}, no fit rejected): runs below {BAR}: {} of {}",
+            below.len(),
+            llpm.len()
+        )];
+        if let Some((score, r)) = below.iter().min_by(|a, b| a.0.total_cmp(&b.0)) {
+            parts.push(format!(
+                "the lowest {score:.4} (k = {}, seed {})",
+                r.trajectories, r.seed
+            ));
+        }
+        if rejected > 0 {
+            parts.push(format!("{rejected} fit rejected"));
+        }
+        if failed > 0 {
+            parts.push(format!("{failed} failed for another reason"));
+        }
+        parts.join(", ")
+    };
+    text.push('.');
+    Some(text)
 }
 
 /// The smallest difference of mean normalized score that the report calls a win: 0.02, the
@@ -295,6 +376,75 @@ fn format_steps(steps: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn run(k: usize, seed: u64, outcome: RunOutcome) -> RunRecord {
+        RunRecord {
+            dir: format!("runs/car/llpm/k{k}/seed{seed}").into(),
+            env: "car".into(),
+            method: "llpm".into(),
+            variant: None,
+            trajectories: k,
+            seed,
+            outcome,
+            curve: Vec::new(),
+        }
+    }
+
+    fn finished(score: f64) -> RunOutcome {
+        RunOutcome::Finished {
+            normalized_score: score,
+            task_return: 0.0,
+            episode_length: 0.0,
+            env_steps: 0,
+            train_seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_bar_sentence_names_the_runs_below_it_and_the_rejected_fits() {
+        let good = [run(2, 100, finished(0.95)), run(10, 101, finished(0.9))];
+        let refs: Vec<&RunRecord> = good.iter().collect();
+        let text = bar_sentence("car", &refs).unwrap();
+        assert!(
+            text.contains("meets the bar") && text.contains("2 runs"),
+            "{text}"
+        );
+        let bad = [
+            run(2, 100, finished(0.95)),
+            run(5, 103, finished(0.72)),
+            run(10, 101, finished(0.88)),
+            run(18, 104, RunOutcome::FitRejected("degenerate".into())),
+        ];
+        let refs: Vec<&RunRecord> = bad.iter().collect();
+        let text = bar_sentence("car", &refs).unwrap();
+        // The rejected fit counts as 0: the lowest, and one of the three below.
+        assert!(text.contains("misses the bar"), "{text}");
+        assert!(text.contains("runs below 0.9: 3 of 4"), "{text}");
+        assert!(text.contains("lowest 0.0000 (k = 18, seed 104)"), "{text}");
+        assert!(text.contains("1 fit rejected"), "{text}");
+        assert_eq!(bar_sentence("car", &[]), None);
+    }
+
+    #[test]
+    fn seeds_are_named_once_when_every_cell_has_the_same() {
+        let a = [run(2, 101, finished(1.0)), run(2, 100, finished(1.0))];
+        let b = [run(5, 100, finished(1.0)), run(5, 101, finished(1.0))];
+        let c = [run(10, 100, finished(1.0))];
+        fn group(runs: &[RunRecord]) -> Group<'_> {
+            Group {
+                env: "car".into(),
+                label: "llpm".into(),
+                trajectories: runs[0].trajectories,
+                runs: runs.iter().collect(),
+            }
+        }
+        let (ga, gb, gc) = (group(&a), group(&b), group(&c));
+        assert_eq!(
+            common_seeds(&[&ga, &gb]),
+            Some(vec!["100".to_string(), "101".to_string()])
+        );
+        assert_eq!(common_seeds(&[&ga, &gb, &gc]), None);
+    }
 
     #[test]
     fn a_win_needs_more_than_the_larger_std_and_more_than_two_hundredths() {
