@@ -386,6 +386,30 @@ fn training_reads_an_expert_dataset_written_by_llpm_expert() {
 }
 
 #[test]
+fn the_built_in_expert_keeps_its_failed_episodes_only_when_asked() {
+    // With seed 0 the walker expert falls in episode 5 of the first 6 (tests/cli.rs): by
+    // default the run learns from 6 successful episodes, with `train.expert_failures` from
+    // the first 6 whatever their outcome.
+    let sb = Sandbox::new();
+    let lengths = |dir: &str, extra: &[&str]| {
+        let mut args = SMOKE.to_vec();
+        args.extend(["--trajectories", "6"]);
+        args.extend_from_slice(extra);
+        train(&sb, "walker-standing", "true-reward", 0, dir, &args).ok();
+        ExpertDataset::read(sb.join(dir).join("expert/observations.npz"))
+            .unwrap()
+            .traj_lengths()
+            .to_vec()
+    };
+    let successes = lengths("successes", &[]);
+    assert_eq!(successes, vec![1001; 6]);
+    let all = lengths("all", &["--set", "train.expert_failures=true"]);
+    assert_eq!(all.len(), 6);
+    assert_eq!(all.iter().filter(|&&l| l < 1001).count(), 1, "{all:?}");
+    assert_eq!(all[..4], successes[..4]);
+}
+
+#[test]
 fn a_misspelt_config_key_fails_naming_it() {
     let sb = Sandbox::new();
     let err = train(&sb, "car", "llpm", 1, "bad", &["--set", "ppo.lrr=1"])

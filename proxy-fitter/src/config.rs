@@ -63,6 +63,19 @@ pub enum RewardShape {
     Exp,
 }
 
+/// The form of `llpm`'s V.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VForm {
+    /// `‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d` (the default): V ≥ 0 and V(s*) = 0 by
+    /// construction, at least the quadratic prior away from the data.
+    #[default]
+    SumOfSquares,
+    /// The paper's scalar MLP output (the ablation): positivity and V(s*) = 0 only through
+    /// the loss, nothing below V off the data; `sos_dim` and `quadratic_prior` are unused.
+    Scalar,
+}
+
 /// Per-feature weights of the quadratic proxy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -107,6 +120,8 @@ pub struct ProxyConfig {
     /// moving sample's rate term at `beta1 = 1`); 0 leaves V there to the prior and the spans
     /// that end at them.
     pub anchor_weight: f32,
+    /// `llpm`: the form of V, `sum-of-squares` or `scalar`.
+    pub form: VForm,
     /// `llpm`: outputs `m` of the network `h` in `V = ‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d`.
     pub sos_dim: usize,
     /// `llpm`: weight of the quadratic prior in that form (V ≥ prior·‖x − x*‖²/d, x the
@@ -164,6 +179,7 @@ impl Default for ProxyConfig {
             v_clip: 100.0,
             settle_radius: 0.3,
             anchor_weight: 1.0,
+            form: VForm::SumOfSquares,
             sos_dim: 16,
             quadratic_prior: 0.1,
             rate_horizon: 0,

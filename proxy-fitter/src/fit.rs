@@ -5,7 +5,7 @@ use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale, MAX_FIT_UPDATES};
+use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale, VForm, MAX_FIT_UPDATES};
 use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
 use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
@@ -289,8 +289,9 @@ pub fn fit_proxy(
         }
         method => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            // llpm: the sum-of-squares form with m outputs; the others: one scalar output.
-            let m = if method == ProxyMethod::Llpm {
+            // llpm: the sum-of-squares form with m outputs (unless `form = "scalar"`); the
+            // others: one scalar output.
+            let m = if method == ProxyMethod::Llpm && config.form == VForm::SumOfSquares {
                 config.sos_dim.max(2)
             } else {
                 1
@@ -639,6 +640,34 @@ mod tests {
         let fit = |config: &ProxyConfig| fit_proxy(task(&data), config, 3).unwrap().0;
         assert_ne!(fit(&constant), fit(&decay));
         assert_eq!(fit(&decay), fit(&decay));
+    }
+
+    #[test]
+    fn the_scalar_form_fits_the_networks_own_output_without_the_sum_of_squares() {
+        let data = contracting_dataset();
+        let fit = |form: VForm| {
+            let config = ProxyConfig {
+                form,
+                updates: 1500,
+                ..ProxyConfig::default()
+            };
+            fit_proxy(task(&data), &config, 7).unwrap()
+        };
+        let (sos, _) = fit(VForm::SumOfSquares);
+        let (scalar, report) = fit(VForm::Scalar);
+        // The sum of squares is exactly 0 at the goal by construction; the scalar output is
+        // pulled towards 0 only by the loss's goal term.
+        assert_eq!(sos.value(&[0.0, 0.0]), 0.0);
+        let at_goal = scalar.value(&[0.0, 0.0]);
+        assert!(at_goal != 0.0 && at_goal.abs() < 0.2, "V(s*) = {at_goal}");
+        assert!(report.descending_fraction > 0.8, "{report:?}");
+        // Stored without the sum-of-squares head: the file has no `v.sos_prior`.
+        let mut file = llpm_nn::TensorFile::default();
+        scalar.write_to(&mut file).unwrap();
+        assert!(file.metadata("v.sos_prior").is_none());
+        let mut file = llpm_nn::TensorFile::default();
+        sos.write_to(&mut file).unwrap();
+        assert!(file.metadata("v.sos_prior").is_some());
     }
 
     #[test]

@@ -42,6 +42,10 @@ pub struct TrainConfig {
     pub foxglove: Option<String>,
     /// What the state an episode terminated in is worth (docs/method.md §4).
     pub terminal: TerminalTreatment,
+    /// The built-in expert's demonstrations include its failed episodes (the first
+    /// `trajectories` episodes whatever their outcome; the ablation of llpm's
+    /// successful-only demonstrations, docs/method.md §1). Off: successful episodes only.
+    pub expert_failures: bool,
     /// The experiment variant (ablation) this run is a cell of (`llpm experiment`'s
     /// `[variants.NAME]`): a label that `llpm report` groups by; training ignores it.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -72,6 +76,7 @@ impl Default for TrainConfig {
             log_every: 0,
             foxglove: None,
             terminal: TerminalTreatment::Absorb,
+            expert_failures: false,
             variant: None,
         }
     }

@@ -115,7 +115,9 @@ pub fn prepare(config: &RunConfig, start: &Start, dir: &RunDir) -> Result<Prepar
     let dataset = match start {
         Start::Resume => ExpertDataset::read(&saved)
             .with_context(|| format!("reading the run's expert data {saved:?}"))?,
-        Start::New(ExpertSource::BuiltIn) => demonstrations(&env, config.seed, k, false, || {})?.0,
+        Start::New(ExpertSource::BuiltIn) => {
+            demonstrations(&env, config.seed, k, config.train.expert_failures, || {})?.0
+        }
         Start::New(ExpertSource::Path(path)) => {
             let all = crate::expert::read_expert(path, &spec)?;
             all.take_trajectories(k)
