@@ -31,6 +31,11 @@ fn main() -> ExitCode {
             eprintln!("llpm: interrupted; the run's checkpoint was written ({err:#})");
             ExitCode::from(130)
         }
+        #[cfg(feature = "train")]
+        Err(err) if err.chain().any(|e| e.is::<llpm::train::RunDirBusy>()) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(llpm::train::BUSY_EXIT_CODE)
+        }
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE

@@ -417,6 +417,68 @@ fn read_rows(metrics: &Path) -> usize {
 }
 
 #[test]
+fn a_run_directory_another_process_holds_is_refused_by_train_and_skipped_by_the_grid() {
+    let sb = Sandbox::new();
+    sb.write(
+        "two.toml",
+        TINY.replace(
+            r#"methods = ["llpm", "quadratic"]"#,
+            r#"methods = ["llpm"]"#,
+        )
+        .split("# A cell that fails")
+        .next()
+        .unwrap(),
+    );
+    // Hold the lock of one cell's run directory, as a running `llpm train` there does.
+    let busy = sb.join("out/car/llpm/k2/seed1");
+    std::fs::create_dir_all(&busy).unwrap();
+    let lock = std::fs::File::create(busy.join("lock")).unwrap();
+    lock.lock().unwrap();
+
+    // A second training there stops before it writes anything, with status 75.
+    let refused = sb.llpm(&[
+        "train",
+        "--env",
+        "car",
+        "--steps",
+        "4096",
+        "--run-dir",
+        "out/car/llpm/k2/seed1",
+    ]);
+    assert_eq!(refused.code, Some(75), "{}", refused.stderr);
+    assert!(
+        refused.stderr.contains("is in use by another llpm train")
+            && refused.stderr.contains("seed1"),
+        "{}",
+        refused.stderr
+    );
+    let left: Vec<_> = std::fs::read_dir(&busy).unwrap().collect();
+    assert_eq!(left.len(), 1, "only the lock file: {left:?}");
+
+    // The grid leaves that cell to its owner: not failed, not finished; the other runs.
+    let grid = sb.llpm(&["experiment", "two.toml", "--out", "out"]);
+    let out = grid.ok();
+    assert!(
+        out.contains(
+            "1 of 2 cells finished (0 before this run, 1 now), 0 failed, 1 left to another process"
+        ),
+        "{out}\n{}",
+        grid.stderr
+    );
+    assert!(!busy.join("failed.txt").exists() && !busy.join("summary.json").exists());
+    assert!(sb.join("out/car/llpm/k2/seed2/summary.json").is_file());
+
+    // Once the lock is released the next invocation runs it.
+    drop(lock);
+    let again = sb.llpm(&["experiment", "two.toml", "--out", "out"]);
+    let out = again.ok();
+    assert!(
+        out.contains("2 of 2 cells finished (1 before this run, 1 now), 0 failed"),
+        "{out}"
+    );
+}
+
+#[test]
 fn bad_grid_files_are_refused_naming_the_file_and_key() {
     let sb = Sandbox::new();
     let good = "envs = [\"car\"]\nmethods = [\"llpm\"]\ntrajectories = [2]\nseeds = [1]\n";

@@ -51,7 +51,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     };
     let outcome = run_grid(&grid, &args.out, &options)?;
     println!(
-        "{} of {} cells finished ({} before this run, {} now), {} failed{}",
+        "{} of {} cells finished ({} before this run, {} now), {} failed{}{}",
         outcome.skipped + outcome.finished,
         outcome.total,
         outcome.skipped,
@@ -61,6 +61,14 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
             String::new()
         } else {
             " (their failed.txt say why; --retry-failed runs them again)".into()
+        },
+        if outcome.busy == 0 {
+            String::new()
+        } else {
+            format!(
+                ", {} left to another process running them (their run directory is locked)",
+                outcome.busy
+            )
         }
     );
     for (cell, why) in &outcome.failed {

@@ -73,6 +73,8 @@ pub struct GridOutcome {
     pub failed: Vec<(String, String)>,
     /// True when SIGINT/SIGTERM stopped the grid (the next run resumes).
     pub interrupted: bool,
+    /// Cells another process was running (their run directory's lock was held): left to it.
+    pub busy: usize,
 }
 
 /// How to run a grid.
@@ -249,6 +251,15 @@ pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome,
                     progress.stopped(&label, Some(true), wall, "");
                 }
                 Judged::Interrupted => progress.stopped(&label, None, wall, " (resumes next run)"),
+                Judged::Busy => {
+                    outcome.busy += 1;
+                    progress.stopped(
+                        &label,
+                        None,
+                        wall,
+                        " (another process is running it; skipped)",
+                    );
+                }
                 Judged::Failed(reason) => {
                     let failed = r.cell.dir.join(FAILED_FILE);
                     write_atomic(&failed, |w| writeln!(w, "{reason}"))?;
@@ -312,6 +323,9 @@ fn start(cell: &Cell, resume: bool, program: &Path) -> Result<Child, ExperimentE
 enum Judged {
     Finished,
     Interrupted,
+    /// Another process holds the cell's run directory (`llpm train` exited with
+    /// [`crate::train::BUSY_EXIT_CODE`]): neither finished nor failed here.
+    Busy,
     Failed(String),
 }
 
@@ -326,6 +340,9 @@ fn judge(cell: &Cell, status: ExitStatus, stopping: bool) -> Judged {
         .is_some_and(|s| [libc::SIGINT, libc::SIGTERM, libc::SIGKILL].contains(&s));
     if status.code() == Some(130) || (stopping && by_signal) {
         return Judged::Interrupted;
+    }
+    if status.code() == Some(i32::from(crate::train::BUSY_EXIT_CODE)) {
+        return Judged::Busy;
     }
     let how = match (status.code(), status.signal()) {
         (Some(0), _) => "exit status 0 without summary.json".to_string(),

@@ -19,7 +19,9 @@ pub use finish::TrainSummary;
 pub use metrics::{MetricsCsv, MetricsRow};
 pub use phases::PhaseTimes;
 pub use push::{CarPusher, PushRecord};
-pub use run_dir::{checkpoint_path, ExpertSource, RunDir, Start};
+pub use run_dir::{
+    checkpoint_path, ExpertSource, RunDir, RunDirBusy, RunLock, Start, BUSY_EXIT_CODE,
+};
 pub use setup::{build_reward, Plan};
 
 use std::path::Path;
@@ -36,6 +38,7 @@ use crate::config::RunConfig;
 /// was written first).
 pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainSummary> {
     let dir = RunDir::new(run_dir);
+    let _lock = dir.lock()?;
     let prepared = run_dir::prepare(config, start, &dir)?;
     let mut setup = setup::setup(config, start, &dir, &prepared)?;
     let plan = Plan::of(config);

@@ -77,6 +77,52 @@ impl RunDir {
     }
 }
 
+/// The exit status of `llpm train` on a run directory another process holds
+/// (`EX_TEMPFAIL`): `llpm experiment` skips such a cell instead of failing it.
+pub const BUSY_EXIT_CODE: u8 = 75;
+
+/// Another `llpm train` holds the run directory's lock.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "run directory {0:?} is in use by another llpm train (it holds the lock on {1:?}); \
+     wait for it or choose another --run-dir"
+)]
+pub struct RunDirBusy(pub PathBuf, pub PathBuf);
+
+/// The exclusive lock a training holds on its run directory for its whole life, so that two
+/// processes (two grids over one `--out`, a scheduler that starts a cell twice) never write
+/// one run at once. Released when dropped or when the process ends, however it ends.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: std::fs::File,
+}
+
+impl RunDir {
+    /// Creates the directory and takes its lock (`lock`, an empty file).
+    ///
+    /// # Errors
+    /// [`RunDirBusy`] when another process holds it; I/O failures with the file named.
+    pub fn lock(&self) -> Result<RunLock> {
+        std::fs::create_dir_all(&self.root).with_context(|| format!("creating {:?}", self.root))?;
+        let path = self.join("lock");
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("opening {path:?}"))?;
+        match file.try_lock() {
+            Ok(()) => Ok(RunLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => {
+                Err(RunDirBusy(self.root.clone(), path).into())
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                Err(anyhow::Error::new(e).context(format!("locking {path:?}")))
+            }
+        }
+    }
+}
+
 /// The checkpoint of a run directory.
 pub fn checkpoint_path(run_dir: &Path) -> PathBuf {
     run_dir.join("checkpoints/latest.safetensors")
