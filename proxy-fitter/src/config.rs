@@ -135,6 +135,10 @@ pub struct ProxyConfig {
     /// moving length of the expert trajectories (at least one step); 0: up to the next settled
     /// state or the trajectory's end.
     pub rate_horizon_frac: f32,
+    /// `llpm`: the rate residual per second as the paper writes it, `c + ΔV/(k·Δt)` over a
+    /// span of k steps, instead of llpm's per expert step, `ΔV + c·k·Δt` (the ablation of
+    /// that change; with `c = 1` it is the paper's rate term). False: per step.
+    pub rate_per_second: bool,
     /// `llpm`: rate residuals beyond this many expert steps' descent (`c·Δt`) count linearly
     /// (a Huber loss) instead of squared; 0: squared everywhere.
     pub rate_huber: f32,
@@ -185,6 +189,7 @@ impl Default for ProxyConfig {
             rate_horizon: 0,
             rate_horizon_frac: 0.0,
             rate_huber: 0.0,
+            rate_per_second: false,
             max_length_ratio: 0.0,
             lr: 1e-3,
             lr_decay: false,

@@ -326,11 +326,12 @@ pub fn fit_proxy(
                 c,
                 beta1: config.beta1,
                 dt_s: dt,
-                per_step: method == ProxyMethod::Llpm,
-                huber: if method == ProxyMethod::Llpm {
-                    config.rate_huber * c * dt
-                } else {
-                    0.0
+                per_step: method == ProxyMethod::Llpm && !config.rate_per_second,
+                // `rate_huber` steps' descent: c·Δt per step, c per second.
+                huber: match (method, config.rate_per_second) {
+                    (ProxyMethod::Llpm, false) => config.rate_huber * c * dt,
+                    (ProxyMethod::Llpm, true) => config.rate_huber * c,
+                    _ => 0.0,
                 },
                 anchor: config.anchor_weight,
             };
@@ -668,6 +669,31 @@ mod tests {
         let mut file = llpm_nn::TensorFile::default();
         sos.write_to(&mut file).unwrap();
         assert!(file.metadata("v.sos_prior").is_some());
+    }
+
+    #[test]
+    fn the_rate_per_second_changes_the_llpm_fit() {
+        let data = contracting_dataset();
+        let fit = |rate_per_second: bool| {
+            let config = ProxyConfig {
+                rate_per_second,
+                c: 1.0,
+                updates: 300,
+                ..ProxyConfig::default()
+            };
+            let (model, report) = fit_proxy(task(&data), &config, 3).unwrap();
+            let values = [[0.5f32, 0.1], [-0.3, 0.6], [0.9, -0.9]].map(|s| model.value(&s));
+            (values, report.final_loss.rate)
+        };
+        let (per_step, per_step_rate) = fit(false);
+        let (per_second, per_second_rate) = fit(true);
+        assert_ne!(per_step, per_second);
+        // Per second, c = 1 asks for a descent of 1 per second along every span: residuals
+        // in V per second, not per step, so the rate term is of another size.
+        assert!(
+            per_step_rate != per_second_rate,
+            "{per_step_rate} {per_second_rate}"
+        );
     }
 
     #[test]
