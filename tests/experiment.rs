@@ -326,6 +326,69 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     // `llpm report` still has its car-paths subcommand.
     let help = sb.llpm(&["report", "car-paths", "--help"]);
     assert!(help.ok().contains("--out"), "{}", help.stdout);
+
+    // 7. tools/grid_records.sh keeps what the report reads: the report of the record is the
+    // report of the grid, and the grid resumes from the record without rerunning a cell.
+    let records = std::process::Command::new("bash")
+        .arg(util::repo_root().join("tools/grid_records.sh"))
+        .args([sb.join("out"), sb.join("rec")])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&records.stdout);
+    assert!(
+        records.status.success() && said.contains("the record of 6 run(s)"),
+        "{said}{}",
+        String::from_utf8_lossy(&records.stderr)
+    );
+    let kept = sb.join("rec/car/llpm/k2/seed2");
+    assert!(!kept.join("policy.safetensors").exists() && !kept.join("train.mcap").exists());
+    // Fig. 1(b)'s cell (llpm, the largest k, the lowest seed) keeps its V and its expert.
+    assert!(sb.join("rec/car/llpm/k2/seed1/proxy.safetensors").is_file());
+    assert!(sb
+        .join("rec/car/llpm/k2/seed1/expert/observations.npz")
+        .is_file());
+    assert!(!kept.join("proxy.safetensors").exists());
+    let (header, rows) = read_csv(&kept.join("metrics.csv"));
+    assert_eq!(header, ["env_steps", "wall_s", "normalized_score"]);
+    assert_eq!(
+        rows.len(),
+        read_rows(&sb.join(FINISHED[1]).join("metrics.csv"))
+    );
+    sb.llpm(&["report", "rec"]).ok();
+    let without_dir = |path: &str| {
+        let (header, rows) = read_csv(&sb.join(path));
+        let dir = header.iter().position(|h| h == "dir").unwrap();
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(dir);
+                r
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        without_dir("rec/report/results.csv"),
+        without_dir("out/report/results.csv")
+    );
+    let tables = |path: &str| {
+        std::fs::read_to_string(sb.join(path))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(
+        tables("rec/report/report.md"),
+        tables("out/report/report.md")
+    );
+    assert!(sb.join("rec/report/fig1b_landscape_car.svg").is_file());
+    let resumed = sb.llpm(&["experiment", "tiny.toml", "--out", "rec"]);
+    let out = resumed.ok();
+    assert!(
+        out.contains("4 of 6 cells finished (4 before this run, 0 now), 2 failed"),
+        "{out}\n{}",
+        resumed.stderr
+    );
 }
 
 #[test]
