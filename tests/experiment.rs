@@ -50,6 +50,7 @@ fn comparable(dir: &Path) -> serde_json::Value {
     let mut s = json(&text);
     let o = s.as_object_mut().unwrap();
     o.remove("train_seconds");
+    o.remove("wall_seconds");
     o.remove("phases");
     let t = o["transport"].as_object_mut().unwrap();
     t.remove("wait_s");
@@ -248,6 +249,10 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
         "{md}"
     );
     assert!(md.contains("2 failed"), "{md}");
+    assert!(
+        md.contains("Wall time: the 4 finished runs that record it took"),
+        "{md}"
+    );
     assert!(md.contains("car: llpm "), "no comparison sentence in\n{md}");
     for figure in [
         "fig2_score_vs_trajectories",

@@ -115,6 +115,12 @@ fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
         "{phases}"
     );
     assert!(timed <= secs("total_s") * 1.001, "{phases}");
+    // The whole invocation's wall time holds the loop's and the expert, fit and evaluation.
+    let (wall, loop_s) = (
+        summary["wall_seconds"].as_f64().unwrap_or(f64::NAN),
+        summary["train_seconds"].as_f64().unwrap_or(f64::NAN),
+    );
+    assert!(wall > loop_s && loop_s > 0.0, "{summary}");
     summary
 }
 

@@ -67,6 +67,9 @@ pub enum RunOutcome {
         env_steps: u64,
         /// Wall seconds of the training loop.
         train_seconds: f64,
+        /// Wall seconds of the whole `llpm train` (expert to summary), where the summary
+        /// records them (older builds did not).
+        wall_seconds: Option<f64>,
     },
     /// The proxy fit was rejected as degenerate (no policy; counts as score 0).
     FitRejected(String),
@@ -274,6 +277,7 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
                 episode_length: number(&["eval", "length", "mean"])?,
                 env_steps: number(&["env_steps"])? as u64,
                 train_seconds: number(&["train_seconds"])?,
+                wall_seconds: field(&["wall_seconds"]).as_f64(),
             },
             curve,
         }));

@@ -9,25 +9,28 @@ use super::aggregate::{groups, Group, RunOutcome, RunRecord, THRESHOLD};
 /// `results.csv`: a header and one row per run.
 pub fn results_csv(runs: &[RunRecord]) -> String {
     let mut out = String::from(
-        "env,method,variant,row,trajectories,seed,status,normalized_score,task_return,episode_length,env_steps,train_seconds,steps_to_0.85,dir,reason\n",
+        "env,method,variant,row,trajectories,seed,status,normalized_score,task_return,episode_length,env_steps,train_seconds,wall_seconds,steps_to_0.85,dir,reason\n",
     );
     for r in runs {
-        let (score, ret, len, steps, secs, reason) = match &r.outcome {
+        let (score, ret, len, steps, secs, wall, reason) = match &r.outcome {
             RunOutcome::Finished {
                 normalized_score,
                 task_return,
                 episode_length,
                 env_steps,
                 train_seconds,
+                wall_seconds,
             } => (
                 normalized_score.to_string(),
                 task_return.to_string(),
                 episode_length.to_string(),
                 env_steps.to_string(),
                 format!("{train_seconds:.1}"),
+                wall_seconds.map_or(String::new(), |w| format!("{w:.1}")),
                 String::new(),
             ),
             RunOutcome::FitRejected(why) | RunOutcome::Failed(why) => (
+                String::new(),
                 String::new(),
                 String::new(),
                 String::new(),
@@ -49,6 +52,7 @@ pub fn results_csv(runs: &[RunRecord]) -> String {
             len,
             steps,
             secs,
+            wall,
             r.steps_to(THRESHOLD)
                 .map_or(String::new(), |s| s.to_string()),
             r.dir.display().to_string(),
@@ -68,6 +72,48 @@ fn csv_field(field: &str) -> String {
     } else {
         field.to_string()
     }
+}
+
+/// How long the finished runs took: the sum of their `wall_seconds`, in all and per env, and
+/// how many record none. `None` when no run records it.
+pub fn wall_sentence(runs: &[RunRecord]) -> Option<String> {
+    let mut per_env: Vec<(&str, f64)> = Vec::new();
+    let (mut timed, mut untimed) = (0usize, 0usize);
+    for r in runs {
+        let RunOutcome::Finished { wall_seconds, .. } = &r.outcome else {
+            continue;
+        };
+        let Some(w) = wall_seconds else {
+            untimed += 1;
+            continue;
+        };
+        timed += 1;
+        match per_env.iter_mut().find(|(e, _)| *e == r.env) {
+            Some((_, sum)) => *sum += w,
+            None => per_env.push((&r.env, *w)),
+        }
+    }
+    if timed == 0 {
+        return None;
+    }
+    let total: f64 = per_env.iter().map(|(_, s)| s).sum();
+    let envs: Vec<String> = per_env
+        .iter()
+        .map(|(e, s)| format!("{e} {:.2} h", s / 3600.0))
+        .collect();
+    let mut text = format!(
+        "Wall time: the {timed} finished runs that record it took {:.2} h in all, one after another \
+         (the sum of each `llpm train`'s `wall_seconds`, expert to summary; runs side by side each \
+         count their own): {}.",
+        total / 3600.0,
+        envs.join(", ")
+    );
+    if untimed > 0 {
+        text.push_str(&format!(
+            " {untimed} finished runs record no wall time (an older build)."
+        ));
+    }
+    Some(text)
 }
 
 fn fmt_score(g: &Group<'_>) -> String {
@@ -96,6 +142,9 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
         runs.len(),
         runs.len() - finished - rejected
     );
+    if let Some(wall) = wall_sentence(runs) {
+        let _ = writeln!(md, "{wall}\n");
+    }
     let mut envs: Vec<&str> = Vec::new();
     for g in &all {
         if !envs.contains(&g.env.as_str()) {
@@ -397,7 +446,35 @@ mod tests {
             episode_length: 0.0,
             env_steps: 0,
             train_seconds: 0.0,
+            wall_seconds: None,
         }
+    }
+
+    #[test]
+    fn the_wall_time_sums_the_runs_that_record_it_per_env() {
+        let timed = |env: &str, w: Option<f64>| {
+            let mut r = run(2, 100, finished(0.9));
+            r.env = env.into();
+            if let RunOutcome::Finished { wall_seconds, .. } = &mut r.outcome {
+                *wall_seconds = w;
+            }
+            r
+        };
+        assert_eq!(wall_sentence(&[timed("car", None)]), None);
+        let runs = [
+            timed("car", Some(1800.0)),
+            timed("car", Some(1800.0)),
+            timed("hopper-standing", Some(5400.0)),
+            timed("car", None),
+            run(2, 101, RunOutcome::Failed("x".into())),
+        ];
+        let text = wall_sentence(&runs).unwrap();
+        assert!(
+            text.contains("the 3 finished runs that record it took 2.50 h")
+                && text.contains("car 1.00 h, hopper-standing 1.50 h")
+                && text.contains("1 finished runs record no wall time"),
+            "{text}"
+        );
     }
 
     #[test]

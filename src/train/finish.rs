@@ -36,6 +36,10 @@ pub struct TrainSummary {
     pub iterations: usize,
     /// Wall-clock seconds of the training loop.
     pub train_seconds: f64,
+    /// Wall-clock seconds of this `llpm train` from taking the run directory to writing the
+    /// summary: expert, fit, training, evaluation, plots (a resumed run counts its last
+    /// invocation only).
+    pub wall_seconds: f64,
     /// The reference returns of the normalized score.
     pub scores: Scores,
     /// Final deterministic evaluation of the policy on the task reward.
@@ -65,6 +69,7 @@ pub fn finish(
     plan: Plan,
     setup: Setup,
     trained: Trained,
+    started: std::time::Instant,
 ) -> Result<TrainSummary> {
     let Prepared { env, spec, dataset } = prepared;
     let method = config.train.method;
@@ -110,6 +115,7 @@ pub fn finish(
         env_steps: trained.env_steps,
         iterations: plan.iterations,
         train_seconds: trained.train_seconds,
+        wall_seconds: started.elapsed().as_secs_f64(),
         normalized_score: normalized_score(eval.task_return.mean, &setup.scores),
         scores: setup.scores,
         eval,

@@ -37,6 +37,7 @@ use crate::config::RunConfig;
 /// with the file or table named; [`crate::Interrupted`] after SIGINT/SIGTERM (a checkpoint
 /// was written first).
 pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainSummary> {
+    let started = std::time::Instant::now();
     let dir = RunDir::new(run_dir);
     let _lock = dir.lock()?;
     let prepared = run_dir::prepare(config, start, &dir)?;
@@ -50,5 +51,5 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
         &prepared.env,
         &prepared.spec,
     )?;
-    finish::finish(config, &dir, &prepared, plan, setup, trained)
+    finish::finish(config, &dir, &prepared, plan, setup, trained, started)
 }
