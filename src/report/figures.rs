@@ -179,19 +179,29 @@ where
 /// `(env_steps, mean, std)` of a learning curve over seeds.
 type CurvePoint = (f64, f64, f64);
 
-/// Mean and std over the seeds' curves, aligned by iteration (the runs of one group share
-/// their config, so their iterations are the same env steps): `(env_steps, mean, std)`.
-fn mean_curve(runs: &[&RunRecord]) -> Vec<CurvePoint> {
-    let len = runs.iter().map(|r| r.curve.len()).max().unwrap_or(0);
-    (0..len)
-        .filter_map(|i| {
-            let at: Vec<(f64, f64)> = runs
-                .iter()
-                .filter_map(|r| r.curve.get(i).copied())
-                .collect();
-            let x = at.first()?.0;
-            let (m, s) = mean_std(&at.iter().map(|p| p.1).collect::<Vec<_>>());
-            Some((x, m, s))
+/// Mean and std over the seeds' curves, aligned by env steps: at every env-step count any
+/// seed's curve has a point at, each seed counts with its latest point at or before it (an
+/// iteration in which no episode ended has no score in metrics.csv, so its seed's last one
+/// holds); a seed without a point yet is left out. `(env_steps, mean, std)`.
+fn mean_curve(curves: &[&[(f64, f64)]]) -> Vec<CurvePoint> {
+    let mut xs: Vec<f64> = curves.iter().flat_map(|c| c.iter().map(|p| p.0)).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    let mut next = vec![0usize; curves.len()];
+    let mut at = Vec::with_capacity(curves.len());
+    xs.into_iter()
+        .map(|x| {
+            at.clear();
+            for (c, i) in curves.iter().zip(next.iter_mut()) {
+                while *i < c.len() && c[*i].0 <= x {
+                    *i += 1;
+                }
+                if *i > 0 {
+                    at.push(c[*i - 1].1);
+                }
+            }
+            let (m, s) = mean_std(&at);
+            (x, m, s)
         })
         .collect()
 }
@@ -242,7 +252,10 @@ where
         let curves: Vec<(String, Vec<CurvePoint>)> = groups
             .iter()
             .filter(|g| g.trajectories == k)
-            .map(|g| (g.label.clone(), mean_curve(&g.runs)))
+            .map(|g| {
+                let seeds: Vec<&[(f64, f64)]> = g.runs.iter().map(|r| &r.curve[..]).collect();
+                (g.label.clone(), mean_curve(&seeds))
+            })
             .filter(|(_, c)| !c.is_empty())
             .collect();
         let (mut x_hi, mut y_lo, mut y_hi) = (1.0f64, 0.0f64, 1.05f64);
@@ -363,4 +376,24 @@ fn fig1b_of(run: &RunRecord, stem: &Path) -> Result<Vec<PathBuf>> {
     let svg = stem.with_extension("svg");
     write_atomic(&svg, |w| std::io::Write::write_all(w, text.as_bytes()))?;
     Ok(vec![png, svg])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn curves_are_averaged_at_equal_env_steps_holding_a_seeds_last_score() {
+        // Seed b has no score at 2 and 4 (no episode ended there): its 0 at 1 and 3 holds.
+        let a = [(1.0, 1.0), (2.0, 1.0), (3.0, 1.0), (4.0, 1.0)];
+        let b = [(1.0, 0.0), (3.0, 0.0)];
+        let c = [(2.0, 0.5)]; // starts late: left out at 1
+        let mean = mean_curve(&[&a, &b, &c]);
+        let xs: Vec<f64> = mean.iter().map(|p| p.0).collect();
+        assert_eq!(xs, [1.0, 2.0, 3.0, 4.0]);
+        let ms: Vec<f64> = mean.iter().map(|p| p.1).collect();
+        assert_eq!(ms, [0.5, 0.5, 0.5, 0.5]);
+        assert_eq!(mean[0].2, (0.5f64).sqrt());
+        assert!(mean_curve(&[]).is_empty());
+    }
 }
