@@ -254,6 +254,8 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
         "{md}"
     );
     assert!(md.contains("car: llpm "), "no comparison sentence in\n{md}");
+    // Its only variant is quadratic's: no llpm ablation figure.
+    assert!(!sb.join("out/report/fig2_ablations.png").exists());
     for figure in [
         "fig2_score_vs_trajectories",
         "fig3_learning_curves",

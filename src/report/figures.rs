@@ -1,6 +1,6 @@
 //! The experiment report's figures, each as PNG and SVG: Fig. 2 (normalized score against
-//! the number of expert trajectories), Fig. 3 (learning curves), Fig. 1(b) (the fitted V of
-//! one llpm run per env with its expert trajectories).
+//! the number of expert trajectories) of the methods and of llpm's ablations, Fig. 3
+//! (learning curves), Fig. 1(b) (the fitted V of one llpm run per env with its experts).
 
 use std::path::{Path, PathBuf};
 
@@ -79,42 +79,122 @@ fn layout(n: usize) -> (usize, usize) {
     (n.div_ceil(cols).max(1), cols)
 }
 
+/// Which method rows a figure draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rows {
+    /// The methods as they ship (no variant); every row where no run is one.
+    Methods,
+    /// llpm and its variants (the ablations); none where llpm has no variant.
+    LlpmAblations,
+}
+
+/// The groups of `runs` a figure of `rows` draws.
+fn select(runs: &[RunRecord], rows: Rows) -> Vec<Group<'_>> {
+    let variant = |g: &Group<'_>| g.runs.first().and_then(|r| r.variant.as_deref()).is_some();
+    let all = groups(runs);
+    match rows {
+        Rows::Methods if all.iter().any(|g| !variant(g)) => {
+            all.into_iter().filter(|g| !variant(g)).collect()
+        }
+        Rows::Methods => all,
+        Rows::LlpmAblations => {
+            let llpm = |g: &Group<'_>| g.runs.first().is_some_and(|r| r.method == "llpm");
+            if !all.iter().any(|g| llpm(g) && variant(g)) {
+                return Vec::new();
+            }
+            all.into_iter().filter(llpm).collect()
+        }
+    }
+}
+
+/// Colours of the ablation figure's rows: llpm black, then its variants, all distinct.
+fn ablation_color(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 12] = [
+        RGBColor(0, 0, 0),
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(174, 199, 232),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
 /// Fig. 2: per env a panel of normalized score (mean ± std over seeds) against the number of
-/// expert trajectories, a line per method row. Writes `dir/fig2_score_vs_trajectories.{png,svg}`.
+/// expert trajectories, a line per method row: the methods (rows without a variant) in
+/// `dir/fig2_score_vs_trajectories.{png,svg}` and, where the runs hold llpm variants, llpm
+/// with each of them in `dir/fig2_ablations.{png,svg}`.
 ///
 /// # Errors
 /// No font, or a file that cannot be written.
 pub fn fig2(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
     ensure_font()?;
-    let all = groups(runs);
-    let envs = by_env(&all);
-    let (rows, cols) = layout(envs.len());
-    let size = (
-        (PANEL.0 * cols as u32).max(MIN_WIDTH),
-        PANEL.1 * rows as u32 + 40,
-    );
-    let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
-    png_and_svg!(&dir.join("fig2_score_vs_trajectories"), size, |root| {
-        fig2_on(root, &envs, &all_labels, rows, cols)
-    })
+    let mut written = Vec::new();
+    for (rows, stem, title, color) in [
+        (
+            Rows::Methods,
+            "fig2_score_vs_trajectories",
+            "Fig. 2: normalized score vs. expert trajectories (mean ± std over seeds)",
+            method_color as fn(usize) -> RGBColor,
+        ),
+        (
+            Rows::LlpmAblations,
+            "fig2_ablations",
+            "llpm's ablations: normalized score vs. expert trajectories (mean ± std over seeds)",
+            ablation_color,
+        ),
+    ] {
+        let all = select(runs, rows);
+        if all.is_empty() {
+            continue;
+        }
+        let envs = by_env(&all);
+        let (rows, cols) = layout(envs.len());
+        let size = (
+            (PANEL.0 * cols as u32).max(MIN_WIDTH),
+            PANEL.1 * rows as u32 + 40,
+        );
+        let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
+        let figure = Fig2 {
+            title,
+            color,
+            all_labels: &all_labels,
+            rows,
+            cols,
+        };
+        written.extend(png_and_svg!(&dir.join(stem), size, |root| fig2_on(
+            root, &envs, &figure
+        ))?);
+    }
+    Ok(written)
+}
+
+/// What one Fig. 2 draws besides its panels.
+struct Fig2<'a> {
+    title: &'a str,
+    color: fn(usize) -> RGBColor,
+    all_labels: &'a [String],
+    rows: usize,
+    cols: usize,
 }
 
 fn fig2_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     envs: &[(String, Vec<&Group<'_>>)],
-    all_labels: &[String],
-    rows: usize,
-    cols: usize,
+    figure: &Fig2<'_>,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let root = root.titled(
-        "Fig. 2: normalized score vs. expert trajectories (mean ± std over seeds)",
-        (FONT, 22),
-    )?;
-    let panels = root.split_evenly((rows, cols));
+    let root = root.titled(figure.title, (FONT, 22))?;
+    let panels = root.split_evenly((figure.rows, figure.cols));
     for ((env, groups), area) in envs.iter().zip(panels.iter()) {
         let ks: Vec<f64> = groups.iter().map(|g| g.trajectories as f64).collect();
         let (k_lo, k_hi) = ks
@@ -147,7 +227,8 @@ where
             .axis_desc_style((FONT, 15))
             .draw()?;
         for label in labels_of(groups) {
-            let color = method_color(all_labels.iter().position(|l| *l == label).unwrap_or(0));
+            let position = figure.all_labels.iter().position(|l| *l == label);
+            let color = (figure.color)(position.unwrap_or(0));
             let mut points: Vec<(f64, f64, f64)> = groups
                 .iter()
                 .filter(|g| g.label == label)
@@ -207,14 +288,14 @@ fn mean_curve(curves: &[&[(f64, f64)]]) -> Vec<CurvePoint> {
 }
 
 /// Fig. 3: per env a panel of learning curves (the training episodes' normalized score of
-/// metrics.csv against env steps, mean and ± std band over seeds) of each method row at the
-/// env's largest trajectory count. Writes `dir/fig3_learning_curves.{png,svg}`.
+/// metrics.csv against env steps, mean and ± std band over seeds) of each method (rows
+/// without a variant, where there are any) at the env's largest trajectory count. Writes `dir/fig3_learning_curves.{png,svg}`.
 ///
 /// # Errors
 /// No font, or a file that cannot be written.
 pub fn fig3(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
     ensure_font()?;
-    let all = groups(runs);
+    let all = select(runs, Rows::Methods);
     let envs = by_env(&all);
     let (rows, cols) = layout(envs.len());
     let size = (
@@ -395,5 +476,41 @@ mod tests {
         assert_eq!(ms, [0.5, 0.5, 0.5, 0.5]);
         assert_eq!(mean[0].2, (0.5f64).sqrt());
         assert!(mean_curve(&[]).is_empty());
+    }
+
+    fn record(method: &str, variant: Option<&str>) -> RunRecord {
+        RunRecord {
+            dir: PathBuf::new(),
+            env: "car".into(),
+            method: method.into(),
+            variant: variant.map(String::from),
+            trajectories: 2,
+            seed: 100,
+            outcome: RunOutcome::Failed("x".into()),
+            curve: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_method_figures_leave_variants_to_the_ablation_figure() {
+        let labels = |runs: &[RunRecord], rows| -> Vec<String> {
+            select(runs, rows).iter().map(|g| g.label.clone()).collect()
+        };
+        let runs = [
+            record("llpm", None),
+            record("llpm", Some("no-prior")),
+            record("gaifo", None),
+            record("gaifo", Some("meaning")),
+        ];
+        assert_eq!(labels(&runs, Rows::Methods), ["llpm", "gaifo"]);
+        assert_eq!(
+            labels(&runs, Rows::LlpmAblations),
+            ["llpm", "llpm+no-prior"]
+        );
+        // Without llpm variants no ablation figure; with only variants the methods' figure
+        // draws them.
+        assert!(labels(&runs[..1], Rows::LlpmAblations).is_empty());
+        let variants = [record("llpm", Some("a")), record("gaifo", Some("b"))];
+        assert_eq!(labels(&variants, Rows::Methods), ["llpm+a", "gaifo+b"]);
     }
 }
