@@ -75,6 +75,12 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
         "{out}\n{}",
         first.stderr
     );
+    // The grid's own wall time.
+    let took = out.split("; this run took ").nth(1).unwrap_or_default();
+    assert!(
+        took.lines().next().is_some_and(|t| t.ends_with('s')),
+        "{out}"
+    );
     for cell in FINISHED {
         let dir = sb.join(cell);
         let summary = comparable(&dir);

@@ -51,7 +51,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     };
     let outcome = run_grid(&grid, &args.out, &options)?;
     println!(
-        "{} of {} cells finished ({} before this run, {} now), {} failed{}{}",
+        "{} of {} cells finished ({} before this run, {} now), {} failed{}{}; this run took {}",
         outcome.skipped + outcome.finished,
         outcome.total,
         outcome.skipped,
@@ -69,7 +69,8 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
                 ", {} left to another process running them (their run directory is locked)",
                 outcome.busy
             )
-        }
+        },
+        llpm::experiment::progress::format_duration(outcome.wall_seconds)
     );
     for (cell, why) in &outcome.failed {
         println!("  failed: {cell}: {why}");

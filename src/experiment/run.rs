@@ -75,6 +75,8 @@ pub struct GridOutcome {
     pub interrupted: bool,
     /// Cells another process was running (their run directory's lock was held): left to it.
     pub busy: usize,
+    /// Wall-clock seconds of this run of the grid, from reading the cells to the last exit.
+    pub wall_seconds: f64,
 }
 
 /// How to run a grid.
@@ -142,6 +144,7 @@ struct Running {
 /// started. A cell that fails is not an error: it is recorded in its `failed.txt` and in the
 /// outcome.
 pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome, ExperimentError> {
+    let began = Instant::now();
     let cells = grid.cells(out)?;
     let mut outcome = GridOutcome {
         total: cells.len(),
@@ -272,6 +275,7 @@ pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome,
         std::thread::sleep(POLL);
     }
     progress.finish();
+    outcome.wall_seconds = began.elapsed().as_secs_f64();
     Ok(outcome)
 }
 
