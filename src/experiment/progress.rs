@@ -98,6 +98,18 @@ impl GridProgress {
         self.refresh();
     }
 
+    /// A queued cell another process finished since the queue was built: done, not run.
+    pub fn finished_elsewhere(&mut self, label: &str) {
+        self.done += 1;
+        self.skipped += 1;
+        let line = format!("skipped {label}: another process finished it");
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None => tracing::info!("{line}; {}", self.summary()),
+        }
+        self.refresh();
+    }
+
     /// A cell stopped: `Some(ok)` when it ran to its end (`ok` false: it failed), `None` when
     /// it was interrupted.
     pub fn stopped(&mut self, label: &str, outcome: Option<bool>, wall_s: f64, note: &str) {

@@ -220,6 +220,14 @@ pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome,
             let Some((cell, resume)) = queue.next() else {
                 break;
             };
+            // Another grid over the same --out may have finished the cell since the queue was
+            // built; running it again would redo its work (a held lock only stops a cell that
+            // is running now).
+            if matches!(cell.state(), CellState::Finished) {
+                outcome.skipped += 1;
+                progress.finished_elsewhere(&cell.label());
+                continue;
+            }
             let r = start(&cell, resume, &options.program)?;
             progress.started(&cell.label());
             running.push(Running {
