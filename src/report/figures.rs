@@ -73,10 +73,15 @@ fn labels_of(groups: &[&Group<'_>]) -> Vec<String> {
     labels
 }
 
-/// Panels in a grid of at most 3 columns.
-fn layout(n: usize) -> (usize, usize) {
+/// Panels in a grid of at most 3 columns: `(rows, cols)` and the figure's size in pixels.
+fn layout(n: usize) -> ((usize, usize), (u32, u32)) {
     let cols = n.clamp(1, 3);
-    (n.div_ceil(cols).max(1), cols)
+    let rows = n.div_ceil(cols).max(1);
+    let size = (
+        (PANEL.0 * cols as u32).max(MIN_WIDTH),
+        PANEL.1 * rows as u32 + 40,
+    );
+    ((rows, cols), size)
 }
 
 /// Which method rows a figure draws.
@@ -155,11 +160,7 @@ pub fn fig2(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
             continue;
         }
         let envs = by_env(&all);
-        let (rows, cols) = layout(envs.len());
-        let size = (
-            (PANEL.0 * cols as u32).max(MIN_WIDTH),
-            PANEL.1 * rows as u32 + 40,
-        );
+        let ((rows, cols), size) = layout(envs.len());
         let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
         let figure = Fig2 {
             title,
@@ -297,11 +298,7 @@ pub fn fig3(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
     ensure_font()?;
     let all = select(runs, Rows::Methods);
     let envs = by_env(&all);
-    let (rows, cols) = layout(envs.len());
-    let size = (
-        (PANEL.0 * cols as u32).max(MIN_WIDTH),
-        PANEL.1 * rows as u32 + 40,
-    );
+    let ((rows, cols), size) = layout(envs.len());
     let all_labels = labels_of(&all.iter().collect::<Vec<_>>());
     png_and_svg!(&dir.join("fig3_learning_curves"), size, |root| fig3_on(
         root,
