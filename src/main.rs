@@ -32,7 +32,11 @@ fn main() -> ExitCode {
             ExitCode::from(130)
         }
         #[cfg(feature = "train")]
-        Err(err) if err.chain().any(|e| e.is::<llpm::train::RunDirBusy>()) => {
+        Err(err)
+            if err.chain().any(|e| {
+                e.is::<llpm::train::RunDirBusy>() || e.is::<llpm::train::RunDirFinished>()
+            }) =>
+        {
             eprintln!("error: {err:#}");
             ExitCode::from(llpm::train::BUSY_EXIT_CODE)
         }

@@ -555,6 +555,101 @@ fn a_run_directory_another_process_holds_is_refused_by_train_and_skipped_by_the_
 }
 
 #[test]
+fn a_cell_another_grid_finished_meanwhile_is_not_trained_again() {
+    use llpm::experiment::{list, run, Grid, RunOptions};
+    let sb = Sandbox::new();
+    let text = TINY
+        .replace(
+            r#"methods = ["llpm", "quadratic"]"#,
+            r#"methods = ["llpm"]"#,
+        )
+        .replace("seeds = [1, 2]", "seeds = [1, 2, 3]");
+    let text = text.split("# A cell that fails").next().unwrap();
+    let path = sb.write("three.toml", text);
+    let grid = Grid::parse(text, &path).unwrap();
+    let out = sb.join("out");
+    let llpm_bin = Path::new(env!("CARGO_BIN_EXE_llpm"));
+    let lines = list(&grid, &out, llpm_bin).unwrap();
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    assert!(
+        lines[1].contains("seed2") && lines[2].contains("seed3"),
+        "{lines:?}"
+    );
+
+    // The grid's cells run through a wrapper that plays a second grid over the same --out:
+    // while the grid runs seed 1, the other finishes seed 2 (queued here, not yet started);
+    // and it finishes seed 3 after the grid has looked at it and is starting it.
+    let calls = sb.join("calls.log");
+    let wrapper = sb.write(
+        "llpm-wrapper",
+        &format!(
+            "#!/bin/sh\necho \"$*\" >> {calls:?}\ncase \"$*\" in\n*seed1*) CI=1 {seed2} > {other:?} 2>&1 ;;\n*seed3*) CI=1 {seed3} > {other:?} 2>&1 ;;\nesac\nexec {bin:?} \"$@\"\n",
+            seed2 = lines[1],
+            seed3 = lines[2],
+            other = sb.join("other.log"),
+            bin = llpm_bin,
+        ),
+    );
+    std::fs::set_permissions(
+        &wrapper,
+        std::os::unix::fs::PermissionsExt::from_mode(0o755),
+    )
+    .unwrap();
+    let summary = |seed: u32| out.join(format!("car/llpm/k2/seed{seed}/summary.json"));
+    let options = RunOptions {
+        jobs: 1,
+        retry_failed: false,
+        program: wrapper,
+    };
+    let outcome = run(&grid, &out, &options).unwrap();
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    let other = std::fs::read_to_string(sb.join("other.log")).unwrap_or_default();
+    assert!(
+        (1..=3).all(|s| summary(s).is_file()),
+        "every cell finished: {outcome:?}\n{calls}\n{other}"
+    );
+    // Seed 2 was never started: the grid looked again just before starting it.
+    assert_eq!(calls.lines().count(), 2, "cells started: {calls}");
+    assert!(calls.lines().all(|l| !l.contains("seed2")), "{calls}");
+    // Seed 3's `llpm train` found the finished run under its lock and refused to overwrite it;
+    // the grid counts it finished elsewhere, not failed.
+    let seed3 = out.join("car/llpm/k2/seed3");
+    let stderr = std::fs::read_to_string(seed3.join("stderr.txt")).unwrap();
+    assert!(stderr.contains("holds a finished run"), "{stderr}");
+    assert_eq!(
+        (outcome.finished, outcome.skipped, outcome.busy),
+        (1, 2, 0),
+        "{outcome:?}"
+    );
+    assert!(outcome.failed.is_empty(), "{outcome:?}");
+    assert!(!seed3.join("failed.txt").exists());
+
+    // By hand, too: a new run in a finished run's directory is refused and changes nothing.
+    let before = std::fs::read(summary(2)).unwrap();
+    let config_before = std::fs::read(out.join("car/llpm/k2/seed2/config.toml")).unwrap();
+    let again = sb.llpm(&[
+        "train",
+        "--env",
+        "car",
+        "--seed",
+        "7",
+        "--run-dir",
+        "out/car/llpm/k2/seed2",
+    ]);
+    assert_eq!(again.code, Some(75), "{}", again.stderr);
+    assert!(
+        again.stderr.contains("holds a finished run") && again.stderr.contains("seed2"),
+        "{}",
+        again.stderr
+    );
+    assert_eq!(std::fs::read(summary(2)).unwrap(), before);
+    assert_eq!(
+        std::fs::read(out.join("car/llpm/k2/seed2/config.toml")).unwrap(),
+        config_before
+    );
+}
+
+#[test]
 fn bad_grid_files_are_refused_naming_the_file_and_key() {
     let sb = Sandbox::new();
     let good = "envs = [\"car\"]\nmethods = [\"llpm\"]\ntrajectories = [2]\nseeds = [1]\n";

@@ -98,8 +98,12 @@ impl GridProgress {
         self.refresh();
     }
 
-    /// A queued cell another process finished since the queue was built: done, not run.
-    pub fn finished_elsewhere(&mut self, label: &str) {
+    /// A queued cell another process finished since the queue was built: done, not run here;
+    /// `was_started` when its `llpm train` had been started (and refused to overwrite it).
+    pub fn finished_elsewhere(&mut self, label: &str, was_started: bool) {
+        if was_started {
+            self.running = self.running.saturating_sub(1);
+        }
         self.done += 1;
         self.skipped += 1;
         let line = format!("skipped {label}: another process finished it");

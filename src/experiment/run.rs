@@ -225,7 +225,7 @@ pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome,
             // is running now).
             if matches!(cell.state(), CellState::Finished) {
                 outcome.skipped += 1;
-                progress.finished_elsewhere(&cell.label());
+                progress.finished_elsewhere(&cell.label(), false);
                 continue;
             }
             let r = start(&cell, resume, &options.program)?;
@@ -262,6 +262,10 @@ pub fn run(grid: &Grid, out: &Path, options: &RunOptions) -> Result<GridOutcome,
                     progress.stopped(&label, Some(true), wall, "");
                 }
                 Judged::Interrupted => progress.stopped(&label, None, wall, " (resumes next run)"),
+                Judged::FinishedElsewhere => {
+                    outcome.skipped += 1;
+                    progress.finished_elsewhere(&label, true);
+                }
                 Judged::Busy => {
                     outcome.busy += 1;
                     progress.stopped(
@@ -338,6 +342,9 @@ enum Judged {
     /// Another process holds the cell's run directory (`llpm train` exited with
     /// [`crate::train::BUSY_EXIT_CODE`]): neither finished nor failed here.
     Busy,
+    /// Another process finished the cell after this grid looked (`llpm train` refused to
+    /// overwrite it, with [`crate::train::BUSY_EXIT_CODE`]).
+    FinishedElsewhere,
     Failed(String),
 }
 
@@ -354,7 +361,11 @@ fn judge(cell: &Cell, status: ExitStatus, stopping: bool) -> Judged {
         return Judged::Interrupted;
     }
     if status.code() == Some(i32::from(crate::train::BUSY_EXIT_CODE)) {
-        return Judged::Busy;
+        return if summary.exists() {
+            Judged::FinishedElsewhere
+        } else {
+            Judged::Busy
+        };
     }
     let how = match (status.code(), status.signal()) {
         (Some(0), _) => "exit status 0 without summary.json".to_string(),

@@ -125,7 +125,7 @@ pub fn finish(
         pushes: trained.pushes,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(dir.join("summary.json"), |w| {
+    write_atomic(dir.summary(), |w| {
         w.write_all(json.as_bytes())?;
         w.write_all(b"\n")
     })?;

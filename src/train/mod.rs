@@ -20,7 +20,8 @@ pub use metrics::{MetricsCsv, MetricsRow};
 pub use phases::PhaseTimes;
 pub use push::{CarPusher, PushRecord};
 pub use run_dir::{
-    checkpoint_path, ExpertSource, RunDir, RunDirBusy, RunLock, Start, BUSY_EXIT_CODE,
+    checkpoint_path, ExpertSource, RunDir, RunDirBusy, RunDirFinished, RunLock, Start,
+    BUSY_EXIT_CODE,
 };
 pub use setup::{build_reward, Plan};
 

@@ -75,11 +75,28 @@ impl RunDir {
     pub fn metrics(&self) -> PathBuf {
         self.join("metrics.csv")
     }
+
+    /// `summary.json`: written last, when the run has finished.
+    pub fn summary(&self) -> PathBuf {
+        self.join("summary.json")
+    }
 }
 
-/// The exit status of `llpm train` on a run directory another process holds
-/// (`EX_TEMPFAIL`): `llpm experiment` skips such a cell instead of failing it.
+/// The exit status of `llpm train` on a run directory another process holds, or where a new
+/// run would overwrite a finished one (`EX_TEMPFAIL`; nothing was written): `llpm experiment`
+/// skips such a cell instead of failing it.
 pub const BUSY_EXIT_CODE: u8 = 75;
+
+/// A new run was asked for in a run directory that holds a finished one (its `summary.json`):
+/// it would overwrite that run's config, demonstrations and policy. (`--resume` continues a
+/// finished run to a larger budget.)
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "run directory {0:?} holds a finished run ({1:?} exists); a new run there would overwrite \
+     it: choose another --run-dir, continue it with `llpm train --resume`, or move it away to \
+     train it again"
+)]
+pub struct RunDirFinished(pub PathBuf, pub PathBuf);
 
 /// Another `llpm train` holds the run directory's lock.
 #[derive(Debug, thiserror::Error)]
@@ -147,6 +164,11 @@ pub struct Prepared {
 /// named.
 pub fn prepare(config: &RunConfig, start: &Start, dir: &RunDir) -> Result<Prepared> {
     config.validate()?;
+    // Checked under the lock: another process (a second grid over one --out) may have finished
+    // this run since whoever started this one looked.
+    if matches!(start, Start::New(_)) && dir.summary().exists() {
+        return Err(RunDirFinished(dir.root.clone(), dir.summary()).into());
+    }
     for folder in [dir.root.clone(), dir.join("checkpoints")] {
         std::fs::create_dir_all(&folder).with_context(|| format!("creating {folder:?}"))?;
     }
