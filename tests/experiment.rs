@@ -240,13 +240,21 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
     let md = std::fs::read_to_string(sb.join("out/report/report.md")).unwrap();
     assert!(md.contains("## car"), "{md}");
     assert!(md.contains("| method | k = 2 |"), "{md}");
-    for row in [
-        "| llpm | **",
-        "| quadratic | **",
-        "| quadratic+broken | – (2 failed) |",
-    ] {
-        assert!(md.contains(row), "no `{row}` in\n{md}");
-    }
+    let scores: Vec<&str> = ["| llpm | ", "| quadratic | "]
+        .iter()
+        .map(|row| {
+            md.lines()
+                .find(|l| l.starts_with(row) && l.contains(" ± "))
+                .unwrap_or_else(|| panic!("no `{row}` with a score in\n{md}"))
+        })
+        .collect();
+    // The better of the two in bold, the other not.
+    assert_eq!(
+        scores.iter().filter(|l| l.contains("**")).count(),
+        1,
+        "{scores:?}"
+    );
+    assert!(md.contains("| quadratic+broken | – (2 failed) |"), "{md}");
     // Every cell has seeds 1 and 2, so the table names them once.
     assert!(md.contains("every cell over seeds 1, 2"), "{md}");
     // Whether llpm's runs meet issue 13's bar (≥ 0.9 each, no fit rejected).

@@ -180,13 +180,26 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
         };
         let _ = writeln!(
             md,
-            "Normalized score against the number of expert trajectories k (mean ± std, {seeds_note}; fits rejected):\n"
+            "Normalized score against the number of expert trajectories k (mean ± std, {seeds_note}; fits rejected; in bold the best mean of each k but for true-reward, the oracle):\n"
         );
+        // Each column's best mean among the learners, as shown (true-reward is the oracle).
+        let best: Vec<Option<String>> = ks
+            .iter()
+            .map(|&k| {
+                labels
+                    .iter()
+                    .filter(|l| **l != "true-reward")
+                    .filter_map(|l| find(l, k)?.score().map(|(m, _, _)| m))
+                    .reduce(f64::max)
+                    .map(|m| format!("{m:.2}"))
+            })
+            .collect();
         header(&mut md);
         for label in &labels {
             let cells: Vec<String> = ks
                 .iter()
-                .map(|&k| match find(label, k) {
+                .zip(&best)
+                .map(|(&k, best)| match find(label, k) {
                     None => "–".into(),
                     Some(g) => {
                         let mut notes = Vec::new();
@@ -207,7 +220,10 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
                             format!(" ({})", notes.join("; "))
                         };
                         match g.score() {
-                            Some(_) => format!("**{}**{notes}", fmt_score(g)),
+                            Some((m, _, _)) if best.as_deref() == Some(&format!("{m:.2}")) => {
+                                format!("**{}**{notes}", fmt_score(g))
+                            }
+                            Some(_) => format!("{}{notes}", fmt_score(g)),
                             None => format!("–{notes}"),
                         }
                     }
@@ -500,6 +516,44 @@ mod tests {
         assert!(text.contains("lowest 0.0000 (k = 18, seed 104)"), "{text}");
         assert!(text.contains("1 fit rejected"), "{text}");
         assert_eq!(bar_sentence("car", &[]), None);
+    }
+
+    #[test]
+    fn only_each_columns_best_learner_is_in_bold() {
+        let of = |method: &str, k: usize, scores: [f64; 2]| {
+            scores.map(|x| {
+                let mut r = run(k, 100, finished(x));
+                r.method = method.into();
+                r
+            })
+        };
+        let runs: Vec<RunRecord> = [
+            of("llpm", 2, [0.9, 0.8]),
+            of("gaifo", 2, [0.5, 0.6]),
+            of("true-reward", 2, [1.0, 1.0]),
+            of("llpm", 5, [0.7, 0.7]),
+            of("gaifo", 5, [0.8, 0.8]),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let md = report_md(Path::new("runs"), &runs, &[]);
+        let row = |label: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| {label} |")))
+                .unwrap_or_else(|| panic!("no row {label}: {md}"))
+                .to_string()
+        };
+        assert!(
+            row("llpm").contains("| **0.85 ± 0.07** | 0.70 ± 0.00 |"),
+            "{md}"
+        );
+        assert!(
+            row("gaifo").contains("| 0.55 ± 0.07 | **0.80 ± 0.00** |"),
+            "{md}"
+        );
+        // The oracle is not a contender: its 1.00 is not bold, and it does not unbold llpm.
+        assert!(row("true-reward").contains("| 1.00 ± 0.00 |"), "{md}");
     }
 
     #[test]
