@@ -658,6 +658,48 @@ fn a_cell_another_grid_finished_meanwhile_is_not_trained_again() {
 }
 
 #[test]
+fn every_shipped_grid_file_makes_valid_cells_and_timing_toml_is_the_paper_grids() {
+    use llpm::experiment::Grid;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
+    let mut files: Vec<_> = ["", "tuning"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(root.join(d)).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    let out = Path::new("out");
+    let mut configs = std::collections::BTreeMap::new();
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        let grid = Grid::parse(&text, file).unwrap_or_else(|e| panic!("{file:?}: {e}"));
+        let cells = grid.cells(out).unwrap_or_else(|e| panic!("{file:?}: {e}"));
+        assert!(!cells.is_empty(), "{file:?}");
+        let name = file.file_name().unwrap().to_string_lossy().to_string();
+        for cell in cells {
+            let config = cell
+                .expected_config()
+                .unwrap_or_else(|e| panic!("{file:?}, cell {}: {e:#}", cell.label()));
+            if name == "paper.toml" || name == "timing.toml" {
+                let key = (cell.dir.clone(), name == "timing.toml");
+                configs.insert(key, toml::to_string(&config).unwrap());
+            }
+        }
+    }
+    // timing.toml's cells are the paper grid's (same directories, same configs), so that
+    // their wall times measure the paper grid.
+    let timing: Vec<_> = configs.iter().filter(|((_, t), _)| *t).collect();
+    assert_eq!(timing.len(), 30);
+    for ((dir, _), config) in timing {
+        let paper = configs
+            .get(&(dir.clone(), false))
+            .unwrap_or_else(|| panic!("{dir:?} is not a cell of paper.toml"));
+        assert_eq!(paper, config, "{dir:?}");
+    }
+}
+
+#[test]
 fn bad_grid_files_are_refused_naming_the_file_and_key() {
     let sb = Sandbox::new();
     let good = "envs = [\"car\"]\nmethods = [\"llpm\"]\ntrajectories = [2]\nseeds = [1]\n";
