@@ -4,6 +4,9 @@
 //! process still exits with 101 when the main thread panics; `RUST_BACKTRACE=1` still prints
 //! the backtrace (after the line).
 //!
+//! `println!` failing because stdout's reader went away (`llpm … | head`) is not a bug: the
+//! process exits quietly with [`BROKEN_PIPE_EXIT_CODE`].
+//!
 //! [`FAULT_PANIC_ENV`] is fault injection for the tests only.
 
 use std::backtrace::{Backtrace, BacktraceStatus};
@@ -17,6 +20,11 @@ pub const FAULT_PANIC_ENV: &str = "LLPM_FAULT_PANIC";
 /// Installs the hook, for every thread of the process.
 pub fn install() {
     std::panic::set_hook(Box::new(|info| {
+        if reader_went_away(info) {
+            // `llpm experiment --list | head`: not a bug; end quietly, as the shell's own
+            // tools do when SIGPIPE kills them.
+            std::process::exit(BROKEN_PIPE_EXIT_CODE);
+        }
         let thread = std::thread::current();
         let backtrace = Backtrace::capture();
         eprintln!("{}", report(info, thread.name()));
@@ -25,6 +33,17 @@ pub fn install() {
             _ => eprintln!("note: run with RUST_BACKTRACE=1 to print a backtrace"),
         }
     }));
+}
+
+/// The exit status after stdout's reader went away: 128 + SIGPIPE, a shell's status of a
+/// command that SIGPIPE killed.
+pub const BROKEN_PIPE_EXIT_CODE: i32 = 141;
+
+/// True for `println!`'s panic when stdout is a pipe whose reader has closed it (Rust ignores
+/// SIGPIPE, so the write fails with EPIPE instead of ending the process).
+fn reader_went_away(info: &PanicHookInfo<'_>) -> bool {
+    info.payload_as_str()
+        .is_some_and(|m| m.starts_with("failed printing to stdout") && m.contains("Broken pipe"))
 }
 
 /// The lines printed for a panic: the `error:` line and the plea.

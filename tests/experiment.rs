@@ -700,6 +700,43 @@ fn every_shipped_grid_file_makes_valid_cells_and_timing_toml_is_the_paper_grids(
 }
 
 #[test]
+fn listing_into_a_pipe_its_reader_closes_ends_quietly() {
+    use std::io::BufRead;
+    let sb = Sandbox::new();
+    // 2000 command lines, far more than a pipe holds: the writes after the reader has gone fail.
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/paper.toml");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_llpm"))
+        .args(["experiment", "--list", "--out", "out"])
+        .arg(&paper)
+        .current_dir(sb.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.contains(" train --env car "), "{first}");
+    // The reader is dropped here, as `| head -1` exits.
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("llpm experiment --list did not end within 60 s of its reader closing");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(141), "{stderr}");
+    assert!(!stderr.contains("internal error"), "{stderr}");
+}
+
+#[test]
 fn bad_grid_files_are_refused_naming_the_file_and_key() {
     let sb = Sandbox::new();
     let good = "envs = [\"car\"]\nmethods = [\"llpm\"]\ntrajectories = [2]\nseeds = [1]\n";

@@ -281,6 +281,9 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
         }
         let _ = writeln!(md);
     }
+    if let Some(table) = rows_over_envs(runs) {
+        md.push_str(&table);
+    }
     if !figures.is_empty() {
         let _ = writeln!(md, "## Figures\n");
         for f in figures {
@@ -288,6 +291,80 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
         }
     }
     md
+}
+
+/// Where the runs have variants (an ablation grid): a table of every row against every env,
+/// each cell the mean over all the row's runs there (every k and seed; a rejected fit counts
+/// 0), the lowest run in brackets, the rejected fits counted, and the runs counted where a
+/// cell has fewer than the fullest.
+fn rows_over_envs(runs: &[RunRecord]) -> Option<String> {
+    if runs.iter().all(|r| r.variant.is_none()) {
+        return None;
+    }
+    let mut envs: Vec<&str> = Vec::new();
+    let mut rows: Vec<(usize, String)> = Vec::new();
+    for r in runs {
+        if !envs.contains(&r.env.as_str()) {
+            envs.push(&r.env);
+        }
+        let row = (super::aggregate::method_rank(&r.method), r.label());
+        if !rows.contains(&row) {
+            rows.push(row);
+        }
+    }
+    envs.sort_by_key(|e| super::aggregate::env_rank(e));
+    rows.sort();
+    let here = |label: &str, env: &str| -> Vec<&RunRecord> {
+        runs.iter()
+            .filter(|r| r.env == env && r.label() == label && r.score().is_some())
+            .collect()
+    };
+    let fullest = rows
+        .iter()
+        .flat_map(|(_, l)| envs.iter().map(|e| here(l, e).len()))
+        .max()
+        .unwrap_or(0);
+    let mut md = String::from(
+        "## Every row over all its runs\n\nPer row and env, the mean normalized score over \
+         all the row's runs there (every k and seed; a rejected fit counts 0), the lowest run in \
+         brackets:\n\n",
+    );
+    let _ = writeln!(md, "| row | {} |", envs.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(envs.len()));
+    for (_, label) in &rows {
+        let cells: Vec<String> = envs
+            .iter()
+            .map(|env| {
+                let these = here(label, env);
+                let scores: Vec<f64> = these.iter().filter_map(|r| r.score()).collect();
+                if scores.is_empty() {
+                    return "–".into();
+                }
+                let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+                let low = scores.iter().copied().fold(f64::INFINITY, f64::min);
+                let mut notes = Vec::new();
+                if these.len() < fullest {
+                    notes.push(format!("{} of {fullest} runs", these.len()));
+                }
+                let rejected = these
+                    .iter()
+                    .filter(|r| r.status() == "fit-rejected")
+                    .count();
+                if rejected > 0 {
+                    notes.push(format!("{rejected} fit rejected"));
+                }
+                let notes = if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", notes.join("; "))
+                };
+                format!("{mean:.2} [{low:.2}]{notes}")
+            })
+            .collect();
+        let _ = writeln!(md, "| {label} | {} |", cells.join(" | "));
+    }
+    md.push('\n');
+    Some(md)
 }
 
 /// The score every llpm run must reach (issue 13's bar, above the paper's 0.85).
@@ -554,6 +631,32 @@ mod tests {
         );
         // The oracle is not a contender: its 1.00 is not bold, and it does not unbold llpm.
         assert!(row("true-reward").contains("| 1.00 ± 0.00 |"), "{md}");
+    }
+
+    #[test]
+    fn the_rows_table_averages_every_run_of_a_row_per_env() {
+        let mut runs = vec![
+            run(2, 100, finished(0.9)),
+            run(5, 101, finished(0.7)),
+            run(2, 100, finished(0.4)),
+            run(5, 101, RunOutcome::FitRejected("degenerate".into())),
+            run(2, 100, finished(0.5)),
+        ];
+        runs[2].variant = Some("no-settle".into());
+        runs[3].variant = Some("no-settle".into());
+        runs[4].env = "hopper-standing".into();
+        let md = rows_over_envs(&runs).unwrap();
+        assert!(md.contains("| row | car | hopper-standing |"), "{md}");
+        assert!(
+            md.contains("| llpm | 0.80 [0.70] | 0.50 [0.50] (1 of 2 runs) |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| llpm+no-settle | 0.20 [0.00] (1 fit rejected) | – |"),
+            "{md}"
+        );
+        // Without variants the per-env tables say it all.
+        assert_eq!(rows_over_envs(&runs[..2]), None);
     }
 
     #[test]
