@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use super::aggregate::{find_runs, ReportError, RunRecord};
 use super::figures::{fig1b, fig2, fig3};
-use super::markdown::{report_md, results_csv};
+use super::markdown::report_md;
+use super::results_csv::results_csv;
 use crate::files::write_atomic;
 
 /// What `llpm report DIR` wrote.

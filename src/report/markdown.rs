@@ -1,78 +1,10 @@
-//! The text of an experiment report: `results.csv` (one row per run) and `report.md` (per
-//! env: score table, steps to [`THRESHOLD`], and where llpm beats each baseline).
+//! The text of `report.md`, an experiment's report: per env the score table, steps to
+//! [`THRESHOLD`] and where llpm beats each baseline; the table of every row over all its runs.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::aggregate::{groups, Group, RunOutcome, RunRecord, THRESHOLD};
-
-/// `results.csv`: a header and one row per run.
-pub fn results_csv(runs: &[RunRecord]) -> String {
-    let mut out = String::from(
-        "env,method,variant,row,trajectories,seed,status,normalized_score,task_return,episode_length,env_steps,train_seconds,wall_seconds,steps_to_0.85,dir,reason\n",
-    );
-    for r in runs {
-        let (score, ret, len, steps, secs, wall, reason) = match &r.outcome {
-            RunOutcome::Finished {
-                normalized_score,
-                task_return,
-                episode_length,
-                env_steps,
-                train_seconds,
-                wall_seconds,
-            } => (
-                normalized_score.to_string(),
-                task_return.to_string(),
-                episode_length.to_string(),
-                env_steps.to_string(),
-                format!("{train_seconds:.1}"),
-                wall_seconds.map_or(String::new(), |w| format!("{w:.1}")),
-                String::new(),
-            ),
-            RunOutcome::FitRejected(why) | RunOutcome::Failed(why) => (
-                String::new(),
-                String::new(),
-                String::new(),
-                String::new(),
-                String::new(),
-                String::new(),
-                why.clone(),
-            ),
-        };
-        let fields = [
-            r.env.clone(),
-            r.method.clone(),
-            r.variant.clone().unwrap_or_default(),
-            r.label(),
-            r.trajectories.to_string(),
-            r.seed.to_string(),
-            r.status().to_string(),
-            score,
-            ret,
-            len,
-            steps,
-            secs,
-            wall,
-            r.steps_to(THRESHOLD)
-                .map_or(String::new(), |s| s.to_string()),
-            r.dir.display().to_string(),
-            reason,
-        ];
-        let line: Vec<String> = fields.iter().map(|f| csv_field(f)).collect();
-        out.push_str(&line.join(","));
-        out.push('\n');
-    }
-    out
-}
-
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(field: &str) -> String {
-    if field.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", field.replace('"', "\"\""))
-    } else {
-        field.to_string()
-    }
-}
+use super::aggregate::{env_rank, groups, method_rank, Group, RunOutcome, RunRecord, THRESHOLD};
 
 /// How long the finished runs took: the sum of their `wall_seconds`, in all and per env, and
 /// how many record none. `None` when no run records it.
@@ -301,45 +233,39 @@ fn rows_over_envs(runs: &[RunRecord]) -> Option<String> {
     if runs.iter().all(|r| r.variant.is_none()) {
         return None;
     }
-    let mut envs: Vec<&str> = Vec::new();
-    let mut rows: Vec<(usize, String)> = Vec::new();
-    for r in runs {
-        if !envs.contains(&r.env.as_str()) {
-            envs.push(&r.env);
-        }
-        let row = (super::aggregate::method_rank(&r.method), r.label());
-        if !rows.contains(&row) {
-            rows.push(row);
-        }
+    // The runs that count (see [`RunRecord::score`]) by row (in method order) and env.
+    type Row = (usize, String);
+    let mut cells: std::collections::BTreeMap<(Row, (usize, &str)), Vec<&RunRecord>> =
+        std::collections::BTreeMap::new();
+    for r in runs.iter().filter(|r| r.score().is_some()) {
+        let row = (method_rank(&r.method), r.label());
+        cells
+            .entry((row, (env_rank(&r.env), r.env.as_str())))
+            .or_default()
+            .push(r);
     }
-    envs.sort_by_key(|e| super::aggregate::env_rank(e));
-    rows.sort();
-    let here = |label: &str, env: &str| -> Vec<&RunRecord> {
-        runs.iter()
-            .filter(|r| r.env == env && r.label() == label && r.score().is_some())
-            .collect()
-    };
-    let fullest = rows
-        .iter()
-        .flat_map(|(_, l)| envs.iter().map(|e| here(l, e).len()))
-        .max()
-        .unwrap_or(0);
+    let mut envs: Vec<(usize, &str)> = cells.keys().map(|(_, e)| *e).collect();
+    envs.sort_unstable();
+    envs.dedup();
+    let mut rows: Vec<&Row> = cells.keys().map(|(row, _)| row).collect();
+    rows.dedup();
+    let fullest = cells.values().map(Vec::len).max().unwrap_or(0);
     let mut md = String::from(
         "## Every row over all its runs\n\nPer row and env, the mean normalized score over \
          all the row's runs there (every k and seed; a rejected fit counts 0), the lowest run in \
          brackets:\n\n",
     );
-    let _ = writeln!(md, "| row | {} |", envs.join(" | "));
+    let names: Vec<&str> = envs.iter().map(|(_, e)| *e).collect();
+    let _ = writeln!(md, "| row | {} |", names.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(envs.len()));
-    for (_, label) in &rows {
-        let cells: Vec<String> = envs
+    for row in rows {
+        let shown: Vec<String> = envs
             .iter()
             .map(|env| {
-                let these = here(label, env);
-                let scores: Vec<f64> = these.iter().filter_map(|r| r.score()).collect();
-                if scores.is_empty() {
+                let Some(these) = cells.get(&(row.clone(), *env)) else {
                     return "–".into();
-                }
+                };
+                let scores: Vec<f64> = these.iter().filter_map(|r| r.score()).collect();
                 let mean = scores.iter().sum::<f64>() / scores.len() as f64;
                 let low = scores.iter().copied().fold(f64::INFINITY, f64::min);
                 let mut notes = Vec::new();
@@ -348,7 +274,7 @@ fn rows_over_envs(runs: &[RunRecord]) -> Option<String> {
                 }
                 let rejected = these
                     .iter()
-                    .filter(|r| r.status() == "fit-rejected")
+                    .filter(|r| matches!(r.outcome, RunOutcome::FitRejected(_)))
                     .count();
                 if rejected > 0 {
                     notes.push(format!("{rejected} fit rejected"));
@@ -361,7 +287,7 @@ fn rows_over_envs(runs: &[RunRecord]) -> Option<String> {
                 format!("{mean:.2} [{low:.2}]{notes}")
             })
             .collect();
-        let _ = writeln!(md, "| {label} | {} |", cells.join(" | "));
+        let _ = writeln!(md, "| {} | {} |", row.1, shown.join(" | "));
     }
     md.push('\n');
     Some(md)
@@ -692,12 +618,9 @@ mod tests {
     }
 
     #[test]
-    fn steps_and_csv_fields_print_plainly() {
+    fn steps_print_plainly() {
         assert_eq!(format_steps(24_576.0), "24.6k");
         assert_eq!(format_steps(1_250_000.0), "1.25M");
         assert_eq!(format_steps(512.0), "512");
-        assert_eq!(csv_field("a,b"), "\"a,b\"");
-        assert_eq!(csv_field("say \"x\""), "\"say \"\"x\"\"\"");
-        assert_eq!(csv_field("plain"), "plain");
     }
 }
