@@ -27,18 +27,18 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         #[cfg(feature = "train")]
-        Err(err) if err.chain().any(|e| e.is::<llpm::Interrupted>()) => {
+        Err(err) if err.chain().any(|e| e.is::<llpm_core::Interrupted>()) => {
             eprintln!("llpm: interrupted; the run's checkpoint was written ({err:#})");
             ExitCode::from(130)
         }
         #[cfg(feature = "train")]
         Err(err)
             if err.chain().any(|e| {
-                e.is::<llpm::train::RunDirBusy>() || e.is::<llpm::train::RunDirFinished>()
+                e.is::<llpm_core::train::RunDirBusy>() || e.is::<llpm_core::train::RunDirFinished>()
             }) =>
         {
             eprintln!("error: {err:#}");
-            ExitCode::from(llpm::train::BUSY_EXIT_CODE)
+            ExitCode::from(llpm_core::train::BUSY_EXIT_CODE)
         }
         Err(err) => {
             eprintln!("error: {err:#}");

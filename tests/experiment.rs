@@ -564,7 +564,7 @@ fn a_run_directory_another_process_holds_is_refused_by_train_and_skipped_by_the_
 
 #[test]
 fn a_cell_another_grid_finished_meanwhile_is_not_trained_again() {
-    use llpm::experiment::{list, run, Grid, RunOptions};
+    use llpm_experiment::experiment::{list, run, Grid, RunOptions};
     let sb = Sandbox::new();
     let text = TINY
         .replace(
@@ -659,13 +659,14 @@ fn a_cell_another_grid_finished_meanwhile_is_not_trained_again() {
 
 #[test]
 fn every_shipped_grid_file_makes_valid_cells_and_timing_toml_is_the_paper_grids() {
-    use llpm::experiment::Grid;
+    use llpm_experiment::experiment::Grid;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
     let mut files: Vec<_> = ["", "tuning"]
         .iter()
         .flat_map(|d| std::fs::read_dir(root.join(d)).unwrap())
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        // The crate's own manifest (experiments/ is the llpm-experiment crate) is no grid.
+        .filter(|p| p.extension().is_some_and(|x| x == "toml") && !p.ends_with("Cargo.toml"))
         .collect();
     files.sort();
     assert!(files.len() >= 10, "{files:?}");

@@ -8,7 +8,7 @@ mod util;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use llpm::certs::{tls_in_dir, CertsOptions};
+use llpm_core::certs::{tls_in_dir, CertsOptions};
 use llpm_transport::net::{NetSession, Role, TlsConfig, ZenohConfig};
 use util::{free_port, read_csv, Sandbox, TIMEOUT};
 
@@ -21,7 +21,7 @@ const REFUSED_WAIT_S: &str = "4";
 /// Writes `llpm certs` files (with a certificate for car 1) into `sb/name`.
 fn certs(sb: &Sandbox, name: &str) -> std::path::PathBuf {
     let dir = sb.join(name);
-    llpm::certs::write(&CertsOptions {
+    llpm_core::certs::write(&CertsOptions {
         dir: dir.clone(),
         cars: vec![1],
         sans: vec![],

@@ -1,5 +1,6 @@
 //! The `[actors]` table.
 
+pub use llpm_transport::schedule::Take;
 use llpm_transport::RolloutLayout;
 use serde::{Deserialize, Serialize};
 
@@ -55,17 +56,6 @@ pub struct ActorsConfig {
     /// With `take = "all"`: the longest wait (s) for the live actors once `actors` batches
     /// are in.
     pub elastic_wait_s: f64,
-}
-
-/// `[actors] take`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Take {
-    /// The first `actors` batches of the version.
-    #[default]
-    Fixed,
-    /// Every batch the fleet delivers for the version (or within the lag window).
-    All,
 }
 
 /// `[actors] on_failure`.

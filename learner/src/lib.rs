@@ -1,13 +1,15 @@
-//! llpm-learner: the learner's role — `Learner::step(batches) -> IterationStats` — with PPO on
-//! faer (GAE, clipped objective) and the GAIfO discriminator update; and its checkpoints.
-//! Never steps an environment; actors do.
+//! llpm-learner: the learner role — its intake ([`intake::Collector`]: admission, the take rule,
+//! waiting batches, signed weights out) and `Learner::step(batches) -> IterationStats` with PPO
+//! on faer and the GAIfO discriminator update; and its checkpoints. Never steps an env.
 #![warn(missing_docs)]
 
 pub mod checkpoint;
 mod config;
 pub mod gae;
+pub mod intake;
 mod learner;
 pub mod ppo;
+pub mod process_stats;
 
 pub use checkpoint::{
     load_checkpoint, save_checkpoint, Checkpoint, CheckpointError, DiscriminatorSpec,

@@ -8,21 +8,6 @@ use pyo3::prelude::*;
 
 use crate::error::{BindingError, Result};
 
-/// The per-env configs shipped in `configs/`, the ones `llpm --env NAME` uses.
-const SHIPPED: [(&str, &str); 5] = [
-    ("acrobot", include_str!("../../configs/acrobot.toml")),
-    ("car", include_str!("../../configs/car.toml")),
-    ("quadrotor", include_str!("../../configs/quadrotor.toml")),
-    (
-        "hopper-standing",
-        include_str!("../../configs/hopper-standing.toml"),
-    ),
-    (
-        "walker-standing",
-        include_str!("../../configs/walker-standing.toml"),
-    ),
-];
-
 /// The text of the config llpm ships for env `name` (`configs/NAME.toml`).
 ///
 /// Raises `ValueError` for a name llpm ships no config for.
@@ -38,11 +23,7 @@ pub fn env_names() -> Vec<&'static str> {
 }
 
 fn shipped_text(name: &str) -> Result<&'static str> {
-    SHIPPED
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, t)| *t)
-        .ok_or_else(|| BindingError::Config {
+    llpm_sim::shipped_config(name).ok_or_else(|| BindingError::Config {
             origin: format!("env {name:?}"),
             reason: format!(
                 "no shipped config, expected one of {}",

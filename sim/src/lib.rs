@@ -20,6 +20,7 @@ mod env;
 mod error;
 mod rk4;
 mod rng;
+mod shipped;
 mod spec;
 mod vec_env;
 
@@ -31,6 +32,7 @@ pub use env::{Env, Expert};
 pub use error::{ActionError, ConfigError, StateError, VecEnvError};
 pub use quadrotor::{Quadrotor, QuadrotorConfig, QuadrotorLqr};
 pub use rng::{derive_seed, env_rng, standard_normal, streams, ENV_STREAM};
+pub use shipped::shipped_config;
 pub use spec::{ActionScaling, ActionSpace, EnvSpec, StepInfo, TerminationMeaning};
 pub use standing::{BalanceGains, Robot, Standing, StandingConfig, StandingExpert};
 pub use vec_env::{EpisodeStats, VecEnv, VecStepOut};

@@ -1,5 +1,6 @@
 //! `llpm actor`: join a training run as an actor process, on the learner's host (iceoryx2)
 //! or from another machine (`--zenoh`).
+#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -8,8 +9,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use llpm_transport::net::ZenohConfig;
 
-use llpm::runtime::actor_process::{self, ActorOptions, Link};
-use llpm::runtime::keys;
+use llpm_core::runtime::actor_process::{self, ActorOptions, Link};
+use llpm_core::runtime::keys;
 
 /// Join a running `llpm train` as an actor: fetch the current weights, step the envs,
 /// send rollout batches; leave at any time (Ctrl-C).
@@ -55,7 +56,7 @@ pub struct ActorArgs {
     #[arg(long, value_name = "KEY")]
     pub trust_key: Vec<String>,
     #[command(flatten)]
-    pub tls: llpm::certs::TlsArgs,
+    pub tls: llpm_core::certs::TlsArgs,
 }
 
 /// Runs `llpm actor`.

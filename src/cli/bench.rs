@@ -1,4 +1,5 @@
 //! `llpm bench`: the benchmarks of the library's `bench` module.
+#![cfg(feature = "train")]
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
@@ -13,26 +14,26 @@ pub struct BenchArgs {
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// PPO update samples/s and whole-iteration env steps/s per env.
-    Ppo(llpm::bench::ppo::PpoBenchArgs),
+    Ppo(llpm_core::bench::ppo::PpoBenchArgs),
     /// Whole training runs with 1 and 2 actor processes: env steps/s and learner wait CPU.
-    Scale(llpm::bench::scale::ScaleBenchArgs),
+    Scale(llpm_core::bench::scale::ScaleBenchArgs),
     /// A fleet of N actor processes (1 local, N − 1 remote behind a Zenoh router) whose env
     /// steps wait without the CPU: env steps/s and the share of batches used, per scheme.
-    Fleet(llpm::bench::fleet::FleetBenchArgs),
+    Fleet(llpm_core::bench::fleet::FleetBenchArgs),
     /// Rollout latency and throughput over iceoryx2 and Zenoh between processes, vs memcpy.
-    Transport(llpm::bench::transport::TransportBenchArgs),
+    Transport(llpm_core::bench::transport::TransportBenchArgs),
     /// The sending process of `bench transport` (started by it).
     #[command(hide = true)]
-    TransportChild(llpm::bench::transport_child::TransportChildArgs),
+    TransportChild(llpm_core::bench::transport_child::TransportChildArgs),
 }
 
 /// Runs `llpm bench ...`.
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.command {
-        BenchCommand::Ppo(a) => llpm::bench::ppo::run(a),
-        BenchCommand::Scale(a) => llpm::bench::scale::run(a),
-        BenchCommand::Fleet(a) => llpm::bench::fleet::run(a),
-        BenchCommand::Transport(a) => llpm::bench::transport::run(a),
-        BenchCommand::TransportChild(a) => llpm::bench::transport_child::run_child(a),
+        BenchCommand::Ppo(a) => llpm_core::bench::ppo::run(a),
+        BenchCommand::Scale(a) => llpm_core::bench::scale::run(a),
+        BenchCommand::Fleet(a) => llpm_core::bench::fleet::run(a),
+        BenchCommand::Transport(a) => llpm_core::bench::transport::run(a),
+        BenchCommand::TransportChild(a) => llpm_core::bench::transport_child::run_child(a),
     }
 }

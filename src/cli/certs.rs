@@ -26,7 +26,7 @@ pub struct CertsArgs {
 
 /// Runs `llpm certs`.
 pub fn run(args: CertsArgs) -> Result<()> {
-    let report = llpm::certs::write(&llpm::certs::CertsOptions {
+    let report = llpm_core::certs::write(&llpm_core::certs::CertsOptions {
         dir: args.dir,
         cars: args.cars,
         sans: args.sans,

@@ -1,11 +1,12 @@
 //! `llpm experiment GRID.toml --out DIR`: run (or `--list`) a grid of training runs.
+#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
 
-use llpm::experiment::{list, run as run_grid, Grid, RunOptions};
+use llpm_experiment::experiment::{list, run as run_grid, Grid, RunOptions};
 
 /// Run a grid of trainings from one TOML file: envs × methods (and `[variants.NAME]`) ×
 /// trajectories × seeds, each cell into DIR/ENV/METHOD[+VARIANT]/kK/seedS.
@@ -70,13 +71,13 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
                 outcome.busy
             )
         },
-        llpm::experiment::progress::format_duration(outcome.wall_seconds)
+        llpm_experiment::experiment::progress::format_duration(outcome.wall_seconds)
     );
     for (cell, why) in &outcome.failed {
         println!("  failed: {cell}: {why}");
     }
     if outcome.interrupted {
-        return Err(anyhow::Error::new(llpm::Interrupted)).context(format!(
+        return Err(anyhow::Error::new(llpm_core::Interrupted)).context(format!(
             "grid {:?} stopped; `llpm experiment {} --out {}` resumes it",
             args.grid,
             args.grid.display(),

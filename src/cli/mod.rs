@@ -1,17 +1,11 @@
 //! The subcommands of `llpm`, a file each: parse, call one library function, print.
 
-#[cfg(feature = "train")]
 mod actor;
-#[cfg(feature = "train")]
 mod bench;
 mod certs;
-#[cfg(feature = "train")]
 mod experiment;
-#[cfg(feature = "train")]
 mod report;
-#[cfg(feature = "train")]
 mod sim;
-#[cfg(feature = "train")]
 mod train;
 
 #[cfg(feature = "train")]
@@ -41,17 +35,17 @@ pub struct Cli {
 pub enum Command {
     #[cfg(feature = "train")]
     /// Run an env's built-in expert and write a state-only dataset (NPZ or CSV) and a summary.
-    Expert(llpm::expert::ExpertArgs),
+    Expert(llpm_core::expert::ExpertArgs),
     #[cfg(feature = "train")]
     /// Evaluate a policy (random, expert or a trained file): task return and episode length.
-    Eval(llpm::eval::EvalArgs),
+    Eval(llpm_core::eval::EvalArgs),
     #[cfg(feature = "train")]
     /// Fit a proxy model (llpm, llpm-paper, lyap-risk, quadratic) to expert observations.
-    Fit(llpm::fit::FitArgs),
+    Fit(llpm_core::fit::FitArgs),
     #[cfg(feature = "train")]
     /// An empirical stability certificate of a trained run: how often its fitted V decreases
     /// along closed-loop rollouts, and the largest sub-level set of V where it always did.
-    Certify(llpm::certify::CertifyArgs),
+    Certify(llpm_experiment::certify::CertifyArgs),
     #[cfg(feature = "train")]
     /// Train a policy from expert observations (llpm, gaifo, quadratic, lyap-risk, ...).
     Train(train::TrainArgs),
@@ -63,7 +57,7 @@ pub enum Command {
     /// Join a running training as an actor process (local or remote over Zenoh).
     Actor(actor::ActorArgs),
     /// Run a Zenoh router that learners and remote actors connect to.
-    Router(llpm::runtime::router::RouterArgs),
+    Router(llpm_core::runtime::router::RouterArgs),
     /// Write a weights-signing key pair: KEY (secret, for `[transport] signing_key`) and
     /// KEY.pub (for `llpm actor --trust-key`).
     Keygen(KeygenArgs),
@@ -71,11 +65,11 @@ pub enum Command {
     Certs(certs::CertsArgs),
     /// Drive a robot car (simulated, or a vehicle bridge over Zenoh) with the signed policy
     /// it holds, taking live policy updates; a watchdog stops it.
-    Car(llpm::car::CarArgs),
+    Car(llpm_core::car::CarArgs),
     /// Sign a policy and send it to a car; waits for the car's acknowledgement.
-    Push(llpm::car::PushArgs),
+    Push(llpm_core::car::PushArgs),
     /// Send `estop` or `resume` to a car; waits for its answer.
-    CarControl(llpm::car::ControlArgs),
+    CarControl(llpm_core::car::ControlArgs),
     #[cfg(feature = "train")]
     /// Reports: `llpm report DIR` aggregates the runs under DIR (tables, Fig. 1(b), 2, 3
     /// into DIR/report); `car-paths` (the paper's hardware figure: policies driven along the
@@ -105,10 +99,10 @@ pub struct KeygenArgs {
 pub fn run(command: Command) -> Result<()> {
     match command {
         #[cfg(feature = "train")]
-        Command::Expert(args) => println!("{}", llpm::expert::run(&args)?),
+        Command::Expert(args) => println!("{}", llpm_core::expert::run(&args)?),
         #[cfg(feature = "train")]
         Command::Eval(args) => {
-            let report = llpm::eval::run(&args)?;
+            let report = llpm_core::eval::run(&args)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -116,37 +110,37 @@ pub fn run(command: Command) -> Result<()> {
             }
         }
         #[cfg(feature = "train")]
-        Command::Fit(args) => println!("{}", llpm::fit::run(&args)?),
+        Command::Fit(args) => println!("{}", llpm_core::fit::run(&args)?),
         #[cfg(feature = "train")]
-        Command::Certify(args) => println!("{}", llpm::certify::run(&args)?),
+        Command::Certify(args) => println!("{}", llpm_experiment::certify::run(&args)?),
         #[cfg(feature = "train")]
         Command::Train(args) => train::run(args)?,
         #[cfg(feature = "train")]
         Command::Experiment(args) => experiment::run(args)?,
         #[cfg(feature = "train")]
         Command::Actor(args) => actor::run(args)?,
-        Command::Router(args) => llpm::runtime::router::run(args)?,
+        Command::Router(args) => llpm_core::runtime::router::run(args)?,
         Command::Keygen(args) => {
-            let public = llpm::runtime::keys::write_new_key_pair(&args.key, args.force)?;
+            let public = llpm_core::runtime::keys::write_new_key_pair(&args.key, args.force)?;
             println!(
                 "wrote the secret key {} (mode 600) and the public key {}\npublic key: {public}\nlearner: [transport] signing_key = {:?}\nactors:  llpm actor ... --trust-key {}",
                 args.key.display(),
-                llpm::runtime::keys::public_key_path(&args.key).display(),
+                llpm_core::runtime::keys::public_key_path(&args.key).display(),
                 args.key.display(),
-                llpm::runtime::keys::public_key_path(&args.key).display(),
+                llpm_core::runtime::keys::public_key_path(&args.key).display(),
             );
         }
         Command::Certs(args) => certs::run(args)?,
         Command::Car(args) => {
-            let summary = llpm::car::run_car(&args)?;
+            let summary = llpm_core::car::run_car(&args)?;
             println!("{}", serde_json::to_string_pretty(&summary)?);
         }
         Command::Push(args) => {
-            let ack = llpm::car::run_push(&args)?;
+            let ack = llpm_core::car::run_push(&args)?;
             println!("{ack}");
         }
         Command::CarControl(args) => {
-            let answer = llpm::car::run_control(&args)?;
+            let answer = llpm_core::car::run_control(&args)?;
             println!("{answer}");
         }
         #[cfg(feature = "train")]

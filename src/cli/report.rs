@@ -1,4 +1,5 @@
 //! `llpm report`: reports drawn from runs and car logs.
+#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 
@@ -27,15 +28,15 @@ enum ReportKind {
     /// The paper's Fig. 4: each policy drives target paths I and II in the car runtime (sim
     /// backend, hardware parameters, delay, biases and sensor noise); the driven paths against
     /// the targets and a table of mean |d_e|, mean |θ_e| and time to the end per method.
-    CarPaths(llpm::car_paths::CarPathsArgs),
+    CarPaths(llpm_experiment::car_paths::CarPathsArgs),
 }
 
 /// Runs `llpm report`.
 pub fn run(args: ReportArgs) -> Result<()> {
     match (args.kind, args.dir) {
         (Some(ReportKind::CarPaths(args)), _) => {
-            let report = llpm::car_paths::run(&args)?;
-            print!("{}", llpm::car_paths::markdown_table(&report.table));
+            let report = llpm_experiment::car_paths::run(&args)?;
+            print!("{}", llpm_experiment::car_paths::markdown_table(&report.table));
             println!(
                 "figure {}, table {}, drives {}",
                 report.figure.display(),
@@ -45,13 +46,13 @@ pub fn run(args: ReportArgs) -> Result<()> {
         }
         (None, Some(dir)) => {
             if args.certify {
-                for run in llpm::report::aggregate::find_runs(&dir)? {
+                for run in llpm_experiment::report::aggregate::find_runs(&dir)? {
                     let with_v = !matches!(run.method.as_str(), "gaifo" | "true-reward");
-                    let done = llpm::certify::read_certificate(&run.dir).is_some();
+                    let done = llpm_experiment::certify::read_certificate(&run.dir).is_some();
                     if run.status() != "finished" || !with_v || done {
                         continue;
                     }
-                    let outcome = llpm::certify::run(&llpm::certify::CertifyArgs {
+                    let outcome = llpm_experiment::certify::run(&llpm_experiment::certify::CertifyArgs {
                         run: run.dir.clone(),
                         episodes: 20,
                         seed: 1000,
@@ -61,7 +62,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
                     tracing::info!("certified {:?}", outcome.files.0);
                 }
             }
-            let written = llpm::report::experiment::report(&dir)?;
+            let written = llpm_experiment::report::experiment::report(&dir)?;
             println!(
                 "{} runs ({} finished, {} with the fit rejected, {} failed otherwise) -> {}",
                 written.runs,

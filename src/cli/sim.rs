@@ -1,4 +1,5 @@
 //! `llpm sim`: simulator tools of the library's `sim_tools` module.
+#![cfg(feature = "train")]
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
@@ -12,14 +13,14 @@ pub struct SimArgs {
 
 #[derive(Debug, Subcommand)]
 enum SimCommand {
-    Replay(llpm::sim_tools::ReplayArgs),
-    Bench(llpm::sim_tools::BenchArgs),
+    Replay(llpm_core::sim_tools::ReplayArgs),
+    Bench(llpm_core::sim_tools::BenchArgs),
 }
 
 /// Runs `llpm sim ...`.
 pub fn run(args: SimArgs) -> Result<()> {
     match args.command {
-        SimCommand::Replay(a) => llpm::sim_tools::replay(a),
-        SimCommand::Bench(a) => llpm::sim_tools::bench(a),
+        SimCommand::Replay(a) => llpm_core::sim_tools::replay(a),
+        SimCommand::Bench(a) => llpm_core::sim_tools::bench(a),
     }
 }

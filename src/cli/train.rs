@@ -1,12 +1,13 @@
 //! `llpm train`: learn a policy from expert observations with one of the methods, end to end.
+#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
 
-use llpm::config::{load_run_config, method_value_parser, Method};
-use llpm::train::{checkpoint_path, train, ExpertSource, Start, TrainSummary};
+use llpm_core::config::{load_run_config, method_value_parser, Method};
+use llpm_core::train::{checkpoint_path, train, ExpertSource, Start, TrainSummary};
 
 /// Train a policy with PPO on a reward learned from expert state-only observations.
 ///
@@ -133,8 +134,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
             anyhow::bail!("--resume {dir:?}: no checkpoint at {ck:?}");
         }
         let config = dir.join("config.toml");
-        let config =
-            llpm::config::load(Some(&config), &args.sets).context("reading the run's config")?;
+        let config = llpm_core::config::load(Some(&config), &args.sets)
+            .context("reading the run's config")?;
         let summary = train(&config, &Start::Resume, dir)
             .with_context(|| format!("resuming training run {dir:?}"))?;
         return report(&summary, dir);

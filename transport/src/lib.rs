@@ -10,6 +10,7 @@ pub mod net;
 pub mod record;
 pub mod roles;
 pub mod rollout;
+pub mod schedule;
 #[cfg(feature = "shm")]
 pub mod shm;
 pub mod signing;

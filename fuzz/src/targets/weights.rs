@@ -6,8 +6,8 @@
 //! Seeds: a message of every env's shipped config (one env and 8 steps per actor, so that a
 //! valid input builds quickly) with a fresh policy and the task reward.
 
-use llpm::runtime::weights_codec::build_actor;
-use llpm::runtime::WeightsParts;
+use llpm_actors::{build_actor, ActorRunConfig};
+use llpm_learner::intake::WeightsParts;
 use llpm_nn::{Activation, Policy, PolicyAction};
 use llpm_proxy::RewardModel;
 use llpm_sim::{ActionSpace, AnyEnv, Env};
@@ -28,15 +28,14 @@ impl Weights {
     /// A message for every env llpm ships a config for.
     pub fn new() -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(12);
-        let sets = [
-            "actors.envs_per_actor=1".to_owned(),
-            "actors.steps_per_env=8".to_owned(),
-        ];
         let seeds = llpm_sim::EnvName::ALL
             .iter()
             .map(|name| {
-                let config = llpm::config::load_run_config(Some(name.as_str()), None, &sets)
-                    .expect("the shipped configs load");
+                let text = llpm_sim::shipped_config(name.as_str()).expect("a shipped config");
+                let mut config = ActorRunConfig::from_toml(text).expect("the shipped configs load");
+                config.actors.envs_per_actor = 1;
+                config.actors.steps_per_env = 8;
+                let toml = toml::to_string(&config).expect("a config serialises");
                 let spec = AnyEnv::from_config(&config.env)
                     .expect("the shipped envs build")
                     .spec()
@@ -48,7 +47,7 @@ impl Weights {
                     },
                 };
                 let policy = Policy::new(spec.obs_dim(), action, &[8], Activation::Tanh, &mut rng);
-                let parts = WeightsParts::new(&config, &policy, &RewardModel::Task)
+                let parts = WeightsParts::new(toml, &policy, &RewardModel::Task)
                     .expect("a fresh policy serialises");
                 let header = parts.header(7, 1, 0, WeightsKind::Weights);
                 let mut out = Vec::new();
@@ -132,9 +131,21 @@ impl Target for Weights {
         }
         let msg = WeightsMsg::decode(&input, None)?;
         if msg.kind == WeightsKind::Weights {
-            let (_, actor) = build_actor(&msg, 0, 0).map_err(|e| format!("{e:#}"))?;
+            let (_, actor) = build_actor(&msg, 0, 0).map_err(|e| chain(&e))?;
             std::hint::black_box(actor.layout());
         }
         Ok(())
     }
+}
+
+/// `err` and its sources, one after the other.
+fn chain(err: &dyn std::error::Error) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(e) = source {
+        text.push_str(": ");
+        text.push_str(&e.to_string());
+        source = e.source();
+    }
+    text
 }

@@ -7,9 +7,11 @@
 mod clock;
 mod error;
 mod live;
+mod paths;
 mod recorder;
 
 pub use clock::now_ns;
 pub use error::RecordError;
 pub use live::LiveServer;
+pub use paths::fresh_path;
 pub use recorder::{ChannelId, Recorder};

@@ -1,0 +1,471 @@
+//! `llpm report car-paths`: the paper's hardware figure (Fig. 4) and its table. Each policy
+//! drives each target path in the car runtime (`llpm car`, the `sim` backend with the hardware
+//! parameters and a sim-to-real gap: sensor noise, actuation delay, actuator biases); the car
+//! logs are then read back to draw the driven paths against the targets and to tabulate mean
+//! `|d_e|`, mean `|θ_e|` and the time to the end of the path per method. Car logs driven
+//! elsewhere (the real car) join with `--log`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, ensure, Context, Result};
+use clap::Args;
+use llpm_deploy::read_log::{read_car_log, CarLogData};
+use llpm_deploy::store::PolicyStore;
+use llpm_deploy::{encode_policy_update, CarDescriptor, VehicleParams};
+use llpm_nn::TensorFile;
+use llpm_sim::car::{CarParams, PathTracker};
+use llpm_sim::{derive_seed, EnvConfig, EnvName};
+use llpm_transport::signing::WeightsSigner;
+use serde::Serialize;
+
+use crate::report::{car_paths, PathPanel};
+use llpm_core::car::{run_car, CarArgs};
+use llpm_core::certs::TlsArgs;
+use llpm_core::files::write_atomic;
+
+/// The car id the report's drives use.
+const CAR_ID: u32 = 1;
+/// The RNG stream of the drives' sensor noise.
+const DRIVE_STREAM: u64 = 0x6361_7270;
+/// The sim-to-real gap every drive has unless `--no-gap`: `--set` overrides, applied first.
+pub const GAP: [&str; 4] = [
+    "env.car.delay_s=0.1",
+    "env.car.accel_bias_mps2=0.02",
+    "env.car.steer_bias_rad=0.02",
+    "car.sim.pose_noise_std=[0.005, 0.005, 0.01, 0.01]",
+];
+
+/// `llpm report car-paths`: drive policies along the target paths and draw Fig. 4.
+#[derive(Debug, Args)]
+pub struct CarPathsArgs {
+    /// A policy to drive, as METHOD=FILE (e.g. llpm=runs/car-hardware-llpm-seed100/policy.safetensors);
+    /// repeatable, several files per method allowed. Methods are drawn in the order given.
+    #[arg(long = "policy", value_name = "METHOD=FILE")]
+    pub policies: Vec<String>,
+    /// A car log driven elsewhere (e.g. on the real car), as METHOD:PATH=FILE.mcap with PATH
+    /// one of --paths (e.g. llpm:path-i=car-logs/car-3.mcap); repeatable.
+    #[arg(long = "log", value_name = "METHOD:PATH=FILE")]
+    pub logs: Vec<String>,
+    /// The car config: `[env]` (hardware parameters) and `[car]`.
+    #[arg(long, value_name = "FILE", default_value = "configs/car-hardware.toml")]
+    pub config: PathBuf,
+    /// The target paths, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "path-i,path-ii")]
+    pub paths: Vec<String>,
+    /// Drives of each policy on each path, each with its own sensor noise.
+    #[arg(long, default_value_t = 3)]
+    pub drives: usize,
+    /// Seed of the drives' sensor noise.
+    #[arg(long, default_value_t = 100)]
+    pub seed: u64,
+    /// Wall-clock control period of the simulated drives, seconds (each period is one Δt of
+    /// the car model, so a short one only runs faster than real time).
+    #[arg(long, value_name = "S", default_value_t = 0.002)]
+    pub period: f64,
+    /// Control periods after which a drive that has not reached the end is ended.
+    #[arg(long, value_name = "N", default_value_t = 400)]
+    pub max_periods: u64,
+    /// Drive without the sim-to-real gap (no delay, bias or sensor noise).
+    #[arg(long)]
+    pub no_gap: bool,
+    /// Override a key of the car config for every drive; repeatable, after the gap.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Output directory: car_paths.png, car_paths.md, car_paths.json, drives/*/car-1.mcap.
+    #[arg(long, value_name = "DIR", default_value = "car-paths")]
+    pub out: PathBuf,
+}
+
+/// One drive, as read from its log.
+#[derive(Debug, Clone, Serialize)]
+pub struct Drive {
+    /// The method.
+    pub method: String,
+    /// The policy file, or the log's for `--log`.
+    pub source: String,
+    /// The target path.
+    pub path: String,
+    /// The car log.
+    pub log: PathBuf,
+    /// Whether the car reached the end of the path.
+    pub reached_end: bool,
+    /// Seconds of car time from the first driven period to the end (`None` if not reached).
+    pub time_to_end_s: Option<f64>,
+    /// Mean `|d_e|` (m) over the periods a policy drove.
+    pub mean_abs_lateral_m: f64,
+    /// Mean `|θ_e|` (rad) over the same periods.
+    pub mean_abs_heading_rad: f64,
+    /// Periods a policy drove.
+    pub periods_driven: usize,
+    /// Why the car stopped, other than at the end of the path (e.g. `lateral_bound`).
+    pub stops: Vec<String>,
+    #[serde(skip)]
+    trace: Vec<[f64; 2]>,
+}
+
+/// One line of the table: a method on a path.
+#[derive(Debug, Clone, Serialize)]
+pub struct TableRow {
+    /// The method.
+    pub method: String,
+    /// The target path.
+    pub path: String,
+    /// Drives.
+    pub drives: usize,
+    /// Drives that reached the end.
+    pub reached_end: usize,
+    /// Mean over drives of the mean `|d_e|` (m).
+    pub mean_abs_lateral_m: f64,
+    /// Mean over drives of the mean `|θ_e|` (rad).
+    pub mean_abs_heading_rad: f64,
+    /// Mean time to the end (s) over the drives that reached it.
+    pub time_to_end_s: Option<f64>,
+}
+
+/// What `car_paths.json` holds.
+#[derive(Debug, Serialize)]
+pub struct CarPathsReport {
+    /// The car config.
+    pub config: PathBuf,
+    /// The gap the drives had (`--set`s applied before the user's).
+    pub gap: Vec<String>,
+    /// The user's `--set`s.
+    pub sets: Vec<String>,
+    /// The noise seed.
+    pub seed: u64,
+    /// The table.
+    pub table: Vec<TableRow>,
+    /// Every drive.
+    pub drives: Vec<Drive>,
+    /// The figure.
+    pub figure: PathBuf,
+}
+
+/// Runs the report.
+///
+/// # Errors
+/// A bad `--policy`/`--log`, a policy the car refuses (trained for other vehicle parameters),
+/// a drive or log that fails, or output that cannot be written.
+pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
+    ensure!(
+        !args.policies.is_empty() || !args.logs.is_empty(),
+        "nothing to draw: give --policy METHOD=FILE (or --log METHOD:PATH=FILE)"
+    );
+    ensure!(args.drives >= 1, "--drives must be at least 1");
+    ensure!(!args.paths.is_empty(), "--paths is empty");
+    let policies = args
+        .policies
+        .iter()
+        .map(|p| split_pair(p, "--policy", "METHOD=FILE"))
+        .collect::<Result<Vec<_>>>()?;
+    let mut methods: Vec<String> = Vec::new();
+    for (method, _) in &policies {
+        if !methods.contains(method) {
+            methods.push(method.clone());
+        }
+    }
+    let gap: Vec<String> = if args.no_gap {
+        Vec::new()
+    } else {
+        GAP.iter().map(|s| s.to_string()).collect()
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let signer = WeightsSigner::generate().context("making the report's signing key")?;
+    let mut drives = Vec::new();
+    let mut targets = Vec::new();
+    for path in &args.paths {
+        let mut sets = gap.clone();
+        sets.push(format!("env.car.path={path:?}"));
+        sets.extend(args.sets.iter().cloned());
+        let env = env_of(&args.config, &sets)
+            .with_context(|| format!("the car config for target path {path}"))?;
+        targets.push(target_points(&env)?);
+        let params = VehicleParams::of(&CarParams::from_config(&env.car));
+        for (k, (method, file)) in policies.iter().enumerate() {
+            let bytes =
+                std::fs::read(file).with_context(|| format!("reading the policy {file}"))?;
+            check_trained_for(&TensorFile::from_bytes(&bytes, file)?, file, &params)?;
+            let descriptor = CarDescriptor::new(params, file.clone());
+            let message = encode_policy_update(&signer, CAR_ID, 1, false, &descriptor, &bytes);
+            for d in 0..args.drives {
+                let label = format!("{method}-{k}-{path}-{d}");
+                let dir = args.out.join("drives").join(&label);
+                if dir.exists() {
+                    std::fs::remove_dir_all(&dir)
+                        .with_context(|| format!("clearing {}", dir.display()))?;
+                }
+                PolicyStore::open(&dir.join("state"))?.save(&message)?;
+                // TOML integers are i64: the seed keeps 63 bits.
+                let seed = derive_seed(args.seed, DRIVE_STREAM, d as u64) >> 1;
+                let mut drive_sets = sets.clone();
+                drive_sets.push(format!("car.sim.seed={seed}"));
+                // The deadline is not what is measured here: late cycles only make noise.
+                drive_sets.push(format!("car.deadline_s={}", args.period.max(0.05)));
+                let summary = run_car(&CarArgs {
+                    config: args.config.clone(),
+                    sets: drive_sets,
+                    car: CAR_ID,
+                    backend: Some("sim".into()),
+                    period: Some(args.period),
+                    trust_keys: vec![signer.public().to_string()],
+                    state_dir: Some(dir.join("state")),
+                    log_dir: Some(dir.clone()),
+                    listen: Vec::new(),
+                    connect: Vec::new(),
+                    tls: TlsArgs::default(),
+                    max_cycles: Some(args.max_periods),
+                    exit_at_end: true,
+                    summary: None,
+                    foxglove: None,
+                })
+                .with_context(|| format!("driving {file} along {path}"))?;
+                if summary.policy_version.is_none() {
+                    bail!(
+                        "the car refused {file} for target path {path} (was it trained for other vehicle parameters than {}?)",
+                        args.config.display()
+                    );
+                }
+                let log = read_car_log(&dir.join(format!("car-{CAR_ID}.mcap")))?;
+                drives.push(drive_of(method, file, path, &log, dt_of(&env)));
+            }
+        }
+    }
+    for entry in &args.logs {
+        let (label, file) = split_pair(entry, "--log", "METHOD:PATH=FILE")?;
+        let Some((method, path)) = label.split_once(':') else {
+            bail!("--log {entry:?}: expected METHOD:PATH=FILE");
+        };
+        ensure!(
+            args.paths.iter().any(|p| p == path),
+            "--log {entry:?}: path {path:?} is not one of --paths {:?}",
+            args.paths
+        );
+        let mut sets = vec![format!("env.car.path={path:?}")];
+        sets.extend(args.sets.iter().cloned());
+        let env = env_of(&args.config, &sets)?;
+        let log = read_car_log(Path::new(&file))?;
+        if !methods.iter().any(|m| m == method) {
+            methods.push(method.to_owned());
+        }
+        drives.push(drive_of(method, &file, path, &log, dt_of(&env)));
+    }
+    let table = table_of(&methods, &args.paths, &drives);
+    let panels: Vec<PathPanel> = args
+        .paths
+        .iter()
+        .zip(targets)
+        .map(|(path, target)| PathPanel {
+            title: format!("target {}", path_title(path)),
+            target,
+            traces: drives
+                .iter()
+                .filter(|d| &d.path == path)
+                .map(|d| {
+                    let color = methods.iter().position(|m| *m == d.method).unwrap_or(0);
+                    (d.method.clone(), color, d.trace.clone())
+                })
+                .collect(),
+        })
+        .collect();
+    let figure = args.out.join("car_paths.png");
+    let gap_title = if gap.is_empty() {
+        "no sim-to-real gap"
+    } else {
+        "delay, bias, sensor noise"
+    };
+    car_paths(
+        &panels,
+        &format!("car path tracking, hardware parameters ({gap_title})"),
+        &figure,
+    )?;
+    let report = CarPathsReport {
+        config: args.config.clone(),
+        gap,
+        sets: args.sets.clone(),
+        seed: args.seed,
+        table,
+        drives,
+        figure,
+    };
+    let json = serde_json::to_string_pretty(&report)?;
+    write_atomic(args.out.join("car_paths.json"), |w| {
+        w.write_all(json.as_bytes())?;
+        w.write_all(b"\n")
+    })?;
+    let markdown = markdown_table(&report.table);
+    write_atomic(args.out.join("car_paths.md"), |w| {
+        w.write_all(markdown.as_bytes())
+    })?;
+    Ok(report)
+}
+
+/// The table as Markdown.
+pub fn markdown_table(rows: &[TableRow]) -> String {
+    let mut out = String::from(
+        "| method | target path | drives | reached the end | mean abs d_e (m) | mean abs θ_e (rad) | time to end (s) |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let time = r
+            .time_to_end_s
+            .map_or("–".to_owned(), |t| format!("{t:.1}"));
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {:.4} | {:.4} | {} |\n",
+            r.method,
+            path_title(&r.path),
+            r.drives,
+            r.reached_end,
+            r.mean_abs_lateral_m,
+            r.mean_abs_heading_rad,
+            time
+        ));
+    }
+    out
+}
+
+/// "path I" for "path-i".
+fn path_title(path: &str) -> String {
+    match path {
+        "path-i" => "path I".into(),
+        "path-ii" => "path II".into(),
+        other => other.into(),
+    }
+}
+
+/// `A=B` split at the first `=`.
+fn split_pair(arg: &str, flag: &str, form: &str) -> Result<(String, String)> {
+    match arg.split_once('=') {
+        Some((a, b)) if !a.is_empty() && !b.is_empty() => Ok((a.to_owned(), b.to_owned())),
+        _ => bail!("{flag} {arg:?}: expected {form}"),
+    }
+}
+
+/// The `[env]` of the car config with `sets`.
+fn env_of(config: &Path, sets: &[String]) -> Result<EnvConfig> {
+    #[derive(serde::Deserialize)]
+    struct File {
+        env: EnvConfig,
+    }
+    let file: File = llpm_core::config::load(Some(config), sets)?;
+    ensure!(
+        file.env.name == EnvName::Car,
+        "{}: [env] name = {:?}, expected \"car\"",
+        config.display(),
+        file.env.name.as_str()
+    );
+    file.env.validate().with_context(|| {
+        format!(
+            "{}: invalid [env] (with the gap and --set)",
+            config.display()
+        )
+    })?;
+    Ok(file.env)
+}
+
+/// The target path's points.
+fn target_points(env: &EnvConfig) -> Result<Vec<[f64; 2]>> {
+    let tracker = PathTracker::new(&env.car).context("building the target path")?;
+    Ok((0..tracker.path().len())
+        .map(|i| {
+            let (x, y, _) = tracker.path().pose(i);
+            [x, y]
+        })
+        .collect())
+}
+
+/// `Δt` of the car.
+fn dt_of(env: &EnvConfig) -> f64 {
+    CarParams::from_config(&env.car).dt_s
+}
+
+/// Refuses a policy whose file says it was trained for other vehicle parameters.
+fn check_trained_for(file: &TensorFile, name: &str, params: &VehicleParams) -> Result<()> {
+    let Some(text) = file.metadata("llpm.env_config") else {
+        return Ok(());
+    };
+    let trained: EnvConfig = serde_json::from_str(text)
+        .with_context(|| format!("{name}: metadata llpm.env_config is not an env config"))?;
+    ensure!(
+        trained.name == EnvName::Car,
+        "{name}: a policy for {:?}, not for the car",
+        trained.name.as_str()
+    );
+    let theirs = VehicleParams::of(&CarParams::from_config(&trained.car));
+    ensure!(
+        &theirs == params,
+        "{name}: trained for the vehicle {theirs:?}, the drives have {params:?}"
+    );
+    Ok(())
+}
+
+/// A drive's figures from its log: from the first period a policy drove to the end of the path
+/// (or of the log).
+fn drive_of(method: &str, source: &str, path: &str, log: &CarLogData, dt_s: f64) -> Drive {
+    let cycles = &log.cycles;
+    let first = cycles.iter().position(|c| c.stopped.is_none());
+    let end = cycles
+        .iter()
+        .position(|c| c.stopped.as_deref() == Some("path_end"));
+    let span = match (first, end) {
+        (Some(a), Some(b)) if b >= a => &cycles[a..=b],
+        (Some(a), _) => &cycles[a..],
+        (None, _) => &cycles[..0],
+    };
+    let driven: Vec<_> = span.iter().filter(|c| c.stopped.is_none()).collect();
+    let n = driven.len().max(1) as f64;
+    let mut stops: Vec<String> = Vec::new();
+    for c in span {
+        if let Some(s) = &c.stopped {
+            if s != "path_end" && stops.last() != Some(s) {
+                stops.push(s.clone());
+            }
+        }
+    }
+    let time_to_end_s = match (first, end) {
+        (Some(a), Some(b)) if b >= a => Some((cycles[b].cycle - cycles[a].cycle) as f64 * dt_s),
+        _ => None,
+    };
+    Drive {
+        method: method.to_owned(),
+        source: source.to_owned(),
+        path: path.to_owned(),
+        log: log.path.clone(),
+        reached_end: time_to_end_s.is_some(),
+        time_to_end_s,
+        mean_abs_lateral_m: driven.iter().map(|c| c.features[2].abs()).sum::<f64>() / n,
+        mean_abs_heading_rad: driven.iter().map(|c| c.features[1].abs()).sum::<f64>() / n,
+        periods_driven: driven.len(),
+        stops,
+        trace: span.iter().map(|c| [c.pose[0], c.pose[1]]).collect(),
+    }
+}
+
+/// One row per method and path, in the order given.
+fn table_of(methods: &[String], paths: &[String], drives: &[Drive]) -> Vec<TableRow> {
+    let mut rows = Vec::new();
+    for method in methods {
+        for path in paths {
+            let of: Vec<&Drive> = drives
+                .iter()
+                .filter(|d| &d.method == method && &d.path == path)
+                .collect();
+            if of.is_empty() {
+                continue;
+            }
+            let n = of.len() as f64;
+            let reached: Vec<f64> = of.iter().filter_map(|d| d.time_to_end_s).collect();
+            rows.push(TableRow {
+                method: method.clone(),
+                path: path.clone(),
+                drives: of.len(),
+                reached_end: reached.len(),
+                mean_abs_lateral_m: of.iter().map(|d| d.mean_abs_lateral_m).sum::<f64>() / n,
+                mean_abs_heading_rad: of.iter().map(|d| d.mean_abs_heading_rad).sum::<f64>() / n,
+                time_to_end_s: (!reached.is_empty())
+                    .then(|| reached.iter().sum::<f64>() / reached.len() as f64),
+            });
+        }
+    }
+    rows
+}

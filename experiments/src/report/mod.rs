@@ -1,0 +1,15 @@
+//! Reports of runs: plots of the paths a car drove and of certificates, as PNG; and the report
+//! of a whole experiment (`llpm report DIR`: the runs found
+//! and grouped in [`aggregate`], the tables in [`markdown`] and [`results_csv`], the figures in [`figures`], all
+//! written by [`experiment::report`]).
+
+pub mod aggregate;
+mod car_paths;
+mod certify;
+pub mod experiment;
+pub mod figures;
+pub mod markdown;
+pub mod results_csv;
+
+pub use car_paths::{car_paths, method_color, PathPanel};
+pub use certify::certify_plot;
