@@ -1,0 +1,305 @@
+//! The tests of the proxy fit.
+
+use super::*;
+use crate::config::VForm;
+
+/// A 2-D system that contracts to the origin: s' = 0.9 s, from several starts.
+fn contracting_dataset() -> ExpertDataset {
+    let starts = [
+        [1.0f32, 0.0],
+        [0.0, -1.0],
+        [-0.7, 0.7],
+        [0.5, 0.9],
+        [-1.0, -0.3],
+    ];
+    let mut obs = Vec::new();
+    for s0 in starts {
+        let mut s = s0;
+        for _ in 0..30 {
+            obs.extend_from_slice(&s);
+            s = [0.9 * s[0], 0.9 * s[1]];
+        }
+    }
+    ExpertDataset::new(obs, 2, vec![30; 5]).unwrap()
+}
+
+#[test]
+fn epochs_set_the_updates_from_the_number_of_transitions() {
+    let config = |epochs: f32| ProxyConfig {
+        epochs,
+        updates: 500,
+        batch_size: 256,
+        ..ProxyConfig::default()
+    };
+    assert_eq!(fit_updates(&config(0.0), 1000).unwrap(), 500);
+    // 2 passes over 1000 transitions in minibatches of 256: 7.8, rounded up.
+    assert_eq!(fit_updates(&config(2.0), 1000).unwrap(), 8);
+    assert_eq!(fit_updates(&config(2.0), 9000).unwrap(), 71);
+    assert_eq!(fit_updates(&config(1e-6), 10).unwrap(), 1);
+    let err = fit_updates(&config(1e6), 1 << 40).unwrap_err().to_string();
+    assert!(err.contains("epochs") && err.contains("10^8"), "{err}");
+    // The count the fit ran goes into its report.
+    let data = contracting_dataset();
+    let task = FitTask {
+        dataset: &data,
+        goal: &[0.0, 0.0],
+        dt_s: 0.1,
+        final_is_goal: false,
+    };
+    let quick = ProxyConfig {
+        epochs: 100.0,
+        batch_size: 64,
+        ..ProxyConfig::default()
+    };
+    let (_, report) = fit_proxy(task, &quick, 0).unwrap();
+    assert_eq!(report.updates, (100 * 145usize).div_ceil(64));
+}
+
+/// The median over trajectories of `model.value` at each trajectory's first state: where
+/// V peaks along a contracting trajectory, so where the scale puts it at 1.
+fn median_start_value(model: &ProxyModel, data: &ExpertDataset) -> f32 {
+    let d = data.obs_dim();
+    let mut offset = 0;
+    let mut starts = Vec::new();
+    for &len in data.traj_lengths() {
+        starts.push(model.value(&data.observations()[offset * d..(offset + 1) * d]));
+        offset += len;
+    }
+    median(&mut starts)
+}
+
+fn task(data: &ExpertDataset) -> FitTask<'_> {
+    FitTask {
+        dataset: data,
+        goal: &[0.0, 0.0],
+        dt_s: 0.1,
+        final_is_goal: false,
+    }
+}
+
+#[test]
+fn llpm_fit_descends_along_expert_trajectories_and_is_zero_at_the_goal() {
+    let data = contracting_dataset();
+    let config = ProxyConfig {
+        updates: 1500,
+        ..ProxyConfig::default()
+    };
+    let (model, report) = fit_proxy(task(&data), &config, 7).unwrap();
+    assert!(report.descending_fraction > 0.9, "{report:?}");
+    assert!(report.v_goal.abs() < 0.1, "{report:?}");
+    assert!((report.v_peak_median - 1.0).abs() < 1e-4);
+    // The stored model, not only the report, is scaled: 1 at the starts (where V peaks), 0
+    // at the goal.
+    let start = median_start_value(&model, &data);
+    assert!((start - 1.0).abs() < 1e-4, "median V at the starts {start}");
+    let at_goal = model.value(&[0.0, 0.0]);
+    assert!(at_goal.abs() < 0.1, "V at the goal {at_goal}");
+    assert!(model.value(&[0.8, 0.0]) > model.value(&[0.2, 0.0]));
+}
+
+#[test]
+fn the_span_horizon_is_a_fraction_of_the_mean_trajectory_unless_set_in_steps() {
+    let frac = |f: f32, steps: usize| ProxyConfig {
+        rate_horizon_frac: f,
+        rate_horizon: steps,
+        ..ProxyConfig::default()
+    };
+    assert_eq!(span_horizon(&frac(0.25, 0), 73.0), 18);
+    assert_eq!(span_horizon(&frac(0.25, 0), 2.0), 1, "at least one step");
+    assert_eq!(span_horizon(&frac(0.0, 0), 73.0), 0, "0: to the span's end");
+    assert_eq!(
+        span_horizon(&frac(0.25, 1), 73.0),
+        1,
+        "steps win over the fraction"
+    );
+}
+
+#[test]
+fn same_seed_gives_the_same_bits() {
+    let data = contracting_dataset();
+    let config = ProxyConfig {
+        updates: 200,
+        ..ProxyConfig::default()
+    };
+    let (a, _) = fit_proxy(task(&data), &config, 3).unwrap_or_else(|e| panic!("{e}"));
+    let (b, _) = fit_proxy(task(&data), &config, 3).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn lr_decay_changes_the_fit_and_keeps_it_reproducible() {
+    let data = contracting_dataset();
+    let constant = ProxyConfig {
+        updates: 200,
+        ..ProxyConfig::default()
+    };
+    let decay = ProxyConfig {
+        lr_decay: true,
+        ..constant.clone()
+    };
+    let fit = |config: &ProxyConfig| fit_proxy(task(&data), config, 3).unwrap().0;
+    assert_ne!(fit(&constant), fit(&decay));
+    assert_eq!(fit(&decay), fit(&decay));
+}
+
+#[test]
+fn the_scalar_form_fits_the_networks_own_output_without_the_sum_of_squares() {
+    let data = contracting_dataset();
+    let fit = |form: VForm| {
+        let config = ProxyConfig {
+            form,
+            updates: 1500,
+            ..ProxyConfig::default()
+        };
+        fit_proxy(task(&data), &config, 7).unwrap()
+    };
+    let (sos, _) = fit(VForm::SumOfSquares);
+    let (scalar, report) = fit(VForm::Scalar);
+    // The sum of squares is exactly 0 at the goal by construction; the scalar output is
+    // pulled towards 0 only by the loss's goal term.
+    assert_eq!(sos.value(&[0.0, 0.0]), 0.0);
+    let at_goal = scalar.value(&[0.0, 0.0]);
+    assert!(at_goal != 0.0 && at_goal.abs() < 0.2, "V(s*) = {at_goal}");
+    assert!(report.descending_fraction > 0.8, "{report:?}");
+    // Stored without the sum-of-squares head: the file has no `v.sos_prior`.
+    let mut file = llpm_nn::TensorFile::default();
+    scalar.write_to(&mut file).unwrap();
+    assert!(file.metadata("v.sos_prior").is_none());
+    let mut file = llpm_nn::TensorFile::default();
+    sos.write_to(&mut file).unwrap();
+    assert!(file.metadata("v.sos_prior").is_some());
+}
+
+#[test]
+fn the_rate_per_second_changes_the_llpm_fit() {
+    let data = contracting_dataset();
+    let fit = |rate_per_second: bool| {
+        let config = ProxyConfig {
+            rate_per_second,
+            c: 1.0,
+            updates: 300,
+            ..ProxyConfig::default()
+        };
+        let (model, report) = fit_proxy(task(&data), &config, 3).unwrap();
+        let values = [[0.5f32, 0.1], [-0.3, 0.6], [0.9, -0.9]].map(|s| model.value(&s));
+        (values, report.final_loss.rate)
+    };
+    let (per_step, per_step_rate) = fit(false);
+    let (per_second, per_second_rate) = fit(true);
+    assert_ne!(per_step, per_second);
+    // Per second, c = 1 asks for a descent of 1 per second along every span: residuals
+    // in V per second, not per step, so the rate term is of another size.
+    assert!(
+        per_step_rate != per_second_rate,
+        "{per_step_rate} {per_second_rate}"
+    );
+}
+
+#[test]
+fn std_floor_measures_tightly_held_features_in_units_of_the_floor() {
+    // Feature 0 spreads with std 0.5, feature 1 with std 0.02.
+    let obs: Vec<f32> = (0..40)
+        .flat_map(|i| {
+            let sign = if i % 2 == 0 { 1.0f32 } else { -1.0 };
+            [0.5 * sign, 0.02 * sign]
+        })
+        .collect();
+    let data = ExpertDataset::new(obs, 2, vec![40]).unwrap();
+    let (mean, inv) = expert_normalizer(&data, 1e-3);
+    assert!(mean.iter().all(|m| m.abs() < 1e-6), "{mean:?}");
+    assert!(
+        (inv[0] - 2.0).abs() < 1e-4 && (inv[1] - 50.0).abs() < 1e-2,
+        "{inv:?}"
+    );
+    let (_, floored) = expert_normalizer(&data, 0.1);
+    assert!((floored[0] - 2.0).abs() < 1e-4 && (floored[1] - 10.0).abs() < 1e-4);
+    // The quadratic proxy weighs features by the same floored 1/std: with a floor above
+    // both spreads it is isotropic, so a step along either feature costs the same.
+    let contracting = contracting_dataset();
+    let quadratic = |std_floor: f64| {
+        let config = ProxyConfig {
+            method: ProxyMethod::Quadratic,
+            std_floor,
+            ..ProxyConfig::default()
+        };
+        fit_proxy(task(&contracting), &config, 0).unwrap().0
+    };
+    let wide = quadratic(10.0);
+    let (a, b) = (wide.value(&[0.3, 0.0]), wide.value(&[0.0, 0.3]));
+    assert!(a > 0.0 && (a - b).abs() < 1e-6 * a, "{a} vs {b}");
+    assert_ne!(quadratic(1e-3).value(&[0.3, 0.0]), a);
+}
+
+#[test]
+fn quadratic_is_scaled_to_one_at_the_starts() {
+    let data = contracting_dataset();
+    let config = ProxyConfig {
+        method: ProxyMethod::Quadratic,
+        ..ProxyConfig::default()
+    };
+    let (model, report) = fit_proxy(task(&data), &config, 0).unwrap();
+    assert!((report.v_peak_median - 1.0).abs() < 1e-5);
+    // The model itself is scaled: V is exactly quadratic, so its peak is the first state.
+    let start = median_start_value(&model, &data);
+    assert!((start - 1.0).abs() < 1e-5, "median V at the starts {start}");
+    assert_eq!(model.value(&[0.0, 0.0]), 0.0);
+    assert_eq!(report.descending_fraction, 1.0);
+}
+
+#[test]
+fn trajectories_much_longer_than_the_median_are_left_out_of_an_llpm_fit() {
+    let plain = contracting_dataset();
+    // The same five trajectories and a sixth that circles the goal for 100 steps.
+    let mut obs = plain.observations().to_vec();
+    for t in 0..100 {
+        let a = t as f32 * 0.3;
+        obs.extend_from_slice(&[0.8 * a.cos(), 0.8 * a.sin()]);
+    }
+    let looping = ExpertDataset::new(obs, 2, vec![30, 30, 30, 30, 30, 100]).unwrap();
+    let config = |ratio: f32| ProxyConfig {
+        updates: 200,
+        max_length_ratio: ratio,
+        ..ProxyConfig::default()
+    };
+    let (alone, alone_report) = fit_proxy(task(&plain), &config(0.0), 4).unwrap();
+    let (cut, cut_report) = fit_proxy(task(&looping), &config(1.5), 4).unwrap();
+    assert_eq!(cut_report.left_out, 1);
+    assert_eq!(cut_report.transitions, alone_report.transitions);
+    // Without the loop the fit is the one of the five alone, bit for bit.
+    for x in [[0.3f32, -0.2], [0.9, 0.9], [-0.5, 0.1]] {
+        assert_eq!(cut.value(&x), alone.value(&x), "{x:?}");
+    }
+    // Ratio 0, or a limit above the loop's length, keeps it.
+    for ratio in [0.0, 4.0] {
+        let (_, kept) = fit_proxy(task(&looping), &config(ratio), 4).unwrap();
+        assert_eq!(
+            (kept.left_out, kept.transitions),
+            (0, 5 * 29 + 99),
+            "{ratio}"
+        );
+    }
+    let err = fit_proxy(task(&looping), &config(0.5), 4).unwrap_err();
+    assert!(err.to_string().contains("max_length_ratio"), "{err}");
+}
+
+#[test]
+fn a_constant_landscape_is_reported_as_degenerate() {
+    let report = FitReport {
+        method: "llpm-paper",
+        c: 1.0,
+        scale: 1.0,
+        updates: 10,
+        final_loss: LossTermsReport::default(),
+        transitions: 10,
+        left_out: 0,
+        settled_fraction: 0.0,
+        v_goal: 99.0,
+        v_min: 99.0,
+        v_max: 99.00001,
+        v_peak_median: 99.0,
+        descending_fraction: 0.5,
+        degenerate: None,
+    };
+    let err = check_degenerate(&report).unwrap_err().to_string();
+    assert!(err.contains("constant on the expert states"), "{err}");
+}
