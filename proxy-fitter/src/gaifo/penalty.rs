@@ -113,8 +113,9 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    use super::super::tests::contracting_expert_drifting_learner;
     use super::*;
-    use crate::{ExpertDataset, GaifoConfig};
+    use crate::GaifoConfig;
 
     #[test]
     fn the_penalty_gradient_matches_a_finite_difference_of_the_penalty() {
@@ -157,18 +158,7 @@ mod tests {
 
     #[test]
     fn the_penalty_flattens_the_discriminator_on_the_expert_data() {
-        // The expert contracts towards 0; the "learner" drifts away.
-        let mut obs = Vec::new();
-        for k in 0..10 {
-            let mut s = [1.0 - 0.2 * k as f32, 0.5];
-            for _ in 0..20 {
-                obs.extend_from_slice(&s);
-                s = [0.8 * s[0], 0.8 * s[1]];
-            }
-        }
-        let data = ExpertDataset::new(obs, 2, vec![20; 10]).unwrap();
-        let learner_s: Vec<f32> = (0..200).map(|i| (i as f32 * 0.37).sin()).collect();
-        let learner_next: Vec<f32> = learner_s.iter().map(|x| x * 1.2 + 0.1).collect();
+        let (data, learner_s, learner_next) = contracting_expert_drifting_learner();
         let sharpness = |grad_penalty: f32| {
             let config = GaifoConfig {
                 updates_per_iteration: 300,

@@ -7,9 +7,9 @@ use super::*;
 use crate::dataset::ExpertDataset;
 use crate::gaifo_config::GaifoConfig;
 
-#[test]
-fn discriminator_learns_to_separate_expert_from_learner_transitions() {
-    // Expert contracts towards 0; the "learner" drifts away.
+/// An expert that contracts towards 0 (ten trajectories of 20 2-D states) and a "learner"
+/// whose 100 transitions drift away: `(expert, learner_s, learner_next)`.
+pub(super) fn contracting_expert_drifting_learner() -> (ExpertDataset, Vec<f32>, Vec<f32>) {
     let mut obs = Vec::new();
     for k in 0..10 {
         let mut s = [1.0 - 0.2 * k as f32, 0.5];
@@ -19,14 +19,20 @@ fn discriminator_learns_to_separate_expert_from_learner_transitions() {
         }
     }
     let data = ExpertDataset::new(obs, 2, vec![20; 10]).unwrap();
+    let learner_s: Vec<f32> = (0..200).map(|i| (i as f32 * 0.37).sin()).collect();
+    let learner_next: Vec<f32> = learner_s.iter().map(|x| x * 1.2 + 0.1).collect();
+    (data, learner_s, learner_next)
+}
+
+#[test]
+fn discriminator_learns_to_separate_expert_from_learner_transitions() {
+    let (data, learner_s, learner_next) = contracting_expert_drifting_learner();
     let config = GaifoConfig {
         updates_per_iteration: 300,
         batch_size: 64,
         ..GaifoConfig::default()
     };
     let mut disc = Discriminator::new(&data, config, 1);
-    let learner_s: Vec<f32> = (0..200).map(|i| (i as f32 * 0.37).sin()).collect();
-    let learner_next: Vec<f32> = learner_s.iter().map(|x| x * 1.2 + 0.1).collect();
     let stats = disc.update(&learner_s, &learner_next);
     assert!(stats.loss.is_finite());
     let (es, en) = data.transitions();
