@@ -36,18 +36,17 @@ impl PenaltyScratch {
     }
 }
 
-/// The input gradients `∇_x z` of the first `rows` rows of `x` into `ps.dx`; returns
-/// `P = (γ/2)·mean ‖∇_x z‖²`.
+/// The input gradients `∇_x z` of the rows of `x` (each of `net.input_dim()` inputs) into
+/// `ps.dx`; returns `P = (γ/2)·mean ‖∇_x z‖²`.
 fn input_gradients(
     net: &Mlp,
     x: &[f32],
-    rows: usize,
     gamma: f32,
     mlp: &mut MlpScratch,
     ps: &mut PenaltyScratch,
 ) -> f32 {
     let w = net.input_dim();
-    let x = &x[..rows * w];
+    let rows = x.len() / w;
     net.forward(x, rows, mlp);
     let dx = &mut ps.dx[..rows * w];
     net.input_gradient(x, &ps.ones[..rows], mlp, dx);
@@ -55,19 +54,19 @@ fn input_gradients(
     0.5 * gamma * sum / rows as f32
 }
 
-/// Adds `∇_θ P` for the first `rows` rows of `x` to `grad` (central difference along each
-/// row's input gradient) and returns `P`. No allocation.
+/// Adds `∇_θ P` for the rows of `x` to `grad` (central difference along each row's input
+/// gradient) and returns `P`. No allocation.
 pub(crate) fn add_penalty_gradient(
     net: &Mlp,
     x: &[f32],
-    rows: usize,
     gamma: f32,
     mlp: &mut MlpScratch,
     ps: &mut PenaltyScratch,
     grad: &mut [f32],
 ) -> f32 {
     let w = net.input_dim();
-    let penalty = input_gradients(net, x, rows, gamma, mlp, ps);
+    let rows = x.len() / w;
+    let penalty = input_gradients(net, x, gamma, mlp, ps);
     let h = PENALTY_STEP;
     let (plus, minus) = ps.x[..2 * rows * w].split_at_mut(rows * w);
     let (dz_plus, dz_minus) = ps.dz[..2 * rows].split_at_mut(rows);
@@ -95,10 +94,10 @@ impl Discriminator {
     /// Adds the gradient penalty's parameter gradient on the expert half (the first `rows`
     /// rows of the batch inputs) to the update's gradient; returns the penalty.
     pub(super) fn add_grad_penalty(&mut self, rows: usize) -> f32 {
+        let expert = &self.x[..rows * self.reward.net.input_dim()];
         add_penalty_gradient(
             &self.reward.net,
-            &self.x,
-            rows,
+            expert,
             self.config.grad_penalty,
             &mut self.scratch,
             &mut self.penalty,
@@ -131,10 +130,10 @@ mod tests {
         let mut mlp = net.scratch(2 * rows);
         let mut ps = PenaltyScratch::new(rows, w);
         let mut grad = vec![0.0; net.num_params()];
-        let p0 = add_penalty_gradient(&net, &x, rows, gamma, &mut mlp, &mut ps, &mut grad);
+        let p0 = add_penalty_gradient(&net, &x, gamma, &mut mlp, &mut ps, &mut grad);
         assert!(p0 > 0.0);
         let params = net.params().to_vec();
-        let mut value = |net: &Mlp| input_gradients(net, &x, rows, gamma, &mut mlp, &mut ps);
+        let mut value = |net: &Mlp| input_gradients(net, &x, gamma, &mut mlp, &mut ps);
         let mut worst = 0.0f32;
         let scale = grad.iter().fold(0.0f32, |m, g| m.max(g.abs()));
         for i in (0..params.len()).step_by(7) {
@@ -177,7 +176,7 @@ mod tests {
             reward.inputs_into(&es, &en, &mut x);
             let mut mlp = reward.net.scratch(n);
             let mut ps = PenaltyScratch::new(n, 4);
-            2.0 * input_gradients(&reward.net, &x, n, 1.0, &mut mlp, &mut ps)
+            2.0 * input_gradients(&reward.net, &x, 1.0, &mut mlp, &mut ps)
         };
         let (plain, penalised) = (sharpness(0.0), sharpness(10.0));
         assert!(
