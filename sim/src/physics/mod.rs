@@ -23,10 +23,11 @@
 //!    composite-rigid-body algorithm.
 //! 2. `forces.rs`: the bias force by recursive Newton–Euler, passive and actuator forces;
 //!    their sum is the smooth force.
-//! 3. `constraint.rs`: joint-limit rows, contact rows (contacts from `collision.rs`), then
-//!    MuJoCo's primal constrained problem solved for `qacc` by Newton's method (each step a
-//!    Cholesky factorisation of `M + JᵀDJ`, `linalg.rs`), `qfrc_constraint = Jᵀ·f`; without
-//!    rows, `qacc = M⁻¹·qfrc_smooth` by a Cholesky factorisation of `M`.
+//! 3. `constraint.rs`: joint-limit rows, contact rows (contacts from `collision.rs`;
+//!    `constraint/rows.rs`), then MuJoCo's primal constrained problem solved for `qacc` by
+//!    Newton's method (each step a Cholesky factorisation of `M + JᵀDJ`, `linalg.rs`;
+//!    `constraint/newton.rs`), `qfrc_constraint = Jᵀ·f`; without rows, `qacc = M⁻¹·qfrc_smooth`
+//!    by a Cholesky factorisation of `M`.
 //!
 //! [`step`] (`integrator.rs`) evaluates `forward` at the four RK4 stages.
 //!
