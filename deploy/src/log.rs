@@ -11,12 +11,7 @@ use serde_json::{json, Value};
 
 use crate::error::CarError;
 
-/// The topic of the cycles' states.
-pub const STATE_TOPIC: &str = "/car/state";
-/// The schema name of `/car/state`.
-pub const STATE_SCHEMA: &str = "llpm.car.State";
-/// The names of the four features in `/car/state` (the car env's observation names).
-pub const OBS_NAMES: [&str; 4] = ["speed_error", "heading_error", "lateral_error", "speed"];
+pub use llpm_sim::car::state_log::{OBS_NAMES, STATE_SCHEMA, STATE_TOPIC};
 /// The frame every Foxglove message is drawn in: the track's plane, metres.
 pub const FRAME: &str = "track";
 /// Trace points kept in the scene (the newest); older ones stay in `/car/pose`.

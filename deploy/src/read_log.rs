@@ -8,14 +8,14 @@
 
 use std::path::{Path, PathBuf};
 
+use llpm_sim::car::state_log;
 use mcap::read::Options;
 use serde::Deserialize;
 
 use crate::error::CarError;
-use crate::log::{OBS_NAMES, STATE_SCHEMA, STATE_TOPIC};
+use crate::log::{STATE_SCHEMA, STATE_TOPIC};
 
-/// The largest car log read (a car writes ~300 bytes a cycle compressed: days of driving).
-pub const MAX_LOG_BYTES: u64 = 2 << 30;
+pub use llpm_sim::car::state_log::MAX_LOG_BYTES;
 /// The largest `/car/state` message.
 const MAX_STATE_BYTES: usize = 64 * 1024;
 
@@ -65,31 +65,7 @@ impl CarLogData {
     /// Drives of fewer than two states are left out; a gap in the cycle numbers (a lost
     /// message) ends a drive.
     pub fn drives(&self) -> Vec<&[LoggedCycle]> {
-        let mut drives = Vec::new();
-        let mut start: Option<usize> = None;
-        let cycles = &self.cycles;
-        for i in 0..cycles.len() {
-            let contiguous = i > 0 && cycles[i].cycle == cycles[i - 1].cycle.wrapping_add(1);
-            let driving = cycles[i].stopped.is_none();
-            match start {
-                Some(s) if !contiguous => {
-                    drives.push(&cycles[s..i]);
-                    start = driving.then_some(i);
-                }
-                Some(s) if !driving => {
-                    drives.push(&cycles[s..=i]);
-                    start = None;
-                }
-                Some(_) => {}
-                None if driving => start = Some(i),
-                None => {}
-            }
-        }
-        if let Some(s) = start {
-            drives.push(&cycles[s..]);
-        }
-        drives.retain(|d| d.len() >= 2);
-        drives
+        state_log::drives(&self.cycles, |c| c.cycle, |c| c.stopped.is_none())
     }
 }
 
@@ -107,11 +83,7 @@ pub fn read_car_log(path: &Path) -> Result<CarLogData, CarError> {
     let size = std::fs::metadata(path)
         .map_err(|e| fail(format!("cannot read: {e}")))?
         .len();
-    if size > MAX_LOG_BYTES {
-        return Err(fail(format!(
-            "{size} bytes, more than the {MAX_LOG_BYTES} a car log may have"
-        )));
-    }
+    state_log::check_log_size(size).map_err(fail)?;
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
     let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
         .map_err(|e| fail(format!("not an MCAP file: {e}")))?;
@@ -151,12 +123,7 @@ pub fn read_car_log(path: &Path) -> Result<CarLogData, CarError> {
         }
         let state: StateMessage = serde_json::from_slice(&message.data)
             .map_err(|e| at(format!("not a car state: {e}")))?;
-        if state.obs_names != OBS_NAMES {
-            return Err(at(format!(
-                "obs_names {:?}, expected {OBS_NAMES:?}",
-                state.obs_names
-            )));
-        }
+        state_log::check_obs_names(&state.obs_names).map_err(at)?;
         for (field, values) in [("pose", &state.pose), ("features", &state.features)] {
             if let Some(v) = values.iter().find(|v| !v.is_finite()) {
                 return Err(at(format!("{field} holds {v}, expected finite values")));
@@ -186,6 +153,7 @@ pub fn read_car_log(path: &Path) -> Result<CarLogData, CarError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::OBS_NAMES;
 
     fn cycle(n: u64, stopped: Option<&str>) -> LoggedCycle {
         LoggedCycle {

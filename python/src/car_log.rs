@@ -1,21 +1,17 @@
 //! Car logs (`.mcap` of `llpm car`) as expert data: the `/car/state` messages split into the
 //! drives the car made, as `llpm fit --expert car.mcap` reads them (the rules of
-//! `llpm_deploy::read_log`, which lives behind the transport crate and is not linked here).
+//! [`llpm_sim::car::state_log`], which `llpm_deploy::read_log` follows too; that crate lives
+//! behind the transport crate and is not linked here).
 
 use std::path::{Path, PathBuf};
 
+use llpm_sim::car::state_log::{self, STATE_SCHEMA, STATE_TOPIC};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
 use serde::Deserialize;
 
 use crate::error::BindingError;
-
-const STATE_TOPIC: &str = "/car/state";
-const STATE_SCHEMA: &str = "llpm.car.State";
-const OBS_NAMES: [&str; 4] = ["speed_error", "heading_error", "lateral_error", "speed"];
-/// The largest car log read, as `llpm_deploy::read_log::MAX_LOG_BYTES`.
-const MAX_LOG_BYTES: u64 = 2 << 30;
 
 /// The fields of a `/car/state` message the drives need.
 #[derive(Debug, Deserialize)]
@@ -35,29 +31,7 @@ pub fn read_car_log<'py>(
     path: PathBuf,
 ) -> PyResult<Vec<Bound<'py, PyArray2<f32>>>> {
     let cycles = read_cycles(&path)?;
-    let mut drives = Vec::new();
-    let mut start: Option<usize> = None;
-    for i in 0..cycles.len() {
-        let contiguous = i > 0 && cycles[i].cycle == cycles[i - 1].cycle.wrapping_add(1);
-        let driving = cycles[i].stopped.is_none();
-        match start {
-            Some(s) if !contiguous => {
-                drives.push(&cycles[s..i]);
-                start = driving.then_some(i);
-            }
-            Some(s) if !driving => {
-                drives.push(&cycles[s..=i]);
-                start = None;
-            }
-            Some(_) => {}
-            None if driving => start = Some(i),
-            None => {}
-        }
-    }
-    if let Some(s) = start {
-        drives.push(&cycles[s..]);
-    }
-    drives.retain(|d| d.len() >= 2);
+    let drives = state_log::drives(&cycles, |c| c.cycle, |c| c.stopped.is_none());
     if drives.is_empty() {
         return Err(fail(
             &path,
@@ -95,12 +69,7 @@ fn read_cycles(path: &Path) -> Result<Vec<StateMessage>, BindingError> {
         source,
     };
     let size = std::fs::metadata(path).map_err(io)?.len();
-    if size > MAX_LOG_BYTES {
-        return Err(fail(
-            path,
-            format!("{size} bytes, more than the {MAX_LOG_BYTES} a car log may have"),
-        ));
-    }
+    state_log::check_log_size(size).map_err(|reason| fail(path, reason))?;
     let bytes = std::fs::read(path).map_err(io)?;
     let stream =
         mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
@@ -129,12 +98,7 @@ fn read_cycles(path: &Path) -> Result<Vec<StateMessage>, BindingError> {
         }
         let state: StateMessage = serde_json::from_slice(&message.data)
             .map_err(|e| at(format!("not a car state: {e}")))?;
-        if state.obs_names != OBS_NAMES {
-            return Err(at(format!(
-                "obs_names {:?}, expected {OBS_NAMES:?}",
-                state.obs_names
-            )));
-        }
+        state_log::check_obs_names(&state.obs_names).map_err(at)?;
         if let Some(v) = state.features.iter().find(|v| !v.is_finite()) {
             return Err(at(format!("features hold {v}, expected finite values")));
         }

@@ -5,6 +5,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{CarConfig, CarParams, MAX_DELAY_STEPS};
 use super::spline::{wrap_angle, Projection, SampledPath};
+use super::state_log::OBS_NAMES;
 use super::tracking::PathTracker;
 use crate::env::{check_state, Env};
 use crate::error::{ActionError, ConfigError, StateError};
@@ -81,7 +82,7 @@ impl Car {
         }
         let spec = EnvSpec {
             name: "car".into(),
-            obs_names: names(&["speed_error", "heading_error", "lateral_error", "speed"]),
+            obs_names: names(&OBS_NAMES),
             state_names,
             action_names: names(&["accel", "steer"]),
             action_space: ActionSpace::Continuous {

@@ -5,6 +5,7 @@ mod env;
 mod expert;
 mod paths;
 mod spline;
+pub mod state_log;
 mod tracking;
 
 pub use config::{CarConfig, CarParamSet, CarParams, MAX_DELAY_STEPS};
