@@ -42,6 +42,22 @@ fn chunk_range(k: usize, chunk_size: usize, mb: usize) -> std::ops::Range<usize>
     (k * chunk_size).min(mb)..((k + 1) * chunk_size).min(mb)
 }
 
+/// Runs `compute` on every chunk with its share of the minibatch `idx` (chunk `k` takes
+/// [`chunk_range`]`(k, chunk_size, idx.len())`), the chunks on rayon tasks: each writes only
+/// its own chunk, so the order they run in changes nothing.
+fn compute_chunks<C: Send>(
+    chunks: &mut [C],
+    chunk_size: usize,
+    idx: &[usize],
+    compute: impl Fn(&mut C, &[usize]) + Sync,
+) {
+    let mb = idx.len();
+    chunks.par_iter_mut().enumerate().for_each(|(k, chunk)| {
+        let r = chunk_range(k, chunk_size, mb);
+        compute(chunk, &idx[r]);
+    });
+}
+
 impl PolicySide<'_> {
     /// The policy's epoch over `index` in minibatches of `mb`: adds each minibatch's stats
     /// to `sums` in order and returns the epoch's summed approximate KL and its number of
@@ -82,13 +98,9 @@ impl PolicySide<'_> {
         };
         let chunk_size = self.chunks[0].capacity();
         let policy = &*self.policy;
-        self.chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let r = chunk_range(k, chunk_size, mb);
-                chunk.compute(policy, s, &idx[r], info, cfg);
-            });
+        compute_chunks(self.chunks, chunk_size, idx, |chunk, part| {
+            chunk.compute(policy, s, part, info, cfg);
+        });
         // Sum chunk gradients in chunk order: the same bits for any thread count.
         self.grads.clear();
         let mut stats = LossStats::default();
@@ -127,13 +139,9 @@ impl CriticSide<'_> {
         let mb = idx.len();
         let chunk_size = self.chunks[0].capacity();
         let critic = &*self.critic;
-        self.chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let r = chunk_range(k, chunk_size, mb);
-                chunk.compute(critic, s, &idx[r], mb, cfg);
-            });
+        compute_chunks(self.chunks, chunk_size, idx, |chunk, part| {
+            chunk.compute(critic, s, part, mb, cfg);
+        });
         self.grads.fill(0.0);
         let mut v_loss = 0.0;
         for chunk in self.chunks.iter() {
