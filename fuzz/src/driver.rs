@@ -35,6 +35,20 @@ pub struct Options {
     pub reasons: bool,
 }
 
+impl Options {
+    /// Saves the input `index` (of this run's seed) that gave `finding` on `target` under
+    /// `crashes`, as [`crash::save`] does; returns the input's path.
+    fn save(
+        &self,
+        target: &str,
+        index: u64,
+        input: &[u8],
+        finding: &Finding,
+    ) -> std::io::Result<PathBuf> {
+        crash::save(&self.crashes, target, index, self.seed, input, finding)
+    }
+}
+
 /// What a run found.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Summary {
@@ -167,14 +181,7 @@ pub fn run(target: &mut dyn Target, options: &Options) -> std::io::Result<Summar
         };
         let mut input = Vec::new();
         mutator.input(index, &mut input);
-        let path = crash::save(
-            &options.crashes,
-            target.name(),
-            index,
-            options.seed,
-            &input,
-            &finding,
-        )?;
+        let path = options.save(target.name(), index, &input, &finding)?;
         eprintln!("input {index}: {finding} -> {}", path.display());
         next = index + 1;
     }
@@ -220,14 +227,7 @@ fn worker(
                     }
                     Err(_) => {
                         let finding = Finding::Panic(crash::last_panic());
-                        let saved = crash::save(
-                            &options.crashes,
-                            target.name(),
-                            index,
-                            options.seed,
-                            &input,
-                            &finding,
-                        );
+                        let saved = options.save(target.name(), index, &input, &finding);
                         if let Finding::Panic(what) = &finding {
                             if seen.insert(what.clone()) {
                                 match saved {
