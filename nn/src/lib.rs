@@ -38,7 +38,9 @@ pub use error::TensorFileError;
 pub use faer::Par;
 pub use gaussian::DiagGaussian;
 pub use init::Init;
-pub use limits::{check_layer_sizes, MAX_ABS_LOG_STD, MAX_LAYERS, MAX_LAYER_WIDTH};
+pub use limits::{
+    check_layer_sizes, check_log_std, check_obs_clip, MAX_ABS_LOG_STD, MAX_LAYERS, MAX_LAYER_WIDTH,
+};
 pub use mlp::{Linear, Mlp};
 pub use mlp_file::{load_mlp, save_mlp};
 pub use policy::{Policy, PolicyAction, PolicyScratch};

@@ -33,6 +33,34 @@ pub fn check_layer_sizes(sizes: &[usize]) -> Result<(), String> {
     Ok(())
 }
 
+/// Checks a policy's log-std: no entry NaN or beyond ±[`MAX_ABS_LOG_STD`].
+///
+/// # Errors
+/// The first entry at fault and what was expected, for a value error message.
+pub fn check_log_std(log_std: &[f32]) -> Result<(), String> {
+    if let Some(i) = log_std
+        .iter()
+        .position(|v| v.is_nan() || v.abs() > MAX_ABS_LOG_STD)
+    {
+        return Err(format!(
+            "entry {i} is {}, expected a value in ±{MAX_ABS_LOG_STD}",
+            log_std[i]
+        ));
+    }
+    Ok(())
+}
+
+/// Checks a policy's observation clip: finite and > 0.
+///
+/// # Errors
+/// The clip and what was expected, for a value error message.
+pub fn check_obs_clip(obs_clip: f32) -> Result<(), String> {
+    if !(obs_clip.is_finite() && obs_clip > 0.0) {
+        return Err(format!("{obs_clip}, expected a finite clip > 0"));
+    }
+    Ok(())
+}
+
 /// Index and value of the first non-finite entry of `values`, if any.
 pub(crate) fn first_non_finite(values: &[f32]) -> Option<(usize, f32)> {
     values
@@ -65,5 +93,17 @@ mod tests {
             Some(2)
         );
         assert_eq!(first_non_finite(&[0.0, -1e30]), None);
+    }
+
+    #[test]
+    fn log_std_and_obs_clip_are_bounded() {
+        assert!(check_log_std(&[-MAX_ABS_LOG_STD, 0.0, MAX_ABS_LOG_STD]).is_ok());
+        let err = check_log_std(&[0.0, f32::NAN]).unwrap_err();
+        assert!(err.starts_with("entry 1 is NaN"), "{err}");
+        assert!(check_log_std(&[MAX_ABS_LOG_STD + 1.0]).is_err());
+        assert!(check_obs_clip(10.0).is_ok());
+        for bad in [0.0, -1.0, f32::INFINITY, f32::NAN] {
+            assert!(check_obs_clip(bad).is_err(), "{bad}");
+        }
     }
 }

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use llpm_nn::{
-    PolicyAction, StateReader, TensorFile, TensorFileError, MAX_ABS_LOG_STD, MAX_LAYER_WIDTH,
-    MAX_STEPS,
+    check_log_std, check_obs_clip, PolicyAction, StateReader, TensorFile, TensorFileError,
+    MAX_LAYER_WIDTH, MAX_STEPS,
 };
 use llpm_proxy::{Discriminator, ExpertDataset, GaifoConfig};
 
@@ -151,30 +151,19 @@ pub(super) fn parse_checkpoint(
 
 /// `template` (a fresh learner's state, giving the shapes) with every part read from `r`,
 /// each checked as [`Policy::read_from`](llpm_nn::Policy::read_from) checks a policy file:
-/// finite parameters, a log-std within ±[`MAX_ABS_LOG_STD`], a clip finite and > 0, an
-/// update count of at most [`MAX_STEPS`], and the optimiser, RNG and normaliser state as
-/// [`StateReader`] checks them.
+/// finite parameters, a log-std within ±[`MAX_ABS_LOG_STD`](llpm_nn::MAX_ABS_LOG_STD)
+/// ([`check_log_std`]), a clip finite and > 0 ([`check_obs_clip`]), an update count of at
+/// most [`MAX_STEPS`], and the optimiser, RNG and normaliser state as [`StateReader`] checks
+/// them.
 fn read_ppo_state(r: StateReader<'_>, template: PpoState) -> Result<PpoState, TensorFileError> {
     let mut s = template;
     let actor = r.finite_vector("actor.params", s.policy.net.num_params())?;
     s.policy.net.set_params(actor);
     let log_std = r.vector("log_std", s.policy.log_std.len())?;
-    if let Some(i) = log_std
-        .iter()
-        .position(|v| v.is_nan() || v.abs() > MAX_ABS_LOG_STD)
-    {
-        let reason = format!(
-            "entry {i} is {}, expected a value in ±{MAX_ABS_LOG_STD}",
-            log_std[i]
-        );
-        return Err(r.file().value_error(&r.key("log_std"), reason));
-    }
+    check_log_std(log_std).map_err(|reason| r.file().value_error(&r.key("log_std"), reason))?;
     s.policy.log_std = log_std.to_vec();
     let obs_clip = r.scalar("obs_clip")?;
-    if !(obs_clip.is_finite() && obs_clip > 0.0) {
-        let reason = format!("{obs_clip}, expected a finite clip > 0");
-        return Err(r.file().value_error(&r.key("obs_clip"), reason));
-    }
+    check_obs_clip(obs_clip).map_err(|reason| r.file().value_error(&r.key("obs_clip"), reason))?;
     s.policy.obs_clip = obs_clip;
     let critic = r.finite_vector("critic.params", s.critic.num_params())?;
     s.critic.set_params(critic);

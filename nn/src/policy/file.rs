@@ -6,7 +6,7 @@ use std::path::Path;
 use super::acting::OBS_EPS;
 use super::{Policy, PolicyAction};
 use crate::error::TensorFileError;
-use crate::limits::{MAX_ABS_LOG_STD, MAX_LAYER_WIDTH};
+use crate::limits::{check_log_std, check_obs_clip, MAX_LAYER_WIDTH};
 use crate::running_norm::{check_parts, BadPart, RunningNorm};
 use crate::tensor_file::TensorFile;
 
@@ -44,9 +44,10 @@ impl Policy {
     /// A [`TensorFileError`] naming the file and the tensor or metadata key at fault: a
     /// missing entry, a wrong shape, a network beyond [`MAX_LAYERS`](crate::MAX_LAYERS) ×
     /// [`MAX_LAYER_WIDTH`](crate::MAX_LAYER_WIDTH) or that does not fit the action space, a
-    /// non-finite parameter, a log-std beyond ±[`MAX_ABS_LOG_STD`], a clip that is not
-    /// positive and finite, or normaliser statistics out of range (a count above 2^53,
-    /// non-finite means, negative or non-finite variances, an epsilon outside (0, 1]).
+    /// non-finite parameter, a log-std beyond ±[`MAX_ABS_LOG_STD`](crate::MAX_ABS_LOG_STD),
+    /// a clip that is not positive and finite, or normaliser statistics out of range (a count
+    /// above 2^53, non-finite means, negative or non-finite variances, an epsilon outside
+    /// (0, 1]).
     pub fn read_from(file: &TensorFile) -> Result<Self, TensorFileError> {
         let bad = |key: &str, reason: String| TensorFileError::Metadata {
             source_name: file.source_name().to_string(),
@@ -73,12 +74,7 @@ impl Policy {
                 .map_err(|_| bad(key, "not a number".into()))
         };
         let obs_clip = number("llpm.obs_clip")? as f32;
-        if !(obs_clip.is_finite() && obs_clip > 0.0) {
-            return Err(bad(
-                "llpm.obs_clip",
-                format!("{obs_clip}, expected a finite clip > 0"),
-            ));
-        }
+        check_obs_clip(obs_clip).map_err(|reason| bad("llpm.obs_clip", reason))?;
         let obs_eps = number("llpm.obs_eps")?;
         let count_text = text("llpm.obs_count")?;
         let count: u64 = count_text.parse().map_err(|_| {
@@ -102,16 +98,7 @@ impl Policy {
         let log_std = match action {
             PolicyAction::Continuous { act_dim } => {
                 let log_std = file.tensor_with_shape("log_std", &[act_dim])?;
-                if let Some(i) = log_std
-                    .iter()
-                    .position(|v| v.is_nan() || v.abs() > MAX_ABS_LOG_STD)
-                {
-                    let reason = format!(
-                        "entry {i} is {}, expected a value in ±{MAX_ABS_LOG_STD}",
-                        log_std[i]
-                    );
-                    return Err(file.value_error("log_std", reason));
-                }
+                check_log_std(log_std).map_err(|reason| file.value_error("log_std", reason))?;
                 log_std.to_vec()
             }
             PolicyAction::Discrete { .. } => Vec::new(),
