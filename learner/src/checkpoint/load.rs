@@ -63,18 +63,39 @@ pub fn load_checkpoint(
         action: "reading the checkpoint",
         source,
     })?;
-    parse_checkpoint(&bytes, path, obs_dim, action, config, disc)
+    let want = LoadAs {
+        obs_dim,
+        action,
+        config,
+        disc,
+    };
+    parse_checkpoint(&bytes, path, want)
+}
+
+/// What a checkpoint is loaded as: the arguments of [`load_checkpoint`] after the path.
+pub(super) struct LoadAs<'a> {
+    /// The learner's observation width.
+    pub obs_dim: usize,
+    /// Its action space.
+    pub action: PolicyAction,
+    /// Its PPO configuration (hidden widths as in the checkpoint).
+    pub config: PpoConfig,
+    /// The discriminator to restore, if any.
+    pub disc: Option<DiscriminatorSpec<'a>>,
 }
 
 /// [`load_checkpoint`] of a file's bytes already in memory; `path` names it in errors.
 pub(super) fn parse_checkpoint(
     bytes: &[u8],
     path: &Path,
-    obs_dim: usize,
-    action: PolicyAction,
-    config: PpoConfig,
-    disc: Option<DiscriminatorSpec<'_>>,
+    want: LoadAs<'_>,
 ) -> Result<Checkpoint, CheckpointError> {
+    let LoadAs {
+        obs_dim,
+        action,
+        config,
+        disc,
+    } = want;
     let invalid = |reason: String| CheckpointError::Invalid {
         path: path.to_path_buf(),
         reason,

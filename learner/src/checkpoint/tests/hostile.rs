@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::fixtures::*;
-use crate::checkpoint::load::parse_checkpoint;
+use crate::checkpoint::load::{parse_checkpoint, LoadAs};
 use crate::checkpoint::save::checkpoint_file;
 use crate::checkpoint::seal::seal;
 use crate::checkpoint::{Checkpoint, CheckpointError, DiscriminatorSpec};
@@ -51,7 +51,13 @@ fn load_as(
         config,
     });
     let bytes = sealed.to_bytes().unwrap();
-    parse_checkpoint(&bytes, Path::new(PATH), obs_dim, action, config, spec)
+    let want = LoadAs {
+        obs_dim,
+        action,
+        config,
+        disc: spec,
+    };
+    parse_checkpoint(&bytes, Path::new(PATH), want)
 }
 
 /// Acts with the loaded policy and runs one more iteration: what a resumed run does. A
