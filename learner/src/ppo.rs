@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::config::PpoConfig;
 use chunk::{CriticChunk, PolicyChunk, PolicyGrads};
 use samples::Samples;
-use sides::{CriticSide, PolicySide};
+use sides::{CriticSide, Epoch, PolicySide};
 use stats::{explained_variance, LossStats};
 pub use stats::{PpoStats, PpoTimes};
 
@@ -278,10 +278,10 @@ impl Ppo {
         let (mut sums, mut v_loss) = (LossStats::default(), 0.0f32);
         for _epoch in 0..self.config.epochs {
             self.index.shuffle(&mut self.rng);
-            let (mut policy, mut critic, s, index, config) = self.sides();
+            let (mut policy, mut critic, epoch) = self.sides(mb);
             let ((epoch_kl, epoch_mbs), ()) = rayon::join(
-                || policy.epoch(s, index, mb, config, &mut sums),
-                || critic.epoch(s, index, mb, config, &mut v_loss),
+                || policy.epoch(epoch, &mut sums),
+                || critic.epoch(epoch, &mut v_loss),
             );
             minibatches += epoch_mbs;
             stats.epochs += 1;
@@ -313,16 +313,8 @@ impl Ppo {
     }
 
     /// The policy's and the critic's sides of an epoch, borrowed apart, and what both read:
-    /// the samples, the shuffled index and the config.
-    fn sides(
-        &mut self,
-    ) -> (
-        PolicySide<'_>,
-        CriticSide<'_>,
-        &Samples,
-        &[usize],
-        &PpoConfig,
-    ) {
+    /// the epoch of minibatches of `mb` over the samples in the shuffled index, and the config.
+    fn sides(&mut self, mb: usize) -> (PolicySide<'_>, CriticSide<'_>, Epoch<'_>) {
         (
             PolicySide {
                 policy: &mut self.policy,
@@ -337,9 +329,12 @@ impl Ppo {
                 chunks: &mut self.critic_chunks,
                 grads: &mut self.critic_grads,
             },
-            &self.samples,
-            &self.index,
-            &self.config,
+            Epoch {
+                samples: &self.samples,
+                index: &self.index,
+                mb,
+                cfg: &self.config,
+            },
         )
     }
 }

@@ -32,9 +32,25 @@ pub(super) struct CriticSide<'a> {
     pub grads: &'a mut [f32],
 }
 
-/// The minibatches `index[k·mb .. (k+1)·mb]` of an epoch (a short tail is left out).
-fn minibatches(index: &[usize], mb: usize) -> impl Iterator<Item = &[usize]> {
-    index.chunks_exact(mb)
+/// One epoch's plan, the same for both sides: the samples, their order this epoch, the
+/// minibatch size and the config.
+#[derive(Clone, Copy)]
+pub(super) struct Epoch<'a> {
+    /// The rollouts' samples.
+    pub samples: &'a Samples,
+    /// The samples' shuffled order.
+    pub index: &'a [usize],
+    /// Samples per minibatch.
+    pub mb: usize,
+    /// The hyperparameters.
+    pub cfg: &'a PpoConfig,
+}
+
+impl<'a> Epoch<'a> {
+    /// The minibatches `index[k·mb .. (k+1)·mb]` of the epoch (a short tail is left out).
+    fn minibatches(&self) -> impl Iterator<Item = &'a [usize]> {
+        self.index.chunks_exact(self.mb)
+    }
 }
 
 /// The bounds of chunk `k` of `chunk_size` samples in a minibatch of `mb`.
@@ -59,20 +75,12 @@ fn compute_chunks<C: Send>(
 }
 
 impl PolicySide<'_> {
-    /// The policy's epoch over `index` in minibatches of `mb`: adds each minibatch's stats
-    /// to `sums` in order and returns the epoch's summed approximate KL and its number of
-    /// minibatches.
-    pub fn epoch(
-        &mut self,
-        s: &Samples,
-        index: &[usize],
-        mb: usize,
-        cfg: &PpoConfig,
-        sums: &mut LossStats,
-    ) -> (f32, usize) {
+    /// The policy's epoch `e`, minibatch by minibatch: adds each minibatch's stats to `sums`
+    /// in order and returns the epoch's summed approximate KL and its number of minibatches.
+    pub fn epoch(&mut self, e: Epoch<'_>, sums: &mut LossStats) -> (f32, usize) {
         let (mut kl, mut count) = (0.0f32, 0usize);
-        for idx in minibatches(index, mb) {
-            let st = self.step(s, idx, cfg);
+        for idx in e.minibatches() {
+            let st = self.step(e.samples, idx, e.cfg);
             sums.add(&st);
             kl += st.approx_kl;
             count += 1;
@@ -119,18 +127,11 @@ impl PolicySide<'_> {
 }
 
 impl CriticSide<'_> {
-    /// The critic's epoch over `index` in minibatches of `mb`: adds each minibatch's value
-    /// loss to `v_loss` in order.
-    pub fn epoch(
-        &mut self,
-        s: &Samples,
-        index: &[usize],
-        mb: usize,
-        cfg: &PpoConfig,
-        v_loss: &mut f32,
-    ) {
-        for idx in minibatches(index, mb) {
-            *v_loss += self.step(s, idx, cfg);
+    /// The critic's epoch `e`, minibatch by minibatch: adds each minibatch's value loss to
+    /// `v_loss` in order.
+    pub fn epoch(&mut self, e: Epoch<'_>, v_loss: &mut f32) {
+        for idx in e.minibatches() {
+            *v_loss += self.step(e.samples, idx, e.cfg);
         }
     }
 

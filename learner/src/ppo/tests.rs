@@ -152,9 +152,9 @@ fn chunked_gradient_equals_single_chunk_gradient() {
             value: s.value.clone(),
         };
         let idx: Vec<usize> = (0..32).collect();
-        let (mut policy, mut critic, s, _, config) = ppo.sides();
-        policy.step(s, &idx, config);
-        critic.step(s, &idx, config);
+        let (mut policy, mut critic, e) = ppo.sides(32);
+        policy.step(e.samples, &idx, e.cfg);
+        critic.step(e.samples, &idx, e.cfg);
         let g = &ppo.policy_grads;
         [g.actor.clone(), g.log_std.clone(), ppo.critic_grads.clone()]
     };
