@@ -32,9 +32,25 @@ pub(super) struct CriticSide<'a> {
     pub grads: &'a mut [f32],
 }
 
-/// The minibatches `index[k·mb .. (k+1)·mb]` of an epoch (a short tail is left out).
-fn minibatches(index: &[usize], mb: usize) -> impl Iterator<Item = &[usize]> {
-    index.chunks_exact(mb)
+/// One epoch's plan, the same for both sides: the samples, their order this epoch, the
+/// minibatch size and the config.
+#[derive(Clone, Copy)]
+pub(super) struct Epoch<'a> {
+    /// The rollouts' samples.
+    pub samples: &'a Samples,
+    /// The samples' shuffled order.
+    pub index: &'a [usize],
+    /// Samples per minibatch.
+    pub mb: usize,
+    /// The hyperparameters.
+    pub cfg: &'a PpoConfig,
+}
+
+impl<'a> Epoch<'a> {
+    /// The minibatches `index[k·mb .. (k+1)·mb]` of the epoch (a short tail is left out).
+    fn minibatches(&self) -> impl Iterator<Item = &'a [usize]> {
+        self.index.chunks_exact(self.mb)
+    }
 }
 
 /// The bounds of chunk `k` of `chunk_size` samples in a minibatch of `mb`.
@@ -42,21 +58,29 @@ fn chunk_range(k: usize, chunk_size: usize, mb: usize) -> std::ops::Range<usize>
     (k * chunk_size).min(mb)..((k + 1) * chunk_size).min(mb)
 }
 
+/// Runs `compute` on every chunk with its share of the minibatch `idx` (chunk `k` takes
+/// [`chunk_range`]`(k, chunk_size, idx.len())`), the chunks on rayon tasks: each writes only
+/// its own chunk, so the order they run in changes nothing.
+fn compute_chunks<C: Send>(
+    chunks: &mut [C],
+    chunk_size: usize,
+    idx: &[usize],
+    compute: impl Fn(&mut C, &[usize]) + Sync,
+) {
+    let mb = idx.len();
+    chunks.par_iter_mut().enumerate().for_each(|(k, chunk)| {
+        let r = chunk_range(k, chunk_size, mb);
+        compute(chunk, &idx[r]);
+    });
+}
+
 impl PolicySide<'_> {
-    /// The policy's epoch over `index` in minibatches of `mb`: adds each minibatch's stats
-    /// to `sums` in order and returns the epoch's summed approximate KL and its number of
-    /// minibatches.
-    pub fn epoch(
-        &mut self,
-        s: &Samples,
-        index: &[usize],
-        mb: usize,
-        cfg: &PpoConfig,
-        sums: &mut LossStats,
-    ) -> (f32, usize) {
+    /// The policy's epoch `e`, minibatch by minibatch: adds each minibatch's stats to `sums`
+    /// in order and returns the epoch's summed approximate KL and its number of minibatches.
+    pub fn epoch(&mut self, e: Epoch<'_>, sums: &mut LossStats) -> (f32, usize) {
         let (mut kl, mut count) = (0.0f32, 0usize);
-        for idx in minibatches(index, mb) {
-            let st = self.step(s, idx, cfg);
+        for idx in e.minibatches() {
+            let st = self.step(e.samples, idx, e.cfg);
             sums.add(&st);
             kl += st.approx_kl;
             count += 1;
@@ -82,13 +106,9 @@ impl PolicySide<'_> {
         };
         let chunk_size = self.chunks[0].capacity();
         let policy = &*self.policy;
-        self.chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let r = chunk_range(k, chunk_size, mb);
-                chunk.compute(policy, s, &idx[r], info, cfg);
-            });
+        compute_chunks(self.chunks, chunk_size, idx, |chunk, part| {
+            chunk.compute(policy, s, part, info, cfg);
+        });
         // Sum chunk gradients in chunk order: the same bits for any thread count.
         self.grads.clear();
         let mut stats = LossStats::default();
@@ -107,18 +127,11 @@ impl PolicySide<'_> {
 }
 
 impl CriticSide<'_> {
-    /// The critic's epoch over `index` in minibatches of `mb`: adds each minibatch's value
-    /// loss to `v_loss` in order.
-    pub fn epoch(
-        &mut self,
-        s: &Samples,
-        index: &[usize],
-        mb: usize,
-        cfg: &PpoConfig,
-        v_loss: &mut f32,
-    ) {
-        for idx in minibatches(index, mb) {
-            *v_loss += self.step(s, idx, cfg);
+    /// The critic's epoch `e`, minibatch by minibatch: adds each minibatch's value loss to
+    /// `v_loss` in order.
+    pub fn epoch(&mut self, e: Epoch<'_>, v_loss: &mut f32) {
+        for idx in e.minibatches() {
+            *v_loss += self.step(e.samples, idx, e.cfg);
         }
     }
 
@@ -127,13 +140,9 @@ impl CriticSide<'_> {
         let mb = idx.len();
         let chunk_size = self.chunks[0].capacity();
         let critic = &*self.critic;
-        self.chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let r = chunk_range(k, chunk_size, mb);
-                chunk.compute(critic, s, &idx[r], mb, cfg);
-            });
+        compute_chunks(self.chunks, chunk_size, idx, |chunk, part| {
+            chunk.compute(critic, s, part, mb, cfg);
+        });
         self.grads.fill(0.0);
         let mut v_loss = 0.0;
         for chunk in self.chunks.iter() {
