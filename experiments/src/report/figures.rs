@@ -221,7 +221,7 @@ where
 }
 
 /// The legend of a score panel, lower right.
-fn legend<DB: DrawingBackend>(chart: &mut ScoreChart<'_, DB>) -> Result<()>
+fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut ScoreChart<'a, DB>) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
