@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use llpm_deploy::{encode_policy_update, CarDescriptor, VehicleParams};
+use llpm_deploy::{encode_policy_update, CarDescriptor, Control, ControlMsg, VehicleParams};
 use llpm_nn::TensorFile;
 use llpm_sim::car::CarParams;
 use llpm_transport::net::{NetSession, Role, Subscription, TlsConfig, ZenohConfig};
@@ -135,7 +135,7 @@ fn wait_in(list: &Mutex<Vec<Value>>, what: &str, pred: impl Fn(&Value) -> bool) 
 /// Starts `llpm car` connecting to the operator on `port` and listening on its own port
 /// (for `llpm push` and the bridge), which it returns.
 fn spawn_car(sb: &Sandbox, car: u32, port: u16, extra: &[&str]) -> (Background, u16) {
-    spawn_car_over(sb, car, port, "tcp", extra)
+    spawn_car_over(sb, car, port, "tcp", extra, &[])
 }
 
 /// [`spawn_car`] with the endpoints' `scheme` (`tcp` or `tls`).
@@ -145,6 +145,7 @@ fn spawn_car_over(
     port: u16,
     scheme: &str,
     extra: &[&str],
+    envs: &[(&str, &str)],
 ) -> (Background, u16) {
     let own = free_port();
     let config = repo_root().join("configs/car-hardware-ii.toml");
@@ -167,7 +168,7 @@ fn spawn_car_over(
     args.extend(["--connect".into(), format!("{scheme}/127.0.0.1:{port}")]);
     args.extend(["--listen".into(), format!("{scheme}/127.0.0.1:{own}")]);
     args.extend(extra.iter().map(|s| s.to_string()));
-    (sb.spawn_llpm(&args), own)
+    (sb.spawn_llpm_with_env(&args, envs), own)
 }
 
 /// `llpm push --car CAR run/policy.safetensors --key key --connect ENDPOINT` plus `extra`.
@@ -195,6 +196,11 @@ fn signer(sb: &Sandbox) -> WeightsSigner {
     let text = std::fs::read_to_string(sb.join("key")).unwrap();
     let hex = text.lines().nth(1).unwrap();
     WeightsSigner::from_seed(llpm_transport::signing::parse_hex32(hex, "seed").unwrap())
+}
+
+/// A control record for `car`, signed with the sandbox's key.
+fn control(sb: &Sandbox, car: u32, word: Control, counter: u64) -> Vec<u8> {
+    ControlMsg { car, word, counter }.sign(&signer(sb)).to_vec()
 }
 
 /// `policy` with one network parameter replaced, as safetensors bytes.
@@ -249,7 +255,7 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
     // Hostile or wrong policies: each rejected with its reason, the old one keeps driving.
     let bytes = std::fs::read(&policy).unwrap();
     let d = CarDescriptor::new(hardware(), "test");
-    let good = |version| encode_policy_update(&signer(&sb), 3, version, false, &d, &bytes);
+    let good = |version| encode_policy_update(&signer(&sb), 3, version, None, &d, &bytes);
     let intruder = WeightsSigner::from_seed([9; 32]);
     let mut unsigned = good(20);
     unsigned[96..160].fill(0);
@@ -275,24 +281,24 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         (
             "wrong key",
-            encode_policy_update(&intruder, 3, 22, false, &d, &bytes),
+            encode_policy_update(&intruder, 3, 22, None, &d, &bytes),
             "signature",
         ),
         ("unsigned", unsigned, "signature"),
         ("tampered", tampered, "SHA-256"),
         (
             "other car params",
-            encode_policy_update(&signer(&sb), 3, 23, false, &small, &bytes),
+            encode_policy_update(&signer(&sb), 3, 23, None, &small, &bytes),
             "max_steer_rad",
         ),
         (
             "wrong shape",
-            encode_policy_update(&signer(&sb), 3, 24, false, &d, &wide),
+            encode_policy_update(&signer(&sb), 3, 24, None, &d, &wide),
             "observations",
         ),
         (
             "NaN",
-            encode_policy_update(&signer(&sb), 3, 25, false, &d, &poisoned(&policy, f32::NAN)),
+            encode_policy_update(&signer(&sb), 3, 25, None, &d, &poisoned(&policy, f32::NAN)),
             "finite",
         ),
         ("older", good(9), "not newer"),
@@ -330,8 +336,9 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
         .count();
     assert_eq!(rejected, cases.len());
 
-    // E-stop, then resume.
-    op.put("control", b"estop");
+    // E-stop, then resume: signed records, each counter taken once.
+    let estop = control(&sb, 3, Control::EStop, 100);
+    op.put("control", &estop);
     let stop = op.status_where("the e-stop", |v| {
         v["event"] == "stop" && v["reason"] == "estop"
     });
@@ -344,31 +351,114 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
         ),
         (Some("estop"), Some(true))
     );
+    // Neither a plain word from a peer without the key, nor the e-stop's record replayed with
+    // its word changed, nor a resume for another car lifts the e-stop.
     op.put("control", b"resume");
+    let mut forged = control(&sb, 3, Control::Resume, 101);
+    forged[24] ^= 1;
+    op.put("control", &forged);
+    op.put("control", &control(&sb, 4, Control::Resume, 102));
+    for (what, cause) in [
+        ("the plain resume", "signed control records"),
+        ("the forged resume", "signature"),
+        ("the other car's resume", "car 4"),
+    ] {
+        op.status_where(what, |v| {
+            v["event"] == "control"
+                && v["accepted"] == false
+                && v["reason"].as_str().is_some_and(|r| r.contains(cause))
+        });
+    }
+    let now = op.cycle_now();
+    let still = op.telemetry_where("a cycle after the refused resumes", |v| {
+        v["cycle"].as_u64() > Some(now)
+    });
+    assert_eq!(
+        (
+            still["stopped"].as_str(),
+            still["command"]["stop"].as_bool()
+        ),
+        (Some("estop"), Some(true)),
+        "{still}"
+    );
+    let resume = control(&sb, 3, Control::Resume, 103);
+    op.put("control", &resume);
     let resumed = op.status_where("the resume", |v| v["event"] == "resume");
     assert_eq!(resumed["accepted"], true, "{resumed}");
+    // The e-stop replayed later is refused: its counter was taken.
+    op.put("control", &estop);
+    op.status_where("the replayed e-stop", |v| {
+        v["event"] == "control"
+            && v["accepted"] == false
+            && v["reason"].as_str().is_some_and(|r| r.contains("replay"))
+    });
     let at = resumed["cycle"].as_u64().unwrap();
     let driving = op.telemetry_where("a driving cycle", |v| {
         v["cycle"].as_u64() > Some(at) && v["stopped"].is_null()
     });
     assert_eq!(driving["command"]["stop"], false);
 
+    // A rollback names the version it replaces and is taken once: pushed again, after a newer
+    // version, it is refused; so is a captured push older than the highest version taken.
+    let rollback = encode_policy_update(&signer(&sb), 3, 5, Some(10), &d, &bytes);
+    op.put("policy", &rollback);
+    op.status_where("the rollback", |v| {
+        v["event"] == "policy"
+            && v["accepted"] == true
+            && v["version"] == 5
+            && v["rollback"] == true
+    });
+    // Driving 5: a captured push of 7 is newer than what drives, but not than the highest
+    // version the car took (10).
+    op.put("policy", &good(7));
+    op.status_where("the captured older push", |v| {
+        v["event"] == "policy"
+            && v["accepted"] == false
+            && v["version"] == 7
+            && v["reason"].as_str().is_some_and(|r| r.contains("highest"))
+    });
+    op.put("policy", &good(30));
+    op.status_where("version 30", |v| {
+        v["event"] == "policy" && v["accepted"] == true && v["version"] == 30
+    });
+    op.put("policy", &rollback);
+    op.status_where("the replayed rollback", |v| {
+        v["event"] == "policy"
+            && v["accepted"] == false
+            && v["version"] == 5
+            && v["reason"]
+                .as_str()
+                .is_some_and(|r| r.contains("replaces version 10"))
+    });
+
     // A restarted car resumes with the policy it stored.
     car.signal("TERM");
     let out = car.finish(WAIT);
     let summary = json(out.ok());
-    assert_eq!(summary["policy_version"], 10);
+    assert_eq!(summary["policy_version"], 30);
     assert_eq!(
         summary["policies_rejected"].as_u64(),
-        Some(cases.len() as u64)
+        Some(cases.len() as u64 + 2)
     );
+    assert_eq!(summary["controls_rejected"], 4, "{summary}");
     op.status.lock().unwrap().clear();
-    let (car, _) = spawn_car(&sb, 3, port, &["--max-cycles", "20"]);
+    let (car, _) = spawn_car(&sb, 3, port, &["--max-cycles", "100"]);
     op.status_where("the stored policy", |v| {
-        v["event"] == "policy" && v["accepted"] == true && v["version"] == 10 && v["stored"] == true
+        v["event"] == "policy" && v["accepted"] == true && v["version"] == 30 && v["stored"] == true
+    });
+    // What the car took before its restart is still refused: the rollback and the resume.
+    op.put("policy", &rollback);
+    op.status_where("the rollback after the restart", |v| {
+        v["event"] == "policy" && v["accepted"] == false && v["version"] == 5
+    });
+    op.put("control", &resume);
+    op.status_where("the resume after the restart", |v| {
+        v["event"] == "control"
+            && v["accepted"] == false
+            && v["reason"].as_str().is_some_and(|r| r.contains("replay"))
     });
     let out = car.finish(WAIT);
-    assert_eq!(json(out.ok())["policy_version"], 10);
+    assert_eq!(json(out.ok())["policy_version"], 30);
 
     // Both logs open with the official MCAP reader, with a message per cycle.
     let logs: Vec<_> = std::fs::read_dir(sb.join("logs"))
@@ -378,7 +468,11 @@ fn car_swaps_a_pushed_policy_rejects_bad_ones_stops_and_resumes_its_stored_polic
     assert_eq!(logs.len(), 2, "{logs:?}");
     let counts = util::mcap_check(
         &sb.join("logs/car-3-2.mcap"),
-        &[("/car/state", 20), ("/car/command", 20), ("/car/pose", 20)],
+        &[
+            ("/car/state", 100),
+            ("/car/command", 100),
+            ("/car/pose", 100),
+        ],
     );
     assert!(counts["/car/scene"].as_u64() >= Some(2), "{counts}");
     assert!(counts["/car/log"].as_u64() >= Some(1), "{counts}");
@@ -404,7 +498,7 @@ fn sensor_loss_stops_the_car_within_two_periods_and_resume_is_refused_while_it_l
     assert_eq!(stop["cycle"], 40, "{stop}");
     let last = op.telemetry_where("the last cycle", |v| v["cycle"] == 39);
     assert_eq!(last["command"]["stop"], false, "{last}");
-    op.put("control", b"resume");
+    op.put("control", &control(&sb, 5, Control::Resume, 1));
     let refused = op.status_where("the refused resume", |v| v["event"] == "resume");
     assert_eq!(refused["accepted"], false);
     assert!(
@@ -490,7 +584,7 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
     let port = free_port();
     let learner_tls = TlsConfig::in_dir(&sb.join("certs"), "learner");
     let op = Operator::listen_on(6, &format!("tls/127.0.0.1:{port}"), Some(learner_tls));
-    let (car, car_port) = spawn_car_over(&sb, 6, port, "tls", &["--tls-dir", "certs"]);
+    let (car, car_port) = spawn_car_over(&sb, 6, port, "tls", &["--tls-dir", "certs"], &[]);
     op.status_where("start", |v| v["event"] == "started");
     let car_at = format!("tls/127.0.0.1:{car_port}");
 
@@ -596,7 +690,7 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
     // end; its log, read back as expert observations, feeds a fit and a training.
     std::fs::rename(sb.join("logs"), sb.join("pushes")).unwrap();
     let demo = ["--tls-dir", "certs", "--exit-at-end"];
-    let (car, _) = spawn_car_over(&sb, 6, port, "tls", &demo);
+    let (car, _) = spawn_car_over(&sb, 6, port, "tls", &demo, &[]);
     let drive = json(car.finish(WAIT).ok());
     assert_eq!(drive["reached_end"], true, "{drive}");
     let config = config.to_str().unwrap();
@@ -819,4 +913,309 @@ fn report_car_paths_drives_each_policy_in_the_runtime_and_tabulates_its_logs() {
         .failed()
         .to_owned();
     assert!(err.contains("expected METHOD=FILE"), "{err}");
+}
+
+/// A sensor reading for `car`, as a bridge sends it.
+fn reading(seq: u64, stamp_ns: u64) -> Vec<u8> {
+    llpm_deploy::SensorReading {
+        seq,
+        stamp_ns,
+        pose: [0.0, 0.0, 0.0, 0.0],
+    }
+    .to_bytes()
+    .to_vec()
+}
+
+fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+#[test]
+fn a_reading_older_than_the_last_or_stamped_long_ago_drives_no_command() {
+    let sb = Sandbox::new();
+    sb.llpm(&["keygen", "key"]).ok();
+    let port = free_port();
+    let op = Operator::listen(7, port);
+    // The test is the vehicle bridge: it sends readings and records the commands.
+    let commands = Arc::new(Mutex::new(Vec::new()));
+    let into = Arc::clone(&commands);
+    let _sub = op
+        .session
+        .subscribe_to("7/command", move |p| {
+            into.lock()
+                .unwrap()
+                .push(llpm_deploy::Command::from_bytes(&p.to_vec()).unwrap());
+        })
+        .unwrap();
+    let (car, _) = spawn_car(&sb, 7, port, &["--backend", "zenoh"]);
+    op.status_where("start", |v| v["event"] == "started");
+    let answered = |seq: u64| {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(2) {
+            if commands.lock().unwrap().iter().any(|c| c.sensor_seq == seq) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    };
+    // Readings at least a period (50 ms) apart, so that none is dropped as early.
+    let send = |seq: u64, stamp_ns: u64| {
+        op.put("sensors", &reading(seq, stamp_ns));
+        std::thread::sleep(Duration::from_millis(80));
+    };
+    send(100, unix_ns());
+    assert!(answered(100), "the first reading was not answered");
+    send(50, unix_ns()); // a lower seq: replayed or reordered
+    send(101, unix_ns() - 10_000_000_000); // stamped 10 s ago
+    send(102, unix_ns());
+    assert!(
+        answered(102),
+        "a fresh newer reading after the dropped ones was not answered"
+    );
+    let seqs: Vec<u64> = commands
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|c| c.sensor_seq)
+        .collect();
+    assert!(
+        !seqs.contains(&50) && !seqs.contains(&101),
+        "a dropped reading drove a command: {seqs:?}"
+    );
+    // A flood of junk control messages: every one counted, a few reported.
+    let junk = 2000;
+    let publisher = op.session.publisher("7/control").unwrap();
+    for i in 0..junk {
+        publisher.put(format!("resume {i}").as_bytes()).unwrap();
+    }
+    // Loopback delivers them well within a second; the car judges what came at its exit.
+    std::thread::sleep(Duration::from_secs(1));
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert_eq!(summary["readings_dropped"]["not_newer"], 1, "{summary}");
+    assert_eq!(summary["readings_dropped"]["stale"], 1, "{summary}");
+    assert_eq!(summary["controls_rejected"], junk, "{summary}");
+    let reported = op
+        .status
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|v| v["event"] == "control")
+        .count();
+    assert!(
+        (1..=20).contains(&reported),
+        "{reported} status events for {junk} junk control messages"
+    );
+}
+
+#[test]
+fn a_full_log_disk_stops_the_car_and_every_command_after_it_is_stop() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(8, port);
+    let envs = [("LLPM_FAULT_CAR_LOG_FULL_AFTER", "60")];
+    let (car, car_port) = spawn_car_over(&sb, 8, port, "tcp", &[], &envs);
+    op.status_where("start", |v| v["event"] == "started");
+    push(&sb, 8, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
+    op.telemetry_where("a driving cycle", |v| v["command"]["stop"] == false);
+    let stop = op.status_where("the stop of the full log", |v| {
+        v["event"] == "stop" && v["reason"] == "log_failed"
+    });
+    assert!(
+        stop["detail"].as_str().unwrap().contains("No space left"),
+        "{stop}"
+    );
+    let at = stop["cycle"].as_u64().unwrap();
+    // The loop goes on, every command a STOP, and the car still answers its operator.
+    let later = op.telemetry_where("ten cycles later", |v| v["cycle"].as_u64() >= Some(at + 10));
+    let after: Vec<Value> = op
+        .telemetry
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|v| v["cycle"].as_u64() > Some(at))
+        .cloned()
+        .collect();
+    assert!(after.len() >= 10, "{later}");
+    assert!(
+        after
+            .iter()
+            .all(|v| v["command"]["stop"] == true && v["stopped"].is_string()),
+        "a command after the log failed was not a stop: {after:?}"
+    );
+    op.put("control", &control(&sb, 8, Control::Resume, 1));
+    let refused = op.status_where("the refused resume", |v| v["event"] == "resume");
+    assert!(
+        refused["reason"].as_str().unwrap().contains("log_failed"),
+        "{refused}"
+    );
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert!(
+        summary["stops"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|s| s[1] == "log_failed"),
+        "{summary}"
+    );
+}
+
+#[test]
+fn a_stalled_telemetry_link_does_not_delay_the_commands() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(9, port);
+    // Every telemetry put blocks for a second, as a put under blocking congestion control to
+    // a subscriber that stopped reading does. 60 cycles of 50 ms are 3 s of driving; with the
+    // put on the control thread they would take a minute.
+    let envs = [("LLPM_FAULT_STALL_TELEMETRY_MS", "1000")];
+    let started = Instant::now();
+    let (car, car_port) = spawn_car_over(&sb, 9, port, "tcp", &["--max-cycles", "60"], &envs);
+    op.status_where("start", |v| v["event"] == "started");
+    push(&sb, 9, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
+    let summary = json(car.finish(WAIT).ok());
+    let took = started.elapsed();
+    assert_eq!(summary["cycles"], 60, "{summary}");
+    assert!(took < Duration::from_secs(15), "60 cycles took {took:?}");
+    let p99 = summary["latency_p99_us"].as_f64().unwrap();
+    assert!(
+        p99 < 100_000.0,
+        "reading-to-command p99 {p99} µs: {summary}"
+    );
+    // The link was stalled indeed: a telemetry record a second reached the operator.
+    let received = op.telemetry.lock().unwrap().len();
+    assert!(received < 30, "{received} telemetry records in {took:?}");
+}
+
+/// A policy that passes every check of the car (parameters within ±1e4, finite actions on
+/// the probe observations, whose signs alternate) and still overflows to an infinite action
+/// on the car's real observations: eight linear layers that add the four inputs.
+fn overflowing_policy() -> Vec<u8> {
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut p = llpm_nn::Policy::new(
+        4,
+        llpm_nn::PolicyAction::Continuous { act_dim: 2 },
+        &[64; 8],
+        llpm_nn::Activation::Identity,
+        &mut rng,
+    );
+    for l in 0..p.net.num_layers() {
+        let (w, b) = (p.net.weight_range(l), p.net.bias_range(l));
+        p.net.params_mut()[w].fill(1e4);
+        p.net.params_mut()[b].fill(0.0);
+    }
+    let mut f = TensorFile::new();
+    p.write_to(&mut f).unwrap();
+    f.to_bytes().unwrap()
+}
+
+#[test]
+fn the_lateral_bound_and_a_non_finite_action_each_stop_the_car() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(10, port);
+    // A bound of 5 mm: the first drift beyond it stops the car.
+    let (car, car_port) = spawn_car(&sb, 10, port, &["--set", "car.max_lateral_m=0.005"]);
+    op.status_where("start", |v| v["event"] == "started");
+    push(&sb, 10, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
+    let stop = op.status_where("the lateral stop", |v| v["event"] == "stop");
+    assert_eq!(stop["reason"], "lateral_error_bound", "{stop}");
+    let at = stop["cycle"].as_u64().unwrap();
+    let t = op.telemetry_where("the stopped cycle", |v| v["cycle"].as_u64() == Some(at));
+    assert!(t["features"][2].as_f64().unwrap().abs() > 0.005, "{t}");
+    assert_eq!(t["command"]["stop"], true, "{t}");
+    car.signal("INT");
+    car.finish(WAIT).ok();
+
+    // A policy the verifier passes whose action on the road is infinite.
+    let port = free_port();
+    let op = Operator::listen(11, port);
+    let (car, _) = spawn_car(&sb, 11, port, &[]);
+    op.status_where("start", |v| v["event"] == "started");
+    let d = CarDescriptor::new(hardware(), "overflowing");
+    op.put(
+        "policy",
+        // Newer than the first car's policy, whose version the shared state directory keeps.
+        &encode_policy_update(
+            &signer(&sb),
+            11,
+            u64::MAX / 2,
+            None,
+            &d,
+            &overflowing_policy(),
+        ),
+    );
+    op.status_where("the policy", |v| {
+        v["event"] == "policy" && v["accepted"] == true
+    });
+    let stop = op.status_where("the policy-output stop", |v| v["event"] == "stop");
+    assert_eq!(stop["reason"], "policy_output_not_finite", "{stop}");
+    let at = stop["cycle"].as_u64().unwrap();
+    let t = op.telemetry_where("the stopped cycle", |v| v["cycle"].as_u64() == Some(at));
+    assert_eq!(t["command"]["stop"], true, "{t}");
+    car.signal("INT");
+    let summary = json(car.finish(WAIT).ok());
+    assert_eq!(
+        summary["stops"][0][1], "policy_output_not_finite",
+        "{summary}"
+    );
+}
+
+#[test]
+fn the_python_bridge_brakes_when_commands_stop_coming() {
+    let sb = Sandbox::new();
+    trained(&sb);
+    let port = free_port();
+    let op = Operator::listen(12, port);
+    let (car, car_port) = spawn_car(&sb, 12, port, &["--backend", "zenoh"]);
+    op.status_where("start", |v| v["event"] == "started");
+    push(&sb, 12, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
+    let bridge = Command::new(python3())
+        .arg(repo_root().join("tools/car_bridge.py"))
+        .args([
+            "--car",
+            "12",
+            "--connect",
+            &format!("tcp/127.0.0.1:{car_port}"),
+        ])
+        .args([
+            "--path",
+            "path-ii",
+            "--period",
+            "0.05",
+            "--max-readings",
+            "120",
+        ])
+        .args(["--summary", sb.join("bridge.json").to_str().unwrap()])
+        .current_dir(sb.path())
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The car drives for a while, then dies without a word (no STOP from it).
+    op.telemetry_where("the car driving", |v| {
+        v["cycle"].as_u64() >= Some(30) && v["command"]["stop"] == false
+    });
+    car.signal("KILL");
+    let _ = car.finish(WAIT);
+    let out = bridge.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b = json(&std::fs::read_to_string(sb.join("bridge.json")).unwrap());
+    assert!(b["dead_man_stops"].as_u64() > Some(0), "{b}");
+    assert!(
+        b["final_pose"]["v"].as_f64().unwrap() < 1e-9,
+        "the car rolled on without commands: {b}"
+    );
 }

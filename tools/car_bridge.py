@@ -15,8 +15,12 @@ Run (with a Python that has eclipse-zenoh 1.10.0):
 Wire format (little-endian, fixed size; `ID` is the car id in decimal):
 
   llpm/car/<ID>/sensors   bridge -> car, one per control period, 56 bytes:
-      magic b"LLCS" (u32 0x5343_4c4c), format u32 = 1, seq u64 (0, 1, 2, ...),
-      stamp_ns u64 (sample time, ns since the UNIX epoch), x f64 (m), y f64 (m),
+      magic b"LLCS" (u32 0x5343_4c4c), format u32 = 1, seq u64 (strictly increasing: this
+      bridge counts up from its start time in microseconds since the UNIX epoch, so that a
+      restarted bridge goes on above its last reading; the car drops a reading whose seq is
+      not above the last one it took), stamp_ns u64 (sample time, ns since the UNIX epoch;
+      the car drops a reading further than [car] max_reading_age_s, default one period, from
+      its own clock), x f64 (m), y f64 (m),
       yaw f64 (rad, wrapped like the Rust simulator's wrap_angle: [-pi, pi)), v f64 (m/s)
       struct '<4sIQQdddd'
   llpm/car/<ID>/command   car -> bridge, 48 bytes:
@@ -26,21 +30,21 @@ Wire format (little-endian, fixed size; `ID` is the car id in decimal):
       struct '<4sIQQddII'
       Anything of another size, magic or format, or with a non-finite number, is rejected:
       counted, logged to stderr and ignored.
-  llpm/car/<ID>/control   operator -> car, UTF-8 `estop` or `resume` (the bridge puts them only
-      with --estop-after / --resume-after, for tests).
+  (llpm/car/<ID>/control is the operator's, `llpm car-control`: signed records, not the
+  vehicle's business.)
 
 Before reading 0 the bridge waits (--wait-car, default 60 s) until the car runtime subscribes
 to the sensors key. Then, each period, it applies the newest command received since the
 previous reading (holding the last one if none came; before the first command a = 0,
 delta = 0), integrates one control period dt of the model and publishes the reading. Reading 0
-is the start pose. The model runs faster than real time when --period < --dt (it always
+is the start pose. The dead-man rule: when no command came for 2 periods (the car runtime, its
+link or its computer is gone) the bridge applies STOP — full brake, wheels straight — until
+commands come again; every bridge must do the same (docs/architecture.md, "The robot car"). The model runs faster than real time when --period < --dt (it always
 integrates dt per reading). It stops after --max-readings, at the path's end (--until-end),
 or on SIGINT/SIGTERM, writes the --summary JSON and exits 0 (2: bad options or no session,
 3: no car subscribed in time).
 
-Note for a real vehicle: holding the last command when none arrives is what a simulator may
-do; a real car should brake to a standstill when commands stop coming (and a = 0 with no
-command only holds still because the model starts at rest).
+Before the first command a = 0, delta = 0 (the model starts at rest).
 """
 
 from __future__ import annotations
@@ -207,6 +211,12 @@ def _check_finite(*values: float) -> None:
     """Raises WireError if a value is NaN or infinite."""
     if not all(math.isfinite(v) for v in values):
         raise WireError(f"non-finite number in {values}")
+
+
+# Periods without a command after which the bridge brakes (the dead-man rule).
+DEAD_MAN_PERIODS = 2
+# What the bridge applies under the dead-man rule.
+STOP_COMMAND = Command(seq=0, sensor_seq=0, accel=0.0, steer=0.0, flags=FLAG_STOP)
 
 
 def applied_controls(command: Command | None, params: CarParams = CarParams()):
@@ -433,8 +443,6 @@ def parse_args(argv=None):
     p.add_argument("--wait-car", type=float, default=60.0, metavar="S",
                    help="before reading 0, wait up to S seconds for a subscriber of the "
                         "sensors key (0: start at once; default 60)")
-    p.add_argument("--estop-after", type=int, metavar="N", help="put `estop` after N readings")
-    p.add_argument("--resume-after", type=int, metavar="M", help="put `resume` after M readings")
     p.add_argument("--summary", type=Path, metavar="FILE", help="write a JSON summary at exit")
     args = p.parse_args(argv)
     if not args.connect and not args.listen:
@@ -456,7 +464,10 @@ class Run:
         self.end = waypoints[-1]
         self.pose = pose
         self.readings = 0
+        # The first reading's seq: microseconds since the UNIX epoch at the start.
+        self.first_seq = time.time_ns() // 1000
         self.periods_without_command = 0
+        self.dead_man_stops = 0
         self.odometer = 0.0
         self.progress, lateral, _, _ = self.polyline.project(pose[0], pose[1])
         self.max_lateral = abs(lateral)
@@ -485,7 +496,7 @@ class Run:
         x, y = (pose or self.pose)[:2]
         return math.hypot(x - self.end[0], y - self.end[1])
 
-    def summary(self, inbox: CommandInbox, reason: str, seconds: float, controls) -> dict:
+    def summary(self, inbox: CommandInbox, reason: str, seconds: float) -> dict:
         """The JSON summary."""
         x, y, yaw, v = self.pose
         return {
@@ -494,7 +505,7 @@ class Run:
             "commands_rejected": inbox.rejected,
             "stop_commands": inbox.stops,
             "periods_without_new_command": self.periods_without_command,
-            "control_sent": controls,
+            "dead_man_stops": self.dead_man_stops,
             "final_pose": {"x": x, "y": y, "yaw": yaw, "v": v},
             "odometer_m": self.odometer,
             "path_length_m": self.polyline.length,
@@ -530,7 +541,7 @@ def main(argv=None) -> int:
         log(f"error: {e}")
         return 2
     run = Run(waypoints, start_pose(waypoints, args.start_lateral), params, args.end_radius)
-    sensors_key, command_key, control_key = keys(args.car)
+    sensors_key, command_key, _control_key = keys(args.car)
 
     stop_reason = []  # the signal that asked us to stop
 
@@ -547,7 +558,6 @@ def main(argv=None) -> int:
         log(f"error: opening the zenoh session: {e}")
         return 2
     inbox = CommandInbox()
-    controls = []
     started = time.monotonic()
     reason = "error"
     code = 0
@@ -555,7 +565,7 @@ def main(argv=None) -> int:
         subscriber = session.declare_subscriber(command_key, inbox.on_sample)
         publisher = session.declare_publisher(sensors_key)
         log(f"car {args.car} on {args.path}: publishing {sensors_key} every {args.period} s "
-            f"(dt {args.dt} s), taking {command_key}, operator key {control_key}; "
+            f"(dt {args.dt} s), taking {command_key}; "
             f"listen {args.listen} connect {args.connect}"
             f"{' with mutual TLS' if args.tls_dir else ''}")
         if args.wait_car > 0 and not wait_for_car(
@@ -568,8 +578,7 @@ def main(argv=None) -> int:
                 reason, code = "no car", 3
             return code
         started = time.monotonic()
-        reason = run_loop(args, run, inbox, publisher, session, control_key, controls,
-                          stop_reason, started)
+        reason = run_loop(args, run, inbox, publisher, stop_reason, started)
         # Collect the answer to the last reading before counting (it is not applied).
         time.sleep(min(max(args.period, 0.2), 1.0))
         subscriber.undeclare()
@@ -577,26 +586,24 @@ def main(argv=None) -> int:
     finally:
         seconds = time.monotonic() - started
         if args.summary is not None:
-            summary = run.summary(inbox, reason, seconds, controls)
+            summary = run.summary(inbox, reason, seconds)
             args.summary.write_text(json.dumps(summary, indent=2) + "\n")
         log(f"stopped ({reason}) after {run.readings} readings, {inbox.received} commands "
             f"({inbox.rejected} rejected), {run.distance_to_end():.3f} m from the end")
         session.close()
 
 
-def run_loop(args, run: Run, inbox: CommandInbox, publisher, session, control_key,
-             controls, stop_reason, started: float) -> str:
+def run_loop(args, run: Run, inbox: CommandInbox, publisher, stop_reason,
+             started: float) -> str:
     """Publishes readings every period until a stop condition; returns why it stopped."""
     command = None
+    silent = 0
     while True:
         stamp_ns = time.time_ns()
         x, y, yaw, v = run.pose
-        publisher.put(pack_reading(Reading(run.readings, stamp_ns, x, y, yaw, v)))
+        seq = run.first_seq + run.readings
+        publisher.put(pack_reading(Reading(seq, stamp_ns, x, y, yaw, v)))
         run.readings += 1
-        for word, after in (("estop", args.estop_after), ("resume", args.resume_after)):
-            if after is not None and run.readings == after:
-                session.put(control_key, word.encode())
-                controls.append({"word": word, "after_readings": run.readings})
         if args.max_readings is not None and run.readings >= args.max_readings:
             return "max readings"
         if args.until_end and run.reached_end:
@@ -611,8 +618,13 @@ def run_loop(args, run: Run, inbox: CommandInbox, publisher, session, control_ke
         newest = inbox.take()
         if newest is None:
             run.periods_without_command += 1
+            silent += 1
         else:
-            command = newest
+            command, silent = newest, 0
+        if silent >= DEAD_MAN_PERIODS and command is not None:
+            # The dead-man rule: no command for 2 periods, so brake to a standstill.
+            command = STOP_COMMAND
+            run.dead_man_stops += 1
         run.step(command)
 
 

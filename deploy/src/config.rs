@@ -34,11 +34,18 @@ pub struct CarRuntimeConfig {
     /// The watchdog stops the car when `|d_e|` exceeds this (m); default the env's track
     /// half-width.
     pub max_lateral_m: Option<f64>,
+    /// A reading whose `stamp_ns` is further than this from the car's clock (s) is dropped;
+    /// default one control period. The bridge stamps readings with its UNIX time, so run it on
+    /// the car computer or keep the clocks in step (chrony, PTP) well within this.
+    pub max_reading_age_s: Option<f64>,
     /// Public keys whose signatures the car accepts: files (`KEY.pub` of `llpm keygen`) or
     /// 64 hex digits. Relative paths are from the config file's directory.
     pub trust_keys: Vec<String>,
-    /// Where the last accepted policy is kept (relative: to the working directory).
-    pub state_dir: PathBuf,
+    /// The car's state directory: the last accepted policy and what the car accepted over its
+    /// life (the highest policy version, the rollbacks and control counters taken), which
+    /// keeps replays out. No default: a car must not lose it to another working directory.
+    /// Relative paths are from the config file's directory.
+    pub state_dir: Option<PathBuf>,
     /// Where the MCAP logs go (relative: to the working directory).
     pub log_dir: PathBuf,
     /// Serve the log's channels live over Foxglove's WebSocket protocol on this `HOST:PORT`
@@ -59,8 +66,9 @@ impl Default for CarRuntimeConfig {
             period_s: None,
             deadline_s: None,
             max_lateral_m: None,
+            max_reading_age_s: None,
             trust_keys: Vec::new(),
-            state_dir: PathBuf::from("car-state"),
+            state_dir: None,
             log_dir: PathBuf::from("car-logs"),
             foxglove: None,
             sim: SimVehicleConfig::default(),

@@ -75,14 +75,17 @@ pub enum Rejection {
     /// The policy file inside is malformed or out of bounds.
     #[error("policy: {0}")]
     Policy(String),
-    /// Not newer than the policy driving, and no rollback asked for.
-    #[error("version {got} is not newer than version {driving} driving (push with --allow-rollback to go back)")]
+    /// Not newer than every version the car accepted, and not a rollback.
+    #[error("version {got} is not newer than version {highest}, the highest this car accepted (to go back, push a rollback: --rollback-of VERSION_DRIVING)")]
     Stale {
         /// The version offered.
         got: u64,
-        /// The version driving.
-        driving: u64,
+        /// The highest version the car accepted.
+        highest: u64,
     },
+    /// A rollback the car cannot take.
+    #[error("rollback refused: {0}")]
+    Rollback(String),
 }
 
 /// What ends or prevents a car run.

@@ -4,10 +4,14 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod control;
 mod error;
 pub mod log;
+pub mod outbox;
 pub mod policy_update;
+mod rate;
 pub mod read_log;
+pub mod reading_gate;
 pub mod runtime;
 pub mod safety;
 pub mod store;
@@ -17,8 +21,12 @@ mod verifier;
 pub mod wire;
 
 pub use config::{Backend, CarRuntimeConfig};
+pub use control::{ControlMsg, ControlRejection, CONTROL_BYTES};
 pub use error::{CarError, Rejection, WireError};
-pub use policy_update::{encode_policy_update, CarDescriptor, PolicyCheck, VehicleParams};
+pub use policy_update::{
+    encode_policy_update, CarDescriptor, PolicyCheck, VehicleParams, VersionRule,
+};
 pub use runtime::{CarRuntime, CarSetup, CarSummary};
 pub use safety::StopReason;
+pub use store::CarState;
 pub use wire::{CarKeys, Command, Control, SensorReading};

@@ -19,6 +19,10 @@ const MAX_TRACE_POINTS: usize = 4000;
 /// The scene is rewritten every this many cycles (and at the end).
 const SCENE_EVERY: u64 = 10;
 
+/// Fault injection (tests of the car's stops): after this many cycles, every write to the log
+/// fails as on a full disk.
+pub const FAULT_LOG_FULL_ENV: &str = "LLPM_FAULT_CAR_LOG_FULL_AFTER";
+
 /// Foxglove log levels.
 #[derive(Debug, Clone, Copy)]
 pub enum Level {
@@ -42,6 +46,8 @@ pub struct CarLog {
     target: Vec<[f64; 2]>,
     trace: Vec<[f64; 2]>,
     cycles: u64,
+    /// [`FAULT_LOG_FULL_ENV`]: the cycle count from which writes fail.
+    full_after: Option<u64>,
 }
 
 impl CarLog {
@@ -102,6 +108,7 @@ impl CarLog {
             target,
             trace: Vec::new(),
             cycles: 0,
+            full_after: fault_full_after(),
         };
         log.write_scene(llpm_transport::record::now_ns())?;
         Ok(log)
@@ -118,6 +125,7 @@ impl CarLog {
         command: &Value,
         pose: [f64; 4],
     ) -> Result<(), CarError> {
+        self.fault()?;
         self.recorder.write(self.state, time_ns, state)?;
         self.recorder.write(self.command, time_ns, command)?;
         let half = pose[2] / 2.0;
@@ -146,6 +154,7 @@ impl CarLog {
     /// # Errors
     /// [`CarError::Record`] if writing fails.
     pub fn policy(&mut self, time_ns: u64, event: &Value) -> Result<(), CarError> {
+        self.fault()?;
         self.recorder.write(self.policy, time_ns, event)?;
         Ok(())
     }
@@ -155,6 +164,7 @@ impl CarLog {
     /// # Errors
     /// [`CarError::Record`] if writing fails.
     pub fn line(&mut self, time_ns: u64, level: Level, message: &str) -> Result<(), CarError> {
+        self.fault()?;
         let msg = json!({
             "timestamp": stamp(time_ns),
             "level": level as u8,
@@ -175,6 +185,19 @@ impl CarLog {
         self.write_scene(llpm_transport::record::now_ns())?;
         self.recorder.finish()?;
         Ok(())
+    }
+
+    /// The full disk of [`FAULT_LOG_FULL_ENV`], once its cycles are done.
+    fn fault(&self) -> Result<(), CarError> {
+        match self.full_after {
+            Some(n) if self.cycles >= n => Err(CarError::File {
+                path: "car log".into(),
+                reason: format!(
+                    "No space left on device (fault injection: {FAULT_LOG_FULL_ENV}={n})"
+                ),
+            }),
+            _ => Ok(()),
+        }
     }
 
     fn write_scene(&mut self, time_ns: u64) -> Result<(), CarError> {
@@ -270,4 +293,15 @@ fn log_schema() -> Value {
         "message": {"type": "string"}, "name": {"type": "string"},
         "file": {"type": "string"}, "line": {"type": "integer", "minimum": 0},
     }})
+}
+
+/// The cycle count of [`FAULT_LOG_FULL_ENV`], with a warning, if it is set.
+fn fault_full_after() -> Option<u64> {
+    let value = std::env::var(FAULT_LOG_FULL_ENV).ok()?;
+    let n = value.parse().ok();
+    match n {
+        Some(n) => tracing::warn!("fault injection: {FAULT_LOG_FULL_ENV}={n}: the car's log fails as on a full disk after {n} cycles"),
+        None => tracing::warn!("fault injection: {FAULT_LOG_FULL_ENV}={value:?} is not a number; ignored"),
+    }
+    n
 }

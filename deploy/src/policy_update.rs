@@ -10,9 +10,11 @@ use llpm_transport::{WeightsHeader, WeightsKind, WeightsMsg};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Rejection;
+use crate::store::CarState;
 
-/// [`WeightsHeader::request`] bit: the sender asks the car to take this policy even if it is
-/// not newer than the one driving.
+/// [`WeightsHeader::request`] bit: a rollback — the sender asks the car to take this policy
+/// although it is not newer than the highest version it accepted; the descriptor names the
+/// version it replaces ([`CarDescriptor::replaces`]).
 pub const ALLOW_ROLLBACK: u64 = 1;
 /// Largest descriptor read (it is a few hundred bytes).
 pub const MAX_DESCRIPTOR_BYTES: u64 = 64 * 1024;
@@ -95,6 +97,10 @@ pub struct CarDescriptor {
     pub params: VehicleParams,
     /// Where the policy came from (a file, a run and its method), for the logs.
     pub source: String,
+    /// A rollback's: the version it replaces, which must be the one driving. A rollback is
+    /// taken once; absent for a policy that is not one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replaces: Option<u64>,
 }
 
 impl CarDescriptor {
@@ -106,24 +112,33 @@ impl CarDescriptor {
             act_dim: CAR_ACT_DIM,
             params,
             source: source.into(),
+            replaces: None,
         }
     }
 }
 
 /// Builds the signed message carrying `policy` (safetensors bytes) to car `car_id` as
-/// `version`.
+/// `version`; `rollback_of`, for a rollback, is the version it replaces (the one driving).
 pub fn encode_policy_update(
     signer: &WeightsSigner,
     car_id: u32,
     version: u64,
-    allow_rollback: bool,
+    rollback_of: Option<u64>,
     descriptor: &CarDescriptor,
     policy: &[u8],
 ) -> Vec<u8> {
+    let descriptor = CarDescriptor {
+        replaces: rollback_of,
+        ..descriptor.clone()
+    };
     // A descriptor of plain numbers and strings always serialises.
-    let descriptor = serde_json::to_vec(descriptor).unwrap_or_default();
+    let descriptor = serde_json::to_vec(&descriptor).unwrap_or_default();
     let parts: [&[u8]; 3] = [&descriptor, policy, &[]];
-    let flags = if allow_rollback { ALLOW_ROLLBACK } else { 0 };
+    let flags = if rollback_of.is_some() {
+        ALLOW_ROLLBACK
+    } else {
+        0
+    };
     let mut header = WeightsHeader::new(
         u64::from(car_id),
         version,
@@ -148,6 +163,23 @@ pub struct VerifiedPolicy {
     pub descriptor: CarDescriptor,
     /// The policy.
     pub policy: Policy,
+    /// Whether it was a rollback (accepted once: its digest goes into the car's state).
+    pub rollback: bool,
+}
+
+/// What a policy's version is checked against.
+#[derive(Debug, Clone, Copy)]
+pub enum VersionRule<'a> {
+    /// The stored message at start: the car accepted it before.
+    Stored,
+    /// A new message: newer than every version the car accepted, or a rollback naming the
+    /// version driving as the one it replaces and not taken before.
+    New {
+        /// The version driving.
+        driving: Option<u64>,
+        /// What the car accepted over its life.
+        state: &'a CarState,
+    },
 }
 
 /// What the car accepts: whose signatures, for which car, trained on which vehicle.
@@ -166,11 +198,11 @@ impl PolicyCheck {
     /// anything the header describes is read), the format, car id, kind, lengths and SHA-256,
     /// the descriptor against this car, the policy file (shapes, finite values, every parameter
     /// within ±[`MAX_ABS_PARAMETER`], finite actions on probe observations), and last the
-    /// version against `driving` (newer, unless the signed rollback flag is set).
+    /// version by `rule`.
     ///
     /// # Errors
     /// The first [`Rejection`] met.
-    pub fn verify(&self, bytes: &[u8], driving: Option<u64>) -> Result<VerifiedPolicy, Rejection> {
+    pub fn verify(&self, bytes: &[u8], rule: VersionRule<'_>) -> Result<VerifiedPolicy, Rejection> {
         let header = WeightsHeader::from_bytes(bytes)?;
         self.trust.verify(&header)?;
         if header.config_len > MAX_DESCRIPTOR_BYTES || header.policy_len > MAX_POLICY_BYTES {
@@ -192,19 +224,23 @@ impl PolicyCheck {
         self.check_descriptor(&descriptor)?;
         let policy = check_policy(msg.policy, header.version)?;
         let rollback = header.request & ALLOW_ROLLBACK != 0;
-        if let Some(driving) = driving {
-            if header.version <= driving && !rollback {
-                return Err(Rejection::Stale {
-                    got: header.version,
-                    driving,
-                });
-            }
+        let sha256 = hex(&header.sha256);
+        if let VersionRule::New { driving, state } = rule {
+            check_version(
+                header.version,
+                rollback,
+                &descriptor,
+                &sha256,
+                driving,
+                state,
+            )?;
         }
         Ok(VerifiedPolicy {
             version: header.version,
-            sha256: hex(&header.sha256),
+            sha256,
             descriptor,
             policy,
+            rollback,
         })
     }
 
@@ -226,6 +262,46 @@ impl PolicyCheck {
             None => Ok(()),
         }
     }
+}
+
+/// The version rules of a new message: not a rollback, newer than the highest version
+/// accepted (and than the one driving); a rollback, naming the version driving as the one it
+/// replaces, and not taken before.
+fn check_version(
+    version: u64,
+    rollback: bool,
+    descriptor: &CarDescriptor,
+    sha256: &str,
+    driving: Option<u64>,
+    state: &CarState,
+) -> Result<(), Rejection> {
+    if !rollback {
+        let highest = state.highest_version.max(driving);
+        return match highest {
+            Some(highest) if version <= highest => Err(Rejection::Stale {
+                got: version,
+                highest,
+            }),
+            _ => Ok(()),
+        };
+    }
+    let Some(replaces) = descriptor.replaces else {
+        return Err(Rejection::Rollback(
+            "the rollback does not name the version it replaces".into(),
+        ));
+    };
+    if Some(replaces) != driving {
+        return Err(Rejection::Rollback(format!(
+            "it replaces version {replaces}, but the car drives {}",
+            driving.map_or("none".to_owned(), |d| d.to_string())
+        )));
+    }
+    if state.rollback_taken(sha256) {
+        return Err(Rejection::Rollback(
+            "this rollback was taken before (a replay)".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Reads the policy file of a message and checks it can drive this car.
@@ -354,16 +430,23 @@ mod tests {
             &WeightsSigner::from_seed([signer; 32]),
             car,
             version,
-            false,
+            None,
             &d,
             policy,
         )
     }
 
+    /// A new message checked against `driving` and the history `state`.
+    fn new_rule(driving: Option<u64>, state: &CarState) -> VersionRule<'_> {
+        VersionRule::New { driving, state }
+    }
+
     #[test]
     fn a_signed_policy_for_this_car_verifies() {
         let good = message(1, 3, 7, hardware(), &policy_bytes(4, 2, None));
-        let v = check().verify(&good, Some(6)).unwrap();
+        let v = check()
+            .verify(&good, new_rule(Some(6), &CarState::default()))
+            .unwrap();
         assert_eq!((v.version, v.descriptor.source.as_str()), (7, "test"));
         assert_eq!(v.policy.obs_dim(), 4);
     }
@@ -371,8 +454,12 @@ mod tests {
     #[test]
     fn every_bad_policy_is_rejected_with_its_reason() {
         let policy = policy_bytes(4, 2, None);
+        let none = CarState::default();
         let reason = |bytes: &[u8], driving: Option<u64>| {
-            check().verify(bytes, driving).unwrap_err().to_string()
+            check()
+                .verify(bytes, new_rule(driving, &none))
+                .unwrap_err()
+                .to_string()
         };
         // Another key, and no signature at all.
         assert!(reason(&message(2, 3, 7, hardware(), &policy), None).contains("signature"));
@@ -406,11 +493,64 @@ mod tests {
         assert!(reason(&good, Some(9)).contains("not newer"));
         // A rollback passes only when the signed flag asks for it.
         let d = CarDescriptor::new(hardware(), "old");
-        let rollback =
-            encode_policy_update(&WeightsSigner::from_seed([1; 32]), 3, 5, true, &d, &policy);
-        assert_eq!(check().verify(&rollback, Some(9)).unwrap().version, 5);
+        let key = WeightsSigner::from_seed([1; 32]);
+        let rollback = encode_policy_update(&key, 3, 5, Some(9), &d, &policy);
+        let v = check().verify(&rollback, new_rule(Some(9), &none)).unwrap();
+        assert!(v.rollback && v.version == 5);
         let mut unflagged = rollback.clone();
         unflagged[32] = 0; // the request word (offset 32) holds the flag; the signature breaks
         assert!(reason(&unflagged, Some(9)).contains("signature"));
+    }
+
+    #[test]
+    fn no_old_version_is_taken_again_and_a_rollback_is_taken_once() {
+        let policy = policy_bytes(4, 2, None);
+        let key = WeightsSigner::from_seed([1; 32]);
+        let d = CarDescriptor::new(hardware(), "test");
+        let push = |v: u64| encode_policy_update(&key, 3, v, None, &d, &policy);
+        let rollback = |v: u64, of: u64| encode_policy_update(&key, 3, v, Some(of), &d, &policy);
+        let mut state = CarState::default();
+        let accept = |bytes: &[u8], driving: Option<u64>, state: &mut CarState| {
+            let v = check().verify(bytes, new_rule(driving, state))?;
+            state.accepted(v.version, v.rollback.then_some(v.sha256.as_str()));
+            Ok::<u64, Rejection>(v.version)
+        };
+        assert_eq!(accept(&push(10), None, &mut state).unwrap(), 10);
+        assert_eq!(accept(&push(20), Some(10), &mut state).unwrap(), 20);
+        // Back to 10, naming 20 as the version it replaces.
+        let back = rollback(10, 20);
+        assert_eq!(accept(&back, Some(20), &mut state).unwrap(), 10);
+        // Driving 10 now: a captured push of 15 (newer than 10, older than the highest 20) is
+        // refused, as is the rollback itself once more, also after a newer version.
+        let err = accept(&push(15), Some(10), &mut state).unwrap_err();
+        assert!(err.to_string().contains("highest"), "{err}");
+        assert_eq!(accept(&push(30), Some(10), &mut state).unwrap(), 30);
+        let again = rollback(10, 30);
+        assert_ne!(again, back, "a new rollback is a new message");
+        let replay = accept(&back, Some(30), &mut state).unwrap_err();
+        assert!(
+            replay.to_string().contains("replaces version 20"),
+            "{replay}"
+        );
+        // A rollback that names the version driving, but was taken before.
+        let mut twice = CarState::default();
+        accept(&back, Some(20), &mut twice).unwrap();
+        let replay = accept(&back, Some(20), &mut twice).unwrap_err();
+        assert!(replay.to_string().contains("taken before"), "{replay}");
+        // A rollback without the version it replaces.
+        let flagged = {
+            let mut d = d.clone();
+            d.replaces = None;
+            let descriptor = serde_json::to_vec(&d).unwrap();
+            let parts: [&[u8]; 3] = [&descriptor, &policy, &[]];
+            let mut header =
+                WeightsHeader::new(3, 4, ALLOW_ROLLBACK, WeightsKind::CarPolicy, parts);
+            key.sign(&mut header);
+            let mut out = Vec::new();
+            encode(&header, parts, &mut out);
+            out
+        };
+        let err = accept(&flagged, Some(30), &mut state).unwrap_err();
+        assert!(err.to_string().contains("does not name"), "{err}");
     }
 }

@@ -2,6 +2,8 @@
 
 use serde::Serialize;
 
+use crate::reading_gate::DroppedReadings;
+
 /// What a car run did, printed as JSON at its end.
 #[derive(Debug, Clone, Serialize)]
 pub struct CarSummary {
@@ -37,4 +39,38 @@ pub struct CarSummary {
     pub periods_to_end: Option<u64>,
     /// Malformed sensor messages dropped.
     pub sensor_rejected: u64,
+    /// Well-formed readings that started no cycle: not newer, stale or early.
+    pub readings_dropped: DroppedReadings,
+    /// Control messages refused: unsigned, not by a trusted key, for another car, replayed,
+    /// or dropped unread (too long, or the queue full).
+    pub controls_rejected: u64,
+    /// Status and telemetry messages dropped because the outbox was full (a stalled link).
+    pub outbox_dropped: u64,
+}
+
+impl CarSummary {
+    /// The summary of car `id` before its first cycle.
+    pub fn new(id: u32) -> Self {
+        Self {
+            car: id,
+            cycles: 0,
+            late_cycles: 0,
+            reading_gaps: 0,
+            stops: Vec::new(),
+            policies_accepted: 0,
+            policies_rejected: 0,
+            policy_version: None,
+            latency_p50_us: f64::NAN,
+            latency_p99_us: f64::NAN,
+            swap_us: Vec::new(),
+            mean_abs_lateral_m: f64::NAN,
+            mean_abs_heading_rad: f64::NAN,
+            reached_end: false,
+            periods_to_end: None,
+            sensor_rejected: 0,
+            readings_dropped: DroppedReadings::default(),
+            controls_rejected: 0,
+            outbox_dropped: 0,
+        }
+    }
 }

@@ -215,20 +215,20 @@ impl Control {
     }
 }
 
-struct Put<'a>(&'a mut [u8], usize);
+pub(crate) struct Put<'a>(pub(crate) &'a mut [u8], pub(crate) usize);
 
 impl Put<'_> {
-    fn put(&mut self, b: &[u8]) {
+    pub(crate) fn put(&mut self, b: &[u8]) {
         self.0[self.1..self.1 + b.len()].copy_from_slice(b);
         self.1 += b.len();
     }
 }
 
 /// A reader of one fixed-size record whose preamble has been checked.
-struct Take<'a>(&'a [u8], usize);
+pub(crate) struct Take<'a>(&'a [u8], usize);
 
 impl<'a> Take<'a> {
-    fn new(
+    pub(crate) fn new(
         bytes: &'a [u8],
         len: usize,
         message: &'static str,
@@ -259,19 +259,19 @@ impl<'a> Take<'a> {
         Ok(Self(bytes, 8))
     }
 
-    fn array<const N: usize>(&mut self) -> [u8; N] {
+    pub(crate) fn array<const N: usize>(&mut self) -> [u8; N] {
         let mut out = [0u8; N];
         out.copy_from_slice(&self.0[self.1..self.1 + N]);
         self.1 += N;
         out
     }
-    fn u32(&mut self) -> u32 {
+    pub(crate) fn u32(&mut self) -> u32 {
         u32::from_le_bytes(self.array())
     }
-    fn u64(&mut self) -> u64 {
+    pub(crate) fn u64(&mut self) -> u64 {
         u64::from_le_bytes(self.array())
     }
-    fn f64(&mut self) -> f64 {
+    pub(crate) fn f64(&mut self) -> f64 {
         f64::from_le_bytes(self.array())
     }
 }

@@ -188,7 +188,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
                 std::fs::read(file).with_context(|| format!("reading the policy {file}"))?;
             check_trained_for(&TensorFile::from_bytes(&bytes, file)?, file, &params)?;
             let descriptor = CarDescriptor::new(params, file.clone());
-            let message = encode_policy_update(&signer, CAR_ID, 1, false, &descriptor, &bytes);
+            let message = encode_policy_update(&signer, CAR_ID, 1, None, &descriptor, &bytes);
             for d in 0..args.drives {
                 let label = format!("{method}-{k}-{path}-{d}");
                 let dir = args.out.join("drives").join(&label);

@@ -81,6 +81,16 @@ impl WeightsSigner {
         let signed = signed_bytes(header);
         header.signature = self.key.sign(&signed).to_bytes();
     }
+
+    /// The signature of a small record other than a weights header (a car's control word):
+    /// over `context` (naming the record kind and its version, so that no signature is
+    /// valid for another kind) followed by `record`.
+    pub fn sign_record(&self, context: &[u8], record: &[u8]) -> [u8; SIGNATURE_BYTES] {
+        let mut signed = Vec::with_capacity(context.len() + record.len());
+        signed.extend_from_slice(context);
+        signed.extend_from_slice(record);
+        self.key.sign(&signed).to_bytes()
+    }
 }
 
 /// An ed25519 public key; written as 64 hex digits.
@@ -180,6 +190,38 @@ impl Trust {
         }
         Err(WireError::Signature {
             message: MESSAGE,
+            trusted: keys.len(),
+        })
+    }
+}
+
+impl Trust {
+    /// Checks the signature of a record signed by [`WeightsSigner::sign_record`] with the
+    /// same `context`; `message` names the record in the error. [`Trust::Anyone`] accepts
+    /// any signature.
+    ///
+    /// # Errors
+    /// [`WireError::Signature`] if no trusted key made it.
+    pub fn verify_record(
+        &self,
+        message: &'static str,
+        context: &[u8],
+        record: &[u8],
+        signature: &[u8; SIGNATURE_BYTES],
+    ) -> Result<(), WireError> {
+        let keys = match self {
+            Trust::Anyone => return Ok(()),
+            Trust::Keys(keys) => keys,
+        };
+        let mut signed = Vec::with_capacity(context.len() + record.len());
+        signed.extend_from_slice(context);
+        signed.extend_from_slice(record);
+        let signature = Signature::from_bytes(signature);
+        if keys.iter().any(|k| k.0.verify(&signed, &signature).is_ok()) {
+            return Ok(());
+        }
+        Err(WireError::Signature {
+            message,
             trusted: keys.len(),
         })
     }

@@ -54,7 +54,8 @@ pub struct CarArgs {
     /// `[car] trust_keys`. A car trusts nobody without one.
     #[arg(long = "trust-key", value_name = "KEY")]
     pub trust_keys: Vec<String>,
-    /// Where the last accepted policy is kept (default: `[car] state_dir`).
+    /// The car's state directory: its accepted policy and its history of policy versions and
+    /// control counters (default: `[car] state_dir`; one of the two is required).
     #[arg(long, value_name = "DIR")]
     pub state_dir: Option<PathBuf>,
     /// Where the MCAP log goes (default: `[car] log_dir`).
@@ -152,7 +153,20 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
             args.car
         );
     }
-    let state_dir = args.state_dir.clone().unwrap_or(car_cfg.state_dir.clone());
+    let state_dir = match (&args.state_dir, &car_cfg.state_dir) {
+        (Some(dir), _) => dir.clone(),
+        (None, Some(dir)) if dir.is_absolute() => dir.clone(),
+        (None, Some(dir)) => base.join(dir),
+        (None, None) => bail!(
+            "car {}: no state directory: give --state-dir DIR (or [car] state_dir); it keeps the accepted policy and the versions and control counters the car took, so that nothing old is taken again",
+            args.car
+        ),
+    };
+    let max_reading_age = match car_cfg.max_reading_age_s {
+        Some(s) if s.is_finite() && s > 0.0 => Duration::from_secs_f64(s),
+        Some(s) => bail!("{origin}: [car] max_reading_age_s = {s}: expected a time > 0"),
+        None => period,
+    };
     let log_dir = args.log_dir.clone().unwrap_or(car_cfg.log_dir.clone());
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("creating the log directory {}", log_dir.display()))?;
@@ -185,6 +199,7 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
         car: env,
         period,
         deadline,
+        max_reading_age,
         max_lateral_m,
         check: PolicyCheck {
             car_id: args.car,
@@ -197,6 +212,7 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
         max_cycles: args.max_cycles,
         exit_at_end: args.exit_at_end,
     };
+    tracing::info!("car {}: state directory {}", args.car, state_dir.display());
     tracing::info!(
         "car {}: {:?} backend, period {period_s} s, |d_e| bound {max_lateral_m} m, log {}; keys llpm/car/{}/{{policy,status,telemetry,control{}}}",
         args.car,

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use llpm_deploy::{encode_policy_update, CarDescriptor, Control, VehicleParams};
+use llpm_deploy::{encode_policy_update, CarDescriptor, Control, ControlMsg, VehicleParams};
 use llpm_nn::TensorFile;
 use llpm_sim::car::CarParams;
 use llpm_sim::{EnvConfig, EnvName};
@@ -30,13 +30,14 @@ pub struct PushArgs {
     /// The signing key (`llpm keygen`): the car must trust its public half.
     #[arg(long, value_name = "KEY")]
     pub key: PathBuf,
-    /// The policy's version; the car takes only versions newer than the one driving. Default:
-    /// the current time in milliseconds since the UNIX epoch.
+    /// The policy's version; the car takes only versions newer than every one it accepted.
+    /// Default: the current time in milliseconds since the UNIX epoch.
     #[arg(long, value_name = "N")]
     pub version: Option<u64>,
-    /// Let the car take a version not newer than the one driving (a rollback).
-    #[arg(long)]
-    pub allow_rollback: bool,
+    /// A rollback: let the car take this older policy in place of version VERSION, the one it
+    /// drives now (the car takes each rollback once, and only while VERSION drives).
+    #[arg(long, value_name = "VERSION")]
+    pub rollback_of: Option<u64>,
     /// The car config the policy was trained for, when the policy file does not say (older
     /// files without `llpm.env_config`).
     #[arg(long, value_name = "FILE")]
@@ -97,7 +98,7 @@ pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
     let update = PolicyUpdate {
         version,
-        allow_rollback: args.allow_rollback,
+        rollback_of: args.rollback_of,
         descriptor: &descriptor,
         policy: &bytes,
     };
@@ -121,10 +122,10 @@ pub fn unix_ms() -> u64 {
 
 /// One policy for a car, before it is signed.
 pub struct PolicyUpdate<'a> {
-    /// Its version: the car takes only newer ones unless `allow_rollback`.
+    /// Its version: the car takes only versions newer than all it accepted, unless a rollback.
     pub version: u64,
-    /// Let the car take a version not newer than the one driving.
-    pub allow_rollback: bool,
+    /// A rollback's: the version driving, which it replaces.
+    pub rollback_of: Option<u64>,
     /// The car it was trained for.
     pub descriptor: &'a CarDescriptor,
     /// The policy file (safetensors bytes).
@@ -136,7 +137,7 @@ struct EnvFileEnv {
     env: EnvConfig,
 }
 
-/// `llpm car-control`: send `estop` or `resume` to a car.
+/// `llpm car-control`: send a signed `estop` or `resume` to a car.
 #[derive(Debug, Args)]
 pub struct ControlArgs {
     /// The car's id.
@@ -144,6 +145,11 @@ pub struct ControlArgs {
     pub car: u32,
     /// `estop` or `resume`.
     pub word: String,
+    /// The operator's signing key (`llpm keygen`): the car trusts its public half, as for
+    /// policies. The word carries a counter (µs since the UNIX epoch) that the car takes only
+    /// once.
+    #[arg(long, value_name = "KEY")]
+    pub key: PathBuf,
     /// Zenoh endpoint of the car; repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
@@ -155,28 +161,41 @@ pub struct ControlArgs {
     pub timeout: f64,
 }
 
-/// Sends the word and returns the car's answer (a `stop` or `resume` status).
+/// Signs the word, sends it and returns the car's answer (its `control` status: `accepted`,
+/// and for a refused resume the `reason`).
 ///
 /// # Errors
-/// For another word, or if the car does not answer in time.
+/// For another word, a key that cannot be read, or if the car does not answer in time.
 pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
     let word = Control::parse(args.word.as_bytes())?;
+    let signer = read_signing_key(&args.key)?;
     let operator = Operator::open(
         args.car,
         &args.connect,
         &[],
         args.tls.config(Role::CarOperator(args.car)),
     )?;
-    let want = match word {
-        Control::EStop => "stop",
-        Control::Resume => "resume",
-    };
-    operator.send_and_wait(
-        &format!("{}/control", args.car),
-        word.as_str().as_bytes(),
+    let answer = operator.control(
+        &signer,
+        word,
         Duration::from_secs_f64(args.timeout.max(0.1)),
-        |event| event["event"] == want,
-    )
+    )?;
+    if answer["accepted"] != true {
+        bail!(
+            "car {} refused the {}: {}",
+            args.car,
+            word.as_str(),
+            answer["reason"].as_str().unwrap_or("no reason given")
+        );
+    }
+    Ok(answer)
+}
+
+/// Microseconds since the UNIX epoch: a control word's counter.
+fn unix_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 /// A session of a car's operator (`llpm push`, `car-control`, a training's `--push-to`): puts
@@ -238,7 +257,7 @@ impl Operator {
             signer,
             self.car,
             update.version,
-            update.allow_rollback,
+            update.rollback_of,
             update.descriptor,
             update.policy,
         );
@@ -248,6 +267,30 @@ impl Operator {
             &message,
             timeout,
             |event| event["event"] == "policy" && event["version"] == version,
+        )
+    }
+
+    /// Signs `word` with a fresh counter, sends it and returns the car's answer to it.
+    ///
+    /// # Errors
+    /// If the car does not appear or answer within `timeout`.
+    pub fn control(
+        &self,
+        signer: &WeightsSigner,
+        word: Control,
+        timeout: Duration,
+    ) -> Result<serde_json::Value> {
+        let counter = unix_us();
+        let msg = ControlMsg {
+            car: self.car,
+            word,
+            counter,
+        };
+        self.send_and_wait(
+            &format!("{}/control", self.car),
+            &msg.sign(signer),
+            timeout,
+            |event| event["event"] == "control" && event["counter"] == counter,
         )
     }
 

@@ -87,7 +87,7 @@ impl CarPusher {
                 for mut job in inbox {
                     let update = PolicyUpdate {
                         version: job.record.version,
-                        allow_rollback: false,
+                        rollback_of: None,
                         descriptor: &descriptor,
                         policy: &job.bytes,
                     };

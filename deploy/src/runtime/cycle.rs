@@ -1,12 +1,12 @@
 //! One cycle for one reading: features, the watchdog's bounds, the policy's action, the
-//! command, its latency, telemetry and the log.
+//! command, its latency, telemetry (through the outbox) and the log.
 
 use llpm_transport::record::now_ns;
 use serde_json::json;
 
 use super::CarRuntime;
-use crate::error::CarError;
 use crate::log::OBS_NAMES;
+use crate::outbox::Channel;
 use crate::safety::StopReason;
 use crate::vehicle::Reading;
 use crate::wire::Command;
@@ -16,7 +16,7 @@ const LATENCY_WINDOW: usize = 1 << 16;
 
 impl CarRuntime {
     /// One cycle for one reading. Returns whether to exit (the path ended, `exit_at_end`).
-    pub(super) fn cycle_once(&mut self, reading: Reading) -> Result<bool, CarError> {
+    pub(super) fn cycle_once(&mut self, reading: Reading) -> bool {
         self.swap_in();
         let pose = reading.sensors.pose;
         let proj = self.tracker.track(pose[0], pose[1]);
@@ -31,13 +31,13 @@ impl CarRuntime {
                     features[2].abs(),
                     self.setup.max_lateral_m
                 ),
-            )?;
+            );
         }
         let at_end = self.tracker.at_end(&proj);
         if at_end && !self.summary.reached_end && self.policy.is_some() {
             self.summary.reached_end = true;
             self.summary.periods_to_end = Some(self.driven);
-            self.stop(StopReason::PathEnd, "the end of the target path")?;
+            self.stop(StopReason::PathEnd, "the end of the target path");
         }
         let obs = features.map(|f| f as f32);
         let mut action = [0f32; 2];
@@ -57,7 +57,7 @@ impl CarRuntime {
                 self.stop(
                     StopReason::PolicyOutput,
                     &format!("the policy's action {action:?} is not finite"),
-                )?;
+                );
             }
         }
         let command = if driving {
@@ -72,8 +72,7 @@ impl CarRuntime {
         } else {
             self.stop_command()
         };
-        self.vehicle.send(&command)?;
-        self.command_seq += 1;
+        self.send(&command);
         let latency = reading.arrived.elapsed();
         let latency_us = latency.as_secs_f64() * 1e6;
         if latency > self.setup.deadline {
@@ -96,6 +95,7 @@ impl CarRuntime {
         }
         let version = self.policy.as_ref().map(|p| p.2);
         let stopped = self.stop_reason().map(StopReason::as_str);
+        let causes: Vec<&str> = self.safety.causes().map(StopReason::as_str).collect();
         let time_ns = now_ns();
         let state = json!({
             "cycle": self.cycle, "sensor_seq": reading.sensors.seq, "stamp_ns": reading.sensors.stamp_ns,
@@ -111,17 +111,21 @@ impl CarRuntime {
         let telemetry = json!({
             "car": self.setup.id, "cycle": self.cycle, "sensor_seq": reading.sensors.seq,
             "pose": pose, "features": features, "command": command_json,
-            "policy_version": version, "stopped": stopped, "latency_us": latency_us,
-            "late_cycles": self.summary.late_cycles,
+            "policy_version": version, "stopped": stopped, "stop_causes": causes,
+            "latency_us": latency_us, "late_cycles": self.summary.late_cycles,
         });
-        if let Err(err) = self.telemetry.put(telemetry.to_string().as_bytes()) {
-            tracing::warn!("car {}: telemetry not sent: {err}", self.setup.id);
-        }
-        if let Some(log) = self.log.as_mut() {
-            log.cycle(time_ns, &state, &command_json, pose)?;
+        self.out
+            .send(Channel::Telemetry, telemetry.to_string().into_bytes());
+        let written = self
+            .log
+            .as_mut()
+            .map(|log| log.cycle(time_ns, &state, &command_json, pose));
+        if let Some(Err(err)) = written {
+            self.log_failed(&err);
         }
         self.cycle += 1;
         self.summary.cycles = self.cycle;
-        Ok(at_end && self.setup.exit_at_end && self.summary.reached_end)
+        self.count_outbox();
+        at_end && self.setup.exit_at_end && self.summary.reached_end
     }
 }

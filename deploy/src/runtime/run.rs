@@ -1,9 +1,10 @@
-//! The loop: wait for a reading, an event or a deadline; run a cycle per reading; without
-//! readings, the stale-sensor watchdog and the repeated stop.
+//! The loop: wait for a reading, an event or a deadline; run a cycle per reading the gate
+//! lets through; without readings, the stale-sensor watchdog and the repeated stop.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use llpm_transport::record::now_ns;
 use serde_json::json;
 
 use super::{CarRuntime, CarSummary};
@@ -12,10 +13,13 @@ use crate::safety::StopReason;
 
 impl CarRuntime {
     /// Runs until `interrupt` is set, `max_cycles` are done or (with `exit_at_end`) the path
-    /// ends; returns the summary.
+    /// ends; returns the summary. Nothing the car meets on the way — a failing log, store or
+    /// vehicle link, bad input — ends the loop: each latches a stop, and the loop goes on
+    /// sending stops with its watchdog. Whatever way it ends, the vehicle's last command is
+    /// STOP (also when this is left by a panic: the drop guard sends it).
     ///
     /// # Errors
-    /// [`CarError`] if the vehicle or the log fails.
+    /// [`CarError`] if the log cannot be finished at the end (STOP was sent before).
     pub fn run(mut self, interrupt: &AtomicBool) -> Result<CarSummary, CarError> {
         let period = self.setup.period;
         let stale_after = 2 * period;
@@ -41,10 +45,19 @@ impl CarRuntime {
             // Wake at least every 100 ms to see an interrupt.
             wake = wake.min(Instant::now() + Duration::from_millis(100));
             seen = self.waker.wait_until(seen, wake);
-            self.drain_events()?;
-            self.handle_controls(last_arrival + stale_after)?;
+            self.drain_events();
+            self.handle_controls(last_arrival + stale_after);
             let now = Instant::now();
             if let Some(reading) = self.vehicle.poll(now) {
+                if let Err(why) = self.gate.admit(&reading, now_ns()) {
+                    self.summary.readings_dropped = self.gate.dropped;
+                    self.report_rejected(
+                        |l| &mut l.readings,
+                        json!({"event": "reading", "accepted": false, "reason": format!("{why:?}"), "sensor_seq": reading.sensors.seq}),
+                        &format!("sensor reading {} dropped: {why:?}", reading.sensors.seq),
+                    );
+                    continue;
+                }
                 if let Some(prev) = last_cycle {
                     if reading.arrived.saturating_duration_since(prev) > period * 3 / 2 {
                         self.summary.reading_gaps += 1;
@@ -53,7 +66,7 @@ impl CarRuntime {
                 last_cycle = Some(reading.arrived);
                 last_arrival = reading.arrived;
                 next_stop_resend = reading.arrived + period;
-                if self.cycle_once(reading)? {
+                if self.cycle_once(reading) {
                     break;
                 }
                 continue;
@@ -65,8 +78,8 @@ impl CarRuntime {
                 && !waiting
                 && self.stop(
                     StopReason::SensorStale,
-                    "no sensor reading for 2 control periods",
-                )?
+                    "no fresh sensor reading for 2 control periods",
+                )
             {
                 next_stop_resend = now;
             }
@@ -74,7 +87,7 @@ impl CarRuntime {
                 // Without readings the stop is repeated every period, and these ticks are the
                 // cycle boundaries where a policy may come in (the car still waits for data).
                 self.swap_in();
-                self.send_stop()?;
+                self.send_stop();
                 next_stop_resend = now + period;
             }
         }

@@ -1,8 +1,10 @@
-//! Setting a car up: the session's policy and control subscriptions, the log, the stored
-//! policy (verified as any other) and the verifier thread.
+//! Setting a car up: the car's state (what it accepted over its life), the session's policy
+//! and control subscriptions, the outbox of status and telemetry, the log, the stored policy
+//! (verified as any other) and the verifier thread.
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use llpm_sim::car::{CarConfig, CarParams, PathTracker};
@@ -11,15 +13,17 @@ use llpm_transport::record::LiveServer;
 use llpm_transport::weights::WEIGHTS_HEADER_BYTES;
 use serde_json::json;
 
-use super::{CarRuntime, CarSummary};
+use super::{CarRuntime, CarSummary, Limits};
+use crate::control::CONTROL_BYTES;
 use crate::error::CarError;
 use crate::log::{CarLog, Level};
-use crate::policy_update::{PolicyCheck, MAX_DESCRIPTOR_BYTES, MAX_POLICY_BYTES};
+use crate::outbox::Outbox;
+use crate::policy_update::{PolicyCheck, VersionRule, MAX_DESCRIPTOR_BYTES, MAX_POLICY_BYTES};
+use crate::reading_gate::ReadingGate;
 use crate::safety::Safety;
 use crate::store::PolicyStore;
 use crate::vehicle::{Vehicle, Waker};
-use crate::verifier::{lock, spawn_verifier, Mailbox};
-use crate::wire::Control;
+use crate::verifier::{lock, spawn_verifier, Mailbox, Verifier, CONTROL_QUEUE};
 
 /// Policy messages waiting for the verifier; older ones are dropped beyond this.
 const POLICY_QUEUE: usize = 4;
@@ -31,15 +35,17 @@ pub struct CarSetup {
     pub id: u32,
     /// `[env.car]`: the vehicle parameters and the target path.
     pub car: CarConfig,
-    /// Wall-clock control period.
+    /// Wall-clock control period; readings less than half of it apart are dropped.
     pub period: Duration,
     /// Budget from a reading's arrival to its command.
     pub deadline: Duration,
+    /// A reading whose stamp is further than this from the car's clock is dropped.
+    pub max_reading_age: Duration,
     /// The watchdog's `|d_e|` bound (m).
     pub max_lateral_m: f64,
-    /// What a policy must pass.
+    /// What a policy must pass; its trusted keys also sign the control records.
     pub check: PolicyCheck,
-    /// The last accepted policy.
+    /// The car's state directory: the last accepted policy and what it accepted.
     pub store: PolicyStore,
     /// The MCAP log to write.
     pub log_path: PathBuf,
@@ -52,12 +58,13 @@ pub struct CarSetup {
 }
 
 impl CarRuntime {
-    /// Sets the car up: loads and verifies the stored policy (a car without one does not
-    /// move), subscribes to its policy and control keys on `session` (run `car`), starts the
-    /// verifier and opens the log.
+    /// Sets the car up: reads its state, loads and verifies the stored policy (a car without
+    /// one does not move), subscribes to its policy and control keys on `session` (run
+    /// `car`), starts the verifier and the outbox, and opens the log.
     ///
     /// # Errors
-    /// [`CarError`] if the path, the session's declarations or the log cannot be made.
+    /// [`CarError`] if the path, the car's state, the session's declarations or the log
+    /// cannot be made or read.
     pub fn new(
         setup: CarSetup,
         session: &NetSession,
@@ -67,8 +74,12 @@ impl CarRuntime {
         let tracker = PathTracker::new(&setup.car).map_err(|e| CarError::Config(e.to_string()))?;
         let params = CarParams::from_config(&setup.car);
         let id = setup.id;
-        let status = Arc::new(session.publisher(&format!("{id}/status"))?);
-        let telemetry = session.publisher(&format!("{id}/telemetry"))?;
+        let state = Arc::new(Mutex::new(setup.store.load_state()?));
+        let outbox = Outbox::spawn(
+            session.publisher(&format!("{id}/status"))?,
+            session.publisher(&format!("{id}/telemetry"))?,
+        );
+        let out = outbox.sender();
         let mailbox = Arc::new(Mailbox::default());
         let max_policy = WEIGHTS_HEADER_BYTES as u64 + MAX_DESCRIPTOR_BYTES + MAX_POLICY_BYTES;
         let policy_sub = {
@@ -93,21 +104,14 @@ impl CarRuntime {
         let control_sub = {
             let (mailbox, waker) = (Arc::clone(&mailbox), Arc::clone(&waker));
             session.subscribe_to(&format!("{id}/control"), move |payload| {
-                let mut bytes = [0u8; crate::wire::MAX_CONTROL_BYTES + 1];
-                let n = payload.len().min(bytes.len());
-                let mut at = 0;
-                for slice in payload.slices() {
-                    let take = slice.len().min(n - at);
-                    bytes[at..at + take].copy_from_slice(&slice[..take]);
-                    at += take;
-                    if at == n {
-                        break;
-                    }
+                let mut controls = lock(&mailbox.controls);
+                // A record is 88 bytes: anything longer is refused before it is copied.
+                if payload.len() > CONTROL_BYTES || controls.len() >= CONTROL_QUEUE {
+                    mailbox.controls_dropped.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    controls.push_back(payload.to_vec());
                 }
-                match Control::parse(&bytes[..n]) {
-                    Ok(word) => lock(&mailbox.controls).push_back(word),
-                    Err(err) => tracing::warn!("car {id}: {err}"),
-                }
+                drop(controls);
                 waker.notify();
             })?
         };
@@ -124,43 +128,31 @@ impl CarRuntime {
             })?;
         }
         let log = CarLog::create(&setup.log_path, target, setup.live.as_deref())?;
-        let summary = CarSummary {
-            car: id,
-            cycles: 0,
-            late_cycles: 0,
-            reading_gaps: 0,
-            stops: Vec::new(),
-            policies_accepted: 0,
-            policies_rejected: 0,
-            policy_version: None,
-            latency_p50_us: f64::NAN,
-            latency_p99_us: f64::NAN,
-            swap_us: Vec::new(),
-            mean_abs_lateral_m: f64::NAN,
-            mean_abs_heading_rad: f64::NAN,
-            reached_end: false,
-            periods_to_end: None,
-            sensor_rejected: 0,
-        };
+        let gate = ReadingGate::new(setup.max_reading_age, setup.period / 2);
         let mut runtime = Self {
             params,
             tracker,
             vehicle,
             waker,
             mailbox,
-            status,
-            telemetry,
+            outbox,
+            out,
+            state,
             _subscriptions: vec![policy_sub, control_sub],
             verifier: None,
             log: Some(log),
             safety: Safety::default(),
+            gate,
+            limits: Limits::default(),
             policy: None,
             cycle: 0,
             command_seq: 0,
             last_sensor_seq: 0,
             last_lateral: 0.0,
+            link_down: false,
+            finished: false,
             latencies: Vec::with_capacity(1024),
-            summary,
+            summary: CarSummary::new(id),
             sum_abs: [0.0; 2],
             driven: 0,
             setup,
@@ -189,7 +181,7 @@ impl CarRuntime {
                 return None;
             }
         };
-        match self.setup.check.verify(&stored, None) {
+        match self.setup.check.verify(&stored, VersionRule::Stored) {
             Ok(verified) => {
                 let version = verified.version;
                 self.note(
@@ -199,6 +191,7 @@ impl CarRuntime {
                         verified.descriptor.source
                     ),
                 );
+                self.heal_state(version);
                 self.publish_status(json!({
                     "event": "policy", "accepted": true, "version": version,
                     "sha256": verified.sha256, "stored": true,
@@ -218,15 +211,28 @@ impl CarRuntime {
         }
     }
 
+    /// A stored policy newer than the state's highest version (the car stopped between
+    /// storing the one and the other) raises it.
+    fn heal_state(&mut self, stored: u64) {
+        let mut state = lock(&self.state);
+        if state.highest_version.is_some_and(|h| h >= stored) {
+            return;
+        }
+        state.accepted(stored, None);
+        if let Err(err) = self.setup.store.save_state(&state) {
+            drop(state);
+            self.store_failed(&err.to_string());
+        }
+    }
+
     fn start_verifier(&mut self, driving: Option<u64>) {
-        self.verifier = Some(spawn_verifier(
-            Arc::clone(&self.mailbox),
-            Arc::clone(&self.waker),
-            Arc::clone(&self.status),
-            self.setup.check.clone(),
-            self.setup.store.clone(),
-            self.setup.id,
-            driving,
-        ));
+        let verifier = Verifier {
+            mailbox: Arc::clone(&self.mailbox),
+            waker: Arc::clone(&self.waker),
+            check: self.setup.check.clone(),
+            store: self.setup.store.clone(),
+            state: Arc::clone(&self.state),
+        };
+        self.verifier = Some(spawn_verifier(verifier, driving));
     }
 }

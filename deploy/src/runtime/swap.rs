@@ -1,11 +1,11 @@
 //! Policies at the cycle boundary: the verified one waiting is swapped in and acknowledged;
-//! the verifier's rejections are counted, published and logged.
+//! the verifier's rejections are counted and logged (rate-limited), its store failures stop
+//! the car.
 
 use llpm_transport::record::now_ns;
 use serde_json::json;
 
 use super::CarRuntime;
-use crate::error::CarError;
 use crate::log::Level;
 use crate::verifier::lock;
 
@@ -25,8 +25,8 @@ impl CarRuntime {
         self.summary.swap_us.push(swap_us);
         let event = json!({
             "event": "policy", "accepted": true, "version": version, "previous": previous,
-            "sha256": verified.sha256, "source": verified.descriptor.source,
-            "cycle": self.cycle, "swap_us": swap_us,
+            "rollback": verified.rollback, "sha256": verified.sha256,
+            "source": verified.descriptor.source, "cycle": self.cycle, "swap_us": swap_us,
         });
         self.publish_status(event.clone());
         self.note(
@@ -36,29 +36,31 @@ impl CarRuntime {
                 self.cycle, verified.descriptor.source
             ),
         );
-        if let Some(log) = self.log.as_mut() {
-            let _ = log.policy(now_ns(), &event);
+        let written = self.log.as_mut().map(|log| log.policy(now_ns(), &event));
+        if let Some(Err(err)) = written {
+            self.log_failed(&err);
         }
     }
 
-    pub(super) fn drain_events(&mut self) -> Result<(), CarError> {
+    /// Counts the verifier's rejections and reports them (status, log line and the
+    /// `/car/policy` record, a few per window: a flood of junk fills neither the network nor
+    /// the disk); latches its store failures.
+    pub(super) fn drain_events(&mut self) {
+        self.take_store_failures();
         let events = std::mem::take(&mut *lock(&self.mailbox.events));
         for event in events {
             self.summary.policies_rejected += 1;
             let reason = event["reason"].as_str().unwrap_or("").to_owned();
-            if event.get("car").is_none() {
-                // Refused in the subscriber (too large): not published yet.
-                self.publish_status(event.clone());
-            }
-            if let Some(log) = self.log.as_mut() {
-                log.policy(now_ns(), &event)?;
-                log.line(
-                    now_ns(),
-                    Level::Warning,
-                    &format!("policy rejected: {reason}"),
-                )?;
+            if self.report_rejected(
+                |l| &mut l.policies,
+                event.clone(),
+                &format!("policy rejected: {reason}"),
+            ) {
+                let written = self.log.as_mut().map(|log| log.policy(now_ns(), &event));
+                if let Some(Err(err)) = written {
+                    self.log_failed(&err);
+                }
             }
         }
-        Ok(())
     }
 }

@@ -56,10 +56,13 @@ impl ZenohVehicle {
             };
             match decoded {
                 Ok(sensors) => {
-                    // The latest arrival replaces one not yet taken (a Zenoh publisher's
-                    // messages arrive in order; a restarted bridge counts from 0 again).
-                    *shared.newest.lock().unwrap_or_else(|e| e.into_inner()) =
-                        Some(Reading { sensors, arrived });
+                    // A newer reading replaces one not yet taken; an older one never does (the
+                    // runtime's gate then judges the one it takes: seq, stamp, period).
+                    let mut newest = shared.newest.lock().unwrap_or_else(|e| e.into_inner());
+                    if newest.is_none_or(|n| sensors.seq > n.sensors.seq) {
+                        *newest = Some(Reading { sensors, arrived });
+                    }
+                    drop(newest);
                     waker.notify();
                 }
                 Err(err) => {
@@ -73,7 +76,9 @@ impl ZenohVehicle {
                 }
             }
         })?;
-        let commands = session.publisher(&format!("{id}/command"))?;
+        // A command is dropped rather than queued behind a stalled link: the loop keeps its
+        // period, and the bridge's dead-man rule stops the vehicle when commands stop coming.
+        let commands = session.dropping_publisher(&format!("{id}/command"))?;
         Ok(Self {
             inbox,
             commands,

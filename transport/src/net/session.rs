@@ -202,6 +202,24 @@ impl NetSession {
         self.bytes_publisher(key_expr(format!("{}/{rest}", self.prefix))?)
     }
 
+    /// A publisher on `llpm/<run>/<rest>` with CongestionControl::Drop: a put never waits for
+    /// a slow link or subscriber, the message is dropped instead. For a control loop's own
+    /// outputs (a car's commands), which must never stall the loop.
+    pub fn dropping_publisher(&self, rest: &str) -> Result<BytesPublisher, NetError> {
+        let key = key_expr(format!("{}/{rest}", self.prefix))?;
+        let publisher = self
+            .session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(NetError::declare("publisher", &key))?;
+        Ok(BytesPublisher::new(Port::new(
+            publisher,
+            key,
+            &self.session,
+        )))
+    }
+
     /// A subscriber on `llpm/<run>/<rest>` calling `on_msg` with each payload.
     pub fn subscribe_to<F: Fn(Payload<'_>) + Send + Sync + 'static>(
         &self,
