@@ -1,7 +1,9 @@
-//! Bit identity with runs recorded before the redesign: each case in `tests/golden/` is a
-//! short `llpm train` whose `metrics.csv` (all but the wall-clock columns) and
-//! `policy.safetensors` (every tensor, every recorded metadata entry) must come out the
-//! same, to the bit. See `tests/golden/README.md`.
+//! Bit identity with recorded runs: each case in `tests/golden/<family>/` is a short
+//! `llpm train` whose `metrics.csv` (all but the wall-clock columns) and `policy.safetensors`
+//! (every tensor, every recorded metadata entry) must come out the same, to the bit, on a CPU
+//! of that SIMD dispatch family. Every float is compared on every CPU the test runs on; a CPU
+//! of a family without recordings fails the test, naming the family and how to record it.
+//! See `tests/golden/README.md` for what "reproducible" means here.
 
 mod util;
 
@@ -65,29 +67,50 @@ const CASES: [(&str, &str, &str, u64, &[&str]); 5] = [
 ];
 
 /// Set (to anything) to record the runs instead of comparing them: for a change that is meant
-/// to change results, on the recording CPU family (see tests/golden/README.md).
+/// to change results (see tests/golden/README.md). The test then fails, so that a recording
+/// never passes for a comparison.
 const RECORD: &str = "LLPM_RECORD_GOLDEN";
+/// With [`RECORD`]: the family to record for, instead of this CPU's (the AVX2 recordings are
+/// made with faer's dispatch forced to AVX2: `tools/record_golden_avx2.sh`).
+const RECORD_FAMILY: &str = "LLPM_GOLDEN_FAMILY";
 
 /// Columns that measure the machine, not the run.
 const WALL_CLOCK: [&str; 2] = ["wall_s", "fps"];
-/// Columns that do not depend on floating point.
-const EXACT_ON_ANY_CPU: [&str; 8] = [
-    "iteration",
-    "env_steps",
-    "episodes",
-    "batches_accepted",
-    "batches_remote",
-    "batches_rejected",
-    "batches_stale",
-    "actor_restarts",
-];
 
-/// True on the CPU family the runs were recorded on.
-fn same_cpu_family() -> bool {
-    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|info| info.contains(" avx512f "))
+/// This CPU's SIMD dispatch family, decided as faer 0.24 decides its matrix-product kernels
+/// (`faer::linalg::matmul`: AVX-512 if `avx512f`, else AVX2 with FMA, else its portable
+/// kernels): what changes a run's floats between CPUs (tests/golden/README.md).
+fn cpu_family() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "x86_64-avx512";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return "x86_64-avx2";
+        }
+        "x86_64-portable"
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
 }
 
-fn compare_metrics(case: &str, golden: &Path, new: &Path, all_columns: bool) {
+/// The families recorded under tests/golden/.
+fn recorded_families() -> Vec<String> {
+    std::fs::read_dir(repo_root().join("tests/golden"))
+        .map(|dir| {
+            dir.filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn compare_metrics(case: &str, golden: &Path, new: &Path) {
     let (gh, grows) = read_csv(golden);
     let (nh, nrows) = read_csv(new);
     // Columns added since the recording come after the recorded ones, which keep their places.
@@ -99,12 +122,7 @@ fn compare_metrics(case: &str, golden: &Path, new: &Path, all_columns: bool) {
     assert_eq!(nrows.len(), grows.len(), "{case}: metrics.csv rows");
     for (i, (g, n)) in grows.iter().zip(&nrows).enumerate() {
         for (c, name) in gh.iter().enumerate() {
-            let compared = if all_columns {
-                !WALL_CLOCK.contains(&name.as_str())
-            } else {
-                EXACT_ON_ANY_CPU.contains(&name.as_str())
-            };
-            if compared {
+            if !WALL_CLOCK.contains(&name.as_str()) {
                 assert_eq!(n[c], g[c], "{case}: metrics.csv row {i}, column {name}");
             }
         }
@@ -132,13 +150,20 @@ fn compare_policy(case: &str, golden: &Path, new: &Path) {
 }
 
 #[test]
-fn short_runs_give_the_bits_recorded_before_the_redesign() {
-    let exact = same_cpu_family();
-    if !exact {
-        eprintln!(
-            "this CPU has no AVX-512, unlike the recording machine: comparing only the columns that do not depend on floating point"
-        );
-    }
+fn short_runs_give_the_bits_recorded_for_this_cpu_family() {
+    let record = std::env::var_os(RECORD).is_some();
+    let family = match std::env::var(RECORD_FAMILY) {
+        Ok(f) if record => f,
+        _ => cpu_family().to_owned(),
+    };
+    let dir = repo_root().join("tests/golden").join(&family);
+    assert!(
+        record || dir.join(CASES[0].0).join("metrics.csv").exists(),
+        "no golden runs recorded for this CPU's family {family:?} (recorded: {:?}): a run's \
+         floats depend on the family (tests/golden/README.md); record them on a machine of \
+         this family with `{RECORD}=1 cargo test --release --test golden` and commit {dir:?}",
+        recorded_families()
+    );
     let sb = Sandbox::new();
     for (case, env, method, seed, extra) in CASES {
         let seed = seed.to_string();
@@ -161,27 +186,25 @@ fn short_runs_give_the_bits_recorded_before_the_redesign() {
         ];
         args.extend_from_slice(extra);
         sb.llpm(&args).ok();
-        let golden = repo_root().join("tests/golden").join(case);
+        let golden = dir.join(case);
         let new = sb.join(case);
-        if std::env::var_os(RECORD).is_some() {
+        if record {
+            std::fs::create_dir_all(&golden).unwrap();
             for file in ["metrics.csv", "policy.safetensors"] {
                 std::fs::copy(new.join(file), golden.join(file)).unwrap();
             }
-            eprintln!("{case}: recorded");
+            eprintln!("{family}/{case}: recorded");
             continue;
         }
-        compare_metrics(
+        compare_metrics(case, &golden.join("metrics.csv"), &new.join("metrics.csv"));
+        compare_policy(
             case,
-            &golden.join("metrics.csv"),
-            &new.join("metrics.csv"),
-            exact,
+            &golden.join("policy.safetensors"),
+            &new.join("policy.safetensors"),
         );
-        if exact {
-            compare_policy(
-                case,
-                &golden.join("policy.safetensors"),
-                &new.join("policy.safetensors"),
-            );
-        }
     }
+    assert!(
+        !record,
+        "recorded the golden runs of {family} into {dir:?} ({RECORD} is set): rerun without it to compare"
+    );
 }

@@ -427,4 +427,69 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
     }
+
+    /// A quadratic proxy reward on the car: its reward depends on `s'`, so that the transition
+    /// into a terminal state gives another reward than one into the next episode's reset.
+    fn car_actor_with_proxy() -> Actor {
+        use llpm_proxy::{ProxyModel, ProxyReward, RewardShape, RewardTransform};
+        let env = EnvConfig::named("car").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let action = PolicyAction::Continuous { act_dim: 2 };
+        let policy = Policy::new(4, action, &[8], Activation::Tanh, &mut rng);
+        let model = ProxyModel::quadratic(vec![0.0, 0.0, 0.0, 1.0], vec![1.0; 4], 1.0);
+        let transform = RewardTransform {
+            shape: RewardShape::Log,
+            k: 1.0,
+            epsilon: 1e-3,
+            beta2: 1.0,
+            v_clip: 100.0,
+            dt_s: 0.1,
+        };
+        let reward = RewardModel::Proxy(ProxyReward { model, transform });
+        Actor::new(1, &env, 4, 200, 3, policy, reward).unwrap()
+    }
+
+    #[test]
+    fn an_ended_episode_is_rewarded_for_the_step_into_its_final_state() {
+        let mut a = car_actor_with_proxy();
+        let reward = a.reward.clone();
+        let layout = a.layout();
+        let (e, d) = (layout.envs, layout.obs_dim);
+        let mut body = vec![0.0; layout.body_len()];
+        let header = a.collect(7, 0, &mut body).unwrap();
+        let batch = RolloutBatch::parse(
+            header,
+            &body,
+            &RolloutExpect {
+                run_id: 7,
+                obs_dim: d,
+                act_dim: 2,
+                steps: layout.steps,
+                envs: e,
+                discrete_actions: None,
+                max_episode_steps: 10_000,
+            },
+        )
+        .unwrap();
+        let mut scratch = reward.scratch(1);
+        let (mut ended, mut differ) = (0, 0);
+        for i in 0..layout.steps * e {
+            if batch.terminated()[i] == 0.0 && batch.truncated()[i] == 0.0 {
+                continue;
+            }
+            ended += 1;
+            let s = &batch.obs()[i * d..(i + 1) * d];
+            let final_obs = &batch.final_obs()[i * d..(i + 1) * d];
+            let reset_obs = &batch.obs()[(i + e) * d..(i + e + 1) * d];
+            let task = &batch.task_reward()[i..i + 1];
+            let (mut to_final, mut to_reset) = ([0f32], [0f32]);
+            reward.rewards_into(s, final_obs, task, &mut scratch, &mut to_final);
+            reward.rewards_into(s, reset_obs, task, &mut scratch, &mut to_reset);
+            assert_eq!(batch.reward()[i].to_bits(), to_final[0].to_bits(), "step {i}");
+            differ += usize::from(to_final[0] != to_reset[0]);
+        }
+        // A random policy leaves the car's track within a few dozen steps; the step into the
+        // final state is rewarded otherwise than one into the reset would be.
+        assert!(ended >= 4 && differ >= 1, "{ended} episodes ended, {differ} rewards differ");
+    }
 }

@@ -11,6 +11,11 @@ use llpm_fuzz::targets::NAMES;
 /// Targets whose every panic, abort or hang fails this test.
 const STRICT: [&str; 5] = ["rollout", "rollout-header", "policy", "npz", "weights"];
 
+/// Panics, deaths and hangs of a summary.
+fn findings_of(count: &dyn Fn(&str) -> u64) -> u64 {
+    count("panics") + count("died") + count("hangs")
+}
+
 #[test]
 fn every_target_runs_2000_inputs_and_the_strict_ones_find_nothing() {
     let crashes = tempfile::tempdir().expect("a temp dir");
@@ -40,7 +45,19 @@ fn every_target_runs_2000_inputs_and_the_strict_ones_find_nothing() {
                 .unwrap_or_else(|| panic!("{name}: no {key} in `{summary}`"))
         };
         assert_eq!(count("inputs"), 2000, "{summary}");
-        let findings = count("panics") + count("died") + count("hangs");
+        // The mutations must reach past the decoder's first checks: a target whose every
+        // input is rejected fuzzes nothing but its magic number.
+        let accepted = count("accepted");
+        assert!(
+            accepted >= 20,
+            "{name}: only {accepted} of 2000 inputs accepted, so the mutations do not reach the code past the first checks: {summary}"
+        );
+        assert_eq!(
+            count("rejected") + accepted + findings_of(&count),
+            2000,
+            "{summary}"
+        );
+        let findings = findings_of(&count);
         if STRICT.contains(&name) {
             assert_eq!(
                 findings,

@@ -299,17 +299,24 @@ mod tests {
     fn a_wait_wakes_on_a_message_and_closing_is_seen_after_the_last_message() {
         let (tx, mut rx) = inbox(bounded(4), Overflow::DropNewest, "test senders");
         let tx2 = tx.clone();
+        let sent_at = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let stamp = std::sync::Arc::clone(&sent_at);
         let t = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(30));
+            *stamp.lock().unwrap() = Some(Instant::now());
             tx2.send(5).unwrap();
         });
+        // A wait of a minute that the message ends: it returns after the send, with the
+        // message there, and not by its timeout.
+        let timeout = Duration::from_secs(60);
         let start = Instant::now();
-        rx.wait(Duration::from_secs(10)).unwrap();
-        assert!(
-            start.elapsed() < Duration::from_secs(5),
-            "woken by the message"
-        );
+        rx.wait(timeout).unwrap();
+        let woke = Instant::now();
         t.join().unwrap();
+        let sent = sent_at.lock().unwrap().expect("sent");
+        assert!(woke >= sent, "the wait returned before the message was sent");
+        assert!(woke - start < timeout, "the wait ran to its timeout: not woken");
+        assert!(rx.has_pending(), "woken without the message");
         tx.send(6).unwrap();
         drop(tx);
         assert_eq!(rx.try_next().unwrap(), Some(5));

@@ -1,5 +1,6 @@
-//! What [`RolloutBatch::parse`] costs on a 2 MB batch, printed (the learner runs it on every
-//! batch; run with `--release --nocapture` to read the figure). Asserts only that it accepts.
+//! [`RolloutBatch::parse`] on a 2 MB batch: it accepts a valid one and checks every value of
+//! it — a single bad value at the very end of any array is found and named. What it costs is
+//! printed (run with `--release --nocapture`; the figure, not an assertion).
 
 use std::time::Instant;
 
@@ -14,7 +15,7 @@ const LAYOUT: RolloutLayout = RolloutLayout {
 };
 
 #[test]
-fn parse_cost_of_a_2_mb_batch() {
+fn parse_checks_every_value_of_a_2_mb_batch_and_prints_its_cost() {
     let mut body = vec![0.0f32; LAYOUT.body_len()];
     let b = RolloutBatchMut::new(&mut body, &LAYOUT);
     for (i, v) in b.obs.iter_mut().enumerate() {
@@ -46,6 +47,24 @@ fn parse_cost_of_a_2_mb_batch() {
         times.push(us);
     }
     times.sort_by(f64::total_cmp);
+    // Every array is read to its end: one bad value in its last entry is refused by name.
+    let bad: [(&str, fn(&mut RolloutBatchMut<'_>) -> &mut f32); 5] = [
+        ("obs", |b| b.obs.last_mut().unwrap()),
+        ("act", |b| b.act.last_mut().unwrap()),
+        ("logp", |b| b.logp.last_mut().unwrap()),
+        ("reward", |b| b.reward.last_mut().unwrap()),
+        ("task_reward", |b| b.task_reward.last_mut().unwrap()),
+    ];
+    for (array, entry) in bad {
+        let mut broken = body.clone();
+        let mut b = RolloutBatchMut::new(&mut broken, &LAYOUT);
+        *entry(&mut b) = f32::NAN;
+        let err = RolloutBatch::parse(header, &broken, &expect).unwrap_err();
+        assert!(err.to_string().contains(&format!("`{array}`")), "{array}: {err}");
+        let mut b = RolloutBatchMut::new(&mut broken, &LAYOUT);
+        *entry(&mut b) = 1e12;
+        assert!(RolloutBatch::parse(header, &broken, &expect).is_err(), "{array}: 1e12");
+    }
     println!(
         "RolloutBatch::parse of {:.2} MB: median {:.1} µs, best {:.1} µs, worst {:.1} µs ({rounds} rounds)",
         (body.len() * 4) as f64 / 1e6,

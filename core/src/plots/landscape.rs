@@ -362,6 +362,24 @@ mod tests {
         let (model, data) = car_like();
         landscape(&model, &data, (2, 1), ("d_e (m)", "θ_e (rad)"), &png).unwrap();
         assert_png(&png, 20_000);
+        // Decoded: a heat map of many shades, with the expert trajectories drawn over it.
+        let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
+        let mut reader = decoder.read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!(info.color_type, png::ColorType::Rgb, "{info:?}");
+        let rgb: Vec<[u8; 3]> = pixels[..info.buffer_size()]
+            .chunks_exact(3)
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        let shades: std::collections::HashSet<[u8; 3]> = rgb.iter().copied().collect();
+        assert!(shades.len() > 100, "{} colours: no heat map", shades.len());
+        // The trajectories are red over a viridis map, which has no red in it.
+        let red = rgb
+            .iter()
+            .filter(|p| p[0] > 200 && p[1] < 140 && p[2] < 140)
+            .count();
+        assert!(red > 200, "{red} red pixels: the expert trajectories are not drawn");
     }
 
     #[test]

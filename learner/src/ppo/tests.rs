@@ -357,3 +357,40 @@ fn an_update_gives_the_same_bits_on_1_2_and_3_threads() {
         }
     }
 }
+
+#[test]
+fn ppo_trains_on_the_batch_reward_and_never_on_the_task_reward() {
+    // The same rollout twice, once with its task reward replaced by junk: the update must not
+    // move. Then with its reward scaled: the advantages must.
+    let action = PolicyAction::Continuous { act_dim: 2 };
+    let config = PpoConfig {
+        hidden: vec![8],
+        minibatch_size: 32,
+        chunk_size: 16,
+        epochs: 1,
+        ..PpoConfig::default()
+    };
+    let expect = llpm_transport::RolloutExpect {
+        run_id: 1,
+        obs_dim: 3,
+        act_dim: 2,
+        steps: 16,
+        envs: 4,
+        discrete_actions: None,
+        max_episode_steps: 1000,
+    };
+    let update = |edit: &dyn Fn(&mut llpm_transport::RolloutBatchMut<'_>)| {
+        let mut ppo = Ppo::new(3, action, config.clone(), 3);
+        let (header, mut body) = rollout(&ppo, 0, 0.0);
+        let layout = header.layout();
+        edit(&mut llpm_transport::RolloutBatchMut::new(&mut body, &layout));
+        let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
+        ppo.update(&[batch], 0, &[0.0; 64], 0.0);
+        (bits(&ppo.samples.ret), bits(ppo.policy.net.params()))
+    };
+    let plain = update(&|_| {});
+    let other_task = update(&|b| b.task_reward.iter_mut().for_each(|r| *r = -7.0));
+    assert_eq!(plain, other_task, "the task reward reached the update");
+    let other_reward = update(&|b| b.reward.iter_mut().for_each(|r| *r *= 2.0));
+    assert_ne!(plain.0, other_reward.0, "the batch reward did not reach the returns");
+}

@@ -3,6 +3,7 @@
 
 use crate::config::{ProxyConfig, ProxyMethod, MAX_FIT_UPDATES};
 use crate::error::ProxyError;
+use crate::loss::LlpmLossParams;
 
 /// The fit's update count: `updates`, or with `epochs > 0` that many passes over
 /// `transitions` in minibatches of `batch_size` (rounded up, at most [`MAX_FIT_UPDATES`]).
@@ -44,6 +45,30 @@ pub(super) fn descent_rate(config: &ProxyConfig, steps_per_traj: f32, dt: f32) -
         1.0
     } else {
         1.0 / (steps_per_traj * dt)
+    }
+}
+
+/// The LLPM loss's parameters of `method` with descent rate `c` and control period `dt`: llpm's
+/// rate residual per expert step unless `rate_per_second` (and llpm-paper's always per second),
+/// the Huber threshold of `rate_huber` steps' descent in the residual's own units (`c·Δt` per
+/// step, `c` per second).
+pub(super) fn loss_params(
+    method: ProxyMethod,
+    config: &ProxyConfig,
+    c: f32,
+    dt: f32,
+) -> LlpmLossParams {
+    LlpmLossParams {
+        c,
+        beta1: config.beta1,
+        dt_s: dt,
+        per_step: method == ProxyMethod::Llpm && !config.rate_per_second,
+        huber: match (method, config.rate_per_second) {
+            (ProxyMethod::Llpm, false) => config.rate_huber * c * dt,
+            (ProxyMethod::Llpm, true) => config.rate_huber * c,
+            _ => 0.0,
+        },
+        anchor: config.anchor_weight,
     }
 }
 

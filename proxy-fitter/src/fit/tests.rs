@@ -140,6 +140,12 @@ fn lr_decay_changes_the_fit_and_keeps_it_reproducible() {
     let fit = |config: &ProxyConfig| fit_proxy(task(&data), config, 3).unwrap().0;
     assert_ne!(fit(&constant), fit(&decay));
     assert_eq!(fit(&decay), fit(&decay));
+    // The rate falls linearly from lr at the first update to lr/updates at the last.
+    let lr = |u| super::budget::decayed_lr(1e-3, u, 200);
+    assert_eq!(lr(0), 1e-3);
+    assert!((lr(100) - 5e-4).abs() < 1e-9, "{}", lr(100));
+    assert!((lr(199) - 5e-6).abs() < 1e-9, "{}", lr(199));
+    assert!((1..200).all(|u| lr(u) < lr(u - 1)), "decreasing");
 }
 
 #[test]
@@ -184,15 +190,33 @@ fn the_rate_per_second_changes_the_llpm_fit() {
         let values = [[0.5f32, 0.1], [-0.3, 0.6], [0.9, -0.9]].map(|s| model.value(&s));
         (values, report.final_loss.rate)
     };
-    let (per_step, per_step_rate) = fit(false);
-    let (per_second, per_second_rate) = fit(true);
+    let (per_step, _) = fit(false);
+    let (per_second, _) = fit(true);
     assert_ne!(per_step, per_second);
-    // Per second, c = 1 asks for a descent of 1 per second along every span: residuals
-    // in V per second, not per step, so the rate term is of another size.
-    assert!(
-        per_step_rate != per_second_rate,
-        "{per_step_rate} {per_second_rate}"
-    );
+    // The loss the fit uses: llpm's residual per expert step, `ΔV + c·k·Δt`, unless
+    // `rate_per_second`, `c + ΔV/(k·Δt)`; llpm-paper per second always. The Huber threshold
+    // is `rate_huber` steps' descent in the residual's units: `c·Δt` per step, `c` per second.
+    let config = |rate_per_second| ProxyConfig {
+        rate_per_second,
+        rate_huber: 5.0,
+        ..ProxyConfig::default()
+    };
+    let (c, dt) = (2.0, 0.1);
+    let step = super::budget::loss_params(ProxyMethod::Llpm, &config(false), c, dt);
+    let second = super::budget::loss_params(ProxyMethod::Llpm, &config(true), c, dt);
+    let paper = super::budget::loss_params(ProxyMethod::LlpmPaper, &config(false), c, dt);
+    assert!(step.per_step && !second.per_step && !paper.per_step);
+    assert!((step.huber - 5.0 * c * dt).abs() < 1e-6, "{}", step.huber);
+    assert!((second.huber - 5.0 * c).abs() < 1e-6, "{}", second.huber);
+    assert_eq!(paper.huber, 0.0);
+    // One 2-step span descending 0.3: per step r = −0.3 + 2·0.1·2 = 0.1; per second
+    // r = 2 − 0.3/0.2 = 0.5, five times as large (1/(k·Δt)).
+    let rate = |p: &crate::loss::LlpmLossParams| {
+        let mut d = [0.0];
+        crate::loss::llpm_loss(&[1.0], &[0.7], &[2.0], &[false], 0.0, p, &mut d).0.rate
+    };
+    assert!((rate(&step) - step.beta1 * 0.01).abs() < 1e-6, "{}", rate(&step));
+    assert!((rate(&second) - second.beta1 * 0.25).abs() < 1e-6, "{}", rate(&second));
 }
 
 #[test]

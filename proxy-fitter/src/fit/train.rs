@@ -6,10 +6,10 @@ use llpm_nn::{clip_grad_norm, Activation, Adam, AdamConfig, Init, Mlp};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::budget::{decayed_lr, report_tail_start};
+use super::budget::{decayed_lr, loss_params, report_tail_start};
 use crate::config::{ProxyConfig, ProxyMethod, VForm};
 use crate::dataset::ExpertDataset;
-use crate::loss::{llpm_loss, lyap_risk_loss, LlpmLossParams, LossTerms};
+use crate::loss::{llpm_loss, lyap_risk_loss, LossTerms};
 use crate::model::{sos_raw, ProxyModel};
 use crate::spans::Spans;
 
@@ -88,19 +88,7 @@ pub(super) fn train(
         },
         net.num_params(),
     );
-    let params = LlpmLossParams {
-        c,
-        beta1: config.beta1,
-        dt_s: dt,
-        per_step: method == ProxyMethod::Llpm && !config.rate_per_second,
-        // `rate_huber` steps' descent: c·Δt per step, c per second.
-        huber: match (method, config.rate_per_second) {
-            (ProxyMethod::Llpm, false) => config.rate_huber * c * dt,
-            (ProxyMethod::Llpm, true) => config.rate_huber * c,
-            _ => 0.0,
-        },
-        anchor: config.anchor_weight,
-    };
+    let params = loss_params(method, config, c, dt);
     let shell = ProxyModel::mlp(
         method,
         goal.to_vec(),

@@ -14,7 +14,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn now_is_after_2020() {
-        assert!(now_ns() > 1_577_836_800_000_000_000);
+    fn now_is_the_system_clock_in_nanoseconds_since_the_epoch() {
+        let ns = |t: SystemTime| t.duration_since(UNIX_EPOCH).unwrap().as_nanos() as u64;
+        let before = ns(SystemTime::now());
+        let now = now_ns();
+        let after = ns(SystemTime::now());
+        assert!(before <= now && now <= after, "{before} <= {now} <= {after}");
+        // Nanoseconds, not micro- or milliseconds: after 2020 in these units.
+        assert!(now > 1_577_836_800_000_000_000, "{now}");
     }
 }
