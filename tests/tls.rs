@@ -419,3 +419,75 @@ fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
         );
     }
 }
+
+/// Every command that opens a Zenoh session refuses a plain `tcp/` endpoint beyond loopback
+/// when it reads its configuration, before any traffic, naming the endpoint and the way out.
+/// `tcp/0.0.0.0` is the endpoint: listening there sends nothing, and a connection to it (were
+/// the check gone) stays on this machine.
+#[test]
+fn plain_tcp_beyond_loopback_is_refused_by_every_command_before_any_traffic() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let exposed = format!("tcp/0.0.0.0:{port}");
+    let key = "00".repeat(32);
+    let car_config = util::repo_root().join("configs/car-hardware.toml");
+    let car_config = car_config.to_str().unwrap();
+    let commands: Vec<Vec<&str>> = vec![
+        vec![
+            "train",
+            "--env",
+            "car",
+            "--steps",
+            "2048",
+            "--run-dir",
+            "run",
+            "--listen",
+            &exposed,
+        ],
+        vec![
+            "actor",
+            "--run",
+            "0123456789abcdef",
+            "--id",
+            "3",
+            "--zenoh",
+            &exposed,
+        ],
+        vec!["router", "--listen", &exposed],
+        vec!["car-control", "--car", "1", "estop", "--connect", &exposed],
+        vec![
+            "car",
+            "--config",
+            car_config,
+            "--car",
+            "1",
+            "--trust-key",
+            &key,
+            "--listen",
+            &exposed,
+            "--max-cycles",
+            "1",
+        ],
+    ];
+    for args in commands {
+        let out = sb.spawn_llpm(&args).finish(Duration::from_secs(60));
+        let err = out.failed();
+        assert!(
+            err.contains(&format!("refusing the plain tcp/ endpoint \"{exposed}\""))
+                && err.contains("--insecure")
+                && err.contains("llpm certs"),
+            "`llpm {}`:\n{err}",
+            args[0]
+        );
+    }
+    assert!(
+        !sb.join("run/metrics.csv").exists() && !sb.join("run/proxy.safetensors").exists(),
+        "the learner started training before it refused"
+    );
+    // --insecure is the way out: one loud warning, then the router runs.
+    let mut router = sb.spawn_llpm(&["router", "--listen", &exposed, "--insecure"]);
+    router.wait_for("the insecure warning", TIMEOUT, |err| {
+        err.contains("INSECURE (--insecure)").then_some(())
+    });
+    assert_eq!(router.stderr().matches("INSECURE").count(), 1);
+}

@@ -179,7 +179,8 @@ impl fmt::Display for CertsReport {
 }
 
 /// `--tls-dir DIR` or `--tls-ca/--tls-cert/--tls-key`: the `tls` table of a process started
-/// from the command line (`llpm actor`, `llpm router`).
+/// from the command line (`llpm actor`, `llpm router`, `llpm car`, `push`, `car-control`),
+/// and `--insecure`, its way out.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct TlsArgs {
     /// Mutual TLS with the files of `llpm certs DIR`: DIR/ca.pem and this role's
@@ -195,6 +196,10 @@ pub struct TlsArgs {
     /// The private key (PEM) of --tls-cert.
     #[arg(long, value_name = "PATH", requires_all = ["tls_ca", "tls_cert"])]
     pub tls_key: Option<PathBuf>,
+    /// Without TLS: accept plain tcp/ endpoints beyond loopback (unauthenticated and
+    /// unencrypted: anyone who reaches them takes part). Refused otherwise.
+    #[arg(long)]
+    pub insecure: bool,
 }
 
 impl TlsArgs {

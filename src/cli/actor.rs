@@ -16,8 +16,8 @@ use llpm_core::runtime::keys;
 /// send rollout batches; leave at any time (Ctrl-C).
 ///
 /// `llpm train` spawns its local actors itself; run this by hand to add an actor from another
-/// machine: `llpm actor --run RUN --zenoh tcp/LEARNER:7447 --id 10` (with `llpm certs` files:
-/// `--zenoh tls/LEARNER:7447 --tls-dir DIR`).
+/// machine: `llpm actor --run RUN --zenoh tls/LEARNER:7447 --tls-dir DIR --id 10` (with the
+/// files of `llpm certs`; plain `tcp/` only on loopback, or with `--insecure`).
 #[derive(Debug, Args)]
 pub struct ActorArgs {
     /// The run id that `llpm train` printed (16 hex digits), or @FILE to read it from a file
@@ -27,7 +27,7 @@ pub struct ActorArgs {
     /// Actor id; remote actors should pick ids that no other actor of the run uses.
     #[arg(long, default_value_t = 0)]
     pub id: u32,
-    /// Reach the learner over Zenoh at this endpoint (e.g. tcp/10.0.0.5:7447) instead of
+    /// Reach the learner over Zenoh at this endpoint (e.g. tls/10.0.0.5:7447) instead of
     /// iceoryx2 on this host. Repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh: Vec<String>,
@@ -68,6 +68,7 @@ pub fn run(args: ActorArgs) -> Result<()> {
             mode: if args.zenoh_client { "client" } else { "peer" }.into(),
             connect: args.zenoh.clone(),
             tls: args.tls.config(llpm_transport::net::Role::Actor),
+            insecure: args.tls.insecure,
             ..ZenohConfig::default()
         })
     };

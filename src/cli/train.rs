@@ -39,10 +39,15 @@ pub struct TrainArgs {
     /// core; `--set actors.processes=false` runs them as threads instead).
     #[arg(long)]
     pub actors: Option<usize>,
-    /// Let remote actors join over Zenoh: listen on this endpoint (e.g. tcp/0.0.0.0:7447).
+    /// Let remote actors join over Zenoh: listen on this endpoint (e.g. tls/0.0.0.0:7447
+    /// with `[transport.zenoh] tls`; plain tcp/ only on loopback unless --insecure).
     /// Repeatable; the same as `--set transport.zenoh.listen=[...]`.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
+    /// Accept plain tcp/ endpoints beyond loopback (unauthenticated, unencrypted: anyone who
+    /// reaches them joins the run); the same as `--set transport.insecure=true`.
+    #[arg(long)]
+    pub insecure: bool,
     /// Continue the run in this directory from its last checkpoint (its config.toml,
     /// expert data and proxy are used; `--set` may still override, e.g. train.total_steps).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["env", "config", "expert", "run_dir"])]
@@ -91,6 +96,7 @@ pub fn run_default() -> Result<()> {
         seed: None,
         actors: None,
         listen: Vec::new(),
+        insecure: false,
         resume: None,
         run_dir: Some(PathBuf::from(format!("runs/{stamp}-car-llpm"))),
         config: None,
@@ -156,6 +162,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if !args.listen.is_empty() {
         let quoted: Vec<String> = args.listen.iter().map(|e| format!("{e:?}")).collect();
         sets.push(format!("transport.zenoh.listen=[{}]", quoted.join(",")));
+    }
+    if args.insecure {
+        sets.push("transport.insecure=true".to_owned());
     }
     if let Some(car) = args.push_to {
         sets.push(format!("push.car={car}"));

@@ -164,6 +164,7 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
     if let Some(tls) = args.tls.config(Role::Car(args.car)) {
         zenoh.tls = Some(tls);
     }
+    zenoh.insecure |= args.tls.insecure;
     // A car takes policies of at most ~16 MiB, and small records otherwise.
     let zenoh = zenoh.with_max_message_bytes(Some(32 << 20));
     let session = NetSession::open(&zenoh, Role::Car(args.car), CAR_RUN)

@@ -93,6 +93,7 @@ pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
         &args.connect,
         &args.listen,
         args.tls.config(Role::CarOperator(args.car)),
+        args.tls.insecure,
     )?;
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
     let update = PolicyUpdate {
@@ -166,6 +167,7 @@ pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
         &args.connect,
         &[],
         args.tls.config(Role::CarOperator(args.car)),
+        args.tls.insecure,
     )?;
     let want = match word {
         Control::EStop => "stop",
@@ -189,7 +191,8 @@ pub struct Operator {
 }
 
 impl Operator {
-    /// Opens the session to car `car` (mutual TLS with `tls`, the learner's certificate).
+    /// Opens the session to car `car` (mutual TLS with `tls`; `insecure` accepts plain tcp/
+    /// beyond loopback).
     ///
     /// # Errors
     /// If the Zenoh session cannot open or subscribe.
@@ -198,11 +201,13 @@ impl Operator {
         connect: &[String],
         listen: &[String],
         tls: Option<TlsConfig>,
+        insecure: bool,
     ) -> Result<Self> {
         let config = ZenohConfig {
             connect: connect.to_vec(),
             listen: listen.to_vec(),
             tls,
+            insecure,
             ..ZenohConfig::default()
         };
         let session = NetSession::open(&config, Role::CarOperator(car), CAR_RUN)

@@ -128,6 +128,11 @@ impl RunConfig {
         if let Some(push) = &self.push {
             push.validate(self)?;
         }
+        if let Some(zenoh) = self.transport.zenoh_session() {
+            zenoh
+                .validate()
+                .context("invalid [transport.zenoh] table")?;
+        }
         Ok(())
     }
 }
@@ -179,6 +184,13 @@ impl PushConfig {
                 "[push]: a car takes only signed policies: set [transport] signing_key to the key whose .pub the car trusts"
             );
         }
+        let session = ZenohConfig {
+            connect: self.connect.clone(),
+            tls: self.tls.clone(),
+            insecure: run.transport.insecure,
+            ..ZenohConfig::default()
+        };
+        session.validate().context("invalid [push] connect")?;
         if self.every == 0 || self.episodes == 0 {
             anyhow::bail!("[push]: every and episodes must be at least 1");
         }
@@ -209,6 +221,11 @@ pub struct TransportConfig {
     /// directory (see `--trust-key` of `llpm actor`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub signing_key: Option<std::path::PathBuf>,
+    /// Accept plain `tcp/` endpoints beyond loopback for the learner's Zenoh session and a
+    /// `[push]` session (`--insecure`): unauthenticated, unencrypted, logged as a warning.
+    /// Off, such an endpoint is refused: use `tls` (see `llpm certs`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub insecure: bool,
 }
 
 impl Default for TransportConfig {
@@ -218,6 +235,17 @@ impl Default for TransportConfig {
             stall_timeout_s: 30.0,
             start_timeout_s: 120.0,
             signing_key: None,
+            insecure: false,
         }
+    }
+}
+
+impl TransportConfig {
+    /// The learner's `[transport.zenoh]` table with `[transport] insecure` applied.
+    pub fn zenoh_session(&self) -> Option<ZenohConfig> {
+        self.zenoh.clone().map(|mut zenoh| {
+            zenoh.insecure |= self.insecure;
+            zenoh
+        })
     }
 }

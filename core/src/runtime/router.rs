@@ -12,7 +12,8 @@ use llpm_transport::net::{NetSession, Role, ZenohConfig};
 /// endpoint is `tls/` and the router forwards by certificate role. Stop it with Ctrl-C.
 #[derive(Debug, Args)]
 pub struct RouterArgs {
-    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447. Repeatable.
+    /// Endpoint to listen on, e.g. tls/0.0.0.0:7447 (plain tcp/ only on loopback unless
+    /// --insecure). Repeatable.
     #[arg(long, value_name = "ENDPOINT", required = true)]
     pub listen: Vec<String>,
     /// Other routers to connect to. Repeatable.
@@ -31,6 +32,7 @@ pub fn run(args: RouterArgs) -> Result<()> {
         listen: args.listen.clone(),
         connect: args.connect,
         tls: args.tls.config(Role::Router),
+        insecure: args.tls.insecure,
         ..ZenohConfig::default()
     };
     let session = NetSession::open(&config, Role::Router, "router")

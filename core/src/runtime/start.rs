@@ -122,7 +122,7 @@ pub fn start_collector(
         sinks.push(Box::new(sink));
         Box::new(threads)
     };
-    let session = match &t.zenoh {
+    let session = match &t.zenoh_session() {
         Some(zc) => {
             let capacity = remote_rollout_capacity(&intake);
             // Zenoh itself reassembles no message longer than a rollout of the run.

@@ -71,7 +71,8 @@ impl CarPusher {
             .as_deref()
             .context("[push] needs [transport] signing_key")?;
         let signer = read_signing_key(key).context("[transport] signing_key")?;
-        let operator = Operator::open(push.car, &push.connect, &[], push.tls.clone())
+        let insecure = config.transport.insecure;
+        let operator = Operator::open(push.car, &push.connect, &[], push.tls.clone(), insecure)
             .with_context(|| format!("[push]: opening the session to car {}", push.car))?;
         let descriptor = CarDescriptor::new(
             VehicleParams::of(&CarParams::from_config(&config.env.car)),

@@ -37,6 +37,14 @@ pub struct ZenohConfig {
     /// learner, 64 MiB of weights for an actor; set it here to lower it further.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_message_bytes: Option<usize>,
+    /// Accept plain `tcp/` endpoints beyond loopback, and multicast scouting, without `tls`:
+    /// unauthenticated and unencrypted links that anyone who reaches them can join (logged
+    /// as a warning). Off (the default), such a config is refused before any traffic; plain
+    /// `tcp/` to loopback (127.0.0.0/8, `::1`, `localhost`) is always allowed. Set by
+    /// `--insecure` or, in a run config, `[transport] insecure = true` (a car's:
+    /// `[car.zenoh] insecure = true`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub insecure: bool,
 }
 
 impl Default for ZenohConfig {
@@ -48,6 +56,7 @@ impl Default for ZenohConfig {
             multicast_scouting: false,
             tls: None,
             max_message_bytes: None,
+            insecure: false,
         }
     }
 }
@@ -64,12 +73,34 @@ impl ZenohConfig {
     }
 }
 
+impl ZenohConfig {
+    /// Checks the table without reading any file: the mode, every endpoint
+    /// (`<protocol>/<host>:<port>`, `tls/` exactly when `tls` is set, plain `tcp/` beyond
+    /// loopback only with `insecure`), multicast scouting, a client's router. The same
+    /// checks open every session, so a run can refuse a bad table before it starts.
+    ///
+    /// # Errors
+    /// A [`NetError`] naming the field and endpoint at fault.
+    pub fn validate(&self) -> Result<(), NetError> {
+        check(self).map(|_| ())
+    }
+}
+
 /// Translates our config into zenoh's, with nothing zenoh would add by default; with `tls`, the
 /// access control of a session of `role`.
 pub(super) fn zenoh_config(
     config: &ZenohConfig,
     role: Role,
 ) -> Result<(WhatAmI, zenoh::Config), NetError> {
+    let mode = check(config)?;
+    if let Some(tls) = &config.tls {
+        tls.check_files()?;
+    }
+    Ok((mode, build(config, role)?))
+}
+
+/// The checks of [`ZenohConfig::validate`]; returns the mode.
+fn check(config: &ZenohConfig) -> Result<WhatAmI, NetError> {
     let mode = match config.mode.as_str() {
         "peer" => WhatAmI::Peer,
         "client" => WhatAmI::Client,
@@ -86,7 +117,7 @@ pub(super) fn zenoh_config(
     let endpoints = (config.listen.iter().map(|e| ("listen", e)))
         .chain(config.connect.iter().map(|e| ("connect", e)));
     for (field, endpoint) in endpoints {
-        let protocol = check_endpoint(field, endpoint)?;
+        let (protocol, host) = check_endpoint(field, endpoint)?;
         let refuse = |reason: &str| NetError::Endpoint {
             field,
             endpoint: endpoint.clone(),
@@ -106,11 +137,23 @@ pub(super) fn zenoh_config(
                      (a tcp/ one would be unauthenticated)",
                 ))
             }
+            ("tcp", None) if !config.insecure && !is_loopback(&host) => {
+                return Err(NetError::Insecure {
+                    field,
+                    endpoint: endpoint.clone(),
+                })
+            }
             _ => {}
         }
     }
-    if let Some(tls) = &config.tls {
-        tls.check_files()?;
+    if config.multicast_scouting && config.tls.is_none() && !config.insecure {
+        return Err(NetError::Config {
+            field: "multicast_scouting".to_owned(),
+            reason: "multicast scouting without transport.zenoh.tls joins any plain peer on \
+                     the local network; set the tls table, or pass --insecure \
+                     ([transport] insecure = true) to accept that"
+                .to_owned(),
+        });
     }
     if mode == WhatAmI::Client && config.connect.is_empty() && !config.multicast_scouting {
         return Err(NetError::Config {
@@ -119,7 +162,11 @@ pub(super) fn zenoh_config(
                 .to_owned(),
         });
     }
+    Ok(mode)
+}
 
+/// The body of [`zenoh_config`] after the checks.
+fn build(config: &ZenohConfig, role: Role) -> Result<zenoh::Config, NetError> {
     let mut zconfig = zenoh::Config::default();
     let mut set = |key: &str, value: serde_json::Value| {
         zconfig
@@ -157,7 +204,36 @@ pub(super) fn zenoh_config(
         }
         set("access_control", access_control(role))?;
     }
-    Ok((mode, zconfig))
+    Ok(zconfig)
+}
+
+/// Whether `host` (as written in an endpoint, IPv6 in brackets) is this machine's loopback:
+/// 127.0.0.0/8, `::1` or `localhost`.
+fn is_loopback(host: &str) -> bool {
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host.eq_ignore_ascii_case("localhost")
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+/// The endpoints of a config without `tls` that reach beyond loopback (allowed only with
+/// `insecure`), and whether multicast scouting is on without `tls`: what a session warns of.
+pub(super) fn exposed(config: &ZenohConfig) -> Vec<String> {
+    if config.tls.is_some() {
+        return Vec::new();
+    }
+    let mut out: Vec<String> = (config.listen.iter().chain(&config.connect))
+        .filter(|e| {
+            check_endpoint("listen", e)
+                .is_ok_and(|(protocol, host)| protocol == "tcp" && !is_loopback(&host))
+        })
+        .cloned()
+        .collect();
+    if config.multicast_scouting {
+        out.push("multicast scouting".to_owned());
+    }
+    out
 }
 
 /// Our config field name for a zenoh config key.
@@ -178,8 +254,8 @@ fn field_of(zenoh_key: &str) -> &'static str {
 }
 
 /// Checks `<protocol>/<host>:<port>[?metadata][#config]` with a compiled-in protocol, without
-/// resolving the host; returns the protocol.
-fn check_endpoint(field: &'static str, endpoint: &str) -> Result<String, NetError> {
+/// resolving the host; returns the protocol and the host.
+fn check_endpoint(field: &'static str, endpoint: &str) -> Result<(String, String), NetError> {
     let bad = |reason: String| NetError::Endpoint {
         field,
         endpoint: endpoint.to_owned(),
@@ -211,7 +287,7 @@ fn check_endpoint(field: &'static str, endpoint: &str) -> Result<String, NetErro
     if !host_ok {
         return Err(expect());
     }
-    Ok(protocol.to_owned())
+    Ok((protocol.to_owned(), host.to_owned()))
 }
 
 /// Names the endpoint(s) behind a failed `zenoh::open`.
@@ -287,6 +363,72 @@ mod tests {
             e.contains("transport.zenoh.mode") && e.contains("server"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn net_plain_tcp_beyond_loopback_is_refused_unless_insecure() {
+        for loopback in [
+            "tcp/127.0.0.1:7447",
+            "tcp/127.3.4.5:7447",
+            "tcp/[::1]:7447",
+            "tcp/localhost:7447",
+            "tcp/LOCALHOST:7447",
+        ] {
+            let c = ZenohConfig {
+                listen: vec![loopback.into()],
+                ..ZenohConfig::default()
+            };
+            zenoh_config(&c, Role::Learner).unwrap_or_else(|e| panic!("{loopback}: {e}"));
+            assert!(exposed(&c).is_empty(), "{loopback}");
+        }
+        for (field, exposed_endpoint) in [
+            ("listen", "tcp/0.0.0.0:7447"),
+            ("listen", "tcp/[::]:7447"),
+            ("connect", "tcp/10.0.0.5:7447"),
+            ("connect", "tcp/learner.example:7447"),
+            ("connect", "tcp/128.0.0.1:7447"),
+        ] {
+            let mut c = ZenohConfig::default();
+            let list = if field == "listen" {
+                &mut c.listen
+            } else {
+                &mut c.connect
+            };
+            list.extend(["tcp/127.0.0.1:7000".to_owned(), exposed_endpoint.to_owned()]);
+            let e = zenoh_config(&c, Role::Actor).unwrap_err().to_string();
+            assert!(
+                e.contains(exposed_endpoint)
+                    && e.contains(&format!("transport.zenoh.{field}"))
+                    && e.contains("--insecure")
+                    && e.contains("tls/"),
+                "{e}"
+            );
+            c.insecure = true;
+            zenoh_config(&c, Role::Actor).unwrap_or_else(|e| panic!("{exposed_endpoint}: {e}"));
+            assert_eq!(exposed(&c), [exposed_endpoint.to_owned()]);
+        }
+        let scouting = ZenohConfig {
+            multicast_scouting: true,
+            ..ZenohConfig::default()
+        };
+        let e = zenoh_config(&scouting, Role::Actor)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("multicast_scouting") && e.contains("--insecure"),
+            "{e}"
+        );
+        let scouting = ZenohConfig {
+            insecure: true,
+            ..scouting
+        };
+        zenoh_config(&scouting, Role::Actor).unwrap();
+        assert_eq!(exposed(&scouting), ["multicast scouting".to_owned()]);
+        // The flag is a key of the table, written only when set.
+        let text = serde_json::to_string(&ZenohConfig::default()).unwrap();
+        assert!(!text.contains("insecure"), "{text}");
+        let c: ZenohConfig = serde_json::from_str(r#"{"insecure": true}"#).unwrap();
+        assert!(c.insecure);
     }
 
     /// A `tls` table whose files exist (`llpm certs`' names), in a temp dir.

@@ -23,6 +23,20 @@ pub enum NetError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A plain `tcp/` endpoint beyond loopback without `insecure`: refused before any traffic.
+    #[error(
+        "zenoh: refusing the plain tcp/ endpoint {endpoint:?} in transport.zenoh.{field}: it \
+         is not loopback (127.0.0.0/8, ::1, localhost), and plain TCP is unauthenticated and \
+         unencrypted, so anyone who reaches it joins the run; use tls/ with the certificates \
+         of `llpm certs` (transport.zenoh.tls, --tls-dir), or pass --insecure \
+         ([transport] insecure = true; a car's [car.zenoh] insecure = true) to accept it"
+    )]
+    Insecure {
+        /// `listen` or `connect`.
+        field: &'static str,
+        /// The endpoint as written in the config.
+        endpoint: String,
+    },
     /// Zenoh could not listen on an endpoint (address in use, unknown host, ...).
     #[error("zenoh: cannot listen on {endpoint}: {reason}")]
     Listen {

@@ -8,7 +8,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
-use super::config::{open_error, zenoh_config};
+use super::config::{exposed, open_error, zenoh_config};
 use super::ports::Port;
 use super::{BytesPublisher, NetError, Payload, Role, Subscription, WeightsPublisher, ZenohConfig};
 
@@ -50,24 +50,26 @@ impl NetSession {
     /// Endpoints are checked before zenoh sees them (`<protocol>/<host>:<port>`, protocol `tcp`
     /// or `tls`), and so are the files of the `tls` table. With `tls`, the session only talks
     /// to holders of a certificate of the same CA, and `role` decides what each common name
-    /// may send and receive (see [`Role`]); without it, a warning is logged once: anyone who
-    /// reaches the endpoints can join. A listen failure is an error. In peer mode, connect endpoints that are not reachable yet
+    /// may send and receive (see [`Role`]); without it, only loopback endpoints are allowed
+    /// unless `insecure` is set (then a warning is logged once: anyone who reaches the
+    /// endpoints can join). A listen failure is an error. In peer mode, connect endpoints that are not reachable yet
     /// are retried in the background (open returns after at most ~0.5 s); in client mode open
     /// fails if no router is reachable.
     pub fn open(config: &ZenohConfig, role: Role, run: &str) -> Result<Self, NetError> {
         let prefix = run_prefix(run)?;
         let (mode, zconfig) = zenoh_config(config, role)?;
-        // A session without endpoints (an in-process car of `llpm report car-paths`) has no
-        // link to protect.
-        let linked = !(config.listen.is_empty() && config.connect.is_empty());
-        if config.tls.is_none() && linked {
+        let exposed = exposed(config);
+        if !exposed.is_empty() {
+            // Only with `insecure`: `zenoh_config` refuses such a config otherwise.
             tracing::warn!(
                 role = %role,
-                listen = ?config.listen,
-                connect = ?config.connect,
-                "zenoh over plain TCP: the link is unauthenticated and unencrypted; anyone who \
-                 reaches these endpoints can join the run (set [transport.zenoh] tls)"
+                "INSECURE (--insecure): zenoh over plain TCP beyond loopback on {exposed:?}: \
+                 the links are unauthenticated and unencrypted, and anyone who reaches these \
+                 endpoints can join the run (send rollouts, fetch the policy, shut actors \
+                 down); use tls/ with `llpm certs` instead"
             );
+        } else if config.tls.is_none() && !(config.listen.is_empty() && config.connect.is_empty()) {
+            tracing::debug!(role = %role, "zenoh over plain TCP on loopback only");
         }
         let session = zenoh::open(zconfig)
             .wait()
