@@ -488,14 +488,14 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
     sb.llpm(&["certs", "certs", "--car", "6"]).ok();
     sb.llpm(&["certs", "theirs", "--car", "6"]).ok();
     let port = free_port();
-    let learner_tls = TlsConfig::in_dir(&sb.join("certs"), "learner");
-    let op = Operator::listen_on(6, &format!("tls/127.0.0.1:{port}"), Some(learner_tls));
+    let operator_tls = TlsConfig::in_dir(&sb.join("certs"), "operator");
+    let op = Operator::listen_on(6, &format!("tls/127.0.0.1:{port}"), Some(operator_tls));
     let (car, car_port) = spawn_car_over(&sb, 6, port, "tls", &["--tls-dir", "certs"]);
     op.status_where("start", |v| v["event"] == "started");
     let car_at = format!("tls/127.0.0.1:{car_port}");
 
     // A training with `--push-to`: each policy that beats the last one the car took goes out
-    // signed, over TLS with the learner's certificate, while the car drives the previous one.
+    // signed, over TLS with the operator's certificate, while the car drives the previous one.
     let config = repo_root().join("configs/car-hardware-ii.toml");
     let out = sb.llpm(&[
         "train",
@@ -514,9 +514,9 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
         "--set",
         "push.tls.root_ca=\"certs/ca.pem\"",
         "--set",
-        "push.tls.certificate=\"certs/learner.pem\"",
+        "push.tls.certificate=\"certs/operator.pem\"",
         "--set",
-        "push.tls.key=\"certs/learner.key\"",
+        "push.tls.key=\"certs/operator.key\"",
     ]);
     let stdout = out.ok();
     assert!(stdout.contains("pushed "), "{stdout}");
@@ -557,12 +557,12 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
         "{before}"
     );
 
-    // A certificate of another CA, or an actor's, cannot push (its policy is signed by the
+    // A certificate of another CA, or the learner's, cannot push (its policy is signed by the
     // trusted key, so only the channel stops it).
     let theirs = push(&sb, 6, &car_at, &["--timeout", "3", "--tls-dir", "theirs"]);
     let err = theirs.failed();
     assert!(err.contains("did not"), "{err}");
-    let actor = push(
+    let learner = push(
         &sb,
         6,
         &car_at,
@@ -572,12 +572,12 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
             "--tls-ca",
             "certs/ca.pem",
             "--tls-cert",
-            "certs/actor.pem",
+            "certs/learner.pem",
             "--tls-key",
-            "certs/actor.key",
+            "certs/learner.key",
         ],
     );
-    let err = actor.failed();
+    let err = learner.failed();
     assert!(err.contains("did not"), "{err}");
     car.signal("INT");
     let summary = json(car.finish(WAIT).ok());

@@ -545,7 +545,7 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
             connect: vec![endpoint.clone()],
             ..ZenohConfig::default()
         },
-        Role::Actor,
+        Role::Actor(66),
         &run,
     )
     .unwrap();
@@ -591,6 +591,8 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
             message(layout, &|_, b| b[5] = f32::NAN),
         ),
         ("expected a value in", message(layout, &|_, b| b[5] = 3e38)),
+        // Within the transport's bounds, beyond the car's: V_t − v of 1000 m/s.
+        ("`obs` entry 0 is 1e3", message(layout, &|_, b| b[0] = 1e3)),
         (
             "`act` entry 0",
             message(layout, &move |_, b| b[act_at] = 2e9),
@@ -648,6 +650,86 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
     assert!(
         rss_mb < 400.0,
         "the flood of 220 MB grew the learner to {rss_mb} MB"
+    );
+}
+
+/// 300 made-up actor ids, one valid batch each of version 0, flood a learner whose two local
+/// actors need 2 batches per iteration (`take = "all"`, `max_lag = 2`, so the flood stays
+/// admissible for three iterations and each could take up to 64): senders never trained on
+/// before are taken after the known ones and at most half an iteration's need (1) in all.
+#[test]
+fn a_flood_of_fake_sender_ids_takes_at_most_the_newcomers_share_of_an_iteration() {
+    let sb = Sandbox::new();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
+    let iterations = 5;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(
+        "run",
+        &steps,
+        &[
+            "--actors",
+            "2",
+            "--set",
+            &listen,
+            "--set",
+            "actors.take=\"all\"",
+            "--set",
+            "actors.max_lag=2",
+        ],
+    ));
+    let run = learner.run_id();
+    let run_id = u64::from_str_radix(&run, 16).unwrap();
+    let peer = NetSession::open(
+        &ZenohConfig {
+            connect: vec![endpoint.clone()],
+            ..ZenohConfig::default()
+        },
+        Role::Actor(0),
+        &run,
+    )
+    .unwrap();
+    let layout = RolloutLayout {
+        steps: 256,
+        envs: 4,
+        obs_dim: 4,
+        act_dim: 2,
+    };
+    let fakes = 300;
+    let publishers: Vec<_> = (1000..1000 + fakes)
+        .map(|id| peer.rollout_publisher(id).unwrap())
+        .collect();
+    assert!(
+        publishers[0].wait_for_subscribers(TIMEOUT),
+        "the learner's subscriber"
+    );
+    for (id, publisher) in (1000..).zip(&publishers) {
+        let header = RolloutHeader::new(run_id, id, 0, layout);
+        let body = vec![0.0f32; layout.body_len()];
+        let mut bytes = Vec::new();
+        llpm_transport::encode_rollout(&header, &body, &mut bytes);
+        publisher.put(&bytes).unwrap();
+    }
+    let out = learner.finish(TIMEOUT);
+    out.ok();
+    let (header, rows) = metrics(&sb.join("run"));
+    assert_eq!(rows.len(), iterations);
+    let remote = column(&header, &rows, "batches_remote");
+    let mut before = 0.0;
+    for (i, &r) in remote.iter().enumerate() {
+        assert!(
+            r - before <= 1.0,
+            "iteration {i} took {} batches of the flood (cap 1):\n{}",
+            r - before,
+            out.stderr
+        );
+        before = r;
+    }
+    assert!(
+        before >= 1.0,
+        "the flood reached no iteration (a test of nothing):\n{}",
+        out.stderr
     );
 }
 

@@ -18,14 +18,15 @@ const STEPS_PER_ITER: usize = 2048;
 /// How long a refused actor waits for weights before it gives up.
 const REFUSED_WAIT_S: &str = "4";
 
-/// Writes `llpm certs` files (with a certificate for car 1) into `sb/name`.
+/// Writes `llpm certs` files (with a certificate for car 1) into `sb/name` (the CA key into
+/// `sb/name-ca`).
 fn certs(sb: &Sandbox, name: &str) -> std::path::PathBuf {
     let dir = sb.join(name);
     llpm_core::certs::write(&CertsOptions {
-        dir: dir.clone(),
         cars: vec![1],
-        sans: vec![],
-        force: false,
+        // Ours, and those of the SLURM recipe's actor tasks.
+        actors: "0-15,100-101".parse().unwrap(),
+        ..CertsOptions::new(&dir)
     })
     .unwrap_or_else(|e| panic!("llpm certs {dir:?}: {e:#}"));
     dir
@@ -153,7 +154,7 @@ fn an_actor_with_a_certificate_of_another_ca_is_refused_and_the_run_goes_on() {
     // the right common name) of its own CA.
     let ca = ours.join("ca.pem").to_str().unwrap().to_owned();
     let file = |name: &str| theirs.join(name).to_str().unwrap().to_owned();
-    let (cert, key) = (file("actor.pem"), file("actor.key"));
+    let (cert, key) = (file("actor-7.pem"), file("actor-7.key"));
     let iterations = 3;
     let (learner, actor) = learner_and_actor(
         &sb,
@@ -238,21 +239,21 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
     )
     .expect("the TLS learner session opens");
 
-    let plain = connect(Role::Actor, &format!("tcp/127.0.0.1:{port}"), None, &run);
+    let plain = connect(Role::Actor(7), &format!("tcp/127.0.0.1:{port}"), None, &run);
     let tls_endpoint = format!("tls/127.0.0.1:{port}");
     let foreign = connect(
-        Role::Actor,
+        Role::Actor(7),
         &tls_endpoint,
-        Some(tls_in_dir(&theirs, Role::Actor)),
+        Some(tls_in_dir(&theirs, Role::Actor(7))),
         &run,
     );
     // Trusting our (public) CA certificate is not enough: the learner checks the client's.
     let intruder = connect(
-        Role::Actor,
+        Role::Actor(7),
         &tls_endpoint,
         Some(TlsConfig {
             root_ca: ours.join("ca.pem"),
-            ..tls_in_dir(&theirs, Role::Actor)
+            ..tls_in_dir(&theirs, Role::Actor(7))
         }),
         &run,
     );
@@ -273,9 +274,9 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
 
     let start = Instant::now();
     let actor = connect(
-        Role::Actor,
+        Role::Actor(7),
         &tls_endpoint,
-        Some(tls_in_dir(&ours, Role::Actor)),
+        Some(tls_in_dir(&ours, Role::Actor(7))),
         &run,
     );
     wait_peers(&actor, 1, Duration::from_secs(20), "the actor of our CA");
@@ -490,4 +491,183 @@ fn plain_tcp_beyond_loopback_is_refused_by_every_command_before_any_traffic() {
         err.contains("INSECURE (--insecure)").then_some(())
     });
     assert_eq!(router.stderr().matches("INSECURE").count(), 1);
+}
+
+/// Actor 7, certified, tries to speak for actor 4: a process of it publishes as `--id 4` (on
+/// actor 4's key: access control drops it), and a session of it publishes on its own key
+/// batches whose header claims actor 4 with sequence numbers ahead of actor 4's (the learner
+/// rejects them naming why). Neither is trained on, and actor 4's own batches are all taken:
+/// none counted lost, none a duplicate.
+#[test]
+fn a_certified_actor_claiming_another_actors_id_gets_nothing_trained() {
+    let sb = Sandbox::new();
+    let dir = certs(&sb, "certs");
+    let file = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let port = free_port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let zenoh = tls_learner_set(&endpoint, &dir);
+    let iterations = 6;
+    let steps = (iterations * STEPS_PER_ITER).to_string();
+    let mut learner = sb.spawn_llpm(&train_args(&steps, &zenoh, "transport.stall_timeout_s=60"));
+    let run = learner.run_id();
+    let run_id = u64::from_str_radix(&run, 16).unwrap();
+
+    // Actor 7's own session, on its own key, claiming actor 4 with every second sequence
+    // number from 0: were they admitted, actor 4's real batches 0, 2, 4, ... would be
+    // duplicates and 1, 3, 5, ... counted lost.
+    let forger = connect(
+        Role::Actor(7),
+        &endpoint,
+        Some(tls_in_dir(&dir, Role::Actor(7))),
+        &run,
+    );
+    let publisher = forger.rollout_publisher(7).unwrap();
+    assert!(
+        publisher.wait_for_subscribers(TIMEOUT),
+        "the learner's rollout subscriber, seen by actor 7"
+    );
+    let layout = llpm_transport::RolloutLayout {
+        steps: 256,
+        envs: 4,
+        obs_dim: 4,
+        act_dim: 2,
+    };
+    let forged = 5;
+    for k in 0..forged {
+        let mut header = llpm_transport::RolloutHeader::new(run_id, 4, 0, layout);
+        header.batch_seq = 2 * k;
+        let body = vec![0.0f32; layout.body_len()];
+        let mut bytes = Vec::new();
+        llpm_transport::encode_rollout(&header, &body, &mut bytes);
+        publisher.put(&bytes).unwrap();
+    }
+    // Actor 7's certificate in a process that says it is actor 4.
+    let ca = file("ca.pem");
+    let (cert7, key7) = (file("actor-7.pem"), file("actor-7.key"));
+    let impostor = sb.spawn_llpm(&[
+        "actor",
+        "--run",
+        &run,
+        "--zenoh",
+        &endpoint,
+        "--id",
+        "4",
+        "--log-dir",
+        "impostor",
+        "--wait-s",
+        "10",
+        "--tls-ca",
+        &ca,
+        "--tls-cert",
+        &cert7,
+        "--tls-key",
+        &key7,
+    ]);
+    let tls_dir = dir.to_str().unwrap();
+    let victim = sb.spawn_llpm(&[
+        "actor",
+        "--run",
+        &run,
+        "--zenoh",
+        &endpoint,
+        "--id",
+        "4",
+        "--log-dir",
+        "remote",
+        "--wait-s",
+        "10",
+        "--tls-dir",
+        tls_dir,
+    ]);
+    let learner = learner.finish(TIMEOUT);
+    learner.ok();
+    victim.finish(Duration::from_secs(60)).ok();
+    let _ = impostor.finish(Duration::from_secs(60));
+    assert_eq!(
+        learner
+            .stderr
+            .matches("its header claims actor 4, but it came on the key of actor 7")
+            .count(),
+        forged as usize,
+        "every forged batch is rejected with its reason:\n{}",
+        learner.stderr
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap())
+            .unwrap();
+    let t = &summary["transport"];
+    assert_eq!(t["rejected"], forged, "only the forged batches: {t}");
+    assert_eq!(t["lost"], 0, "actor 4's sequence numbers are intact: {t}");
+    let (remote, rows) = last(&sb, "batches_remote");
+    assert_eq!(rows, iterations);
+    // A long stall timeout: every iteration took a batch of actor 4, the only remote one.
+    assert!(remote >= iterations as f64, "{remote}:\n{}", learner.stderr);
+}
+
+/// `llpm certs --days N` writes certificates valid from yesterday for N days, and a peer
+/// refuses one that has expired: two sessions holding certificates of one CA that expired
+/// a week ago never connect, where the same sessions with fresh certificates do.
+#[test]
+fn an_expired_certificate_is_refused_at_the_handshake() {
+    let sb = Sandbox::new();
+    let today = (std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs()
+        / 86_400) as i64;
+    let date = |days_ago: i64| {
+        let out = std::process::Command::new("date")
+            .args(["-u", "-d", &format!("{days_ago} days ago"), "+%F"])
+            .output()
+            .expect("date");
+        String::from_utf8(out.stdout).unwrap().trim().to_owned()
+    };
+    // The command line: one day, until the midnight after tomorrow.
+    let out = sb.llpm(&["certs", "fresh", "--days", "1", "--actors", "7"]);
+    let printed = out.ok();
+    assert!(
+        printed.contains(&format!("valid until {} 00:00 UTC", date(-2))),
+        "{printed}"
+    );
+    let expired = sb.join("expired");
+    let report = llpm_core::certs::write(&CertsOptions {
+        actors: "7".parse().unwrap(),
+        valid_from_day: Some(today - 10),
+        days: 3,
+        ..CertsOptions::new(&expired)
+    })
+    .unwrap();
+    assert_eq!(report.valid_until, date(5));
+    let run = format!("exp{:x}", std::process::id());
+    for (dir, should_connect) in [(&expired, false), (&sb.join("fresh"), true)] {
+        let port = free_port();
+        let learner = NetSession::open(
+            &ZenohConfig {
+                listen: vec![format!("tls/127.0.0.1:{port}")],
+                tls: Some(tls_in_dir(dir, Role::Learner)),
+                ..ZenohConfig::default()
+            },
+            Role::Learner,
+            &run,
+        )
+        .expect("the learner session opens");
+        let actor = connect(
+            Role::Actor(7),
+            &format!("tls/127.0.0.1:{port}"),
+            Some(tls_in_dir(dir, Role::Actor(7))),
+            &run,
+        );
+        if should_connect {
+            wait_peers(&actor, 1, Duration::from_secs(20), "the fresh certificates");
+        } else {
+            // Peers retry in the background: give them a few attempts.
+            std::thread::sleep(Duration::from_secs(3));
+            assert_eq!(
+                actor.connected_peers(),
+                0,
+                "an expired certificate connected"
+            );
+            assert_eq!(learner.connected_peers(), 0);
+        }
+    }
 }

@@ -156,6 +156,15 @@ impl Learner {
         }
     }
 
+    /// Clips observations to `ranges` (one `(low, high)` per entry) before they reach the
+    /// running normaliser: see [`Ppo::clip_observations_to`].
+    ///
+    /// # Panics
+    /// If `ranges` is neither empty nor one per observation entry.
+    pub fn clip_observations_to(&mut self, ranges: Vec<(f32, f32)>) {
+        self.ppo.clip_observations_to(ranges);
+    }
+
     /// The policy being trained.
     pub fn policy(&self) -> &Policy {
         &self.ppo.policy

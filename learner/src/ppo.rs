@@ -49,6 +49,11 @@ pub struct Ppo {
     times: PpoTimes,
     value_scratch: MlpScratch,
     norm_buf: Vec<f32>,
+    /// Per observation entry, the range the running normaliser's input is clipped to
+    /// ([`Ppo::clip_observations_to`]); empty: no clipping.
+    obs_range: Vec<(f32, f32)>,
+    /// The clipped observations of one batch.
+    clip_buf: Vec<f32>,
     values_buf: Vec<f32>,
     final_values: Vec<f32>,
     policy_scratch: MlpScratch,
@@ -142,6 +147,8 @@ impl Ppo {
             policy_chunks,
             critic_chunks,
             norm_buf: Vec::new(),
+            obs_range: Vec::new(),
+            clip_buf: Vec::new(),
             values_buf: Vec::new(),
             final_values: Vec::new(),
             policy_scratch,
@@ -149,6 +156,22 @@ impl Ppo {
             ratio: Vec::new(),
             index: Vec::new(),
         }
+    }
+
+    /// Clips each observation entry to its `(low, high)` range before it reaches the
+    /// running normaliser (one range per entry of the policy's input; empty: no clipping).
+    /// Values within their ranges pass unchanged, so results are the same bits.
+    ///
+    /// # Panics
+    /// If `ranges` is neither empty nor one per observation entry.
+    pub fn clip_observations_to(&mut self, ranges: Vec<(f32, f32)>) {
+        assert!(
+            ranges.is_empty() || ranges.len() == self.policy.obs_dim(),
+            "{} observation ranges for {} observation entries",
+            ranges.len(),
+            self.policy.obs_dim()
+        );
+        self.obs_range = ranges;
     }
 
     /// Number of updates done.
@@ -303,9 +326,21 @@ impl Ppo {
         stats.clip_frac = sums.clip_frac / m;
         for batch in batches {
             let te = batch.layout().steps * batch.layout().envs;
-            self.policy
-                .obs_norm
-                .update(&batch.obs()[..te * batch.layout().obs_dim]);
+            let obs = &batch.obs()[..te * batch.layout().obs_dim];
+            if self.obs_range.is_empty() {
+                self.policy.obs_norm.update(obs);
+            } else {
+                // A value beyond its range (which validation should have refused) moves the
+                // statistics no further than the range's edge.
+                self.clip_buf.clear();
+                let ranges = self.obs_range.iter().cycle();
+                let clipped = obs
+                    .iter()
+                    .zip(ranges)
+                    .map(|(&v, &(lo, hi))| v.clamp(lo, hi));
+                self.clip_buf.extend(clipped);
+                self.policy.obs_norm.update(&self.clip_buf);
+            }
         }
         self.updates += 1;
         self.times.finish_s = finish.elapsed().as_secs_f64();

@@ -67,7 +67,7 @@ pub fn run(args: ActorArgs) -> Result<()> {
         Link::Zenoh(ZenohConfig {
             mode: if args.zenoh_client { "client" } else { "peer" }.into(),
             connect: args.zenoh.clone(),
-            tls: args.tls.config(llpm_transport::net::Role::Actor),
+            tls: args.tls.config(llpm_transport::net::Role::Actor(args.id)),
             insecure: args.tls.insecure,
             ..ZenohConfig::default()
         })

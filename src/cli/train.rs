@@ -66,6 +66,11 @@ pub struct TrainArgs {
     /// Zenoh endpoint of the car to push to (it listens); repeatable, adds to `[push] connect`.
     #[arg(long, value_name = "ENDPOINT", requires = "push_to")]
     pub push_connect: Vec<String>,
+    /// Push over mutual TLS with the operator's certificate of `llpm certs DIR`
+    /// (DIR/ca.pem, DIR/operator.pem, DIR/operator.key; a car takes policies from no other);
+    /// the same as `--set push.tls={...}`.
+    #[arg(long, value_name = "DIR", requires = "push_to")]
+    pub push_tls_dir: Option<PathBuf>,
     /// The key that signs the pushed policies (the car trusts KEY.pub); the same as
     /// `--set transport.signing_key=KEY`.
     #[arg(long, value_name = "KEY", requires = "push_to")]
@@ -102,6 +107,7 @@ pub fn run_default() -> Result<()> {
         config: None,
         push_to: None,
         push_connect: Vec::new(),
+        push_tls_dir: None,
         push_key: None,
         foxglove: None,
         sets: Vec::new(),
@@ -171,6 +177,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if !args.push_connect.is_empty() {
             let quoted: Vec<String> = args.push_connect.iter().map(|e| format!("{e:?}")).collect();
             sets.push(format!("push.connect=[{}]", quoted.join(",")));
+        }
+        if let Some(dir) = &args.push_tls_dir {
+            let tls =
+                llpm_core::certs::tls_in_dir(dir, llpm_transport::net::Role::CarOperator(car));
+            sets.push(format!(
+                "push.tls={{root_ca={:?}, certificate={:?}, key={:?}}}",
+                tls.root_ca.display().to_string(),
+                tls.certificate.display().to_string(),
+                tls.key.display().to_string()
+            ));
         }
     }
     if let Some(addr) = &args.foxglove {

@@ -124,10 +124,10 @@ impl<T> InboxSender<T> {
     }
 }
 
-impl InboxSender<Vec<u8>> {
+impl<T> InboxSender<T> {
     /// Queues a copy of a received message of `len` bytes (`copy` makes it), as [`Self::send`];
     /// a message longer than the capacity allows is counted as dropped without being copied.
-    pub fn send_copy(&self, len: usize, copy: impl FnOnce() -> Vec<u8>) {
+    pub fn send_copy(&self, len: usize, copy: impl FnOnce() -> T) {
         if self.0.capacity.admits_len(len) {
             let _ = self.send(copy());
         } else {

@@ -133,6 +133,16 @@ impl HeldBatch {
 pub enum Incoming {
     /// A batch, not validated yet: the learner validates it.
     Batch(HeldBatch),
+    /// A batch that came on a key naming its sender (Zenoh: `llpm/<run>/rollouts/<ID>`,
+    /// which access control binds to the certificate `llpm-actor-<ID>`), not validated yet:
+    /// the learner refuses it unless its header's `actor_id` is `key_actor` (`None`: the
+    /// key's last chunk is not an id).
+    Keyed {
+        /// The actor id in the key.
+        key_actor: Option<u32>,
+        /// The batch.
+        held: HeldBatch,
+    },
     /// A message that could not even be decoded into a header and a body (Zenoh).
     Undecodable(WireError),
 }

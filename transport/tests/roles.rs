@@ -144,6 +144,15 @@ fn exchange<K: WeightsSink, S: RolloutSource, WS: WeightsSource, W: RolloutWrite
         .into_iter()
         .map(|incoming| match incoming {
             Incoming::Batch(batch) => batch,
+            // Zenoh's batches name their sender's key.
+            Incoming::Keyed { key_actor, held } => {
+                assert_eq!(
+                    key_actor,
+                    Some(held.header().actor_id),
+                    "the key's actor id"
+                );
+                held
+            }
             Incoming::Undecodable(err) => panic!("an undecodable batch: {err}"),
         })
         .collect();

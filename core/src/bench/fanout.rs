@@ -76,7 +76,7 @@ pub fn measure(exe: &Path, port: u16, subscribers: usize, bytes: usize) -> Resul
     let arrived = Arc::new(AtomicUsize::new(0));
     let mut sessions = Vec::with_capacity(subscribers);
     for _ in 0..subscribers {
-        let session = open(Role::Actor)?;
+        let session = open(Role::Actor(0))?;
         let (round, arrived) = (round.clone(), arrived.clone());
         let sub = session.subscribe_weights(move |payload| {
             let mut head = [0u8; 8];

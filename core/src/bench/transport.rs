@@ -79,14 +79,13 @@ pub fn run(args: TransportBenchArgs) -> Result<()> {
     let (net, net_idle) = bench_zenoh(shape, idle, None).context("zenoh tcp loopback")?;
     net.print(memcpy.median);
     let certs = tempfile::tempdir().context("a temporary directory for the certificates")?;
+    let certs_dir = certs.path().join("certs");
     crate::certs::write(&crate::certs::CertsOptions {
-        dir: certs.path().to_path_buf(),
-        cars: Vec::new(),
-        sans: Vec::new(),
-        force: false,
+        actors: "0".parse()?,
+        ..crate::certs::CertsOptions::new(&certs_dir)
     })?;
     let (tls, _) =
-        bench_zenoh(shape, idle, Some(certs.path())).context("zenoh mutual TLS loopback")?;
+        bench_zenoh(shape, idle, Some(&certs_dir)).context("zenoh mutual TLS loopback")?;
     tls.print(memcpy.median);
     println!("vs memcpy: median latency as a multiple of memcpy's median time per message");
     let secs = idle.as_secs_f64();

@@ -111,12 +111,13 @@ pub fn run_child(args: TransportChildArgs) -> Result<()> {
         Some(endpoint) => {
             let config = ZenohConfig {
                 connect: vec![endpoint.clone()],
-                tls: args.tls.config(Role::Actor),
+                tls: args.tls.config(Role::Actor(0)),
                 ..ZenohConfig::default()
             };
-            let session = NetSession::open(&config, Role::Actor, &args.run).with_context(|| {
-                format!("opening the bench sender's Zenoh session to {endpoint}")
-            })?;
+            let session =
+                NetSession::open(&config, Role::Actor(0), &args.run).with_context(|| {
+                    format!("opening the bench sender's Zenoh session to {endpoint}")
+                })?;
             let publisher = session.rollout_publisher(0)?;
             ensure!(
                 publisher.wait_for_subscribers(TIMEOUT),

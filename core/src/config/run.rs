@@ -147,7 +147,8 @@ pub struct PushConfig {
     pub car: u32,
     /// Zenoh endpoints of the car to connect to (it listens), e.g. ["tcp/10.0.0.7:7450"].
     pub connect: Vec<String>,
-    /// Mutual TLS: the learner's certificate (`llpm certs`); absent, plain TCP.
+    /// Mutual TLS with the operator's certificate (`llpm certs`' `operator.pem`: a car takes
+    /// policies from no other; `--push-tls-dir DIR`); absent, plain TCP.
     pub tls: Option<llpm_transport::net::TlsConfig>,
     /// Evaluate (and perhaps push) every this many iterations, and after the last one.
     pub every: usize,

@@ -132,7 +132,7 @@ pub fn run(opts: ActorOptions) -> Result<()> {
             let zc = &zc
                 .clone()
                 .with_max_message_bytes(WEIGHTS_INBOX.message_bytes());
-            let session = NetSession::open(zc, Role::Actor, &opts.run)
+            let session = NetSession::open(zc, Role::Actor(id), &opts.run)
                 .with_context(|| format!("actor {id}: opening the Zenoh session {zc:?}"))?;
             let mut source = NetWeightsSource::open(&session, WEIGHTS_INBOX)?;
             let open = |layout| NetRolloutWriter::open(&session, id, layout, opts.wait);

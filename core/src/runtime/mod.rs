@@ -15,6 +15,6 @@ pub use ids::{new_run_id, parse_run_key, run_key};
 #[cfg(feature = "train")]
 pub use local_actors::{ActorThreads, ProcessActors};
 #[cfg(feature = "train")]
-pub use start::{actor_config_toml, batch_layout, intake_config, start_collector};
+pub use start::{actor_config_toml, batch_layout, intake_config, obs_range, start_collector};
 #[cfg(feature = "train")]
 pub use supervisor::Supervisor;

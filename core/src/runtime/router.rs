@@ -9,7 +9,8 @@ use llpm_transport::net::{NetSession, Role, ZenohConfig};
 
 /// Run a Zenoh router: learners and actors then connect to it (`[transport.zenoh] mode =
 /// "client"`, `llpm actor --zenoh-client --zenoh ENDPOINT`). With `--tls-dir`, every
-/// endpoint is `tls/` and the router forwards by certificate role. Stop it with Ctrl-C.
+/// endpoint is `tls/` and the router forwards by certificate: weights from the learner to
+/// the actors, and actor ID's rollouts only from `llpm-actor-ID`. Stop it with Ctrl-C.
 #[derive(Debug, Args)]
 pub struct RouterArgs {
     /// Endpoint to listen on, e.g. tls/0.0.0.0:7447 (plain tcp/ only on loopback unless
@@ -23,6 +24,10 @@ pub struct RouterArgs {
     /// only what the learner and actor certificates may send each other.
     #[command(flatten)]
     pub tls: crate::certs::TlsArgs,
+    /// With TLS: the remote actor ids it forwards rollouts of, each only from its own
+    /// certificate (llpm-actor-ID), e.g. 0-15 or 3,5,8-10.
+    #[arg(long, value_name = "IDS", default_value = llpm_transport::net::DEFAULT_ACTOR_IDS)]
+    pub actors: llpm_transport::net::ActorIds,
 }
 
 /// Runs `llpm router` until the process is stopped.
@@ -33,6 +38,7 @@ pub fn run(args: RouterArgs) -> Result<()> {
         connect: args.connect,
         tls: args.tls.config(Role::Router),
         insecure: args.tls.insecure,
+        actor_ids: Some(args.actors.clone()),
         ..ZenohConfig::default()
     };
     let session = NetSession::open(&config, Role::Router, "router")

@@ -34,10 +34,17 @@ pub fn intake_config(config: &RunConfig, policy: &Policy) -> IntakeConfig {
         take: a.take,
         elastic_wait_s: a.elastic_wait_s,
         layout: batch_layout(config, policy),
+        obs_range: obs_range(config, policy.obs_dim()),
         local_slots: a.local_actors(),
         stall_timeout_s: config.transport.stall_timeout_s,
         start_timeout_s: config.transport.start_timeout_s,
     }
+}
+
+/// The env's observation ranges (`llpm_sim::obs_ranges`): what a batch must stay within, and
+/// what the learner clips observations to before its running normaliser sees them.
+pub fn obs_range(config: &RunConfig, obs_dim: usize) -> Vec<(f32, f32)> {
+    llpm_sim::obs_ranges(&config.env, obs_dim)
 }
 
 /// The batch layout of `config`'s actors for a policy of `policy`'s widths.

@@ -131,7 +131,7 @@ pub fn setup(
         Some(s) => s.clone(),
         None => reference_scores(env, config.train.eval_episodes, config.seed)?,
     };
-    let (learner, resumed) = learner(
+    let (mut learner, resumed) = learner(
         config,
         spec,
         dataset,
@@ -139,6 +139,9 @@ pub fn setup(
         built.discriminator,
         resume.then_some(dir),
     )?;
+    // What a forged batch could still put into the running normaliser is bounded by the
+    // env's observation ranges (batches outside them are refused on receipt).
+    learner.clip_observations_to(crate::runtime::obs_range(config, spec.obs_dim()));
     Ok(Setup {
         learner,
         fit: built.fit,

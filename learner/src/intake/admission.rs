@@ -9,8 +9,15 @@
 //! before; else admissible. An admissible batch is `accepted` when an iteration trains on it
 //! ([`Admission::train_on`]; `lagged` when collected with an older version), or stale if it
 //! leaves the lag window first ([`Admission::expired`]).
+//!
+//! Memory is bounded whatever the senders do: each sender's duplicates are judged on its last
+//! [`SEQ_WINDOW`] sequence numbers (an older one counts as a duplicate), a remote sender
+//! silent beyond the lag window is forgotten at the next version, and at most
+//! [`MAX_REMOTE_SENDERS`] remote senders are remembered (the least recently heard of goes
+//! first). A remote sender's first batch (or first after it was forgotten) starts its count of
+//! sequence numbers; a local actor's count starts at 0.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use llpm_transport::RolloutHeader;
 
@@ -47,7 +54,7 @@ impl std::fmt::Display for Refusal {
                 "policy version {version} is ahead of the learner's {learner}"
             ),
             Refusal::Stale => f.write_str("older than the accepted versions"),
-            Refusal::Duplicate => f.write_str("a duplicate"),
+            Refusal::Duplicate => f.write_str("a duplicate (or older than its sender's last 256)"),
         }
     }
 }
@@ -61,13 +68,40 @@ pub struct Verdict {
     pub lost: u64,
 }
 
+/// The sequence numbers of each sender that duplicates are looked for among: its newest.
+pub const SEQ_WINDOW: u64 = 256;
+
+/// Most remote senders remembered at once.
+pub const MAX_REMOTE_SENDERS: usize = 4096;
+
+/// Versions beyond the lag window after which a silent remote sender is forgotten.
+const FORGET_AFTER_VERSIONS: u64 = 2;
+
+/// One sender: an actor incarnation of this host or a remote one.
+type SenderKey = (Remote, u32, u32);
+
+/// What admission remembers of one sender.
+#[derive(Debug, Clone, Default)]
+struct SenderState {
+    /// The sequence number after the highest one received.
+    next: u64,
+    /// Sequence numbers received within the window below `next`.
+    recent: BTreeSet<u64>,
+    /// The learner's version when its last batch came.
+    last_version: u64,
+    /// When its last batch came, in batches received.
+    last_arrival: u64,
+}
+
 /// The learner's admission state.
 #[derive(Debug, Clone, Default)]
 pub struct Admission {
     version: u64,
     max_lag: u64,
-    seen: HashSet<(Remote, u32, u32, u64)>,
-    next_seq: HashMap<(Remote, u32, u32), u64>,
+    senders: HashMap<SenderKey, SenderState>,
+    /// The remote senders by their last arrival, least recent first.
+    remote_by_arrival: BTreeMap<u64, SenderKey>,
+    arrivals: u64,
 }
 
 impl Admission {
@@ -79,9 +113,53 @@ impl Admission {
         }
     }
 
-    /// The learner now publishes `version`.
+    /// The learner now publishes `version`: remote senders silent since before the lag
+    /// window (and [`FORGET_AFTER_VERSIONS`] more) are forgotten.
     pub fn set_version(&mut self, version: u64) {
         self.version = version;
+        let horizon = self.max_lag.saturating_add(FORGET_AFTER_VERSIONS);
+        let by_arrival = &mut self.remote_by_arrival;
+        self.senders.retain(|&(remote, ..), s| {
+            let keep = !remote || s.last_version.saturating_add(horizon) >= version;
+            if !keep {
+                by_arrival.remove(&s.last_arrival);
+            }
+            keep
+        });
+    }
+
+    /// How many senders admission remembers now.
+    pub fn tracked_senders(&self) -> usize {
+        self.senders.len()
+    }
+
+    /// The state of sender `key`, whose batch with sequence number `seq` arrives now (made,
+    /// and room made for it, on its first batch).
+    fn sender(&mut self, key: SenderKey, seq: u64) -> &mut SenderState {
+        let arrival = self.arrivals;
+        self.arrivals += 1;
+        let remote = key.0;
+        if !self.senders.contains_key(&key) {
+            if remote && self.remote_by_arrival.len() >= MAX_REMOTE_SENDERS {
+                if let Some((_, oldest)) = self.remote_by_arrival.pop_first() {
+                    self.senders.remove(&oldest);
+                }
+            }
+            // A remote sender may join (or come back) at any sequence number.
+            let next = if remote { seq } else { 0 };
+            let state = SenderState {
+                next,
+                ..SenderState::default()
+            };
+            self.senders.insert(key, state);
+        }
+        let state = self.senders.get_mut(&key).expect("inserted above");
+        if remote {
+            self.remote_by_arrival.remove(&state.last_arrival);
+            self.remote_by_arrival.insert(arrival, key);
+        }
+        state.last_arrival = arrival;
+        state
     }
 
     /// Decides on a batch with header `h` from `remote`, whose validation gave `validation`,
@@ -112,22 +190,24 @@ impl Admission {
                 0,
             );
         }
+        let (version, max_lag) = (self.version, self.max_lag);
+        let seq = h.batch_seq;
+        let sender = self.sender((remote, h.actor_id, h.incarnation), seq);
+        sender.last_version = version;
         // Gaps in a sender's sequence numbers are batches that never arrived.
-        let next = self
-            .next_seq
-            .entry((remote, h.actor_id, h.incarnation))
-            .or_insert(0);
-        let lost = h.batch_seq.saturating_sub(*next);
+        let lost = seq.saturating_sub(sender.next);
         counters.lost = counters.lost.saturating_add(lost);
-        *next = (*next).max(h.batch_seq.saturating_add(1));
-        if self.version - h.policy_version > self.max_lag {
+        sender.next = sender.next.max(seq.saturating_add(1));
+        if version - h.policy_version > max_lag {
             counters.stale += 1;
             return refuse(Refusal::Stale, lost);
         }
-        if !self
-            .seen
-            .insert((remote, h.actor_id, h.incarnation, h.batch_seq))
-        {
+        let floor = sender.next.saturating_sub(SEQ_WINDOW);
+        let fresh = seq >= floor && sender.recent.insert(seq);
+        while sender.recent.first().is_some_and(|&s| s < floor) {
+            sender.recent.pop_first();
+        }
+        if !fresh {
             counters.rejected += 1;
             return refuse(Refusal::Duplicate, lost);
         }
@@ -250,8 +330,75 @@ mod tests {
         assert_eq!(a.admit(&header(2, 0, 1, 0), false, Ok(()), &mut c).lost, 0);
         assert_eq!(c.lost, 2);
         // A forged sequence number far ahead, twice (another sender each time).
-        a.admit(&header(3, 0, u64::MAX, 0), true, Ok(()), &mut c);
-        a.admit(&header(4, 0, u64::MAX, 0), true, Ok(()), &mut c);
+        a.admit(&header(3, 0, u64::MAX, 0), false, Ok(()), &mut c);
+        a.admit(&header(4, 0, u64::MAX, 0), false, Ok(()), &mut c);
         assert_eq!(c.lost, u64::MAX);
+    }
+
+    #[test]
+    fn a_remote_sender_starts_its_count_at_its_first_batch() {
+        let (mut a, mut c) = (Admission::new(0), Counters::default());
+        assert_eq!(a.admit(&header(9, 0, 40, 0), true, Ok(()), &mut c).lost, 0);
+        assert_eq!(a.admit(&header(9, 0, 42, 0), true, Ok(()), &mut c).lost, 1);
+        // A local actor's count starts at 0.
+        assert_eq!(a.admit(&header(9, 0, 3, 0), false, Ok(()), &mut c).lost, 3);
+    }
+
+    #[test]
+    fn duplicates_are_judged_on_each_senders_newest_sequence_numbers() {
+        let (mut a, mut c) = (Admission::new(0), Counters::default());
+        for seq in 0..SEQ_WINDOW + 10 {
+            assert!(a
+                .admit(&header(1, 0, seq, 0), false, Ok(()), &mut c)
+                .outcome
+                .is_ok());
+        }
+        let again = |a: &mut Admission, c: &mut Counters, seq| {
+            a.admit(&header(1, 0, seq, 0), false, Ok(()), c).outcome
+        };
+        assert_eq!(
+            again(&mut a, &mut c, SEQ_WINDOW + 9),
+            Err(Refusal::Duplicate)
+        );
+        // Below the window: refused as well, though no longer remembered one by one.
+        assert_eq!(again(&mut a, &mut c, 3), Err(Refusal::Duplicate));
+        let s = &a.senders[&(false, 1, 0)];
+        assert!(s.recent.len() as u64 <= SEQ_WINDOW, "{}", s.recent.len());
+    }
+
+    #[test]
+    fn admission_memory_stays_bounded_under_a_flood_of_sender_ids() {
+        let (mut a, mut c) = (Admission::new(1), Counters::default());
+        a.set_version(3);
+        // Two honest actors: a local one and a remote one.
+        a.admit(&header(0, 0, 0, 3), false, Ok(()), &mut c);
+        a.admit(&header(7, 0, 0, 3), true, Ok(()), &mut c);
+        // A flood of 100 000 fake remote ids within one version: at most the cap remembered.
+        // The honest remote actor goes on delivering meanwhile, so it stays.
+        let mut seq = 0;
+        for id in 1000..101_000 {
+            a.admit(&header(id, 0, id.into(), 3), true, Ok(()), &mut c);
+            assert!(a.tracked_senders() <= MAX_REMOTE_SENDERS + 1);
+            if id % 1000 == 0 {
+                seq += 1;
+                a.admit(&header(7, 0, seq, 3), true, Ok(()), &mut c);
+            }
+        }
+        assert_eq!(a.tracked_senders(), MAX_REMOTE_SENDERS + 1);
+        assert_eq!(c.lost, 0, "a fake id's first batch starts its count");
+        // Beyond the lag window (1) and two more versions, the silent remote ids are
+        // forgotten; the honest remote actor that goes on delivering is kept, and so is the
+        // local actor.
+        for version in 4..=7 {
+            a.set_version(version);
+            seq += 1;
+            a.admit(&header(7, 0, seq, version), true, Ok(()), &mut c);
+        }
+        assert_eq!(a.tracked_senders(), 2);
+        assert!(a.senders.contains_key(&(true, 7, 0)) && a.senders.contains_key(&(false, 0, 0)));
+        assert_eq!(a.remote_by_arrival.len(), 1);
+        assert_eq!(c.lost, 0, "actor 7's sequence numbers are all there");
+        a.admit(&header(7, 0, seq + 3, 7), true, Ok(()), &mut c);
+        assert_eq!(c.lost, 2);
     }
 }

@@ -3,8 +3,9 @@
 //! remote actors over Zenoh) and hands them over as [`Media`]; from then on there is one loop
 //! over [`RolloutSource`]s and [`WeightsSink`]s.
 //!
-//! Every batch is validated on receipt and judged by [`Admission`]; a bad one is counted,
-//! logged with its reason and dropped.
+//! Every batch is validated on receipt (shape, values, the env's observation ranges, and for
+//! a remote batch that its header names the actor of its key) and judged by [`Admission`]; a
+//! bad one is counted as rejected, logged with its reason and dropped.
 
 use std::time::{Duration, Instant};
 
@@ -21,9 +22,10 @@ use super::config::IntakeConfig;
 use super::counters::Counters;
 use super::error::{IntakeError, Interrupted};
 use super::local_actors::LocalActors;
-use super::sizes::{waiting_limit, waiting_per_sender};
+use super::sizes::{shares, waiting_limit, waiting_per_sender};
 use super::take::TakeRule;
 use super::waiting::Waiting;
+use super::waiting::NEWCOMER_GRACE;
 use super::weights_parts::WeightsParts;
 use crate::process_stats::cpu_seconds;
 
@@ -79,6 +81,8 @@ pub struct Collector {
     asks: LaggedAsks,
     /// Which batches an iteration trains on (`[actors] take`).
     take: TakeRule,
+    /// The env's observation ranges, one per entry (empty: none).
+    obs_range: Vec<(f32, f32)>,
 }
 
 impl Collector {
@@ -102,7 +106,7 @@ impl Collector {
             admission: Admission::new(config.max_lag),
             counters: Counters::default(),
             held: Vec::new(),
-            waiting: Waiting::new(waiting_per_sender(config)),
+            waiting: Waiting::new(waiting_per_sender(config), shares(config)),
             waiting_limit: waiting_limit(config),
             run_id,
             version: 0,
@@ -117,6 +121,7 @@ impl Collector {
             accepted_since_send: 0,
             asks: LaggedAsks::new(config, Instant::now()),
             take: TakeRule::new(config),
+            obs_range: config.obs_range.clone(),
         }
     }
 
@@ -161,7 +166,7 @@ impl Collector {
         reward_changed: bool,
     ) -> Result<(), IntakeError> {
         self.held.clear();
-        self.take.new_round();
+        self.take.new_round(version);
         self.asks.new_round();
         self.parts.set_policy(policy)?;
         if reward_changed {
@@ -270,13 +275,27 @@ impl Collector {
         self.send(WeightsKind::Weights)
     }
 
-    /// Validates a batch just read, lets [`Admission`] judge it, and keeps it waiting if it
-    /// may be trained on; logs why not.
-    fn receive(&mut self, held: HeldBatch, remote: bool, expect: &RolloutExpect) {
+    /// Validates a batch just read — its shape and values, its observations within the env's
+    /// ranges, and for a batch that came on a key naming its sender (`keyed`), that the header
+    /// names the same actor — lets [`Admission`] judge it, and keeps it waiting if it may be
+    /// trained on; logs why not.
+    fn receive(
+        &mut self,
+        held: HeldBatch,
+        remote: bool,
+        keyed: Option<Option<u32>>,
+        expect: &RolloutExpect,
+    ) {
         let h = held.header();
-        let validation = RolloutBatch::parse(h, held.body(), expect)
-            .map(|_| ())
-            .map_err(|e| e.to_string());
+        let validation = match keyed {
+            Some(key) => key_matches(key, h.actor_id),
+            None => Ok(()),
+        }
+        .and_then(|()| {
+            RolloutBatch::parse(h, held.body(), expect)
+                .and_then(|batch| batch.check_obs_ranges(&self.obs_range))
+                .map_err(|e| e.to_string())
+        });
         let verdict = self
             .admission
             .admit(&h, remote, validation, &mut self.counters);
@@ -330,7 +349,12 @@ impl Collector {
     /// waiting limit (at least `need`) wait; then takes waiting batches, each sender in turn
     /// and its oldest version first (see [`Waiting`]), until `need` are held. The rest waits for
     /// the next call: to be trained on lagged, or to go stale.
-    fn take_waiting(&mut self, need: usize, expect: &RolloutExpect) -> Result<(), IntakeError> {
+    fn take_waiting(
+        &mut self,
+        need: usize,
+        grace_over: bool,
+        expect: &RolloutExpect,
+    ) -> Result<(), IntakeError> {
         let limit = self.waiting_limit.max(need);
         // Batches that do not wait (rejected, stale, pushed out) do not fill `waiting`: a
         // flood of them must not keep the learner reading.
@@ -345,7 +369,10 @@ impl Collector {
                 budget -= 1;
                 let remote = self.sources[i].remote();
                 match self.sources[i].try_next()? {
-                    Some(Incoming::Batch(held)) => self.receive(held, remote, expect),
+                    Some(Incoming::Batch(held)) => self.receive(held, remote, None, expect),
+                    Some(Incoming::Keyed { key_actor, held }) => {
+                        self.receive(held, remote, Some(key_actor), expect)
+                    }
                     Some(Incoming::Undecodable(err)) => {
                         self.counters.received += 1;
                         self.counters.rejected += 1;
@@ -358,7 +385,7 @@ impl Collector {
             }
         }
         while self.held.len() < need {
-            let Some((held, (actor, remote))) = self.waiting.pop_next() else {
+            let Some((held, (actor, remote))) = self.waiting.pop_next(grace_over) else {
                 break;
             };
             self.admission
@@ -390,9 +417,17 @@ impl Collector {
         };
         let cap = self.take.cap(need);
         let mut full_since: Option<Instant> = None;
+        let mut known_since: Option<Instant> = None;
         loop {
             let before = self.held.len();
-            self.take_waiting(cap, expect)?;
+            // Short of batches a while after a known sender's came: newcomers beyond their
+            // share may fill the gap (a fleet whose actors all just joined).
+            if self.waiting.took_known() {
+                known_since.get_or_insert_with(Instant::now);
+            }
+            let grace_over = self.held.len() < need
+                && known_since.is_some_and(|t| t.elapsed() >= NEWCOMER_GRACE);
+            self.take_waiting(cap, grace_over, expect)?;
             if self.held.len() >= need {
                 let since = *full_since.get_or_insert_with(Instant::now);
                 if self.held.len() >= cap || self.take.complete(self.version, since) {
@@ -480,6 +515,22 @@ impl Collector {
     }
 }
 
+/// Whether a batch whose header names `claimed` may have come on a key naming `key`: an
+/// actor's certificate may put only under its own id, so a header claiming another's is a
+/// certified actor speaking for someone else (its batches would pre-empt the other's
+/// sequence numbers).
+fn key_matches(key: Option<u32>, claimed: u32) -> Result<(), String> {
+    match key {
+        Some(k) if k == claimed => Ok(()),
+        Some(k) => Err(format!(
+            "its header claims actor {claimed}, but it came on the key of actor {k} (llpm/<run>/rollouts/{k})"
+        )),
+        None => Err(format!(
+            "its header claims actor {claimed}, but it came on a key naming no actor id"
+        )),
+    }
+}
+
 impl Drop for Collector {
     fn drop(&mut self) {
         // Also on an error path: tell the actors (local and remote) that the run is over and
@@ -492,5 +543,22 @@ impl Drop for Collector {
         if let Some(session) = &self.session {
             tracing::debug!("closing Zenoh session {}", session.zid());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::key_matches;
+
+    #[test]
+    fn a_batch_must_name_the_actor_of_the_key_it_came_on() {
+        assert_eq!(key_matches(Some(4), 4), Ok(()));
+        let err = key_matches(Some(7), 4).unwrap_err();
+        assert!(
+            err.contains("claims actor 4") && err.contains("rollouts/7"),
+            "{err}"
+        );
+        let err = key_matches(None, 4).unwrap_err();
+        assert!(err.contains("no actor id"), "{err}");
     }
 }

@@ -18,6 +18,10 @@ pub struct IntakeConfig {
     pub elastic_wait_s: f64,
     /// The shape of every batch of the run.
     pub layout: RolloutLayout,
+    /// Per observation entry, the `(low, high)` range of the env's observations: a batch
+    /// with an observation (or final observation) outside is refused. Empty: only the
+    /// transport's own bounds.
+    pub obs_range: Vec<(f32, f32)>,
     /// Local actor slots started (retired slots are made up by the living).
     pub local_slots: usize,
     /// Seconds without an accepted batch before the actors are asked again
@@ -41,6 +45,7 @@ impl Default for IntakeConfig {
                 obs_dim: 4,
                 act_dim: 2,
             },
+            obs_range: Vec::new(),
             local_slots: 2,
             stall_timeout_s: 30.0,
             start_timeout_s: 120.0,

@@ -6,6 +6,7 @@ use llpm_transport::rollout::ROLLOUT_HEADER_BYTES;
 use llpm_transport::schedule::Take;
 
 use super::config::IntakeConfig;
+use super::waiting::Shares;
 
 /// How many batches one read of the sources may leave waiting (with `take = "all"` at least
 /// an iteration's cap): every actor's batches of the versions admission still accepts and
@@ -43,6 +44,18 @@ pub(super) fn waiting_per_sender(config: &IntakeConfig) -> usize {
             let lag = usize::try_from(config.max_lag).unwrap_or(usize::MAX);
             batches.max(lag.saturating_add(1))
         }
+    }
+}
+
+/// What an iteration may take of one sender (as many as may wait of it) and of the remote
+/// senders it never trained on before, together: half the batches an iteration needs
+/// (at least 1), so that made-up sender ids cannot fill one; and the room their batches may
+/// take while they wait: half of what one read may leave waiting.
+pub(super) fn shares(config: &IntakeConfig) -> Shares {
+    Shares {
+        per_sender: waiting_per_sender(config),
+        newcomers: config.batches_per_iteration.div_ceil(2).max(1),
+        newcomers_waiting: (waiting_limit(config) / 2).max(1),
     }
 }
 
@@ -85,6 +98,14 @@ mod tests {
         };
         // Fixed: three batches an iteration, of any senders; up to 6 per batch wait.
         assert_eq!(waiting_per_sender(&config), 3);
+        assert_eq!(
+            shares(&config),
+            Shares {
+                per_sender: 3,
+                newcomers: 2,
+                newcomers_waiting: 9
+            }
+        );
         assert_eq!(waiting_limit(&config), 18);
         // All: an iteration trains on every batch of the window, 5 per version of one actor.
         config.take = Take::All;

@@ -52,9 +52,12 @@ impl TakeRule {
         }
     }
 
-    /// A new iteration begins: nothing is held.
-    pub fn new_round(&mut self) {
+    /// A new iteration of `version` begins: nothing is held, and actors silent for longer
+    /// than [`LIVE_VERSIONS`] are forgotten (a flood of made-up ids leaves nothing behind).
+    pub fn new_round(&mut self, version: u64) {
         self.round.clear();
+        self.seen
+            .retain(|_, v| v.saturating_add(LIVE_VERSIONS) >= version);
     }
 
     /// A batch of `actor` came (admissible or stale) while the learner was at `version`.
@@ -114,7 +117,7 @@ mod tests {
         r.taken((0, false));
         r.arrived((7, true), 4); // stale, but alive
         r.arrived((9, true), 1); // silent since version 1
-        r.new_round();
+        r.new_round(3);
         r.arrived((0, false), 5);
         r.taken((0, false));
         assert!(!r.complete(5, now), "actor 7 is live");
@@ -126,7 +129,7 @@ mod tests {
         // Taking a batch that came long ago (a lagged one of actor 9) says nothing of when its
         // actor was last heard of: the next round does not wait for it.
         r.taken((9, true));
-        r.new_round();
+        r.new_round(6);
         for actor in [(0, false), (7, true)] {
             r.arrived(actor, 6);
             r.taken(actor);
@@ -143,9 +146,24 @@ mod tests {
         assert!(!r.took_two_of_one(), "a remote actor 0 is another actor");
         r.taken((0, true));
         assert!(r.took_two_of_one());
-        r.new_round();
+        r.new_round(1);
         r.taken((0, true));
         assert!(!r.took_two_of_one());
+    }
+
+    #[test]
+    fn actors_silent_beyond_the_live_versions_are_forgotten() {
+        let mut r = rule(Take::All, 60.0);
+        for fake in 0..10_000 {
+            r.arrived((fake, true), 1);
+        }
+        r.arrived((3, false), 4);
+        r.new_round(4);
+        assert_eq!(
+            r.seen.len(),
+            1,
+            "only the actor heard of at version 4 is remembered"
+        );
     }
 
     #[test]

@@ -357,3 +357,46 @@ fn an_update_gives_the_same_bits_on_1_2_and_3_threads() {
         }
     }
 }
+
+/// The observation statistics after one update on `rollout` with obs entry `at` set to
+/// `value`, clipping to `ranges`.
+fn normaliser_after(ranges: Vec<(f32, f32)>, at: usize, value: f32) -> (Vec<f64>, Vec<f64>) {
+    let action = PolicyAction::Continuous { act_dim: 2 };
+    let mut ppo = Ppo::new(3, action, PpoConfig::default(), 3);
+    ppo.clip_observations_to(ranges);
+    let (header, mut body) = rollout(&ppo, 0, 0.0);
+    body[at] = value;
+    let expect = llpm_transport::RolloutExpect {
+        run_id: 1,
+        obs_dim: 3,
+        act_dim: 2,
+        steps: 16,
+        envs: 4,
+        discrete_actions: None,
+        max_episode_steps: 1000,
+    };
+    let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
+    ppo.update(&[batch], 0, &[0.0; 64], 0.0);
+    let norm = &ppo.policy.obs_norm;
+    (norm.mean().to_vec(), norm.m2().to_vec())
+}
+
+#[test]
+fn a_forged_observation_reaches_the_normaliser_clipped_to_its_range() {
+    // The rollout's observations are in (−3, 1).
+    let ranges = vec![(-4.0, 4.0); 3];
+    // An observation of 1e6 (within the transport's ±1e9) moves the statistics no further
+    // than one at the range's edge: the same bits.
+    let forged = normaliser_after(ranges.clone(), 4, 1e6);
+    let edge = normaliser_after(ranges.clone(), 4, 4.0);
+    assert_eq!(forged, edge);
+    // Without ranges it would have moved the mean of entry 1 by about 1e6 / 64.
+    let unclipped = normaliser_after(Vec::new(), 4, 1e6);
+    assert!(unclipped.0[1] > 1e4, "{:?}", unclipped.0);
+    assert!(forged.0[1].abs() < 2.0, "{:?}", forged.0);
+    // Values within their ranges pass unchanged: the same bits as without clipping.
+    assert_eq!(
+        normaliser_after(ranges, 4, 0.5),
+        normaliser_after(Vec::new(), 4, 0.5)
+    );
+}

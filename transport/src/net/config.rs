@@ -4,7 +4,7 @@
 use zenoh::config::{EndPoint, WhatAmI};
 
 use super::acl::access_control;
-use super::{NetError, Role, TlsConfig};
+use super::{ActorIds, NetError, Role, TlsConfig};
 
 /// Link protocols compiled into this build's zenoh (`features = ["transport_tcp",
 /// "transport_tls"]`).
@@ -45,6 +45,11 @@ pub struct ZenohConfig {
     /// `[car.zenoh] insecure = true`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub insecure: bool,
+    /// With `tls`, on a learner or a router: the remote actor ids admitted, each bound to its
+    /// certificate (`llpm-actor-<ID>` may put rollouts on `llpm/<run>/rollouts/<ID>` only),
+    /// e.g. "0-15" or "3,5,8-10"; absent: [`DEFAULT_ACTOR_IDS`](super::DEFAULT_ACTOR_IDS).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actor_ids: Option<ActorIds>,
 }
 
 impl Default for ZenohConfig {
@@ -57,6 +62,7 @@ impl Default for ZenohConfig {
             tls: None,
             max_message_bytes: None,
             insecure: false,
+            actor_ids: None,
         }
     }
 }
@@ -202,7 +208,8 @@ fn build(config: &ZenohConfig, role: Role) -> Result<zenoh::Config, NetError> {
         for (key, value) in tls.zenoh_keys()? {
             set(key, value)?;
         }
-        set("access_control", access_control(role))?;
+        let actors = config.actor_ids.clone().unwrap_or_default();
+        set("access_control", access_control(role, &actors))?;
     }
     Ok(zconfig)
 }
@@ -395,7 +402,7 @@ mod tests {
                 &mut c.connect
             };
             list.extend(["tcp/127.0.0.1:7000".to_owned(), exposed_endpoint.to_owned()]);
-            let e = zenoh_config(&c, Role::Actor).unwrap_err().to_string();
+            let e = zenoh_config(&c, Role::Actor(0)).unwrap_err().to_string();
             assert!(
                 e.contains(exposed_endpoint)
                     && e.contains(&format!("transport.zenoh.{field}"))
@@ -404,14 +411,14 @@ mod tests {
                 "{e}"
             );
             c.insecure = true;
-            zenoh_config(&c, Role::Actor).unwrap_or_else(|e| panic!("{exposed_endpoint}: {e}"));
+            zenoh_config(&c, Role::Actor(0)).unwrap_or_else(|e| panic!("{exposed_endpoint}: {e}"));
             assert_eq!(exposed(&c), [exposed_endpoint.to_owned()]);
         }
         let scouting = ZenohConfig {
             multicast_scouting: true,
             ..ZenohConfig::default()
         };
-        let e = zenoh_config(&scouting, Role::Actor)
+        let e = zenoh_config(&scouting, Role::Actor(0))
             .unwrap_err()
             .to_string();
         assert!(
@@ -422,7 +429,7 @@ mod tests {
             insecure: true,
             ..scouting
         };
-        zenoh_config(&scouting, Role::Actor).unwrap();
+        zenoh_config(&scouting, Role::Actor(0)).unwrap();
         assert_eq!(exposed(&scouting), ["multicast scouting".to_owned()]);
         // The flag is a key of the table, written only when set.
         let text = serde_json::to_string(&ZenohConfig::default()).unwrap();
@@ -489,7 +496,7 @@ mod tests {
     fn net_tls_table_maps_to_mtls_and_deny_by_default() {
         let (_dir, tls) = tls_files();
         let c: ZenohConfig = toml_like(&tls);
-        let (_, z) = zenoh_config(&c, Role::Actor).unwrap();
+        let (_, z) = zenoh_config(&c, Role::Actor(0)).unwrap();
         let get = |key: &str| z.get_json(key).unwrap_or_else(|e| panic!("{key}: {e}"));
         assert_eq!(get("transport/link/tls/enable_mtls"), "true");
         assert_eq!(
@@ -503,7 +510,7 @@ mod tests {
         assert_eq!(get("access_control/enabled"), "true");
         assert_eq!(get("access_control/default_permission"), "\"deny\"");
         // Without the table: no TLS keys, no access control.
-        let (_, plain) = zenoh_config(&ZenohConfig::default(), Role::Actor).unwrap();
+        let (_, plain) = zenoh_config(&ZenohConfig::default(), Role::Actor(0)).unwrap();
         assert_eq!(plain.get_json("access_control/enabled").unwrap(), "false");
     }
 

@@ -23,6 +23,7 @@
 //!   first messages matter, and [`NetSession::fetch_weights`] for the latest weights.
 
 mod acl;
+mod actor_ids;
 mod config;
 mod error;
 mod payload;
@@ -33,7 +34,8 @@ mod tls;
 mod weights;
 
 pub use crate::inbox::InboxCapacity;
-pub use acl::{Role, ACTOR_CN, CAR_CN_PREFIX, LEARNER_CN, ROUTER_CN};
+pub use acl::{actor_cn, Role, ACTOR_CN_PREFIX, CAR_CN_PREFIX, LEARNER_CN, OPERATOR_CN, ROUTER_CN};
+pub use actor_ids::{ActorIds, ActorIdsError, DEFAULT_ACTOR_IDS, MAX_ACTOR_IDS};
 pub use config::ZenohConfig;
 pub use error::NetError;
 pub use payload::Payload;

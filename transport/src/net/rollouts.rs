@@ -64,12 +64,14 @@ impl RolloutWriter for NetRolloutWriter {
 }
 
 /// The learner's source of remote batches: a subscriber on `llpm/<run>/rollouts/*` whose
-/// callback copies each message into an inbox; [`RolloutSource::try_next`] decodes it.
+/// callback copies each message, with the actor id of its key, into an inbox;
+/// [`RolloutSource::try_next`] decodes it into an [`Incoming::Keyed`].
 #[derive(Debug)]
 pub struct NetRolloutSource {
     // Undeclared before the inbox goes.
     _subscription: Subscription,
-    inbox: Inbox<Vec<u8>>,
+    /// Each message with the actor id of its key.
+    inbox: Inbox<(Option<u32>, Vec<u8>)>,
 }
 
 impl NetRolloutSource {
@@ -80,9 +82,9 @@ impl NetRolloutSource {
     /// The declaration's [`NetError`].
     pub fn open(session: &NetSession, capacity: InboxCapacity) -> Result<Self, NetError> {
         let (tx, inbox) = inbox(capacity, Overflow::DropNewest, "zenoh rollout subscriber");
-        let subscription = session.subscribe_rollouts(move |_actor, payload| {
+        let subscription = session.subscribe_rollouts(move |actor, payload| {
             // Measured before it is copied: an oversized message costs nothing.
-            tx.send_copy(payload.len(), || payload.to_vec());
+            tx.send_copy(payload.len(), || (actor, payload.to_vec()));
         })?;
         Ok(Self {
             _subscription: subscription,
@@ -97,12 +99,15 @@ impl RolloutSource for NetRolloutSource {
     }
 
     fn try_next(&mut self) -> Result<Option<Incoming>, TransportError> {
-        let Some(bytes) = self.inbox.try_next()? else {
+        let Some((key_actor, bytes)) = self.inbox.try_next()? else {
             return Ok(None);
         };
         let mut body = Vec::new();
         Ok(Some(match decode_rollout(&bytes, &mut body) {
-            Ok(header) => Incoming::Batch(HeldBatch::Owned { header, body }),
+            Ok(header) => Incoming::Keyed {
+                key_actor,
+                held: HeldBatch::Owned { header, body },
+            },
             Err(err) => Incoming::Undecodable(err),
         }))
     }

@@ -141,6 +141,53 @@ impl<'a> RolloutBatch<'a> {
         Ok(batch)
     }
 
+    /// Checks every observation, and the final observation of every ended episode, against
+    /// its entry's `(low, high)` range (`ranges`: one per observation entry, the env's;
+    /// empty: nothing to check). [`RolloutBatch::parse`] bounds all values by the
+    /// transport's limits only; this is the env's own, tighter, envelope.
+    ///
+    /// # Errors
+    /// [`WireError::OutOfRange`] naming the array, the flat index, the value and its range.
+    ///
+    /// # Panics
+    /// If `ranges` is neither empty nor one per observation entry.
+    pub fn check_obs_ranges(&self, ranges: &[(f32, f32)]) -> Result<(), WireError> {
+        if ranges.is_empty() {
+            return Ok(());
+        }
+        let d = self.layout.obs_dim;
+        assert_eq!(ranges.len(), d, "one observation range per entry");
+        let out_of_range = |array, index: usize, value: f32| {
+            let (low, high) = ranges[index % d];
+            WireError::OutOfRange {
+                message: MESSAGE,
+                array,
+                index,
+                value,
+                low,
+                high,
+            }
+        };
+        let inside = |i: usize, v: f32| {
+            let (low, high) = ranges[i % d];
+            (v >= low) & (v <= high)
+        };
+        let obs = self.obs();
+        if let Some(i) = (0..obs.len()).find(|&i| !inside(i, obs[i])) {
+            return Err(out_of_range("obs", i, obs[i]));
+        }
+        let (terminated, truncated, fin) = (self.terminated(), self.truncated(), self.final_obs());
+        for (step, (&a, &b)) in terminated.iter().zip(truncated).enumerate() {
+            if a == 1.0 || b == 1.0 {
+                let at = step * d;
+                if let Some(i) = (at..at + d).find(|&i| !inside(i, fin[i])) {
+                    return Err(out_of_range("final_obs", i, fin[i]));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The header.
     pub fn header(&self) -> &RolloutHeader {
         &self.header
@@ -280,5 +327,31 @@ mod tests {
                 "{err} (wanted {expected})"
             );
         }
+    }
+
+    #[test]
+    fn observations_outside_the_envs_ranges_are_refused_naming_entry_and_range() {
+        let layout = layout();
+        let (header, mut body) = filled(&layout);
+        let wide = [(0.0, 31.0); 4];
+        let batch = RolloutBatch::parse(header, &body, &EXPECT).unwrap();
+        batch.check_obs_ranges(&wide).unwrap();
+        batch.check_obs_ranges(&[]).unwrap();
+        // obs values are 0..32: the last one (entry 3) is beyond 30.
+        let tight = [(0.0, 31.0), (0.0, 31.0), (0.0, 31.0), (0.0, 30.0)];
+        let err = batch.check_obs_ranges(&tight).unwrap_err().to_string();
+        assert!(
+            err.contains("`obs` entry 31 is 3.1e1") && err.contains("3e1"),
+            "{err}"
+        );
+        // A final observation counts only where an episode ended (step 5 of the six).
+        let offsets = layout.offsets();
+        body[offsets[7]] = -5.0;
+        let batch = RolloutBatch::parse(header, &body, &EXPECT).unwrap();
+        batch.check_obs_ranges(&wide).unwrap();
+        body[offsets[7] + 5 * 4 + 2] = 1e6;
+        let batch = RolloutBatch::parse(header, &body, &EXPECT).unwrap();
+        let err = batch.check_obs_ranges(&wide).unwrap_err().to_string();
+        assert!(err.contains("`final_obs` entry 22 is 1e6"), "{err}");
     }
 }
