@@ -75,9 +75,9 @@ pub struct TrainArgs {
     /// `--set transport.signing_key=KEY`.
     #[arg(long, value_name = "KEY", requires = "push_to")]
     pub push_key: Option<PathBuf>,
-    /// Serve the training's log channels live to Foxglove (WebSocket) on HOST:PORT; the same
-    /// as `--set train.foxglove=HOST:PORT`.
-    #[arg(long, value_name = "HOST:PORT")]
+    /// Serve the training's log channels live to Foxglove (WebSocket) on PORT (127.0.0.1, this
+    /// machine only) or HOST:PORT; at most 8 clients. The same as `--set train.foxglove=...`.
+    #[arg(long, value_name = "[HOST:]PORT")]
     pub foxglove: Option<String>,
     /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
     #[arg(long = "set", value_name = "KEY=VALUE")]

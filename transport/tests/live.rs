@@ -342,3 +342,59 @@ fn a_stopped_server_leaves_the_recorder_writing_and_its_port_free() {
     rec.finish().expect("finish");
     assert_eq!(read_mcap(&path).len(), 3);
 }
+
+#[test]
+fn the_live_view_refuses_clients_beyond_its_cap_and_drops_a_silent_handshake() {
+    let limits = llpm_transport::record::LiveLimits {
+        max_clients: 2,
+        handshake_timeout: Duration::from_millis(500),
+    };
+    let live = LiveServer::start_with("127.0.0.1", 0, "capped", limits).expect("live server");
+    let port = live.port();
+    let mut first = FoxgloveClient::connect(port, WAIT);
+    let mut second = FoxgloveClient::connect(port, WAIT);
+    first.barrier(WAIT);
+    second.barrier(WAIT);
+    assert_eq!(live.client_count(), 2);
+    // A third is answered 503 and closed, before any handshake.
+    let third = FoxgloveClient::connect_with(port, "foxglove.sdk.v1", WAIT);
+    let err = third.err().expect("a client beyond the cap is refused");
+    assert!(err.contains("503"), "{err}");
+    // Once one leaves, a new client gets in.
+    first.close(WAIT);
+    let deadline = Instant::now() + WAIT;
+    while live.open_connections() > 1 {
+        assert!(Instant::now() < deadline, "the closed client still counts");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut again = FoxgloveClient::connect(port, WAIT);
+    again.barrier(WAIT);
+    // A connection that never sends its handshake is closed after the timeout and frees its
+    // place.
+    drop(again);
+    let deadline = Instant::now() + WAIT;
+    while live.open_connections() > 1 {
+        assert!(Instant::now() < deadline, "the dropped client still counts");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut silent = TcpStream::connect(("127.0.0.1", port)).expect("silent connect");
+    silent.set_read_timeout(Some(WAIT)).expect("read timeout");
+    let started = Instant::now();
+    let mut buf = [0u8; 64];
+    let read = std::io::Read::read(&mut silent, &mut buf);
+    let waited = started.elapsed();
+    assert!(
+        matches!(read, Ok(0) | Err(_)) && waited >= Duration::from_millis(400),
+        "{read:?} after {waited:?}"
+    );
+    assert!(waited < Duration::from_secs(5), "closed after {waited:?}");
+    let deadline = Instant::now() + WAIT;
+    while live.open_connections() > 1 {
+        assert!(
+            Instant::now() < deadline,
+            "the silent connection still counts"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    second.barrier(WAIT);
+}

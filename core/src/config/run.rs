@@ -37,7 +37,8 @@ pub struct TrainConfig {
     /// log a progress line every this many iterations and after the last (0: about 20 lines
     /// per run).
     pub log_every: usize,
-    /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
+    /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `PORT` (127.0.0.1) or
+    /// `HOST:PORT`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
     /// What the state an episode terminated in is worth (docs/method.md §4).

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use llpm_actors::ActorSpec;
+use llpm_actors::{ActorRunConfig, ActorSpec};
 use llpm_learner::intake::{
     remote_rollout_capacity, Collector, IntakeConfig, LocalActors, Media, WeightsParts,
 };
@@ -57,12 +57,20 @@ pub fn batch_layout(config: &RunConfig, policy: &Policy) -> RolloutLayout {
     }
 }
 
-/// The run config as a weights message carries it to the actors.
+/// What a weights message carries of the run config to the actors: the sections an actor
+/// reads ([`ActorRunConfig`]: the seed, `[env]`, `[actors]`) and nothing else, so that no
+/// actor (nor anyone who fetches the weights) learns the signing key's path, the TLS files,
+/// the car's endpoint or the rest of the run's setup.
 ///
 /// # Errors
 /// If it cannot be serialised.
 pub fn actor_config_toml(config: &RunConfig) -> Result<String> {
-    toml::to_string(config).context("serialising the run config")
+    let sections = ActorRunConfig {
+        seed: config.seed,
+        env: config.env.clone(),
+        actors: config.actors.clone(),
+    };
+    toml::to_string(&sections).context("serialising the actors' sections of the run config")
 }
 
 /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
@@ -159,4 +167,33 @@ pub fn start_collector(
         session,
     };
     Ok(Collector::new(&intake, run_id, media, parts, signer))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actors_are_sent_only_the_sections_they_read() {
+        let mut config = RunConfig::default();
+        config.seed = 11;
+        config.actors.envs_per_actor = 3;
+        config.transport.signing_key = Some("/secret/learner.key".into());
+        config.transport.zenoh = Some(llpm_transport::net::ZenohConfig {
+            listen: vec!["tls/0.0.0.0:7447".into()],
+            tls: Some(llpm_transport::net::TlsConfig::in_dir(
+                std::path::Path::new("/etc/llpm/certs"),
+                "learner",
+            )),
+            ..Default::default()
+        });
+        let text = actor_config_toml(&config).unwrap();
+        for secret in ["secret", "certs", "7447", "[ppo]", "[transport", "[train]"] {
+            assert!(!text.contains(secret), "{secret:?} in\n{text}");
+        }
+        let read = ActorRunConfig::from_toml(&text).unwrap();
+        assert_eq!(read.seed, 11);
+        assert_eq!(read.actors, config.actors);
+        assert_eq!(read.env, config.env);
+    }
 }

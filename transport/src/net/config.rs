@@ -446,6 +446,7 @@ mod tests {
         std::fs::write(&tls.root_ca, cert).unwrap();
         std::fs::write(&tls.certificate, cert).unwrap();
         std::fs::write(&tls.key, "-----BEGIN PRIVATE KEY-----\nAA==\n").unwrap();
+        crate::net::tls::tests::private(&tls.key);
         (dir, tls)
     }
 

@@ -45,11 +45,15 @@ impl TlsConfig {
             if let Ok(meta) = std::fs::metadata(&self.key) {
                 let mode = meta.permissions().mode() & 0o777;
                 if mode & 0o077 != 0 {
-                    tracing::warn!(
-                        path = %self.key.display(),
-                        "transport.zenoh.tls.key is readable by other users (mode {mode:o}); \
-                         chmod 600 it"
-                    );
+                    return Err(NetError::Config {
+                        field: "tls.key".to_owned(),
+                        reason: format!(
+                            "{:?}: mode {mode:o} lets other users read the private key \
+                             (expected 600: chmod 600 {})",
+                            self.key,
+                            self.key.display()
+                        ),
+                    });
                 }
             }
         }
@@ -104,7 +108,7 @@ fn check_pem(field: &'static str, path: &Path, label: &str) -> Result<(), NetErr
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -126,6 +130,40 @@ mod tests {
         let e = tls.check_files().unwrap_err().to_string();
         assert!(e.contains("tls.key") && e.contains("PRIVATE KEY"), "{e}");
         std::fs::write(&tls.key, "-----BEGIN PRIVATE KEY-----\nAA==\n").unwrap();
+        private(&tls.key);
+        tls.check_files().unwrap();
+    }
+
+    /// Mode 600, as `llpm certs` writes keys.
+    pub(crate) fn private(path: &Path) {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_key_file_other_users_can_read_is_refused() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let tls = TlsConfig::in_dir(dir.path(), "actor-3");
+        let pem = "-----BEGIN CERTIFICATE-----\nAA==\n-----END CERTIFICATE-----\n";
+        std::fs::write(&tls.root_ca, pem).unwrap();
+        std::fs::write(&tls.certificate, pem).unwrap();
+        std::fs::write(&tls.key, "-----BEGIN PRIVATE KEY-----\nAA==\n").unwrap();
+        for mode in [0o644, 0o640, 0o604] {
+            std::fs::set_permissions(&tls.key, std::fs::Permissions::from_mode(mode)).unwrap();
+            let e = tls.check_files().unwrap_err().to_string();
+            assert!(
+                e.contains("transport.zenoh.tls.key")
+                    && e.contains(&format!("mode {mode:o}"))
+                    && e.contains("chmod 600")
+                    && e.contains("actor-3.key"),
+                "{e}"
+            );
+        }
+        private(&tls.key);
         tls.check_files().unwrap();
     }
 

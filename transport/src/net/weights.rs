@@ -23,8 +23,50 @@ const FETCH_AFTER: Duration = Duration::from_secs(1);
 /// How long such a query waits for the learner's answer.
 const FETCH_TIMEOUT: Duration = Duration::from_millis(500);
 
+/// Weights queries the learner's queryable answers at once, and per second after that: a
+/// fleet's actors ask when they join and after a silence, a few times each; beyond that the
+/// query gets no answer (the asker tries again), so that nobody who may query can make the
+/// learner send its weights in a loop.
+const QUERY_BURST: f64 = 32.0;
+const QUERY_PER_S: f64 = 16.0;
+
+/// A token bucket: `burst` at once, `per_s` per second after that.
+#[derive(Debug, Clone)]
+pub(super) struct RateLimit {
+    tokens: f64,
+    burst: f64,
+    per_s: f64,
+    last: Instant,
+}
+
+impl RateLimit {
+    pub(super) fn new(burst: f64, per_s: f64, now: Instant) -> Self {
+        Self {
+            tokens: burst,
+            burst,
+            per_s,
+            last: now,
+        }
+    }
+
+    /// Whether one more may go at `now` (taking its token).
+    pub(super) fn allow(&mut self, now: Instant) -> bool {
+        let elapsed = now.saturating_duration_since(self.last).as_secs_f64();
+        self.tokens = (self.tokens + elapsed * self.per_s).min(self.burst);
+        self.last = now;
+        if self.tokens >= 1.0 {
+            self.tokens -= 1.0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
 /// The learner's weights publisher: publishes on `llpm/<run>/weights` and answers queries on that
-/// key with the latest message put. Dropping it undeclares both.
+/// key with the latest message put (at most 32 at once and 16 per second after that; with TLS,
+/// access control lets only the admitted actors' certificates and routers ask). Dropping it
+/// undeclares both.
 pub struct WeightsPublisher {
     // Declared before `inner` so the queryable goes before the session handle held by `inner`.
     _queryable: Queryable<()>,
@@ -54,9 +96,18 @@ impl WeightsPublisher {
         let queryable = {
             let latest = Arc::clone(&latest);
             let reply_key = key.clone();
+            let limit = Mutex::new(RateLimit::new(QUERY_BURST, QUERY_PER_S, Instant::now()));
             session
                 .declare_queryable(key.clone())
                 .callback(move |query| {
+                    let allowed = limit
+                        .lock()
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .allow(Instant::now());
+                    if !allowed {
+                        tracing::debug!(key = %reply_key, "weights query over the rate limit: not answered");
+                        return;
+                    }
                     let payload = latest
                         .lock()
                         .unwrap_or_else(PoisonError::into_inner)
@@ -212,5 +263,24 @@ impl WeightsSource for NetWeightsSource {
 
     fn dropped(&self) -> u64 {
         self.inbox.dropped()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_queries_are_answered_in_a_burst_then_at_a_steady_rate() {
+        let t0 = Instant::now();
+        let mut limit = RateLimit::new(QUERY_BURST, QUERY_PER_S, t0);
+        let answered = (0..1000).filter(|_| limit.allow(t0)).count();
+        assert_eq!(answered, 32, "a flood at one instant gets the burst");
+        // One second later: 16 more, not another burst.
+        let t1 = t0 + Duration::from_secs(1);
+        assert_eq!((0..1000).filter(|_| limit.allow(t1)).count(), 16);
+        // A long quiet refills the burst, no more.
+        let t2 = t1 + Duration::from_secs(3600);
+        assert_eq!((0..1000).filter(|_| limit.allow(t2)).count(), 32);
     }
 }

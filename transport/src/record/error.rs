@@ -53,8 +53,8 @@ pub enum RecordError {
     LiveListen {
         /// `host:port` as asked for.
         addr: String,
-        /// The SDK's error.
-        source: FoxgloveError,
+        /// The SDK's error, or the socket's.
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A channel could not be served on a live view.
     #[error("MCAP recording {}: live view {url}: channel {topic}: {source}", .path.display())]

@@ -6,12 +6,18 @@
 //! and drops the oldest message when a slow client lets it fill; a client whose control queue
 //! fills is disconnected. With no client subscribed to a channel, logging on it is one atomic
 //! load.
+//!
+//! The SDK listens on a loopback port of its own; clients reach it through a [`LiveGate`]
+//! where the server was asked to listen, which lets at most [`LiveLimits::max_clients`] in at
+//! once and drops a connection that has not completed its handshake within
+//! [`LiveLimits::handshake_timeout`] (the SDK itself has neither bound).
 
 use std::sync::{Arc, Weak};
 use std::time::Duration;
 
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
 
+use super::live_gate::{LiveGate, LiveLimits};
 use super::RecordError;
 
 /// How long [`LiveServer::stop`] lets clients receive their close frame before it aborts them.
@@ -25,6 +31,8 @@ pub struct LiveServer {
     context: Arc<Context>,
     /// `None` once stopped.
     handle: Option<WebSocketServerHandle>,
+    /// Where clients connect.
+    gate: LiveGate,
     host: String,
     port: u16,
 }
@@ -34,22 +42,54 @@ impl LiveServer {
     /// itself to clients as `name`. Runs on the SDK's own tokio runtime (made on first use, one
     /// per process), whether or not the caller is inside another runtime.
     pub fn start(host: &str, port: u16, name: &str) -> Result<Self, RecordError> {
+        Self::start_with(host, port, name, LiveLimits::default())
+    }
+
+    /// [`LiveServer::start`] with other `limits` than the default (8 clients at once, 5 s to
+    /// complete a handshake).
+    pub fn start_with(
+        host: &str,
+        port: u16,
+        name: &str,
+        limits: LiveLimits,
+    ) -> Result<Self, RecordError> {
+        let addr = format!("{host}:{port}");
         let context = Context::new();
-        let server = context.websocket_server().name(name).bind(host, port);
+        let server = context.websocket_server().name(name).bind("127.0.0.1", 0);
         // `start_blocking` panics inside a tokio runtime: start it from a thread that is not.
         let started = off_runtime(move || server.start_blocking());
         let handle = started.map_err(|source| RecordError::LiveListen {
-            addr: format!("{host}:{port}"),
-            source,
+            addr: addr.clone(),
+            source: Box::new(source),
         })?;
-        let port = handle.port();
-        tracing::info!("Foxglove live view on ws://{host}:{port}");
+        let backend = std::net::SocketAddr::from(([127, 0, 0, 1], handle.port()));
+        let gate = match LiveGate::start(host, port, backend, limits) {
+            Ok(gate) => gate,
+            Err(source) => {
+                let _ = handle.stop();
+                return Err(RecordError::LiveListen {
+                    addr,
+                    source: Box::new(source),
+                });
+            }
+        };
+        let port = gate.port();
+        tracing::info!(
+            "Foxglove live view on ws://{host}:{port} (at most {} clients at once)",
+            limits.max_clients
+        );
         Ok(Self {
             context,
             handle: Some(handle),
+            gate,
             host: host.to_owned(),
             port,
         })
+    }
+
+    /// Connections open now through the gate (handshakes under way included).
+    pub fn open_connections(&self) -> usize {
+        self.gate.open_connections()
     }
 
     /// The port the server listens on (the one picked when started with port 0).
@@ -120,6 +160,7 @@ impl LiveServer {
                 Err(err) => tracing::warn!("Foxglove live view: closing clients at once: {err}"),
             }
         });
+        self.gate.stop();
         tracing::info!(
             "Foxglove live view on ws://{}:{} stopped",
             self.host,

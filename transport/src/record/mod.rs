@@ -7,11 +7,13 @@
 mod clock;
 mod error;
 mod live;
+mod live_gate;
 mod paths;
 mod recorder;
 
 pub use clock::now_ns;
 pub use error::RecordError;
 pub use live::LiveServer;
+pub use live_gate::LiveLimits;
 pub use paths::fresh_path;
 pub use recorder::{ChannelId, Recorder};

@@ -36,6 +36,8 @@ pub fn config(mode: &str, listen: &[String], connect: &[String]) -> ZenohConfig 
         multicast_scouting: false,
         tls: None,
         max_message_bytes: None,
+        insecure: false,
+        actor_ids: None,
     }
 }
 
