@@ -23,6 +23,16 @@ const QUICK: [&str; 4] = [
     "proxy.updates=200",
 ];
 
+/// The synchronous fixed take, which a run with remote actors no longer gets by default (its
+/// defaults are `take = "all"`, `max_lag = 2`): the tests that count exactly 2 batches per
+/// iteration ask for it.
+const SYNC: [&str; 4] = [
+    "--set",
+    "actors.take=\"fixed\"",
+    "--set",
+    "actors.max_lag=0",
+];
+
 /// Steps per iteration of the car config: 2 batches × 4 envs × 256 steps.
 const STEPS_PER_ITER: usize = 2048;
 
@@ -236,7 +246,16 @@ fn a_remote_actor_over_zenoh_contributes_batches_peer_to_peer() {
     let mut learner = sb.spawn_llpm(&train_args(
         "run",
         &steps,
-        &["--set", "actors.local=1", "--set", &listen],
+        &[
+            "--set",
+            "actors.local=1",
+            "--set",
+            &listen,
+            SYNC[0],
+            SYNC[1],
+            SYNC[2],
+            SYNC[3],
+        ],
     ));
     let run_id = learner.run_id();
     // The learner wrote the public key of the run's signing key, and the run key, before it
@@ -307,6 +326,10 @@ fn a_remote_actor_takes_weights_signed_by_the_key_it_trusts_and_no_others() {
             &listen,
             "--set",
             &signing,
+            SYNC[0],
+            SYNC[1],
+            SYNC[2],
+            SYNC[3],
         ],
     ));
     let run_id = learner.run_id();
@@ -383,7 +406,16 @@ fn a_remote_actor_reaches_the_learner_through_an_llpm_router() {
     let mut learner = sb.spawn_llpm(&train_args(
         "run",
         &steps,
-        &["--set", "actors.local=1", "--set", &client],
+        &[
+            "--set",
+            "actors.local=1",
+            "--set",
+            &client,
+            SYNC[0],
+            SYNC[1],
+            SYNC[2],
+            SYNC[3],
+        ],
     ));
     let run_id = learner.run_id();
     let actor = sb.spawn_llpm(&[
@@ -536,7 +568,9 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
     let mut learner = sb.spawn_llpm(&train_args(
         "run",
         &steps,
-        &["--actors", "2", "--set", &listen],
+        &[
+            "--actors", "2", "--set", &listen, SYNC[0], SYNC[1], SYNC[2], SYNC[3],
+        ],
     ));
     let run = learner.run_id();
     let run_id = u64::from_str_radix(&run, 16).unwrap();

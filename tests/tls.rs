@@ -143,6 +143,21 @@ fn a_remote_actor_over_mutual_tls_contributes_batches() {
         "the TLS actor contributed no batch:\n{}",
         actor.stderr
     );
+    // Remote actors may join: the fleet's scheme, said in the log and in summary.json.
+    assert!(
+        learner
+            .stderr
+            .contains("collection scheme: take = \"all\", max_lag = 2"),
+        "{}",
+        learner.stderr
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        summary["collection"],
+        serde_json::json!({"take": "all", "max_lag": 2, "remote_actors": true})
+    );
 }
 
 #[test]
@@ -304,7 +319,16 @@ fn learner_and_actor_meet_through_an_llpm_router_over_mutual_tls() {
     );
     let iterations = 6;
     let steps = (iterations * STEPS_PER_ITER).to_string();
-    let mut learner = sb.spawn_llpm(&train_args(&steps, &zenoh, "transport.stall_timeout_s=60"));
+    // The synchronous fixed take (a run with remote actors defaults to "all"): exactly one
+    // batch per iteration from the router.
+    let mut args = train_args(&steps, &zenoh, "transport.stall_timeout_s=60");
+    args.extend([
+        "--set",
+        "actors.take=\"fixed\"",
+        "--set",
+        "actors.max_lag=0",
+    ]);
+    let mut learner = sb.spawn_llpm(&args);
     let run_id = learner.run_id();
     let actor = sb.spawn_llpm(&[
         "actor",

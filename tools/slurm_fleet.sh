@@ -36,7 +36,7 @@ router=$!
 sleep 2
 rm -f "$run_dir/run.key"
 srun --nodes=1 --ntasks=1 -w "$head" "$llpm" train --config "$config" --run-dir "$run_dir" \
-  --set actors.take='"all"' --set transport.zenoh.actor_ids="\"$actor_ids\"" &
+  --set transport.zenoh.actor_ids="\"$actor_ids\"" &
 learner=$!
 for _ in $(seq 120); do [ -s "$run_dir/run.key" ] && break; sleep 1; done
 [ -s "$run_dir/run.key" ] || { echo "the learner wrote no run key" >&2; exit 1; }

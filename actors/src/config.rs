@@ -36,7 +36,8 @@ pub struct ActorsConfig {
     /// Local actor processes to spawn; 0 means `actors`. Fewer than `actors` leaves batches
     /// for remote actors (over Zenoh) to contribute.
     pub local: usize,
-    /// Accept batches up to this many policy versions old (0: synchronous PPO). Actors then
+    /// Accept batches up to this many policy versions old (0: synchronous PPO; 2 by default
+    /// when remote actors may join, a `[transport.zenoh]` table, unless set). Actors then
     /// collect one batch ahead, during the update, which the next iteration trains on (with
     /// `take = "all"`, `max_lag + 1` per version); PPO's ratio uses the behaviour
     /// log-probabilities carried in the batch.
@@ -46,8 +47,8 @@ pub struct ActorsConfig {
     /// it and the living actors make up its batches — the run fails only when every slot
     /// is retired; `"fail"` ends the run at once.
     pub on_failure: OnActorFailure,
-    /// Which batches an iteration trains on: `"fixed"` (default) the first `actors` batches
-    /// to arrive; `"all"` every batch the fleet delivers for it, so that the PPO batch grows
+    /// Which batches an iteration trains on: `"fixed"` (default; `"all"` when remote actors
+    /// may join, a `[transport.zenoh]` table, unless set) the first `actors` batches to arrive; `"all"` every batch the fleet delivers for it, so that the PPO batch grows
     /// with the fleet (at most 8 × `actors` batches, and 64 at least). An iteration then
     /// waits, up to `elastic_wait_s` after its first `actors` batches, for every live actor
     /// (one that delivered within the last 2 versions); with `max_lag > 0` it also takes

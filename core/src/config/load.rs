@@ -13,6 +13,13 @@ use toml::{Table, Value};
 /// A value is parsed as TOML (`3e-4`, `true`, `"text"`, `[1, 2]`); anything that is not valid
 /// TOML is taken as a bare string, so `--set env.name=car` works without quotes.
 pub fn load<T: DeserializeOwned>(file: Option<&Path>, sets: &[String]) -> Result<T> {
+    let table = load_table(file, sets)?;
+    let origin = file.map_or_else(|| "the built-in defaults".to_string(), |p| format!("{p:?}"));
+    from_table(table, &origin)
+}
+
+/// The table [`load`] deserializes: `file` (or an empty table) with the `sets` applied.
+pub(super) fn load_table(file: Option<&Path>, sets: &[String]) -> Result<Table> {
     let mut table = match file {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -25,21 +32,28 @@ pub fn load<T: DeserializeOwned>(file: Option<&Path>, sets: &[String]) -> Result
     for set in sets {
         apply_set(&mut table, set)?;
     }
-    let origin = file.map_or_else(|| "the built-in defaults".to_string(), |p| format!("{p:?}"));
-    Value::Table(table)
-        .try_into()
-        .with_context(|| format!("invalid configuration (from {origin} and --set)"))
+    Ok(table)
 }
 
 /// As [`load`], from TOML `text` named `origin` in messages (e.g. a config shipped in the
 /// binary).
 pub fn load_str<T: DeserializeOwned>(text: &str, origin: &str, sets: &[String]) -> Result<T> {
+    from_table(load_str_table(text, origin, sets)?, origin)
+}
+
+/// The table [`load_str`] deserializes.
+pub(super) fn load_str_table(text: &str, origin: &str, sets: &[String]) -> Result<Table> {
     let mut table = text
         .parse::<Table>()
         .with_context(|| format!("{origin} is not valid TOML"))?;
     for set in sets {
         apply_set(&mut table, set)?;
     }
+    Ok(table)
+}
+
+/// Deserializes `table` (read from `origin`, named in messages).
+pub(super) fn from_table<T: DeserializeOwned>(table: Table, origin: &str) -> Result<T> {
     Value::Table(table)
         .try_into()
         .with_context(|| format!("invalid configuration (from {origin} and --set)"))

@@ -48,6 +48,8 @@ pub struct TrainSummary {
     pub normalized_score: f64,
     /// The proxy fit, for fitted methods.
     pub fit: Option<FitReport>,
+    /// Which batches the iterations trained on: the collection scheme.
+    pub collection: Collection,
     /// Counts and waiting time of the transport (zero for actor threads).
     pub transport: Counters,
     /// Where the training loop's wall time went, phase by phase.
@@ -55,6 +57,52 @@ pub struct TrainSummary {
     /// The policies pushed to a car (`[push]`, `--push-to`) and its answers.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub pushes: Vec<super::PushRecord>,
+}
+
+/// The collection scheme of a run, as `summary.json` and the log say it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Collection {
+    /// `[actors] take`.
+    pub take: llpm_transport::schedule::Take,
+    /// `[actors] max_lag`.
+    pub max_lag: u64,
+    /// Whether remote actors may join (a `[transport.zenoh]` table).
+    pub remote_actors: bool,
+}
+
+impl Collection {
+    /// The scheme of `config`.
+    pub fn of(config: &RunConfig) -> Self {
+        Self {
+            take: config.actors.take,
+            max_lag: config.actors.max_lag,
+            remote_actors: config.transport.zenoh.is_some(),
+        }
+    }
+}
+
+impl std::fmt::Display for Collection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let take = match self.take {
+            llpm_transport::schedule::Take::Fixed => "fixed",
+            llpm_transport::schedule::Take::All => "all",
+        };
+        let lag = if self.max_lag == 0 {
+            "synchronous".to_owned()
+        } else {
+            format!("batches up to {} versions old", self.max_lag)
+        };
+        let remote = if self.remote_actors {
+            "remote actors may join"
+        } else {
+            "local actors only"
+        };
+        write!(
+            f,
+            "take = \"{take}\", max_lag = {} ({lag}; {remote})",
+            self.max_lag
+        )
+    }
 }
 
 /// Saves and evaluates the trained policy, draws the plots and writes `summary.json`.
@@ -120,6 +168,7 @@ pub fn finish(
         scores: setup.scores,
         eval,
         fit: setup.fit,
+        collection: Collection::of(config),
         transport: trained.counters,
         phases: trained.phases,
         pushes: trained.pushes,

@@ -16,7 +16,7 @@ mod run_dir;
 mod setup;
 
 pub use evaluate::{evaluate_policy, normalized_score, reference_scores};
-pub use finish::TrainSummary;
+pub use finish::{Collection, TrainSummary};
 pub use metrics::{MetricsCsv, MetricsRow};
 pub use phases::PhaseTimes;
 pub use push::{CarPusher, PushRecord};
@@ -43,6 +43,7 @@ pub fn train(config: &RunConfig, start: &Start, run_dir: &Path) -> Result<TrainS
     let dir = RunDir::new(run_dir);
     let _lock = dir.lock()?;
     let prepared = run_dir::prepare(config, start, &dir)?;
+    tracing::info!("collection scheme: {}", finish::Collection::of(config));
     let mut setup = setup::setup(config, start, &dir, &prepared)?;
     let plan = Plan::of(config);
     let trained = iterate::iterate(

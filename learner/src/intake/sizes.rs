@@ -34,15 +34,18 @@ pub fn remote_rollout_capacity(config: &IntakeConfig) -> InboxCapacity {
 }
 
 /// How many admissible batches of one sender may wait (its newest): an iteration's batches,
-/// and with `take = "all"` also all one actor sends per version (`max_lag + 1`), which such
-/// an iteration trains on.
+/// and with `take = "all"` also all one actor sends within the lag window (`max_lag + 1` per
+/// version, `max_lag + 1` versions), which such an iteration trains on. (Only one version's
+/// worth, `max_lag + 1`, pushed 12–15% of a 2 local + 3 remote fleet's batches out as stale.)
 pub(super) fn waiting_per_sender(config: &IntakeConfig) -> usize {
     let batches = config.batches_per_iteration;
     match config.take {
         Take::Fixed => batches,
         Take::All => {
-            let lag = usize::try_from(config.max_lag).unwrap_or(usize::MAX);
-            batches.max(lag.saturating_add(1))
+            let per_version = usize::try_from(config.max_lag)
+                .unwrap_or(usize::MAX)
+                .saturating_add(1);
+            batches.max(per_version.saturating_mul(per_version))
         }
     }
 }
@@ -55,7 +58,7 @@ pub(super) fn shares(config: &IntakeConfig) -> Shares {
     Shares {
         per_sender: waiting_per_sender(config),
         newcomers: config.batches_per_iteration.div_ceil(2).max(1),
-        newcomers_waiting: (waiting_limit(config) / 2).max(1),
+        newcomers_waiting: (waiting_limit(config) / 2).max(waiting_per_sender(config)),
     }
 }
 
@@ -107,9 +110,10 @@ mod tests {
             }
         );
         assert_eq!(waiting_limit(&config), 18);
-        // All: an iteration trains on every batch of the window, 5 per version of one actor.
+        // All: an iteration trains on every batch of the window, 5 per version of one actor
+        // over 5 versions.
         config.take = Take::All;
-        assert_eq!(waiting_per_sender(&config), 5);
+        assert_eq!(waiting_per_sender(&config), 25);
         config.max_lag = u64::MAX;
         assert_eq!(waiting_per_sender(&config), usize::MAX);
         assert_eq!(
