@@ -39,10 +39,15 @@ pub struct TrainArgs {
     /// core; `--set actors.processes=false` runs them as threads instead).
     #[arg(long)]
     pub actors: Option<usize>,
-    /// Let remote actors join over Zenoh: listen on this endpoint (e.g. tcp/0.0.0.0:7447).
+    /// Let remote actors join over Zenoh: listen on this endpoint (e.g. tls/0.0.0.0:7447
+    /// with `[transport.zenoh] tls`; plain tcp/ only on loopback unless --insecure).
     /// Repeatable; the same as `--set transport.zenoh.listen=[...]`.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
+    /// Accept plain tcp/ endpoints beyond loopback (unauthenticated, unencrypted: anyone who
+    /// reaches them joins the run); the same as `--set transport.insecure=true`.
+    #[arg(long)]
+    pub insecure: bool,
     /// Continue the run in this directory from its last checkpoint (its config.toml,
     /// expert data and proxy are used; `--set` may still override, e.g. train.total_steps).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["env", "config", "expert", "run_dir"])]
@@ -61,13 +66,18 @@ pub struct TrainArgs {
     /// Zenoh endpoint of the car to push to (it listens); repeatable, adds to `[push] connect`.
     #[arg(long, value_name = "ENDPOINT", requires = "push_to")]
     pub push_connect: Vec<String>,
+    /// Push over mutual TLS with the operator's certificate of `llpm certs DIR`
+    /// (DIR/ca.pem, DIR/operator.pem, DIR/operator.key; a car takes policies from no other);
+    /// the same as `--set push.tls={...}`.
+    #[arg(long, value_name = "DIR", requires = "push_to")]
+    pub push_tls_dir: Option<PathBuf>,
     /// The key that signs the pushed policies (the car trusts KEY.pub); the same as
     /// `--set transport.signing_key=KEY`.
     #[arg(long, value_name = "KEY", requires = "push_to")]
     pub push_key: Option<PathBuf>,
-    /// Serve the training's log channels live to Foxglove (WebSocket) on HOST:PORT; the same
-    /// as `--set train.foxglove=HOST:PORT`.
-    #[arg(long, value_name = "HOST:PORT")]
+    /// Serve the training's log channels live to Foxglove (WebSocket) on PORT (127.0.0.1, this
+    /// machine only) or HOST:PORT; at most 8 clients. The same as `--set train.foxglove=...`.
+    #[arg(long, value_name = "[HOST:]PORT")]
     pub foxglove: Option<String>,
     /// Override one config key, e.g. `--set ppo.lr=1e-4`; repeatable, applied last.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -91,11 +101,13 @@ pub fn run_default() -> Result<()> {
         seed: None,
         actors: None,
         listen: Vec::new(),
+        insecure: false,
         resume: None,
         run_dir: Some(PathBuf::from(format!("runs/{stamp}-car-llpm"))),
         config: None,
         push_to: None,
         push_connect: Vec::new(),
+        push_tls_dir: None,
         push_key: None,
         foxglove: None,
         sets: Vec::new(),
@@ -157,11 +169,24 @@ pub fn run(args: TrainArgs) -> Result<()> {
         let quoted: Vec<String> = args.listen.iter().map(|e| format!("{e:?}")).collect();
         sets.push(format!("transport.zenoh.listen=[{}]", quoted.join(",")));
     }
+    if args.insecure {
+        sets.push("transport.insecure=true".to_owned());
+    }
     if let Some(car) = args.push_to {
         sets.push(format!("push.car={car}"));
         if !args.push_connect.is_empty() {
             let quoted: Vec<String> = args.push_connect.iter().map(|e| format!("{e:?}")).collect();
             sets.push(format!("push.connect=[{}]", quoted.join(",")));
+        }
+        if let Some(dir) = &args.push_tls_dir {
+            let tls =
+                llpm_core::certs::tls_in_dir(dir, llpm_transport::net::Role::CarOperator(car));
+            sets.push(format!(
+                "push.tls={{root_ca={:?}, certificate={:?}, key={:?}}}",
+                tls.root_ca.display().to_string(),
+                tls.certificate.display().to_string(),
+                tls.key.display().to_string()
+            ));
         }
     }
     if let Some(addr) = &args.foxglove {

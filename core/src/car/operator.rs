@@ -94,6 +94,7 @@ pub fn run_push(args: &PushArgs) -> Result<serde_json::Value> {
         &args.connect,
         &args.listen,
         args.tls.config(Role::CarOperator(args.car)),
+        args.tls.insecure,
     )?;
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
     let update = PolicyUpdate {
@@ -174,6 +175,7 @@ pub fn run_control(args: &ControlArgs) -> Result<serde_json::Value> {
         &args.connect,
         &[],
         args.tls.config(Role::CarOperator(args.car)),
+        args.tls.insecure,
     )?;
     let answer = operator.control(
         &signer,
@@ -208,7 +210,8 @@ pub struct Operator {
 }
 
 impl Operator {
-    /// Opens the session to car `car` (mutual TLS with `tls`, the learner's certificate).
+    /// Opens the session to car `car` (mutual TLS with `tls`; `insecure` accepts plain tcp/
+    /// beyond loopback).
     ///
     /// # Errors
     /// If the Zenoh session cannot open or subscribe.
@@ -217,11 +220,13 @@ impl Operator {
         connect: &[String],
         listen: &[String],
         tls: Option<TlsConfig>,
+        insecure: bool,
     ) -> Result<Self> {
         let config = ZenohConfig {
             connect: connect.to_vec(),
             listen: listen.to_vec(),
             tls,
+            insecure,
             ..ZenohConfig::default()
         };
         let session = NetSession::open(&config, Role::CarOperator(car), CAR_RUN)

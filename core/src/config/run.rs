@@ -37,7 +37,8 @@ pub struct TrainConfig {
     /// log a progress line every this many iterations and after the last (0: about 20 lines
     /// per run).
     pub log_every: usize,
-    /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `HOST:PORT`.
+    /// Serve train.mcap's channels live to Foxglove (WebSocket) on this `PORT` (127.0.0.1) or
+    /// `HOST:PORT`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
     /// What the state an episode terminated in is worth (docs/method.md §4).
@@ -128,6 +129,11 @@ impl RunConfig {
         if let Some(push) = &self.push {
             push.validate(self)?;
         }
+        if let Some(zenoh) = self.transport.zenoh_session() {
+            zenoh
+                .validate()
+                .context("invalid [transport.zenoh] table")?;
+        }
         Ok(())
     }
 }
@@ -142,7 +148,8 @@ pub struct PushConfig {
     pub car: u32,
     /// Zenoh endpoints of the car to connect to (it listens), e.g. ["tcp/10.0.0.7:7450"].
     pub connect: Vec<String>,
-    /// Mutual TLS: the learner's certificate (`llpm certs`); absent, plain TCP.
+    /// Mutual TLS with the operator's certificate (`llpm certs`' `operator.pem`: a car takes
+    /// policies from no other; `--push-tls-dir DIR`); absent, plain TCP.
     pub tls: Option<llpm_transport::net::TlsConfig>,
     /// Evaluate (and perhaps push) every this many iterations, and after the last one.
     pub every: usize,
@@ -179,6 +186,13 @@ impl PushConfig {
                 "[push]: a car takes only signed policies: set [transport] signing_key to the key whose .pub the car trusts"
             );
         }
+        let session = ZenohConfig {
+            connect: self.connect.clone(),
+            tls: self.tls.clone(),
+            insecure: run.transport.insecure,
+            ..ZenohConfig::default()
+        };
+        session.validate().context("invalid [push] connect")?;
         if self.every == 0 || self.episodes == 0 {
             anyhow::bail!("[push]: every and episodes must be at least 1");
         }
@@ -209,6 +223,11 @@ pub struct TransportConfig {
     /// directory (see `--trust-key` of `llpm actor`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub signing_key: Option<std::path::PathBuf>,
+    /// Accept plain `tcp/` endpoints beyond loopback for the learner's Zenoh session and a
+    /// `[push]` session (`--insecure`): unauthenticated, unencrypted, logged as a warning.
+    /// Off, such an endpoint is refused: use `tls` (see `llpm certs`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub insecure: bool,
 }
 
 impl Default for TransportConfig {
@@ -218,6 +237,17 @@ impl Default for TransportConfig {
             stall_timeout_s: 30.0,
             start_timeout_s: 120.0,
             signing_key: None,
+            insecure: false,
         }
+    }
+}
+
+impl TransportConfig {
+    /// The learner's `[transport.zenoh]` table with `[transport] insecure` applied.
+    pub fn zenoh_session(&self) -> Option<ZenohConfig> {
+        self.zenoh.clone().map(|mut zenoh| {
+            zenoh.insecure |= self.insecure;
+            zenoh
+        })
     }
 }

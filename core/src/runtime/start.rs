@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use llpm_actors::ActorSpec;
+use llpm_actors::{ActorRunConfig, ActorSpec};
 use llpm_learner::intake::{
     remote_rollout_capacity, Collector, IntakeConfig, LocalActors, Media, WeightsParts,
 };
@@ -34,10 +34,17 @@ pub fn intake_config(config: &RunConfig, policy: &Policy) -> IntakeConfig {
         take: a.take,
         elastic_wait_s: a.elastic_wait_s,
         layout: batch_layout(config, policy),
+        obs_range: obs_range(config, policy.obs_dim()),
         local_slots: a.local_actors(),
         stall_timeout_s: config.transport.stall_timeout_s,
         start_timeout_s: config.transport.start_timeout_s,
     }
+}
+
+/// The env's observation ranges (`llpm_sim::obs_ranges`): what a batch must stay within, and
+/// what the learner clips observations to before its running normaliser sees them.
+pub fn obs_range(config: &RunConfig, obs_dim: usize) -> Vec<(f32, f32)> {
+    llpm_sim::obs_ranges(&config.env, obs_dim)
 }
 
 /// The batch layout of `config`'s actors for a policy of `policy`'s widths.
@@ -50,12 +57,20 @@ pub fn batch_layout(config: &RunConfig, policy: &Policy) -> RolloutLayout {
     }
 }
 
-/// The run config as a weights message carries it to the actors.
+/// What a weights message carries of the run config to the actors: the sections an actor
+/// reads ([`ActorRunConfig`]: the seed, `[env]`, `[actors]`) and nothing else, so that no
+/// actor (nor anyone who fetches the weights) learns the signing key's path, the TLS files,
+/// the car's endpoint or the rest of the run's setup.
 ///
 /// # Errors
 /// If it cannot be serialised.
 pub fn actor_config_toml(config: &RunConfig) -> Result<String> {
-    toml::to_string(config).context("serialising the run config")
+    let sections = ActorRunConfig {
+        seed: config.seed,
+        env: config.env.clone(),
+        actors: config.actors.clone(),
+    };
+    toml::to_string(&sections).context("serialising the actors' sections of the run config")
 }
 
 /// Starts the actors `config` asks for — `llpm actor` processes over iceoryx2, or threads
@@ -122,7 +137,7 @@ pub fn start_collector(
         sinks.push(Box::new(sink));
         Box::new(threads)
     };
-    let session = match &t.zenoh {
+    let session = match &t.zenoh_session() {
         Some(zc) => {
             let capacity = remote_rollout_capacity(&intake);
             // Zenoh itself reassembles no message longer than a rollout of the run.
@@ -152,4 +167,33 @@ pub fn start_collector(
         session,
     };
     Ok(Collector::new(&intake, run_id, media, parts, signer))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actors_are_sent_only_the_sections_they_read() {
+        let mut config = RunConfig::default();
+        config.seed = 11;
+        config.actors.envs_per_actor = 3;
+        config.transport.signing_key = Some("/secret/learner.key".into());
+        config.transport.zenoh = Some(llpm_transport::net::ZenohConfig {
+            listen: vec!["tls/0.0.0.0:7447".into()],
+            tls: Some(llpm_transport::net::TlsConfig::in_dir(
+                std::path::Path::new("/etc/llpm/certs"),
+                "learner",
+            )),
+            ..Default::default()
+        });
+        let text = actor_config_toml(&config).unwrap();
+        for secret in ["secret", "certs", "7447", "[ppo]", "[transport", "[train]"] {
+            assert!(!text.contains(secret), "{secret:?} in\n{text}");
+        }
+        let read = ActorRunConfig::from_toml(&text).unwrap();
+        assert_eq!(read.seed, 11);
+        assert_eq!(read.actors, config.actors);
+        assert_eq!(read.env, config.env);
+    }
 }
