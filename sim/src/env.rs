@@ -117,7 +117,7 @@ pub(crate) fn check_state_with_steps(spec: &EnvSpec, state: &[f64]) -> Result<us
 /// Runs one episode of `expert` on `env` from `reset(Some(seed))`, calling `each_step` with
 /// the env and the step's result after every step; returns the last step's result.
 #[cfg(test)]
-pub(crate) fn run_expert_episode<E: Env, X: Expert<E>>(
+pub(crate) fn run_expert_episode<E: Env, X: Expert<E> + ?Sized>(
     env: &mut E,
     expert: &mut X,
     seed: u64,

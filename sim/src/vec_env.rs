@@ -372,7 +372,9 @@ mod tests {
             (stats[0].env, stats[0].length, stats[0].terminated),
             (0, steps, true)
         );
-        assert!(stats[0].task_return > 0.0);
+        // Leaving the track charges the rest of the time limit (about one per step).
+        let limit = venv.env(0).spec().max_episode_steps;
+        assert!(stats[0].task_return < -((limit - steps) as f64) + 2.0 * steps as f64);
         assert_eq!(venv.env(0).steps_taken(), 0);
     }
 

@@ -136,8 +136,10 @@ fn mean_return(
     (ret / episodes as f64, len / episodes as f64)
 }
 
-/// Per-step rewards of failure-terminating envs lie in [0, 1], so a policy that ends the
-/// episode at once scores no better than a random one, and the expert scores best.
+/// Per-step rewards of failure-terminating envs lie in [0, 1] (the car's in [−1, 2], and
+/// leaving its track charges −1 for each step left of the time limit, the least a step can
+/// earn), so a policy that ends the episode at once scores no better than a random one, and
+/// the expert scores best.
 #[test]
 fn ending_early_never_beats_random_and_expert_beats_both() {
     for (name, config) in all_configs() {

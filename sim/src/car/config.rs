@@ -42,6 +42,10 @@ pub struct CarConfig {
     pub steer_bias_rad: f64,
     /// Overrides the parameter set's target speed `V_t` (m/s) when set.
     pub target_speed_mps: Option<f64>,
+    /// Start every episode at this speed (m/s; 0: from rest) instead of one drawn from
+    /// `U(0, V_t)` (the lateral offset and heading error are drawn as before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_speed_mps: Option<f64>,
 }
 
 impl Default for CarConfig {
@@ -55,6 +59,7 @@ impl Default for CarConfig {
             accel_bias_mps2: 0.0,
             steer_bias_rad: 0.0,
             target_speed_mps: None,
+            start_speed_mps: None,
         }
     }
 }
@@ -119,6 +124,13 @@ impl CarConfig {
                 expected: "a multiple of the sub-step dt / substeps (0.1 s for `hardware`) below dt (longer delays: delay_steps)",
             });
         }
+        if let Some(v) = self.start_speed_mps {
+            ConfigError::check_fields(
+                &[("car.start_speed_mps", v)],
+                |v| v.is_finite() && (0.0..=p.max_speed_mps).contains(&v),
+                "a speed from 0 to the car's speed limit",
+            )?;
+        }
         match self.target_speed_mps {
             Some(v) => ConfigError::check_fields(
                 &[("car.target_speed_mps", v)],
@@ -161,6 +173,10 @@ pub struct CarParams {
     pub reward_heading_rad: f64,
     /// Reward weight of the squared normalised action `(a² + δ²)`.
     pub reward_action_weight: f64,
+    /// Reward weight of lateness: each step loses this times the share of the nominal advance
+    /// `V_t Δt` it did not make, `(1 − min(progress, 1))`, so that a step stood still costs
+    /// this much and arriving late costs about this much per period late.
+    pub reward_late_weight: f64,
 }
 
 impl CarParams {
@@ -183,6 +199,7 @@ impl CarParams {
             reward_lateral_m: 0.5,
             reward_heading_rad: 0.3,
             reward_action_weight: 0.1,
+            reward_late_weight: 1.0,
         }
     }
 
@@ -205,6 +222,7 @@ impl CarParams {
             reward_lateral_m: 0.05,
             reward_heading_rad: 0.3,
             reward_action_weight: 0.1,
+            reward_late_weight: 1.0,
         }
     }
 

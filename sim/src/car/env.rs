@@ -29,17 +29,22 @@ const MAX_PROGRESS: f64 = 2.0;
 ///   lateral distance of the rear axle to the path (positive left of it), both at the
 ///   rear axle's projection onto the path; plus optional Gaussian sensor noise.
 /// - Goal `s* = (0, 0, 0, V_t)`.
-/// - Reward `exp(−cost) · progress ∈ [0, 2]`: tracking quality per unit of path progress,
+/// - Reward `exp(−cost) · progress − w_late (1 − min(progress, 1)) ∈ [−w_late, 2]`: tracking
+///   quality per unit of path progress, less what the step fell short of the nominal advance,
 ///   with `cost = (d_e/d_ref)² + (θ_e/θ_ref)² + ((V_t − v)/V_t)² + w (a² + δ²)` (noise-free
-///   errors, clipped normalised action) and `progress = clamp(Δs / (V_t Δt), 0, 2)`, the arc
-///   length the rear axle's projection advanced this step over its nominal advance. So the
-///   return counts how well the path was driven, not how long: stopping earns nothing,
-///   driving slowly covers less path before the time limit and pays the speed error, and
-///   leaving the track early forfeits the rest (non-negative per step).
+///   errors, clipped normalised action), `progress = clamp(Δs / (V_t Δt), 0, 2)` the arc
+///   length the rear axle's projection advanced this step over its nominal advance, and
+///   `w_late = 1`. So the return is about `Σ exp(−cost)` per nominal step of path driven minus
+///   `w_late` per period later than a car at `V_t` would have been: time counts. A step at
+///   `V_t` that tracks well earns `exp(−cost) > 0`; a step stood still costs `w_late`
+///   (stopping, or stopping and going, scores below driving on), and driving slowly pays both
+///   the speed error and the lateness. Leaving the track also charges `w_late` for each step
+///   left of the time limit, as if the car stood there until it: no step can cost more than
+///   standing still, so ending early never scores better than staying on the track.
 /// - Termination (= **failure**): `|d_e| > track_half_width_m`. Truncation: the rear axle
 ///   reaches the end of the path, or `max_episode_steps = ⌈1.5 L_path / (V_t Δt)⌉ + 20`.
 /// - Reset: at the path start with lateral offset `U(±reset_lateral_m)`, heading error
-///   `U(±reset_heading_rad)`, speed `U(0, V_t)`.
+///   `U(±reset_heading_rad)`, speed `U(0, V_t)` (or `start_speed_mps` when set).
 /// - Full state: `x, y, yaw, v, step, path_index` then the delayed actions `(a, δ)` oldest
 ///   first (`2 × delay_steps` entries), then with `delay_s` the previous applied command.
 #[derive(Debug, Clone)]
@@ -238,13 +243,14 @@ impl Car {
     fn reward(&self, action: [f64; 2], ds: f64) -> f64 {
         let p = &self.params;
         let progress = (ds / (p.target_speed_mps * p.dt_s)).clamp(0.0, MAX_PROGRESS);
+        let late = p.reward_late_weight * (1.0 - progress.min(1.0));
         let (theta_e, d_e) = self.errors();
         let speed = (p.target_speed_mps - self.pose[3]) / p.target_speed_mps;
         let cost = (d_e / p.reward_lateral_m).powi(2)
             + (theta_e / p.reward_heading_rad).powi(2)
             + speed * speed
             + p.reward_action_weight * (action[0] * action[0] + action[1] * action[1]);
-        (-cost).exp() * progress
+        (-cost).exp() * progress - late
     }
 }
 
@@ -258,7 +264,8 @@ impl Env for Car {
         let p = &self.params;
         let lateral = symmetric_uniform(&mut self.rng, p.reset_lateral_m);
         let heading = symmetric_uniform(&mut self.rng, p.reset_heading_rad);
-        let v = p.target_speed_mps * self.rng.random::<f64>();
+        let drawn = p.target_speed_mps * self.rng.random::<f64>();
+        let v = self.config.start_speed_mps.unwrap_or(drawn);
         let (x0, y0, yaw0) = self.tracker.path().pose(0);
         self.pose = [
             x0 - lateral * yaw0.sin(),
@@ -310,7 +317,14 @@ impl Env for Car {
         let terminated = self.proj.lateral.abs() > self.params.track_half_width_m;
         let at_end = self.tracker.at_end(&self.proj);
         let truncated = at_end || self.steps >= self.spec.max_episode_steps;
-        let task_reward = self.reward(u, self.proj.s - s_before) as f32;
+        let mut task_reward = self.reward(u, self.proj.s - s_before);
+        if terminated {
+            // Off the track the car never arrives: the rest of the time limit counts as
+            // standing still, so that leaving the track never beats staying on it.
+            let rest = self.spec.max_episode_steps.saturating_sub(self.steps);
+            task_reward -= self.params.reward_late_weight * rest as f64;
+        }
+        let task_reward = task_reward as f32;
         self.write_noisy_obs(obs_out);
         Ok(StepInfo {
             task_reward,
@@ -438,6 +452,32 @@ mod tests {
         car.step(&[-0.3, 0.4], &mut a).unwrap();
         twin.step(&[-0.3, 0.4], &mut b).unwrap();
         assert_eq!(car.pose(), twin.pose());
+    }
+
+    #[test]
+    fn a_step_stood_still_costs_the_late_weight_and_a_start_speed_can_be_set() {
+        let mut obs = [0f32; 4];
+        let config = CarConfig {
+            start_speed_mps: Some(0.0),
+            ..hardware(0.0)
+        };
+        let mut car = Car::from_config(&config).unwrap();
+        car.reset(Some(4), &mut obs);
+        assert_eq!((car.pose()[3], obs[3]), (0.0, 0.0));
+        // Braking at rest: no progress, so the step earns −w_late.
+        let info = car.step(&[-1.0, 0.0], &mut obs).unwrap();
+        assert_eq!(f64::from(info.task_reward), -car.params().reward_late_weight);
+        // Same offsets as a random start speed: only the speed differs.
+        let mut random = Car::from_config(&hardware(0.0)).unwrap();
+        random.reset(Some(4), &mut obs);
+        car.reset(Some(4), &mut obs);
+        assert_eq!(car.pose()[..3], random.pose()[..3]);
+        assert!(random.pose()[3] > 0.0);
+        let bad = CarConfig {
+            start_speed_mps: Some(-0.1),
+            ..hardware(0.0)
+        };
+        assert!(bad.validate().unwrap_err().to_string().contains("start_speed_mps"));
     }
 
     #[test]

@@ -74,13 +74,20 @@ mod tests {
         max_abs_lateral_settled: f64,
         reached_end: usize,
         mean_return: f64,
+        /// Mean episode length (steps).
+        mean_steps: f64,
     }
 
-    fn measure(config: &CarConfig, expert: &mut impl Expert<Car>, episodes: u64) -> Tracking {
+    fn measure<X: Expert<Car> + ?Sized>(
+        config: &CarConfig,
+        expert: &mut X,
+        episodes: u64,
+    ) -> Tracking {
         let mut env = Car::from_config(config).unwrap();
         let (mut sum_d, mut sum_th, mut max_d, mut n, mut ends, mut ret) =
             (0.0, 0.0, 0.0f64, 0usize, 0, 0.0);
         let mut max_settled = 0.0f64;
+        let mut steps = 0usize;
         for seed in 0..episodes {
             let last = run_expert_episode(&mut env, expert, seed, |env, info| {
                 ret += f64::from(info.task_reward);
@@ -96,6 +103,7 @@ mod tests {
             if !last.terminated && env.steps_taken() < env.spec().max_episode_steps {
                 ends += 1;
             }
+            steps += env.steps_taken();
         }
         Tracking {
             mean_abs_lateral: sum_d / n as f64,
@@ -104,6 +112,7 @@ mod tests {
             max_abs_lateral_settled: max_settled,
             reached_end: ends,
             mean_return: ret / episodes as f64,
+            mean_steps: steps as f64 / episodes as f64,
         }
     }
 
@@ -185,36 +194,160 @@ mod tests {
         }
     }
 
-    #[test]
-    fn driving_slowly_stopping_or_leaving_the_track_scores_below_the_expert() {
-        // The task return counts tracking quality per unit of path progress: a slow car that
-        // tracks the centreline perfectly must not out-score the expert by driving longer.
-        for config in cases() {
-            let env = Car::from_config(&config).unwrap();
-            let path = config.path.as_str();
-            let expert = measure(&config, &mut StanleyExpert::for_env(&env), 5).mean_return;
-            let variant = |speed_fraction, steer_off| Variant {
-                stanley: StanleyExpert::for_env(&env),
-                speed_fraction,
-                steer_off,
+    /// Where a [`StopAndGo`] driver is in its cycle.
+    #[derive(Debug, Clone, Copy)]
+    enum Phase {
+        /// Driving as the expert for this many more periods.
+        Go(usize),
+        /// Braking until the car stands.
+        Brake,
+        /// Standing for this many more periods.
+        Hold(usize),
+    }
+
+    /// Stanley steering and the expert's speed control for `go` periods, then full brake until
+    /// the car stands, `pause` periods standing, and again. `go = 1, pause = 0` is the pulsing
+    /// throttle of issue 31 (full throttle one period, full brake the next).
+    struct StopAndGo {
+        stanley: StanleyExpert,
+        go: usize,
+        pause: usize,
+        phase: Phase,
+    }
+
+    impl Expert<Car> for StopAndGo {
+        fn act(&mut self, env: &Car, obs: &[f32], action_out: &mut [f32]) {
+            if env.steps_taken() == 0 {
+                self.phase = Phase::Go(self.go);
+            }
+            self.stanley.act(env, obs, action_out);
+            let standing = env.pose_after_delay()[3] == 0.0;
+            self.phase = match self.phase {
+                Phase::Go(0) | Phase::Brake if !standing => Phase::Brake,
+                Phase::Go(0) | Phase::Brake => Phase::Hold(self.pause),
+                other => other,
             };
-            for (name, mut driver) in [
-                ("half speed on the centreline", variant(0.5, false)),
-                ("two-thirds speed", variant(2.0 / 3.0, false)),
-                ("stops", variant(0.0, false)),
-                ("drives off", variant(1.0, true)),
-            ] {
-                let t = measure(&config, &mut driver, 5);
+            self.phase = match self.phase {
+                Phase::Hold(0) => Phase::Go(self.go),
+                other => other,
+            };
+            self.phase = match self.phase {
+                Phase::Go(n) => Phase::Go(n - 1),
+                Phase::Brake => {
+                    action_out[0] = -1.0;
+                    Phase::Brake
+                }
+                Phase::Hold(n) => {
+                    action_out[0] = -1.0;
+                    Phase::Hold(n - 1)
+                }
+            };
+        }
+    }
+
+    /// Uniform random actions from a seeded RNG (the 0 of the normalized score).
+    struct RandomDriver(rand_chacha::ChaCha8Rng);
+
+    impl Expert<Car> for RandomDriver {
+        fn act(&mut self, _env: &Car, _obs: &[f32], action_out: &mut [f32]) {
+            use rand::Rng;
+            for a in action_out.iter_mut() {
+                *a = self.0.random_range(-1.0..=1.0);
+            }
+        }
+    }
+
+    /// The `[env]` of each shipped car config, by file name.
+    fn shipped_car_configs() -> [(&'static str, CarConfig); 3] {
+        #[derive(serde::Deserialize)]
+        struct File {
+            env: crate::EnvConfig,
+        }
+        [
+            ("car.toml", include_str!("../../../configs/car.toml")),
+            (
+                "car-hardware.toml",
+                include_str!("../../../configs/car-hardware.toml"),
+            ),
+            (
+                "car-hardware-ii.toml",
+                include_str!("../../../configs/car-hardware-ii.toml"),
+            ),
+        ]
+        .map(|(name, text)| {
+            let file: File = toml::from_str(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            (name, file.env.car)
+        })
+    }
+
+    #[test]
+    fn arriving_late_stopping_and_going_or_leaving_the_track_scores_below_the_expert() {
+        // Time counts: a driver that reaches the end later than the expert, at a constant
+        // lower speed or stopping and going, loses at least half a nominal step's reward for
+        // each step it is late (the reward charges one), and a car that stops or leaves the
+        // track scores about as random actions do (normalized score about 0).
+        const EPISODES: u64 = 5;
+        for (name, config) in shipped_car_configs() {
+            let env = Car::from_config(&config).unwrap();
+            let periods = |seconds: f64| (seconds / env.params().dt_s).round() as usize;
+            let expert = measure(&config, &mut StanleyExpert::for_env(&env), EPISODES);
+            let random = measure(
+                &config,
+                &mut RandomDriver(rand::SeedableRng::seed_from_u64(7)),
+                EPISODES,
+            );
+            let score = |t: &Tracking| {
+                (t.mean_return - random.mean_return) / (expert.mean_return - random.mean_return)
+            };
+            let slow = |fraction| Variant {
+                stanley: StanleyExpert::for_env(&env),
+                speed_fraction: fraction,
+                steer_off: false,
+            };
+            let stop_and_go = |go, pause| StopAndGo {
+                stanley: StanleyExpert::for_env(&env),
+                go,
+                pause,
+                phase: Phase::Go(go),
+            };
+            let mut drivers: Vec<(String, Box<dyn Expert<Car>>)> = Vec::new();
+            for fraction in [0.9, 0.8, 2.0 / 3.0, 0.5] {
+                drivers.push((format!("{fraction:.2} V_t"), Box::new(slow(fraction))));
+            }
+            for pause in [1, 2, 4] {
+                let driver = stop_and_go(periods(3.0), pause);
+                drivers.push((format!("3 s driving, {pause}-period pauses"), Box::new(driver)));
+            }
+            drivers.push(("pulsing".into(), Box::new(stop_and_go(1, 0))));
+            for (label, mut driver) in drivers {
+                let t = measure(&config, driver.as_mut(), EPISODES);
+                let late_steps = t.mean_steps - expert.mean_steps;
+                let s = score(&t);
                 eprintln!(
-                    "{path}: {name}: {:.1} vs the expert's {expert:.1}",
-                    t.mean_return
+                    "{name}: {label}: score {s:.3}, return {:.1} against the expert's {:.1}, {:.1} steps against {:.1}",
+                    t.mean_return, expert.mean_return, t.mean_steps, expert.mean_steps
                 );
+                assert!(late_steps > 0.0, "{name}: {label} is not late: {t:?}");
                 assert!(
-                    t.mean_return < 0.9 * expert,
-                    "{path}: {name} returns {:.1}, the expert {expert:.1}: {t:?}",
-                    t.mean_return
+                    s < 1.0 && t.mean_return < expert.mean_return - 0.5 * late_steps,
+                    "{name}: {label} returns {:.1} (score {s:.3}), {late_steps:.1} steps later than the expert's {:.1}: {t:?}",
+                    t.mean_return,
+                    expert.mean_return
                 );
             }
+            let stops = measure(&config, &mut slow(0.0), EPISODES);
+            eprintln!("{name}: stops: score {:.3}", score(&stops));
+            assert!(score(&stops) < 0.05, "{name}: stopping: {stops:?}");
+            let off = Variant {
+                steer_off: true,
+                ..slow(1.0)
+            };
+            let off = measure(&config, &mut { off }, EPISODES);
+            eprintln!("{name}: drives off: score {:.3}", score(&off));
+            assert!(
+                score(&off) < 0.05 && off.reached_end == 0,
+                "{name}: driving off: {off:?}"
+            );
         }
     }
 
@@ -240,6 +373,7 @@ mod tests {
                 accel_bias_mps2: 0.05,
                 steer_bias_rad: 0.02,
                 target_speed_mps: None,
+                start_speed_mps: None,
             };
             let env = Car::from_config(&config).unwrap();
             let t = measure(&config, &mut StanleyExpert::for_env(&env), 10);

@@ -29,6 +29,7 @@ pub fn all_configs() -> Vec<(&'static str, EnvConfig)> {
             accel_bias_mps2: if noisy { 0.05 } else { 0.0 },
             steer_bias_rad: if noisy { 0.01 } else { 0.0 },
             target_speed_mps: None,
+            start_speed_mps: None,
         },
         ..EnvConfig::default()
     };
