@@ -11,6 +11,7 @@
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use llpm_nn::{Policy, PolicyScratch};
+use llpm_sim::car::{DrivingFigures, DrivingSummary};
 use llpm_sim::{
     derive_seed, ActionSpace, AnyEnv, AnyExpert, Env, EnvSpec, Expert, TerminationMeaning,
 };
@@ -63,6 +64,11 @@ pub struct Episode {
     pub terminated: bool,
     /// When recorded: every observation, the reset one first, row-major `[length + 1][obs_dim]`.
     pub observations: Vec<f32>,
+    /// How the car was driven (car envs only): every step's noise-free features and command.
+    pub driving: Option<DrivingFigures>,
+    /// For a trained policy with continuous actions: the steps whose deterministic (mean)
+    /// action lay outside the action box in some entry, before the env clipped it.
+    pub beyond_box_steps: Option<usize>,
 }
 
 impl Episode {
@@ -176,8 +182,29 @@ fn run_episode(
         observations.extend_from_slice(&obs);
     }
     let (mut task_return, mut length) = (0.0f64, 0usize);
+    let mut quality = match &*env {
+        AnyEnv::Car(car) => Some(car.driving_quality()),
+        _ => None,
+    };
+    let bounds = match (&*actor, &env.spec().action_space) {
+        (Actor::Trained(..), ActionSpace::Continuous { low, high }) => {
+            Some((low.clone(), high.clone()))
+        }
+        _ => None,
+    };
+    let mut beyond = 0usize;
     loop {
         actor.act(env, &obs, &mut action);
+        if let Some((low, high)) = &bounds {
+            let outside = action
+                .iter()
+                .zip(low.iter().zip(high))
+                .any(|(a, (lo, hi))| a < lo || a > hi);
+            beyond += usize::from(outside);
+        }
+        if let (Some(q), AnyEnv::Car(car)) = (quality.as_mut(), &*env) {
+            q.push(&car.features(), &car.command_of(&action));
+        }
         let info = env
             .step(&action, &mut obs)
             .with_context(|| format!("step {length}: action {action:?}"))?;
@@ -187,11 +214,17 @@ fn run_episode(
             observations.extend_from_slice(&obs);
         }
         if info.terminated || info.truncated {
+            let reached_end = match &*env {
+                AnyEnv::Car(car) => car.at_path_end(),
+                _ => false,
+            };
             return Ok(Episode {
                 task_return,
                 length,
                 terminated: info.terminated,
                 observations,
+                driving: quality.map(|q| q.figures(reached_end)),
+                beyond_box_steps: bounds.as_ref().map(|_| beyond),
             });
         }
     }
@@ -254,6 +287,14 @@ pub struct EpisodeSummary {
     /// Successful episodes: terminated ones where termination means success, the others
     /// (never failed) where it means failure.
     pub successes: usize,
+    /// How the car was driven (car envs only), the time to the end against the expert's on
+    /// the same starts where the caller measured it ([`EpisodeSummary::with_reference`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub driving: Option<DrivingSummary>,
+    /// For a trained policy with continuous actions: the share of steps whose deterministic
+    /// (mean) action lay outside the action box, so that the env's clip decided it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_beyond_box: Option<f64>,
 }
 
 impl EpisodeSummary {
@@ -273,8 +314,51 @@ impl EpisodeSummary {
             truncated,
             termination_meaning,
             successes,
+            driving: driving_summary(episodes, None),
+            action_beyond_box: beyond_box_share(episodes),
         }
     }
+
+    /// The same summary with the car's time to the end compared with `reference_time_to_end_s`
+    /// (the expert's on the same starts, [`reference_time_to_end`]).
+    pub fn with_reference(mut self, episodes: &[Episode], reference_time_to_end_s: Option<f64>) -> Self {
+        self.driving = driving_summary(episodes, reference_time_to_end_s);
+        self
+    }
+}
+
+/// The share of the steps of `episodes` whose mean action lay outside the action box, for
+/// episodes of a trained continuous policy.
+fn beyond_box_share(episodes: &[Episode]) -> Option<f64> {
+    let counted: Vec<(usize, usize)> = episodes
+        .iter()
+        .filter_map(|e| e.beyond_box_steps.map(|b| (b, e.length)))
+        .collect();
+    let steps: usize = counted.iter().map(|c| c.1).sum();
+    (steps > 0).then(|| counted.iter().map(|c| c.0).sum::<usize>() as f64 / steps as f64)
+}
+
+/// The [`DrivingSummary`] of car episodes (`None` for other envs).
+pub fn driving_summary(
+    episodes: &[Episode],
+    reference_time_to_end_s: Option<f64>,
+) -> Option<DrivingSummary> {
+    let figures: Vec<DrivingFigures> = episodes.iter().filter_map(|e| e.driving).collect();
+    (!figures.is_empty()).then(|| DrivingSummary::of(&figures, reference_time_to_end_s))
+}
+
+/// The expert's mean time to the end of the path (s) over `episodes` episodes seeded from
+/// `seed` as [`run_episodes`] seeds them (the starts a policy evaluated with the same seed
+/// had); `None` for an env other than the car, or if the expert never reached the end.
+///
+/// # Errors
+/// A failed episode.
+pub fn reference_time_to_end(env: &AnyEnv, seed: u64, episodes: usize) -> Result<Option<f64>> {
+    if !matches!(env, AnyEnv::Car(_)) {
+        return Ok(None);
+    }
+    let expert = run_episodes(env, PolicyKind::Expert.into(), seed, episodes, false, || {})?;
+    Ok(driving_summary(&expert, None).and_then(|d| d.time_to_end_s))
 }
 
 #[cfg(test)]

@@ -16,7 +16,9 @@ use llpm_sim::{Env, EnvSpec};
 use serde::Serialize;
 
 use crate::config::EnvArgs;
-use crate::episodes::{run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind};
+use crate::episodes::{
+    reference_time_to_end, run_episodes, EpisodePolicy, EpisodeSummary, PolicyKind,
+};
 use crate::policy_info::PolicyInfo;
 use crate::progress;
 
@@ -51,6 +53,9 @@ pub struct EvalReport {
     /// What a trained policy's file says of its inputs and outputs (`llpm.*` metadata).
     #[serde(skip_serializing_if = "Option::is_none")]
     policy_file: Option<PolicyInfo>,
+    /// A trained continuous policy's log-std (its exploration noise when it was trained).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy_log_std: Option<Vec<f32>>,
     #[serde(flatten)]
     scores: EpisodeSummary,
 }
@@ -113,7 +118,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     let bar = progress::bar(args.episodes as u64, "eval");
     let episodes = run_episodes(&env, policy, args.seed, args.episodes, false, || bar.inc(1))?;
     bar.finish_and_clear();
-    let summary = EpisodeSummary::of(env.spec(), &episodes);
+    // The car's time to the end is compared with the expert's on the same starts.
+    let reference = reference_time_to_end(&env, args.seed, args.episodes)?;
+    let summary = EpisodeSummary::of(env.spec(), &episodes).with_reference(&episodes, reference);
     let normalized = file.scores.as_ref().map(|s| {
         (summary.task_return.mean - s.random_return) / (s.expert_return - s.random_return)
     });
@@ -123,6 +130,10 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         seed: args.seed,
         normalized_score: normalized,
         policy_file: info,
+        policy_log_std: trained
+            .as_ref()
+            .filter(|p| !p.log_std.is_empty())
+            .map(|p| p.log_std.clone()),
         scores: summary,
     })
 }
@@ -148,6 +159,29 @@ impl EvalReport {
         );
         if let Some(n) = r.normalized_score {
             out += &format!("normalized score {n:.4}\n");
+        }
+        if let Some(share) = s.action_beyond_box {
+            out += &format!(
+                "mean action outside the action box (clipped by the env) on {:.1}% of steps\n",
+                100.0 * share
+            );
+        }
+        if let Some(d) = &s.driving {
+            let time = match (d.time_to_end_s, d.time_to_end_ratio) {
+                (Some(t), Some(ratio)) => format!("{t:.1} s ({ratio:.3} of the expert's)"),
+                (Some(t), None) => format!("{t:.1} s"),
+                _ => "never reached".into(),
+            };
+            out += &format!(
+                "driving: reached the end {}/{}, time to end {time}; mean |d_e| {:.4} m per metre driven, mean |theta_e| {:.4} rad; throttle sign changes {:.3}/s; at a limit: accel {:.1}%, steer {:.1}% of cycles\n",
+                d.reached_end,
+                d.drives,
+                d.mean_abs_lateral_m,
+                d.mean_abs_heading_rad,
+                d.throttle_sign_changes_per_s,
+                100.0 * d.accel_at_limit,
+                100.0 * d.steer_at_limit,
+            );
         }
         if let Some(info) = &r.policy_file {
             out += &info.describe();

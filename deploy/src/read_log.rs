@@ -34,6 +34,9 @@ pub struct LoggedCycle {
     pub policy_version: Option<u64>,
     /// Log time, ns since the UNIX epoch.
     pub time_ns: u64,
+    /// The command of this cycle's `/car/command` message, `[accel (m/s²), steer (rad)]`, if
+    /// the log has one that gives both.
+    pub command: Option<[f64; 2]>,
 }
 
 /// A car log's cycles, in the order they were logged.
@@ -46,6 +49,20 @@ pub struct CarLogData {
     /// Whether the file ended before its footer (a car killed mid-run); the cycles are those
     /// of its whole chunks.
     pub truncated: bool,
+}
+
+/// The schema of `/car/command`.
+const COMMAND_SCHEMA: &str = "llpm.car.Command";
+/// The topic of the commands.
+const COMMAND_TOPIC: &str = "/car/command";
+
+/// The JSON of a `/car/command` message; other fields are ignored (a stop's may have no
+/// values).
+#[derive(Debug, Deserialize)]
+struct CommandMessage {
+    cycle: u64,
+    accel_mps2: Option<f64>,
+    steer_rad: Option<f64>,
 }
 
 /// The JSON of a `/car/state` message; other fields are ignored.
@@ -98,6 +115,26 @@ pub fn read_car_log(path: &Path) -> Result<CarLogData, CarError> {
             }
             Err(e) => return Err(fail(format!("not a readable MCAP file: {e}"))),
         };
+        if message.channel.topic == COMMAND_TOPIC {
+            // The command of the cycle whose state came just before it, when it gives both
+            // values, finite; anything else leaves that cycle without one.
+            let schema = message.channel.schema.as_ref().map(|s| s.name.as_str());
+            if schema != Some(COMMAND_SCHEMA) || message.data.len() > MAX_STATE_BYTES {
+                continue;
+            }
+            if let (Ok(c), Some(last)) = (
+                serde_json::from_slice::<CommandMessage>(&message.data),
+                cycles.last_mut(),
+            ) {
+                let last: &mut LoggedCycle = last;
+                if let (Some(a), Some(d)) = (c.accel_mps2, c.steer_rad) {
+                    if c.cycle == last.cycle && a.is_finite() && d.is_finite() {
+                        last.command = Some([a, d]);
+                    }
+                }
+            }
+            continue;
+        }
         if message.channel.topic != STATE_TOPIC {
             continue;
         }
@@ -136,6 +173,7 @@ pub fn read_car_log(path: &Path) -> Result<CarLogData, CarError> {
             stopped: state.stopped,
             policy_version: state.policy_version,
             time_ns: message.log_time,
+            command: None,
         });
     }
     if cycles.is_empty() {
@@ -163,6 +201,7 @@ mod tests {
             stopped: stopped.map(str::to_owned),
             policy_version: Some(1),
             time_ns: n,
+            command: None,
         }
     }
 
@@ -208,7 +247,10 @@ mod tests {
         let mut log =
             crate::log::CarLog::create(&path, vec![[0.0, 0.0], [1.0, 0.0]], None).unwrap();
         for (i, state) in states.iter().enumerate() {
-            let command = serde_json::json!({"cycle": i});
+            let command = match i {
+                7 => serde_json::json!({"cycle": i, "accel_mps2": 0.25, "steer_rad": -0.1}),
+                _ => serde_json::json!({"cycle": i}),
+            };
             log.cycle(i as u64 + 1, state, &command, [0.0; 4]).unwrap();
         }
         log.finish().unwrap();
@@ -242,6 +284,8 @@ mod tests {
         assert_eq!(data.cycles[7].pose, [7.0, 1.0, 0.5, 0.3]);
         assert_eq!(data.cycles[7].policy_version, Some(3));
         assert_eq!(data.cycles[7].time_ns, 8);
+        assert_eq!(data.cycles[7].command, Some([0.25, -0.1]));
+        assert_eq!(data.cycles[6].command, None);
         assert_eq!(data.drives().len(), 1);
     }
 

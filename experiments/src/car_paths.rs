@@ -14,8 +14,8 @@ use llpm_deploy::read_log::{read_car_log, CarLogData};
 use llpm_deploy::store::PolicyStore;
 use llpm_deploy::{encode_policy_update, CarDescriptor, VehicleParams};
 use llpm_nn::TensorFile;
-use llpm_sim::car::{CarParams, PathTracker};
-use llpm_sim::{derive_seed, EnvConfig, EnvName};
+use llpm_sim::car::{Car, CarConfig, CarParams, DrivingQuality, PathTracker, StanleyExpert};
+use llpm_sim::{derive_seed, Env, EnvConfig, EnvName, Expert};
 use llpm_transport::signing::WeightsSigner;
 use serde::Serialize;
 
@@ -28,6 +28,8 @@ use llpm_core::files::write_atomic;
 const CAR_ID: u32 = 1;
 /// The RNG stream of the drives' sensor noise.
 const DRIVE_STREAM: u64 = 0x6361_7270;
+/// Every drive starts from rest, as a car on the floor does (`--set` may override it).
+pub const FROM_REST: &str = "env.car.start_speed_mps=0";
 /// The sim-to-real gap every drive has unless `--no-gap`: `--set` overrides, applied first.
 pub const GAP: [&str; 4] = [
     "env.car.delay_s=0.1",
@@ -92,10 +94,19 @@ pub struct Drive {
     pub reached_end: bool,
     /// Seconds of car time from the first driven period to the end (`None` if not reached).
     pub time_to_end_s: Option<f64>,
-    /// Mean `|d_e|` (m) over the periods a policy drove.
+    /// `time_to_end_s` over the expert's on the same path and starts (`None` if not reached).
+    pub time_to_end_ratio: Option<f64>,
+    /// Mean `|d_e|` (m) per metre driven over the periods a policy drove
+    /// ([`DrivingFigures`]).
     pub mean_abs_lateral_m: f64,
     /// Mean `|θ_e|` (rad) over the same periods.
     pub mean_abs_heading_rad: f64,
+    /// Throttle sign changes per second of those periods (`None` for a log without commands).
+    pub throttle_sign_changes_per_s: Option<f64>,
+    /// Share of those periods with the acceleration command at its limit.
+    pub accel_at_limit: Option<f64>,
+    /// Share of those periods with the steering command at its limit.
+    pub steer_at_limit: Option<f64>,
     /// Periods a policy drove.
     pub periods_driven: usize,
     /// Why the car stopped, other than at the end of the path (e.g. `lateral_bound`).
@@ -115,12 +126,20 @@ pub struct TableRow {
     pub drives: usize,
     /// Drives that reached the end.
     pub reached_end: usize,
-    /// Mean over drives of the mean `|d_e|` (m).
+    /// Mean over drives of the mean `|d_e|` per metre driven (m).
     pub mean_abs_lateral_m: f64,
     /// Mean over drives of the mean `|θ_e|` (rad).
     pub mean_abs_heading_rad: f64,
     /// Mean time to the end (s) over the drives that reached it.
     pub time_to_end_s: Option<f64>,
+    /// `time_to_end_s` over the expert's mean on the same path and starts.
+    pub time_to_end_ratio: Option<f64>,
+    /// Mean over drives of the throttle sign changes per second (drives with commands).
+    pub throttle_sign_changes_per_s: Option<f64>,
+    /// Mean over drives of the share of periods with the acceleration at its limit.
+    pub accel_at_limit: Option<f64>,
+    /// Mean over drives of the share of periods with the steering at its limit.
+    pub steer_at_limit: Option<f64>,
 }
 
 /// What `car_paths.json` holds.
@@ -134,6 +153,9 @@ pub struct CarPathsReport {
     pub sets: Vec<String>,
     /// The noise seed.
     pub seed: u64,
+    /// The expert's mean time to the end of each path (s), from the drives' starts on the
+    /// simulated car with the drives' `[env]` (the reference of `time_to_end_ratio`).
+    pub expert_time_to_end_s: Vec<(String, Option<f64>)>,
     /// The table.
     pub table: Vec<TableRow>,
     /// Every drive.
@@ -170,18 +192,23 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
     } else {
         GAP.iter().map(|s| s.to_string()).collect()
     };
+    let drive_seed = |d: usize| derive_seed(args.seed, DRIVE_STREAM, d as u64) >> 1;
+    let mut references: Vec<(String, Option<f64>)> = Vec::new();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let signer = WeightsSigner::generate().context("making the report's signing key")?;
     let mut drives = Vec::new();
     let mut targets = Vec::new();
     for path in &args.paths {
-        let mut sets = gap.clone();
+        let mut sets = vec![FROM_REST.to_string()];
+        sets.extend(gap.iter().cloned());
         sets.push(format!("env.car.path={path:?}"));
         sets.extend(args.sets.iter().cloned());
         let env = env_of(&args.config, &sets)
             .with_context(|| format!("the car config for target path {path}"))?;
         targets.push(target_points(&env)?);
+        let reference = expert_time_to_end(&env.car, (0..args.drives).map(drive_seed))?;
+        references.push((path.clone(), reference));
         let params = VehicleParams::of(&CarParams::from_config(&env.car));
         for (k, (method, file)) in policies.iter().enumerate() {
             let bytes =
@@ -198,7 +225,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
                 }
                 PolicyStore::open(&dir.join("state"))?.save(&message)?;
                 // TOML integers are i64: the seed keeps 63 bits.
-                let seed = derive_seed(args.seed, DRIVE_STREAM, d as u64) >> 1;
+                let seed = drive_seed(d);
                 let mut drive_sets = sets.clone();
                 drive_sets.push(format!("car.sim.seed={seed}"));
                 // The deadline is not what is measured here: late cycles only make noise.
@@ -228,7 +255,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
                     );
                 }
                 let log = read_car_log(&dir.join(format!("car-{CAR_ID}.mcap")))?;
-                drives.push(drive_of(method, file, path, &log, dt_of(&env)));
+                drives.push(drive_of(method, file, path, &log, &env.car, reference));
             }
         }
     }
@@ -249,9 +276,10 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
         if !methods.iter().any(|m| m == method) {
             methods.push(method.to_owned());
         }
-        drives.push(drive_of(method, &file, path, &log, dt_of(&env)));
+        let reference = references.iter().find(|(p, _)| p == path).and_then(|r| r.1);
+        drives.push(drive_of(method, &file, path, &log, &env.car, reference));
     }
-    let table = table_of(&methods, &args.paths, &drives);
+    let table = table_of(&methods, &args.paths, &drives, &references);
     let panels: Vec<PathPanel> = args
         .paths
         .iter()
@@ -285,6 +313,7 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
         gap,
         sets: args.sets.clone(),
         seed: args.seed,
+        expert_time_to_end_s: references,
         table,
         drives,
         figure,
@@ -304,21 +333,24 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
 /// The table as Markdown.
 pub fn markdown_table(rows: &[TableRow]) -> String {
     let mut out = String::from(
-        "| method | target path | drives | reached the end | mean abs d_e (m) | mean abs θ_e (rad) | time to end (s) |\n|---|---|---|---|---|---|---|\n",
+        "| method | target path | drives | reached the end | time to end (s) | time to end / expert's | mean abs d_e per metre (m) | mean abs θ_e (rad) | throttle sign changes per s | accel at limit | steer at limit |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let or_dash = |x: Option<f64>, digits: usize| x.map_or("–".to_owned(), |t| format!("{t:.digits$}"));
+    let pct = |x: Option<f64>| x.map_or("–".to_owned(), |t| format!("{:.1}%", 100.0 * t));
     for r in rows {
-        let time = r
-            .time_to_end_s
-            .map_or("–".to_owned(), |t| format!("{t:.1}"));
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:.4} | {:.4} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} | {} |\n",
             r.method,
             path_title(&r.path),
             r.drives,
             r.reached_end,
+            or_dash(r.time_to_end_s, 1),
+            or_dash(r.time_to_end_ratio, 3),
             r.mean_abs_lateral_m,
             r.mean_abs_heading_rad,
-            time
+            or_dash(r.throttle_sign_changes_per_s, 3),
+            pct(r.accel_at_limit),
+            pct(r.steer_at_limit),
         ));
     }
     out
@@ -374,9 +406,28 @@ fn target_points(env: &EnvConfig) -> Result<Vec<[f64; 2]>> {
         .collect())
 }
 
-/// `Δt` of the car.
-fn dt_of(env: &EnvConfig) -> f64 {
-    CarParams::from_config(&env.car).dt_s
+/// The Stanley expert's mean time to the end (s) on the simulated car of `car` (its delay
+/// and biases; no pose noise: the expert reads the simulator) from the resets `seeds`, over
+/// the starts where it reached the end; `None` if it never did.
+fn expert_time_to_end(car: &CarConfig, seeds: impl Iterator<Item = u64>) -> Result<Option<f64>> {
+    let mut env = Car::from_config(car).context("building the expert's car")?;
+    let mut expert = StanleyExpert::for_env(&env);
+    let (mut obs, mut action) = ([0f32; 4], [0f32; 2]);
+    let mut times = Vec::new();
+    for seed in seeds {
+        env.reset(Some(seed), &mut obs);
+        loop {
+            expert.act(&env, &obs, &mut action);
+            let info = env.step(&action, &mut obs)?;
+            if info.terminated || info.truncated {
+                break;
+            }
+        }
+        if env.at_path_end() {
+            times.push(env.steps_taken() as f64 * env.params().dt_s);
+        }
+    }
+    Ok((!times.is_empty()).then(|| times.iter().sum::<f64>() / times.len() as f64))
 }
 
 /// Refuses a policy whose file says it was trained for other vehicle parameters.
@@ -400,8 +451,16 @@ fn check_trained_for(file: &TensorFile, name: &str, params: &VehicleParams) -> R
 }
 
 /// A drive's figures from its log: from the first period a policy drove to the end of the path
-/// (or of the log).
-fn drive_of(method: &str, source: &str, path: &str, log: &CarLogData, dt_s: f64) -> Drive {
+/// (or of the log); the time to the end against `reference` (the expert's, s).
+fn drive_of(
+    method: &str,
+    source: &str,
+    path: &str,
+    log: &CarLogData,
+    car: &CarConfig,
+    reference: Option<f64>,
+) -> Drive {
+    let params = CarParams::from_config(car);
     let cycles = &log.cycles;
     let first = cycles.iter().position(|c| c.stopped.is_none());
     let end = cycles
@@ -413,7 +472,12 @@ fn drive_of(method: &str, source: &str, path: &str, log: &CarLogData, dt_s: f64)
         (None, _) => &cycles[..0],
     };
     let driven: Vec<_> = span.iter().filter(|c| c.stopped.is_none()).collect();
-    let n = driven.len().max(1) as f64;
+    let mut quality =
+        DrivingQuality::new(params.dt_s, [params.max_accel_mps2, params.max_steer_rad]);
+    for c in &driven {
+        quality.push(&c.features, &c.command.unwrap_or([0.0; 2]));
+    }
+    let with_commands = driven.iter().all(|c| c.command.is_some());
     let mut stops: Vec<String> = Vec::new();
     for c in span {
         if let Some(s) = &c.stopped {
@@ -423,9 +487,13 @@ fn drive_of(method: &str, source: &str, path: &str, log: &CarLogData, dt_s: f64)
         }
     }
     let time_to_end_s = match (first, end) {
-        (Some(a), Some(b)) if b >= a => Some((cycles[b].cycle - cycles[a].cycle) as f64 * dt_s),
+        (Some(a), Some(b)) if b >= a => {
+            Some((cycles[b].cycle - cycles[a].cycle) as f64 * params.dt_s)
+        }
         _ => None,
     };
+    let f = quality.figures(time_to_end_s.is_some());
+    let commanded = |x: f64| with_commands.then_some(x);
     Drive {
         method: method.to_owned(),
         source: source.to_owned(),
@@ -433,16 +501,26 @@ fn drive_of(method: &str, source: &str, path: &str, log: &CarLogData, dt_s: f64)
         log: log.path.clone(),
         reached_end: time_to_end_s.is_some(),
         time_to_end_s,
-        mean_abs_lateral_m: driven.iter().map(|c| c.features[2].abs()).sum::<f64>() / n,
-        mean_abs_heading_rad: driven.iter().map(|c| c.features[1].abs()).sum::<f64>() / n,
+        time_to_end_ratio: time_to_end_s.zip(reference).map(|(t, r)| t / r),
+        mean_abs_lateral_m: f.mean_abs_lateral_m,
+        mean_abs_heading_rad: f.mean_abs_heading_rad,
+        throttle_sign_changes_per_s: commanded(f.throttle_sign_changes_per_s),
+        accel_at_limit: commanded(f.accel_at_limit),
+        steer_at_limit: commanded(f.steer_at_limit),
         periods_driven: driven.len(),
         stops,
         trace: span.iter().map(|c| [c.pose[0], c.pose[1]]).collect(),
     }
 }
 
-/// One row per method and path, in the order given.
-fn table_of(methods: &[String], paths: &[String], drives: &[Drive]) -> Vec<TableRow> {
+/// One row per method and path, in the order given; `references` holds the expert's time to
+/// the end of each path.
+fn table_of(
+    methods: &[String],
+    paths: &[String],
+    drives: &[Drive],
+    references: &[(String, Option<f64>)],
+) -> Vec<TableRow> {
     let mut rows = Vec::new();
     for method in methods {
         for path in paths {
@@ -455,15 +533,25 @@ fn table_of(methods: &[String], paths: &[String], drives: &[Drive]) -> Vec<Table
             }
             let n = of.len() as f64;
             let reached: Vec<f64> = of.iter().filter_map(|d| d.time_to_end_s).collect();
+            let mean_of = |xs: Vec<f64>| {
+                (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+            };
+            let time_to_end_s = mean_of(reached);
+            let reference = references.iter().find(|(p, _)| p == path).and_then(|r| r.1);
             rows.push(TableRow {
                 method: method.clone(),
                 path: path.clone(),
                 drives: of.len(),
-                reached_end: reached.len(),
+                reached_end: of.iter().filter(|d| d.reached_end).count(),
                 mean_abs_lateral_m: of.iter().map(|d| d.mean_abs_lateral_m).sum::<f64>() / n,
                 mean_abs_heading_rad: of.iter().map(|d| d.mean_abs_heading_rad).sum::<f64>() / n,
-                time_to_end_s: (!reached.is_empty())
-                    .then(|| reached.iter().sum::<f64>() / reached.len() as f64),
+                time_to_end_s,
+                time_to_end_ratio: time_to_end_s.zip(reference).map(|(t, r)| t / r),
+                throttle_sign_changes_per_s: mean_of(
+                    of.iter().filter_map(|d| d.throttle_sign_changes_per_s).collect(),
+                ),
+                accel_at_limit: mean_of(of.iter().filter_map(|d| d.accel_at_limit).collect()),
+                steer_at_limit: mean_of(of.iter().filter_map(|d| d.steer_at_limit).collect()),
             });
         }
     }

@@ -13,7 +13,7 @@ use super::iterate::Trained;
 use super::run_dir::{Prepared, RunDir};
 use super::setup::{Plan, Setup};
 use crate::config::{RunConfig, Scores};
-use crate::episodes::EpisodeSummary;
+use crate::episodes::{reference_time_to_end, EpisodeSummary};
 use crate::files::write_atomic;
 use crate::plots;
 use crate::policy_info::PolicyInfo;
@@ -92,7 +92,9 @@ pub fn finish(
         config.train.eval_episodes,
         derive_seed(config.seed, llpm_sim::streams::EVAL_STREAM, 0),
     )?;
-    let eval = EpisodeSummary::of(spec, &episodes);
+    let eval_seed = derive_seed(config.seed, llpm_sim::streams::EVAL_STREAM, 0);
+    let reference = reference_time_to_end(env, eval_seed, config.train.eval_episodes)?;
+    let eval = EpisodeSummary::of(spec, &episodes).with_reference(&episodes, reference);
     let title = format!("{method} on {}, seed {}", spec.name, config.seed);
     if let Err(err) = plots::learning_curve(
         &dir.metrics(),

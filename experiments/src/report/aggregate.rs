@@ -2,6 +2,7 @@
 //! `summary.json` (finished) or a `failed.txt` and `config.toml` (failed), identified by what
 //! its own files say (env, method, variant, trajectories, seed), not by its path.
 
+use llpm_sim::car::DrivingSummary;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -70,6 +71,8 @@ pub enum RunOutcome {
         /// Wall seconds of the whole `llpm train` (expert to summary), where the summary
         /// records them (older builds did not).
         wall_seconds: Option<f64>,
+        /// How the car was driven in the final evaluation (car runs of builds that record it).
+        driving: Option<DrivingSummary>,
     },
     /// The proxy fit was rejected as degenerate (no policy; counts as score 0).
     FitRejected(String),
@@ -278,6 +281,12 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
                 env_steps: number(&["env_steps"])? as u64,
                 train_seconds: number(&["train_seconds"])?,
                 wall_seconds: field(&["wall_seconds"]).as_f64(),
+                driving: match field(&["eval", "driving"]) {
+                    serde_json::Value::Null => None,
+                    d => Some(serde_json::from_value(d).map_err(|e| {
+                        malformed(&summary_path, format!("`eval.driving`: {e}"))
+                    })?),
+                },
             },
             curve,
         }));

@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::driving::driving_table;
 use super::aggregate::{env_rank, groups, method_rank, Group, RunOutcome, RunRecord, THRESHOLD};
 
 /// How long the finished runs took: the sum of their `wall_seconds`, in all and per env, and
@@ -212,6 +213,10 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
             let _ = writeln!(md, "- {sentence}");
         }
         let _ = writeln!(md);
+        let env_runs: Vec<&RunRecord> = here.iter().flat_map(|g| g.runs.iter().copied()).collect();
+        if let Some(table) = driving_table(&labels, &env_runs) {
+            md.push_str(&table);
+        }
     }
     if let Some(table) = rows_over_envs(runs) {
         md.push_str(&table);
@@ -466,6 +471,7 @@ mod tests {
             env_steps: 0,
             train_seconds: 0.0,
             wall_seconds: None,
+            driving: None,
         }
     }
 

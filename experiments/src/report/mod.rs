@@ -1,11 +1,13 @@
 //! Reports of runs: plots of the paths a car drove and of certificates, as PNG; and the report
 //! of a whole experiment (`llpm report DIR`: the runs found
-//! and grouped in [`aggregate`], the tables in [`markdown`] and [`results_csv`], the figures in [`figures`], all
+//! and grouped in [`aggregate`], the tables in [`markdown`] (the car's driving figures in
+//! `driving`) and [`results_csv`], the figures in [`figures`], all
 //! written by [`experiment::report`]).
 
 pub mod aggregate;
 mod car_paths;
 mod certify;
+mod driving;
 pub mod experiment;
 pub mod figures;
 pub mod markdown;

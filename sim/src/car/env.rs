@@ -4,6 +4,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{CarConfig, CarParams, MAX_DELAY_STEPS};
+use super::quality::DrivingQuality;
 use super::spline::{wrap_angle, Projection, SampledPath};
 use super::state_log::OBS_NAMES;
 use super::tracking::PathTracker;
@@ -161,6 +162,33 @@ impl Car {
     /// Noise-free tracking errors at the rear axle: `(θ_e, d_e)`.
     pub fn errors(&self) -> (f64, f64) {
         (wrap_angle(self.proj.yaw - self.pose[2]), self.proj.lateral)
+    }
+
+    /// The noise-free features `(V_t − v, θ_e, d_e, v)` of the current state (the observation
+    /// without sensor noise, in f64).
+    pub fn features(&self) -> [f64; 4] {
+        self.clean_obs()
+    }
+
+    /// Whether the rear axle is at the end of the path (the truncation of a finished drive).
+    pub fn at_path_end(&self) -> bool {
+        self.tracker.at_end(&self.proj)
+    }
+
+    /// The command `[accel (m/s²), steer (rad)]` a normalised action asks for: clipped to
+    /// `[−1, 1]` and scaled by the limits (before the actuator biases).
+    pub fn command_of(&self, action: &[f32]) -> [f64; 2] {
+        let p = &self.params;
+        [
+            f64::from(action[0]).clamp(-1.0, 1.0) * p.max_accel_mps2,
+            f64::from(action[1]).clamp(-1.0, 1.0) * p.max_steer_rad,
+        ]
+    }
+
+    /// An empty [`DrivingQuality`] for this car's `Δt` and command limits.
+    pub fn driving_quality(&self) -> DrivingQuality {
+        let p = &self.params;
+        DrivingQuality::new(p.dt_s, [p.max_accel_mps2, p.max_steer_rad])
     }
 
     /// Projection of the **front** axle onto the path (what a Stanley controller uses).

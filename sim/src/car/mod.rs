@@ -13,6 +13,6 @@ pub use config::{CarConfig, CarParamSet, CarParams, MAX_DELAY_STEPS};
 pub use env::Car;
 pub use expert::StanleyExpert;
 pub use paths::PathName;
-pub use quality::{DrivingFigures, DrivingQuality, DrivingSummary};
+pub use quality::{DrivingFigures, DrivingQuality, DrivingSummary, THROTTLE_DEADBAND};
 pub use spline::{wrap_angle, CubicSpline1D, CubicSpline2D, Projection, SampledPath};
 pub use tracking::PathTracker;

@@ -21,8 +21,10 @@ pub struct DrivingFigures {
     pub mean_abs_lateral_m: f64,
     /// Mean `|θ_e|` per cycle (rad).
     pub mean_abs_heading_rad: f64,
-    /// Cycles whose acceleration command has the opposite sign of the previous cycle's, per
-    /// second of the drive (1/s).
+    /// Throttle sign changes per second of the drive (1/s): cycles whose acceleration command
+    /// has the opposite sign of the last one before it that had a sign. A command within
+    /// [`THROTTLE_DEADBAND`] of its limit has none (the throttle is off), so that holding
+    /// the speed with tiny corrections either way is not counted as pulsing.
     pub throttle_sign_changes_per_s: f64,
     /// Share of cycles whose acceleration command is at its limit (in [0, 1]).
     pub accel_at_limit: f64,
@@ -58,7 +60,7 @@ pub struct DrivingQuality {
     lateral_by_speed: f64,
     heading_sum: f64,
     sign_changes: usize,
-    last_accel: f64,
+    last_sign: i8,
     accel_at_limit: usize,
     steer_at_limit: usize,
     any_at_limit: usize,
@@ -67,6 +69,11 @@ pub struct DrivingQuality {
 /// A command within this fraction of its limit counts as at the limit (the clip is exact, but
 /// the runtime's scaling may round).
 const AT_LIMIT: f64 = 1.0 - 1e-6;
+
+/// An acceleration command smaller than this share of its limit has no sign in
+/// [`DrivingFigures::throttle_sign_changes_per_s`] (5%: 0.025 m/s² on the robot car, a speed
+/// change of 0.0125 m/s over its 0.5 s period).
+pub const THROTTLE_DEADBAND: f64 = 0.05;
 
 impl DrivingQuality {
     /// An empty drive of a car with control period `dt_s` and command limits `limits =
@@ -80,7 +87,7 @@ impl DrivingQuality {
             lateral_by_speed: 0.0,
             heading_sum: 0.0,
             sign_changes: 0,
-            last_accel: 0.0,
+            last_sign: 0,
             accel_at_limit: 0,
             steer_at_limit: 0,
             any_at_limit: 0,
@@ -94,10 +101,20 @@ impl DrivingQuality {
         let [_, theta_e, d_e, v] = *features;
         let v = v.max(0.0);
         let [accel, steer] = *command;
-        if self.cycles > 0 && accel * self.last_accel < 0.0 {
-            self.sign_changes += 1;
+        let band = THROTTLE_DEADBAND * self.limits[0];
+        let sign = if accel > band {
+            1
+        } else if accel < -band {
+            -1
+        } else {
+            0
+        };
+        if sign != 0 {
+            if self.last_sign != 0 && sign != self.last_sign {
+                self.sign_changes += 1;
+            }
+            self.last_sign = sign;
         }
-        self.last_accel = accel;
         self.cycles += 1;
         self.speed_sum += v;
         self.lateral_by_speed += d_e.abs() * v;
@@ -228,7 +245,15 @@ mod tests {
         let f = q.figures(false);
         assert!((f.mean_abs_lateral_m - 0.2).abs() < 1e-12, "{f:?}");
         assert!((f.mean_abs_heading_rad - 0.1).abs() < 1e-12, "{f:?}");
-        assert_eq!(f.throttle_sign_changes_per_s, 0.0); // 0 is no sign
+        assert_eq!(f.throttle_sign_changes_per_s, 0.0); // 0 has no sign
+        // Within the deadband (5% of the limit) the throttle is off: ±0.1 of 3 m/s² is no
+        // change, +1 after −0.1 either; only a change between commands beyond it counts.
+        let mut q = DrivingQuality::new(0.5, [3.0, 0.5]);
+        for accel in [1.0, -0.1, 0.1, 0.05, -0.2, 0.3, 0.0] {
+            q.push(&[0.0, 0.0, 0.0, 1.0], &[accel, 0.0]);
+        }
+        let changes = q.figures(false).throttle_sign_changes_per_s * 3.5;
+        assert!((changes - 2.0).abs() < 1e-12, "{changes}");
         assert!((f.steer_at_limit - 2.0 / 3.0).abs() < 1e-12);
         assert_eq!(DrivingQuality::new(0.1, [1.0, 1.0]).figures(false).cycles, 0);
     }
