@@ -32,6 +32,13 @@ pub struct PpoConfig {
     pub chunk_size: usize,
     /// Entropy bonus coefficient (0 for GAIfO, as the paper does).
     pub ent_coef: f32,
+    /// Weight of the action-bound loss of a continuous policy: `bound_coef · Σ max(0, |μ| − 1)²`
+    /// per sample, μ the policy's mean action, so that the mean stays in the action box
+    /// `[−1, 1]` that the env clips to (samples beyond it act alike, so that without it PPO's
+    /// surrogate has no gradient that brings an escaped mean back; docs/method.md §5). 0 (the
+    /// default): no such loss. Written only when set.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub bound_coef: f32,
     /// Value-loss coefficient.
     pub vf_coef: f32,
     /// Gradient-norm clip, applied to the policy (with its log-std) and to the critic
@@ -67,6 +74,10 @@ fn is_true(x: &bool) -> bool {
     *x
 }
 
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
+}
+
 fn is_one(x: &f32) -> bool {
     *x == 1.0
 }
@@ -83,6 +94,7 @@ impl Default for PpoConfig {
             minibatch_size: 64,
             chunk_size: 64,
             ent_coef: 0.0,
+            bound_coef: 0.0,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             clip_value_loss: false,
@@ -115,7 +127,7 @@ pub struct PpoConfigError {
 impl PpoConfig {
     /// Checks the table: `lr` in (0, 1], `gamma` in [0, 1), `lambda` in [0, 1], `clip` and
     /// `max_grad_norm`, `vtrace_rho_bar` and `vtrace_c_bar` finite and > 0, `ent_coef`,
-    /// `vf_coef` and `target_kl` finite and ≥ 0, `epochs` 1 to 10 000, `minibatch_size` and
+    /// `bound_coef`, `vf_coef` and `target_kl` finite and ≥ 0, `epochs` 1 to 10 000, `minibatch_size` and
     /// `chunk_size` 1 to 2^20, `hidden` at most
     /// 15 layers of 1 to 4096 units, `log_std_init` within ±20. [`Ppo::new`](crate::Ppo::new)
     /// and its updates cannot panic on a table that passes.
@@ -165,6 +177,12 @@ impl PpoConfig {
                 "ent_coef",
                 self.ent_coef,
                 within(self.ent_coef, 0.0, false, f32::MAX, false),
+                non_negative,
+            ),
+            (
+                "bound_coef",
+                self.bound_coef,
+                within(self.bound_coef, 0.0, false, f32::MAX, false),
                 non_negative,
             ),
             (

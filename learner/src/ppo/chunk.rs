@@ -170,6 +170,14 @@ impl PolicyChunk {
                 let head = DiagGaussian::new(act_dim);
                 let g_log_std = &mut self.grads.log_std;
                 head.log_prob_backward(out, &policy.log_std, act, d_logp, d_out, g_log_std);
+                if cfg.bound_coef > 0.0 {
+                    // The action-bound loss: coef · Σ max(0, |μ| − 1)², each sample 1/m.
+                    for (d, &mu) in d_out.iter_mut().zip(out.iter()) {
+                        let excess = mu - mu.clamp(-1.0, 1.0);
+                        *d += 2.0 * cfg.bound_coef * excess * inv_m;
+                        self.stats.bound_loss += cfg.bound_coef * excess * excess * inv_m;
+                    }
+                }
                 let entropy = head.entropy(&policy.log_std);
                 self.stats.entropy += entropy * c as f32 * inv_m;
                 head.entropy_backward(-cfg.ent_coef * c as f32 * inv_m, g_log_std);

@@ -50,6 +50,8 @@ pub(super) struct LossStats {
     pub approx_kl: f32,
     /// Fraction of samples whose ratio is clipped.
     pub clip_frac: f32,
+    /// The action-bound loss (`ppo.bound_coef` included; 0 when it is off).
+    pub bound_loss: f32,
 }
 
 impl LossStats {
@@ -60,6 +62,7 @@ impl LossStats {
         self.entropy += other.entropy;
         self.approx_kl += other.approx_kl;
         self.clip_frac += other.clip_frac;
+        self.bound_loss += other.bound_loss;
     }
 }
 

@@ -30,6 +30,7 @@ fn total_loss(ppo: &mut Ppo, s: &Samples, idx: &[usize], info: MinibatchInfo) ->
     critic.compute(&ppo.critic, s, idx, info.size, &ppo.config);
     let c = &ppo.config;
     policy.stats.pg_loss + c.vf_coef * critic.v_loss - c.ent_coef * policy.stats.entropy
+        + policy.stats.bound_loss
 }
 
 /// Parameter `p` of the actor (0), the log-std (1) or the critic (2).
@@ -41,18 +42,26 @@ fn param_mut(ppo: &mut Ppo, which: usize, p: usize) -> &mut f32 {
     }
 }
 
-fn check_gradients(action: PolicyAction) {
+fn check_gradients(action: PolicyAction, bound_coef: f32) {
     let config = PpoConfig {
         hidden: vec![8],
         minibatch_size: 6,
         chunk_size: 6,
         ent_coef: 0.05,
         clip: 0.3,
+        bound_coef,
         ..PpoConfig::default()
     };
     let discrete = matches!(action, PolicyAction::Discrete { .. });
     let mut ppo = Ppo::new(3, action, config, 11);
     ppo.policy.log_std.iter_mut().for_each(|l| *l = -0.3);
+    if bound_coef > 0.0 {
+        // Output biases that put the means of the first action beyond +1 and of the second
+        // beyond −1 for most samples (the initial output weights are small).
+        let last = ppo.policy.net.num_layers() - 1;
+        let (_, bias) = ppo.policy.net.layer_mut(last);
+        bias.copy_from_slice(&[1.3, -1.2]);
+    }
     let mut s = samples(6, 3, action.wire_dim(), discrete);
     // Behaviour log-probabilities near the current policy's: four ratios inside the clip range
     // 1 ± 0.3 and two outside it (none near its edges, where the loss has a kink), so that
@@ -80,6 +89,11 @@ fn check_gradients(action: PolicyAction) {
         adv_std: 0.7,
     };
     total_loss(&mut ppo, &s, &idx, info);
+    assert_eq!(
+        ppo.policy_chunks[0].stats.bound_loss > 0.0,
+        bound_coef > 0.0,
+        "the bound loss is on exactly when asked for"
+    );
     let clip_frac = ppo.policy_chunks[0].stats.clip_frac;
     assert!(
         (clip_frac - 2.0 / 6.0).abs() < 1e-6,
@@ -123,12 +137,17 @@ fn check_gradients(action: PolicyAction) {
 
 #[test]
 fn ppo_loss_gradient_matches_finite_differences_continuous() {
-    check_gradients(PolicyAction::Continuous { act_dim: 2 });
+    check_gradients(PolicyAction::Continuous { act_dim: 2 }, 0.0);
+}
+
+#[test]
+fn ppo_loss_gradient_with_the_action_bound_loss_matches_finite_differences() {
+    check_gradients(PolicyAction::Continuous { act_dim: 2 }, 0.7);
 }
 
 #[test]
 fn ppo_loss_gradient_matches_finite_differences_discrete() {
-    check_gradients(PolicyAction::Discrete { n: 3 });
+    check_gradients(PolicyAction::Discrete { n: 3 }, 0.0);
 }
 
 #[test]
