@@ -321,7 +321,11 @@ impl EpisodeSummary {
 
     /// The same summary with the car's time to the end compared with `reference_time_to_end_s`
     /// (the expert's on the same starts, [`reference_time_to_end`]).
-    pub fn with_reference(mut self, episodes: &[Episode], reference_time_to_end_s: Option<f64>) -> Self {
+    pub fn with_reference(
+        mut self,
+        episodes: &[Episode],
+        reference_time_to_end_s: Option<f64>,
+    ) -> Self {
         self.driving = driving_summary(episodes, reference_time_to_end_s);
         self
     }

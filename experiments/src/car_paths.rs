@@ -335,7 +335,8 @@ pub fn markdown_table(rows: &[TableRow]) -> String {
     let mut out = String::from(
         "| method | target path | drives | reached the end | time to end (s) | time to end / expert's | mean abs d_e per metre (m) | mean abs θ_e (rad) | throttle sign changes per s | accel at limit | steer at limit |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let or_dash = |x: Option<f64>, digits: usize| x.map_or("–".to_owned(), |t| format!("{t:.digits$}"));
+    let or_dash =
+        |x: Option<f64>, digits: usize| x.map_or("–".to_owned(), |t| format!("{t:.digits$}"));
     let pct = |x: Option<f64>| x.map_or("–".to_owned(), |t| format!("{:.1}%", 100.0 * t));
     for r in rows {
         out.push_str(&format!(
@@ -533,9 +534,8 @@ fn table_of(
             }
             let n = of.len() as f64;
             let reached: Vec<f64> = of.iter().filter_map(|d| d.time_to_end_s).collect();
-            let mean_of = |xs: Vec<f64>| {
-                (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
-            };
+            let mean_of =
+                |xs: Vec<f64>| (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64);
             let time_to_end_s = mean_of(reached);
             let reference = references.iter().find(|(p, _)| p == path).and_then(|r| r.1);
             rows.push(TableRow {
@@ -548,7 +548,9 @@ fn table_of(
                 time_to_end_s,
                 time_to_end_ratio: time_to_end_s.zip(reference).map(|(t, r)| t / r),
                 throttle_sign_changes_per_s: mean_of(
-                    of.iter().filter_map(|d| d.throttle_sign_changes_per_s).collect(),
+                    of.iter()
+                        .filter_map(|d| d.throttle_sign_changes_per_s)
+                        .collect(),
                 ),
                 accel_at_limit: mean_of(of.iter().filter_map(|d| d.accel_at_limit).collect()),
                 steer_at_limit: mean_of(of.iter().filter_map(|d| d.steer_at_limit).collect()),

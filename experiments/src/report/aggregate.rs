@@ -283,9 +283,11 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
                 wall_seconds: field(&["wall_seconds"]).as_f64(),
                 driving: match field(&["eval", "driving"]) {
                     serde_json::Value::Null => None,
-                    d => Some(serde_json::from_value(d).map_err(|e| {
-                        malformed(&summary_path, format!("`eval.driving`: {e}"))
-                    })?),
+                    d => {
+                        Some(serde_json::from_value(d).map_err(|e| {
+                            malformed(&summary_path, format!("`eval.driving`: {e}"))
+                        })?)
+                    }
                 },
             },
             curve,

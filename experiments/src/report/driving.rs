@@ -70,7 +70,11 @@ mod tests {
     fn run(method: &str, pulsing: bool) -> RunRecord {
         let mut q = DrivingQuality::new(0.5, [0.5, 0.45]);
         for k in 0..60 {
-            let accel = if pulsing && k % 2 == 0 { 0.5 } else { -0.5 * f64::from(pulsing) };
+            let accel = if pulsing && k % 2 == 0 {
+                0.5
+            } else {
+                -0.5 * f64::from(pulsing)
+            };
             q.push(&[0.0, 0.02, 0.01, 0.3], &[accel, 0.0]);
         }
         let figures: Vec<DrivingFigures> = vec![q.figures(true)];
@@ -98,8 +102,15 @@ mod tests {
     fn each_row_gets_its_runs_driving_figures() {
         let (a, b) = (run("llpm", false), run("gaifo", true));
         let table = driving_table(&["llpm", "gaifo"], &[&a, &b]).unwrap();
-        assert!(table.contains("| llpm | 1 | 100% | 1.000 | 0.0100 | 0.0200 | 0.000 | 0.0% | 0.0% |"), "{table}");
-        assert!(table.contains("| gaifo | 1 | 100% | 1.000 | 0.0100 | 0.0200 | 1.967 | 100.0% | 0.0% |"), "{table}");
+        assert!(
+            table.contains("| llpm | 1 | 100% | 1.000 | 0.0100 | 0.0200 | 0.000 | 0.0% | 0.0% |"),
+            "{table}"
+        );
+        assert!(
+            table
+                .contains("| gaifo | 1 | 100% | 1.000 | 0.0100 | 0.0200 | 1.967 | 100.0% | 0.0% |"),
+            "{table}"
+        );
         let mut old = run("llpm", false);
         if let RunOutcome::Finished { driving, .. } = &mut old.outcome {
             *driving = None;

@@ -4,8 +4,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::driving::driving_table;
 use super::aggregate::{env_rank, groups, method_rank, Group, RunOutcome, RunRecord, THRESHOLD};
+use super::driving::driving_table;
 
 /// How long the finished runs took: the sum of their `wall_seconds`, in all and per env, and
 /// how many record none. `None` when no run records it.

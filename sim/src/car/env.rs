@@ -494,7 +494,10 @@ mod tests {
         assert_eq!((car.pose()[3], obs[3]), (0.0, 0.0));
         // Braking at rest: no progress, so the step earns −w_late.
         let info = car.step(&[-1.0, 0.0], &mut obs).unwrap();
-        assert_eq!(f64::from(info.task_reward), -car.params().reward_late_weight);
+        assert_eq!(
+            f64::from(info.task_reward),
+            -car.params().reward_late_weight
+        );
         // Same offsets as a random start speed: only the speed differs.
         let mut random = Car::from_config(&hardware(0.0)).unwrap();
         random.reset(Some(4), &mut obs);
@@ -505,7 +508,11 @@ mod tests {
             start_speed_mps: Some(-0.1),
             ..hardware(0.0)
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("start_speed_mps"));
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("start_speed_mps"));
     }
 
     #[test]

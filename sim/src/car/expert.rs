@@ -316,7 +316,10 @@ mod tests {
             }
             for pause in [1, 2, 4] {
                 let driver = stop_and_go(periods(3.0), pause);
-                drivers.push((format!("3 s driving, {pause}-period pauses"), Box::new(driver)));
+                drivers.push((
+                    format!("3 s driving, {pause}-period pauses"),
+                    Box::new(driver),
+                ));
             }
             drivers.push(("pulsing".into(), Box::new(stop_and_go(1, 0))));
             for (label, mut driver) in drivers {

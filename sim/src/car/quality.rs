@@ -246,8 +246,8 @@ mod tests {
         assert!((f.mean_abs_lateral_m - 0.2).abs() < 1e-12, "{f:?}");
         assert!((f.mean_abs_heading_rad - 0.1).abs() < 1e-12, "{f:?}");
         assert_eq!(f.throttle_sign_changes_per_s, 0.0); // 0 has no sign
-        // Within the deadband (5% of the limit) the throttle is off: ±0.1 of 3 m/s² is no
-        // change, +1 after −0.1 either; only a change between commands beyond it counts.
+                                                        // Within the deadband (5% of the limit) the throttle is off: ±0.1 of 3 m/s² is no
+                                                        // change, +1 after −0.1 either; only a change between commands beyond it counts.
         let mut q = DrivingQuality::new(0.5, [3.0, 0.5]);
         for accel in [1.0, -0.1, 0.1, 0.05, -0.2, 0.3, 0.0] {
             q.push(&[0.0, 0.0, 0.0, 1.0], &[accel, 0.0]);
@@ -255,7 +255,10 @@ mod tests {
         let changes = q.figures(false).throttle_sign_changes_per_s * 3.5;
         assert!((changes - 2.0).abs() < 1e-12, "{changes}");
         assert!((f.steer_at_limit - 2.0 / 3.0).abs() < 1e-12);
-        assert_eq!(DrivingQuality::new(0.1, [1.0, 1.0]).figures(false).cycles, 0);
+        assert_eq!(
+            DrivingQuality::new(0.1, [1.0, 1.0]).figures(false).cycles,
+            0
+        );
     }
 
     #[test]
@@ -267,7 +270,10 @@ mod tests {
             }
             q.figures(end)
         };
-        let s = DrivingSummary::of(&[drive(60, true), drive(80, true), drive(10, false)], Some(35.0));
+        let s = DrivingSummary::of(
+            &[drive(60, true), drive(80, true), drive(10, false)],
+            Some(35.0),
+        );
         assert_eq!((s.drives, s.reached_end), (3, 2));
         assert_eq!(s.time_to_end_s, Some(35.0));
         assert_eq!(s.time_to_end_ratio, Some(1.0));
