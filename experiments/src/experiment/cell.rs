@@ -33,6 +33,8 @@ pub struct Cell {
     pub steps: usize,
     /// `--set` overrides, in order (the grid's, the variant's, `train.variant`).
     pub set: Vec<String>,
+    /// The config file the run starts from (`--config`), instead of the env's shipped one.
+    pub config: Option<PathBuf>,
     /// `OUT/ENV/METHOD[+VARIANT]/k{K}/seed{S}`.
     pub dir: PathBuf,
 }
@@ -82,8 +84,15 @@ impl Cell {
             seed,
             steps,
             set,
+            config: None,
             dir,
         }
+    }
+
+    /// The same cell, started from the config file `config` instead of the shipped one.
+    pub fn with_config(mut self, config: Option<PathBuf>) -> Self {
+        self.config = config;
+        self
     }
 
     /// `env/method[+variant] k=K seed S`, for logs.
@@ -120,6 +129,10 @@ impl Cell {
         ]
         .map(String::from)
         .to_vec();
+        if let Some(config) = &self.config {
+            args.push("--config".into());
+            args.push(config.display().to_string());
+        }
         for s in &self.set {
             args.push("--set".into());
             args.push(s.clone());
@@ -149,7 +162,7 @@ impl Cell {
             format!("seed={}", self.seed),
         ];
         sets.extend(self.set.iter().cloned());
-        load_run_config(Some(self.env.as_str()), None, &sets)
+        load_run_config(Some(self.env.as_str()), self.config.as_deref(), &sets)
     }
 
     /// What the cell's directory holds now.

@@ -53,6 +53,10 @@ struct GridFile {
     seeds: Vec<u64>,
     #[serde(default)]
     steps: BTreeMap<String, usize>,
+    /// A config file (relative to the grid file) every cell starts from instead of its env's
+    /// shipped config, e.g. configs/car-hardware.toml; the grid's one env must be its env.
+    #[serde(default)]
+    config: Option<PathBuf>,
     #[serde(default)]
     set: Vec<String>,
     #[serde(default)]
@@ -120,6 +124,9 @@ pub struct Grid {
     pub steps: Vec<(EnvName, usize)>,
     /// `--set` overrides of every cell.
     pub set: Vec<String>,
+    /// The config file every cell starts from (`config`, resolved against the grid file's
+    /// directory), instead of each env's shipped config.
+    pub config: Option<PathBuf>,
     /// Ablation variants.
     pub variants: Vec<Variant>,
     /// The seeds the tuned settings were chosen on (none of the grid's).
@@ -247,6 +254,27 @@ impl Grid {
             steps.push((e, n));
         }
         sets("set", &file.set)?;
+        let config = match &file.config {
+            None => None,
+            Some(c) => {
+                let resolved = path.parent().unwrap_or(Path::new("")).join(c);
+                let base = load_run_config(None, Some(&resolved), &[])
+                    .map_err(|e| invalid("config", format!("{e:#}")))?;
+                if envs != [base.env.name] {
+                    return Err(invalid(
+                        "config",
+                        format!(
+                            "{} is a config of env {}: the grid's envs must be [\"{}\"], not {:?}",
+                            resolved.display(),
+                            base.env.name.as_str(),
+                            base.env.name.as_str(),
+                            file.envs
+                        ),
+                    ));
+                }
+                Some(resolved)
+            }
+        };
         let mut variants = Vec::new();
         for (name, v) in file.variants {
             let key = format!("variants.{name}");
@@ -324,6 +352,7 @@ impl Grid {
             seeds: file.seeds,
             steps,
             set: file.set,
+            config,
             variants,
             tuned_seeds: file.tuned_seeds,
             tuned,
@@ -359,13 +388,12 @@ impl Grid {
         }
         let mut cells = Vec::new();
         for &env in &self.envs {
-            let base = load_run_config(Some(env.as_str()), None, &self.set).map_err(|e| {
-                GridError::Invalid {
+            let base = load_run_config(Some(env.as_str()), self.config.as_deref(), &self.set)
+                .map_err(|e| GridError::Invalid {
                     path: self.path.clone(),
                     key: "set".into(),
                     message: format!("{e:#}"),
-                }
-            })?;
+                })?;
             let steps = self
                 .steps
                 .iter()
@@ -392,7 +420,8 @@ impl Grid {
                             seed,
                             steps,
                             set,
-                        );
+                        )
+                        .with_config(self.config.clone());
                         let checked = cell.expected_config().and_then(|c| c.validate());
                         checked.map_err(|e| GridError::Invalid {
                             path: self.path.clone(),
@@ -454,6 +483,30 @@ set = ["proxy.quadratic_prior=0"]
         assert_eq!(config.proxy.quadratic_prior, 0.0);
         assert_eq!(config.proxy.updates, 200);
         assert_eq!(config.train.variant.as_deref(), Some("no-prior"));
+    }
+
+    #[test]
+    fn a_config_file_is_every_cells_base_and_must_be_of_the_grids_env() {
+        // Tests run in the crate's directory; the path is the grid file's (here: none).
+        let text = "config = \"../configs/car-hardware-ii.toml\"\nenvs = [\"car\"]\n\
+                    methods = [\"llpm\"]\ntrajectories = [10]\nseeds = [100]\n";
+        let grid = parse(text).unwrap();
+        let cells = grid.cells(Path::new("out")).unwrap();
+        let config = cells[0].expected_config().unwrap();
+        assert_eq!(config.env.car.path, llpm_sim::PathName::PathIi);
+        assert_eq!(config.env.car.params, llpm_sim::CarParamSet::Hardware);
+        // Its [scores] and budget are the file's (the default 200 000 steps here).
+        assert_eq!(config.scores.unwrap().random_return, -141.455238767913);
+        assert_eq!(cells[0].steps, 200_000);
+        let args = cells[0].train_args().join(" ");
+        assert!(
+            args.contains("--config ../configs/car-hardware-ii.toml"),
+            "{args}"
+        );
+        let wrong = parse(&text.replace("[\"car\"]", "[\"acrobot\"]")).unwrap_err();
+        assert!(wrong.to_string().contains("env car"), "{wrong}");
+        let missing = parse(&text.replace("car-hardware-ii", "nope")).unwrap_err();
+        assert!(missing.to_string().contains("`config`"), "{missing}");
     }
 
     #[test]
