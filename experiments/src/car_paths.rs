@@ -1,9 +1,11 @@
-//! `llpm report car-paths`: the paper's hardware figure (Fig. 4) and its table. Each policy
-//! drives each target path in the car runtime (`llpm car`, the `sim` backend with the hardware
-//! parameters and a sim-to-real gap: sensor noise, actuation delay, actuator biases); the car
-//! logs are then read back to draw the driven paths against the targets and to tabulate mean
-//! `|d_e|`, mean `|θ_e|` and the time to the end of the path per method. Car logs driven
-//! elsewhere (the real car) join with `--log`.
+//! `llpm report car-paths`: the paper's hardware figure (Fig. 4) and its table, in simulation.
+//! Each policy drives each target path from rest in the car runtime (`llpm car`, the `sim`
+//! backend with the hardware parameters and a sim-to-real gap: sensor noise, actuation delay,
+//! actuator biases); the car logs are then read back to draw the driven paths against the
+//! targets and to tabulate per method the time to the end (and over the expert's), mean `|d_e|`
+//! per metre driven, mean `|θ_e|`, throttle sign changes per second and the shares of periods
+//! with a command at its limit ([`DrivingQuality`]). Car logs driven elsewhere (the real car)
+//! join with `--log`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -303,9 +305,17 @@ pub fn run(args: &CarPathsArgs) -> Result<CarPathsReport> {
     } else {
         "delay, bias, sensor noise"
     };
+    // Said plainly: the policies' drives are simulated (`llpm car`'s sim backend).
+    let what = if args.logs.is_empty() {
+        "in simulation"
+    } else if args.policies.is_empty() {
+        "from car logs"
+    } else {
+        "in simulation and from car logs"
+    };
     car_paths(
         &panels,
-        &format!("car path tracking, hardware parameters ({gap_title})"),
+        &format!("car path tracking {what}, hardware parameters ({gap_title}), from rest"),
         &figure,
     )?;
     let report = CarPathsReport {
