@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use llpm_transport::net::ZenohConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::vehicle::SimVehicleConfig;
+use crate::vehicle::{Ros2VehicleConfig, SimVehicleConfig};
 
 /// Which vehicle the runtime drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -17,13 +17,15 @@ pub enum Backend {
     Sim,
     /// A bridge on the network: sensors and commands as Zenoh topics.
     Zenoh,
+    /// A ROS 2 robot on rmw_zenoh: odometry in, drive commands out (`[car.ros2]`).
+    Ros2,
 }
 
 /// The `[car]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CarRuntimeConfig {
-    /// `sim` or `zenoh`.
+    /// `sim`, `zenoh` or `ros2`.
     pub backend: Backend,
     /// Wall-clock control period (s); default the env's `Δt`. The simulated car integrates
     /// `Δt` per period whatever this is, so a shorter period runs faster than real time.
@@ -54,6 +56,8 @@ pub struct CarRuntimeConfig {
     pub foxglove: Option<String>,
     /// The simulated vehicle.
     pub sim: SimVehicleConfig,
+    /// The ROS 2 robot of the `ros2` backend: its topics, QoS and Zenoh router.
+    pub ros2: Ros2VehicleConfig,
     /// The car's Zenoh session (policy, status, telemetry, control; and the vehicle for the
     /// `zenoh` backend).
     pub zenoh: ZenohConfig,
@@ -72,6 +76,7 @@ impl Default for CarRuntimeConfig {
             log_dir: PathBuf::from("car-logs"),
             foxglove: None,
             sim: SimVehicleConfig::default(),
+            ros2: Ros2VehicleConfig::default(),
             zenoh: ZenohConfig::default(),
         }
     }

@@ -3,6 +3,7 @@
 //! publishes telemetry and an MCAP log. Needs neither iceoryx2 nor the learner.
 #![warn(missing_docs)]
 
+pub mod cdr;
 pub mod config;
 pub mod control;
 mod error;

@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use llpm_deploy::store::PolicyStore;
-use llpm_deploy::vehicle::{SimVehicle, Vehicle, Waker, ZenohVehicle};
+use llpm_deploy::vehicle::{Ros2Vehicle, SimVehicle, Vehicle, Waker, ZenohVehicle};
 use llpm_deploy::{
     Backend, CarRuntime, CarRuntimeConfig, CarSetup, CarSummary, PolicyCheck, VehicleParams,
 };
@@ -44,7 +44,8 @@ pub struct CarArgs {
     /// The car's id: its keys are llpm/car/ID/...
     #[arg(long, value_name = "ID")]
     pub car: u32,
-    /// Vehicle backend: `sim` or `zenoh` (default: `[car] backend`).
+    /// Vehicle backend: `sim`, `zenoh` (llpm's records, e.g. tools/car_bridge.py) or `ros2`
+    /// (a ROS 2 robot on rmw_zenoh, `[car.ros2]`) (default: `[car] backend`).
     #[arg(long, value_name = "NAME")]
     pub backend: Option<String>,
     /// Wall-clock control period in seconds (default: `[car] period_s`, else the env's Δt).
@@ -115,7 +116,8 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
         car_cfg.backend = match b.as_str() {
             "sim" => Backend::Sim,
             "zenoh" => Backend::Zenoh,
-            other => bail!("--backend {other:?}: expected `sim` or `zenoh`"),
+            "ros2" => Backend::Ros2,
+            other => bail!("--backend {other:?}: expected `sim`, `zenoh` or `ros2`"),
         };
     }
     let period_s = args.period.or(car_cfg.period_s).unwrap_or(params.dt_s);
@@ -186,6 +188,10 @@ pub fn run_car(args: &CarArgs) -> Result<CarSummary> {
     let vehicle: Box<dyn Vehicle> = match car_cfg.backend {
         Backend::Sim => Box::new(SimVehicle::new(&env, car_cfg.sim.clone(), period)?),
         Backend::Zenoh => Box::new(ZenohVehicle::open(&session, args.car, Arc::clone(&waker))?),
+        Backend::Ros2 => Box::new(
+            Ros2Vehicle::open(&car_cfg.ros2, &params, period, Arc::clone(&waker))
+                .with_context(|| format!("{origin}: the ros2 backend ([car.ros2])"))?,
+        ),
     };
     let live = match args.foxglove.as_ref().or(car_cfg.foxglove.as_ref()) {
         Some(addr) => Some(Arc::new(start_live_view(

@@ -1,12 +1,17 @@
 //! The vehicle behind one trait: [`Vehicle`] hands the runtime sensor readings and takes its
 //! commands. [`SimVehicle`] is the car model with the hardware parameters and the sim-to-real
-//! gap; [`ZenohVehicle`] is a bridge on the network (`tools/car_bridge.py`, a ROS 2 node
-//! through Zenoh, a microcontroller gateway).
+//! gap; [`ZenohVehicle`] is a bridge on the network speaking llpm's records
+//! (`tools/car_bridge.py`, a microcontroller gateway); [`Ros2Vehicle`] is a ROS 2 robot on
+//! rmw_zenoh, reached without a bridge.
 
+pub mod rmw_zenoh;
+mod ros2;
+pub mod ros2_msgs;
 mod sim;
 mod zenoh;
 
 pub use self::zenoh::ZenohVehicle;
+pub use ros2::{reading_of, Ros2Names, Ros2Topic, Ros2Vehicle, Ros2VehicleConfig};
 pub use sim::{SimVehicle, SimVehicleConfig};
 
 use std::sync::{Condvar, Mutex};

@@ -25,6 +25,7 @@
 mod acl;
 mod config;
 mod error;
+mod external;
 mod payload;
 mod ports;
 mod rollouts;
@@ -36,6 +37,7 @@ pub use crate::inbox::InboxCapacity;
 pub use acl::{Role, ACTOR_CN, CAR_CN_PREFIX, LEARNER_CN, ROUTER_CN};
 pub use config::ZenohConfig;
 pub use error::NetError;
+pub use external::{ExternalPublisher, ExternalSession, ExternalSubscription, Liveliness};
 pub use payload::Payload;
 pub use ports::{BytesPublisher, Subscription};
 pub use rollouts::{NetRolloutSource, NetRolloutWriter};
