@@ -62,10 +62,12 @@ pub struct Ros2VehicleConfig {
     /// Type hashes in keys and tokens (Jazzy and later); `false` writes
     /// `TypeHashNotSupported`, as rmw_zenoh does on Humble.
     pub type_hashes: bool,
-    /// The Zenoh session to the robot's router (rmw_zenohd): by default a peer connecting
-    /// to `tcp/127.0.0.1:7447`, as every rmw_zenoh node does; no `tls` (see
-    /// docs/vehicle.md).
-    pub zenoh: ZenohConfig,
+    /// The robot's Zenoh router (rmw_zenohd), where every rmw_zenoh node connects.
+    pub connect: Vec<String>,
+    /// How the car joins it: `"client"` (default; a peer as rmw_zenoh's nodes are is routed
+    /// to them only with gossip, which llpm's sessions keep off) or `"peer"`. The link is
+    /// plain TCP to this computer's router (see docs/vehicle.md).
+    pub mode: String,
 }
 
 impl Default for Ros2VehicleConfig {
@@ -88,10 +90,8 @@ impl Default for Ros2VehicleConfig {
                 ..QosConfig::default()
             },
             type_hashes: true,
-            zenoh: ZenohConfig {
-                connect: vec!["tcp/127.0.0.1:7447".into()],
-                ..ZenohConfig::default()
-            },
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            mode: "client".into(),
         }
     }
 }
@@ -317,7 +317,12 @@ impl Ros2Vehicle {
         period: Duration,
         waker: Arc<Waker>,
     ) -> Result<Self, CarError> {
-        let session = ExternalSession::open(&config.zenoh, "car.ros2.zenoh")?;
+        let zenoh = ZenohConfig {
+            mode: config.mode.clone(),
+            connect: config.connect.clone(),
+            ..ZenohConfig::default()
+        };
+        let session = ExternalSession::open(&zenoh, "[car.ros2]")?;
         let names = config.names(&session.zid())?;
         let node_token = session.liveliness_token(&names.node_token)?;
         let inbox = Arc::new(Inbox::default());
@@ -395,7 +400,8 @@ impl Ros2Vehicle {
 
     /// The speed (m/s) and steering angle (rad) that `command` asks of the vehicle: after a
     /// STOP, standing still with the wheels straight; otherwise the reading's speed plus one
-    /// period of the commanded acceleration, within `[0, max_speed_mps]`.
+    /// control step `Δt` (the vehicle's `dt_s`, what the policy was trained for) of the
+    /// commanded acceleration, within `[0, max_speed_mps]`.
     fn targets(&self, command: &Command) -> (f64, f64) {
         if command.is_stop() {
             return (0.0, 0.0);
@@ -404,8 +410,8 @@ impl Ros2Vehicle {
             Some((seq, v)) if seq == command.sensor_seq => v,
             _ => 0.0,
         };
-        let speed = (v + command.accel_mps2 * self.period.as_secs_f64())
-            .clamp(0.0, self.params.max_speed_mps);
+        let speed =
+            (v + command.accel_mps2 * self.params.dt_s).clamp(0.0, self.params.max_speed_mps);
         (speed, command.steer_rad)
     }
 }
