@@ -146,10 +146,12 @@ fn ray_places_three_actors_restarts_a_killed_one_and_the_counts_stay_exact() {
     wait_nodes(2);
     let cluster_s = started.elapsed().as_secs_f64();
 
-    // 40 iterations of the car; each vectorised step waits 1 ms, so that a batch takes at
-    // least 256 ms and collection, not this machine's two cores, bounds the run.
+    // 40 iterations of the car (the plan counts the learner's one batch of 4 envs × 256
+    // steps each; `take = "all"` trains on the Ray actors' too). Each vectorised step waits
+    // 1 ms, so that a batch takes at least 256 ms and collection, not this machine's two
+    // cores, bounds the run.
     let iterations = 40;
-    let steps = (iterations * 4 * 1024).to_string();
+    let steps = (iterations * 1024).to_string();
     let llpm = env!("CARGO_BIN_EXE_llpm");
     let port = zenoh[0].to_string();
     let run_dir = sb.join("run");
