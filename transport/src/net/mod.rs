@@ -26,6 +26,7 @@ mod acl;
 mod actor_ids;
 mod config;
 mod error;
+mod external;
 mod payload;
 mod ports;
 mod rollouts;
@@ -38,6 +39,7 @@ pub use acl::{actor_cn, Role, ACTOR_CN_PREFIX, CAR_CN_PREFIX, LEARNER_CN, OPERAT
 pub use actor_ids::{ActorIds, ActorIdsError, DEFAULT_ACTOR_IDS, MAX_ACTOR_IDS};
 pub use config::ZenohConfig;
 pub use error::NetError;
+pub use external::{ExternalPublisher, ExternalSession, ExternalSubscription, Liveliness};
 pub use payload::Payload;
 pub use ports::{BytesPublisher, Subscription};
 pub use rollouts::{NetRolloutSource, NetRolloutWriter};
