@@ -5,13 +5,14 @@
 //! Build an env by name from the `[env]` table with [`AnyEnv::from_config`] (or many with
 //! [`VecEnv::from_config`]); [`AnyExpert::for_env`] gives its demonstrator. Every env declares
 //! its [`EnvSpec`]: dims, action space, `dt_s`, goal observation `s*`, and what termination
-//! means.
+//! means. [`render`] draws any env's state into an RGB picture.
 #![warn(missing_docs)]
 
 pub mod acrobot;
 pub mod car;
 pub mod physics;
 pub mod quadrotor;
+pub mod render;
 pub mod standing;
 
 mod any_env;

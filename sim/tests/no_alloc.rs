@@ -1,5 +1,5 @@
 //! Steps allocate nothing: a counting global allocator around the physics step, single-env
-//! and VecEnv steps, and expert actions.
+//! and VecEnv steps, expert actions, and a renderer's per-step record and frames once made.
 //!
 //! Runs without libtest's harness (`harness = false` in `Cargo.toml`): the harness's own
 //! thread allocates while it waits for a test, and this process-wide counter would count
@@ -12,6 +12,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{all_configs, random_action};
 use llpm_sim::physics::{step, Data, Model};
+use llpm_sim::render::Renderer;
 use llpm_sim::{AnyExpert, Env, Expert, VecEnv, VecStepOut};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -37,7 +38,8 @@ static GLOBAL: Counting = Counting;
 fn main() {
     physics_step_with_contacts_and_limits_does_not_allocate();
     env_vec_env_and_expert_steps_do_not_allocate();
-    println!("no_alloc: physics, env, VecEnv and expert steps allocate nothing: ok");
+    rendering_allocates_nothing_per_step_once_made();
+    println!("no_alloc: physics, env, VecEnv and expert steps and rendering allocate nothing: ok");
 }
 
 fn physics_step_with_contacts_and_limits_does_not_allocate() {
@@ -109,5 +111,38 @@ fn env_vec_env_and_expert_steps_do_not_allocate() {
             env.step(&actions[..ad], &mut o).unwrap();
         }
         assert_eq!(ALLOCS.load(Ordering::Relaxed) - before, 0, "{name}");
+    }
+}
+
+/// A renderer made and reset (its trace sized for an episode, its first frame drawn) records
+/// and draws the rest of the episode without allocating.
+fn rendering_allocates_nothing_per_step_once_made() {
+    for (name, config) in all_configs() {
+        let mut env = llpm_sim::AnyEnv::from_config(&config).unwrap();
+        let mut expert = AnyExpert::for_env(&env);
+        let spec = env.spec().clone();
+        let (mut obs, mut act) = (
+            vec![0.0f32; spec.obs_dim()],
+            vec![0.0f32; spec.action_dim()],
+        );
+        let mut renderer = Renderer::new(64, 64);
+        env.reset(Some(2), &mut obs);
+        renderer.reset(&env);
+        renderer.render(&env);
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for _ in 0..spec.max_episode_steps.min(300) {
+            expert.act(&env, &obs, &mut act);
+            let info = env.step(&act, &mut obs).unwrap();
+            renderer.record(&env);
+            renderer.render(&env);
+            if info.terminated || info.truncated {
+                break;
+            }
+        }
+        let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+        assert_eq!(
+            allocs, 0,
+            "{name}: {allocs} allocations rendering an episode"
+        );
     }
 }

@@ -146,7 +146,9 @@ pub use data::{Data, DataScratch};
 pub use error::MjcfError;
 pub use forward::forward;
 pub use integrator::{step, step_n};
+pub(crate) use kinematics::kinematics;
 pub use model::{
     capsule_inertia, Actuator, Body, Geom, GeomShape, Joint, JointKind, Model, Options, HOPPER_XML,
     WALKER2D_XML,
 };
+pub(crate) use spatial::rot_sc;
