@@ -107,21 +107,48 @@ pub fn run_episode_range(
         .into_par_iter()
         .map(|k| {
             let mut env = env.clone();
-            let mut actor = match (policy, &expert) {
-                (EpisodePolicy::Trained(p), _) => Actor::Trained(p, p.scratch(1), [0.0]),
-                (_, Some(x)) => Actor::Expert(x.clone()),
-                (_, None) => Actor::Random(ChaCha8Rng::seed_from_u64(derive_seed(
-                    seed,
-                    RANDOM_POLICY_STREAM,
-                    k as u64,
-                ))),
-            };
-            let episode = run_episode(&mut env, &mut actor, episode_seed(seed, k), record)
-                .with_context(|| format!("episode {k}"));
+            let mut actor = Actor::of(policy, expert.as_ref(), seed, k);
+            let episode = run_episode(
+                &mut env,
+                &mut actor,
+                episode_seed(seed, k),
+                record,
+                &mut |_, _| {},
+            )
+            .with_context(|| format!("episode {k}"));
             on_done();
             episode
         })
         .collect()
+}
+
+/// Episode `k` of [`run_episodes`]`(env, policy, seed, ..)` again, alone (the same starts,
+/// actions and result), calling `watch(env, t)` with the env after its reset (`t = 0`) and
+/// after each step `t = 1..=length`: what `llpm eval --video` draws.
+///
+/// # Errors
+/// As [`run_episodes`].
+pub fn watch_episode(
+    env: &AnyEnv,
+    policy: EpisodePolicy<'_>,
+    seed: u64,
+    k: usize,
+    mut watch: impl FnMut(&AnyEnv, usize),
+) -> Result<Episode> {
+    let expert = match policy {
+        EpisodePolicy::Builtin(PolicyKind::Expert) => Some(AnyExpert::for_env(env)),
+        _ => None,
+    };
+    let mut env = env.clone();
+    let mut actor = Actor::of(policy, expert.as_ref(), seed, k);
+    run_episode(
+        &mut env,
+        &mut actor,
+        episode_seed(seed, k),
+        false,
+        &mut watch,
+    )
+    .with_context(|| format!("episode {k}"))
 }
 
 /// The policy of one episode, with its own state.
@@ -132,7 +159,21 @@ enum Actor<'a> {
     Trained(&'a Policy, PolicyScratch, [f32; 1]),
 }
 
-impl Actor<'_> {
+impl<'a> Actor<'a> {
+    /// The actor of episode `k` of a run with seed `seed` (`expert`: the env's, for
+    /// [`PolicyKind::Expert`]).
+    fn of(policy: EpisodePolicy<'a>, expert: Option<&AnyExpert>, seed: u64, k: usize) -> Self {
+        match (policy, expert) {
+            (EpisodePolicy::Trained(p), _) => Actor::Trained(p, p.scratch(1), [0.0]),
+            (_, Some(x)) => Actor::Expert(x.clone()),
+            (_, None) => Actor::Random(ChaCha8Rng::seed_from_u64(derive_seed(
+                seed,
+                RANDOM_POLICY_STREAM,
+                k as u64,
+            ))),
+        }
+    }
+
     fn act(&mut self, env: &AnyEnv, obs: &[f32], action: &mut [f32]) {
         match self {
             Actor::Expert(x) => x.act(env, obs, action),
@@ -163,6 +204,7 @@ fn run_episode(
     actor: &mut Actor<'_>,
     seed: u64,
     record: bool,
+    watch: &mut dyn FnMut(&AnyEnv, usize),
 ) -> Result<Episode> {
     let spec = env.spec();
     let mut obs = vec![0.0f32; spec.obs_dim()];
@@ -175,6 +217,7 @@ fn run_episode(
     if record {
         observations.extend_from_slice(&obs);
     }
+    watch(env, 0);
     let (mut task_return, mut length) = (0.0f64, 0usize);
     loop {
         actor.act(env, &obs, &mut action);
@@ -186,6 +229,7 @@ fn run_episode(
         if record {
             observations.extend_from_slice(&obs);
         }
+        watch(env, length);
         if info.terminated || info.truncated {
             return Ok(Episode {
                 task_return,

@@ -38,6 +38,8 @@ pub struct EvalArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    video: crate::video::VideoArgs,
 }
 
 /// What `llpm eval` measured: `--json` prints it as JSON, else [`EvalReport::table`].
@@ -113,6 +115,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     let bar = progress::bar(args.episodes as u64, "eval");
     let episodes = run_episodes(&env, policy, args.seed, args.episodes, false, || bar.inc(1))?;
     bar.finish_and_clear();
+    crate::video::run(&args.video, &env, policy, args.seed)?;
     let summary = EpisodeSummary::of(env.spec(), &episodes);
     let normalized = file.scores.as_ref().map(|s| {
         (summary.task_return.mean - s.random_return) / (s.expert_return - s.random_return)

@@ -1,6 +1,6 @@
 //! Hopper and Walker from the side: every capsule geom of the model at its world position
 //! (body poses computed from the current `qpos` by the engine's own kinematics), the joints,
-//! and the ground with a mark every half metre; the camera follows the torso along x.
+//! and the ground with a mark every half metre; the camera follows the torso along x in steps.
 
 use super::color;
 use super::renderer::{Draw, Pen};
@@ -11,10 +11,14 @@ use crate::standing::Standing;
 const HALF_WIDTH_M: f64 = 1.1;
 const BOTTOM_M: f64 = -0.2;
 const TOP_M: f64 = 2.0;
+/// The camera follows the torso in steps of this much (m).
+const CAMERA_STEP_M: f64 = 0.5;
 
 impl Draw for Standing {
+    /// About the torso's x, rounded to half a metre: the camera moves in steps, so that a
+    /// figure swaying in place leaves the ground still (and a video's frames small).
     fn camera(&self) -> ([f64; 2], [f64; 2]) {
-        let x = self.data().qpos[0];
+        let x = (self.data().qpos[0] / CAMERA_STEP_M).round() * CAMERA_STEP_M;
         ([x - HALF_WIDTH_M, BOTTOM_M], [x + HALF_WIDTH_M, TOP_M])
     }
 
