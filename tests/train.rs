@@ -108,6 +108,7 @@ fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
         "advantages_s",
         "update_s",
         "record_s",
+        "tensorboard_s",
     ];
     let timed: f64 = names.iter().map(|n| secs(n)).sum();
     assert!(
@@ -650,17 +651,17 @@ fn bench_scale_prints_each_runs_phases_as_shares_of_its_loop() {
         "0",
     ];
     let out = sb.llpm(&args).ok().to_owned();
-    // env, actors, max_lag, 7 phases, other, ms/iter, sync bound.
+    // env, actors, max_lag, 8 phases, other, ms/iter, sync bound.
     let rows: Vec<Vec<&str>> = out
         .lines()
         .skip_while(|l| !l.starts_with("phases of the training loop"))
         .map(|l| l.split_whitespace().collect::<Vec<_>>())
-        .filter(|cells| cells.len() == 13 && cells[0] == "car")
+        .filter(|cells| cells.len() == 14 && cells[0] == "car")
         .collect();
     assert_eq!(rows.len(), 2, "a phase row per run:\n{out}");
     for (row, actors) in rows.iter().zip(["1", "2"]) {
         assert_eq!((row[1], row[2]), (actors, "0"), "{out}");
-        let shares: Vec<f64> = row[3..11]
+        let shares: Vec<f64> = row[3..12]
             .iter()
             .map(|c| c.trim_end_matches('%').parse().unwrap())
             .collect();
@@ -669,8 +670,8 @@ fn bench_scale_prints_each_runs_phases_as_shares_of_its_loop() {
         // collect and update, both measured.
         assert!(shares[1] > 0.0 && shares[5] > 0.0, "{out}");
     }
-    assert_eq!(rows[0][12], "-", "{out}");
-    let bound: f64 = rows[1][12].trim_end_matches('x').parse().unwrap();
+    assert_eq!(rows[0][13], "-", "{out}");
+    let bound: f64 = rows[1][13].trim_end_matches('x').parse().unwrap();
     assert!(
         bound > 1.0 && bound <= 2.0,
         "2 actors' bound {bound}:\n{out}"

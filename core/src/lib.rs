@@ -17,7 +17,10 @@ pub mod policy_info;
 pub mod progress;
 pub mod runtime;
 pub mod sim_tools;
+#[cfg(feature = "train")]
+pub mod tensorboard;
 pub mod train;
+pub mod video;
 
 #[cfg(feature = "train")]
 pub use config::{Method, RunConfig};

@@ -107,6 +107,13 @@ pub fn finish(
             tracing::warn!("no landscape plot: {err:#}");
         }
     }
+    // The figures in TensorBoard too, at the last step.
+    let mut tensorboard = trained.tensorboard;
+    for name in ["landscape", "learning_curve"] {
+        let png = dir.join(&format!("plots/{name}.png"));
+        tensorboard.png_file(trained.env_steps as u64, &format!("plots/{name}"), &png);
+    }
+    tensorboard.finish();
     let summary = TrainSummary {
         env: spec.name.clone(),
         method: method.as_str(),

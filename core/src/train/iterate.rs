@@ -23,11 +23,12 @@ use crate::config::{RunConfig, Scores};
 use crate::files::write_atomic;
 use crate::progress;
 use crate::runtime::{keys, new_run_id, run_key, start_collector};
+use crate::tensorboard::TensorBoard;
 use llpm_learner::intake::{Collector, Counters, IntakeError, Interrupted};
 use llpm_transport::record::fresh_path;
 
 /// What stage 3 leaves for the last.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Trained {
     /// The transport's final counts.
     pub counters: Counters,
@@ -39,6 +40,8 @@ pub struct Trained {
     pub pushes: Vec<PushRecord>,
     /// Where the loop's wall time went (of this session's iterations when resuming).
     pub phases: PhaseTimes,
+    /// The session's TensorBoard events (the figures go in at the end).
+    pub tensorboard: TensorBoard,
 }
 
 /// The learner pauses this many milliseconds after each update (fault injection for tests: a
@@ -130,6 +133,7 @@ pub fn iterate(
             MetricsCsv::create(&dir.metrics())?,
         ),
     };
+    let mut tensorboard = TensorBoard::open(&dir.join("tensorboard"));
     let live = match &config.train.foxglove {
         Some(addr) => Some(crate::live_view::start_live_view(addr, "llpm train")?),
         None => None,
@@ -229,6 +233,9 @@ pub fn iterate(
         );
         metrics.row(&row)?;
         recorder.metrics(&row)?;
+        phases.record_s += laps.lap();
+        tensorboard.scalars(&row);
+        phases.tensorboard_s += laps.lap();
         progress_log.after(&row);
         bar.inc(1);
         if stats.episodes.count > 0 {
@@ -293,6 +300,7 @@ pub fn iterate(
     Ok(Trained {
         counters,
         env_steps,
+        tensorboard,
         pushes,
         train_seconds: wall(),
         phases,

@@ -27,13 +27,15 @@ pub struct PhaseTimes {
     pub update_s: f64,
     /// The metrics row, the MCAP record, the progress line, a push and a checkpoint.
     pub record_s: f64,
+    /// Writing and flushing the iteration's TensorBoard event.
+    pub tensorboard_s: f64,
     /// The whole loop, from its first publish to its last iteration.
     pub total_s: f64,
 }
 
 impl PhaseTimes {
     /// The phases with their names, in the loop's order.
-    pub fn named(&self) -> [(&'static str, f64); 7] {
+    pub fn named(&self) -> [(&'static str, f64); 8] {
         [
             ("publish", self.publish_s),
             ("collect", self.collect_s),
@@ -42,6 +44,7 @@ impl PhaseTimes {
             ("advantages", self.advantages_s),
             ("update", self.update_s),
             ("record", self.record_s),
+            ("tensorboard", self.tensorboard_s),
         ]
     }
 }
