@@ -2,8 +2,10 @@
 //! the target directory (`<target>/py-pkg-venv`, pinned deps made once, the package reinstalled
 //! every run with its cargo build cached in `<target>/py-pkg-cargo`), then checked by
 //! `python/tests/test_llpm.py` against fixtures written here by the Rust crates themselves:
-//! env traces (observations, rewards, termination flags bit for bit), a proxy fitted by
-//! `llpm fit` and its rewards, expert datasets of `llpm expert`, and llpm's golden policies.
+//! env traces (observations, rewards, termination flags bit for bit), the pictures
+//! `llpm_sim::render` draws of each trace's end (after the replay, with the car's trace; and
+//! of the end state restored into a fresh env), a proxy fitted by `llpm fit` and its rewards,
+//! expert datasets of `llpm expert`, and llpm's golden policies.
 
 mod util;
 
@@ -12,6 +14,7 @@ use std::process::Command;
 
 use llpm_nn::TensorFile;
 use llpm_proxy::RewardModel;
+use llpm_sim::render::Renderer;
 use llpm_sim::{AnyEnv, AnyExpert, Env, EnvConfig, Expert};
 use serde_json::{json, Value};
 use util::python::{run, target_dir, venv};
@@ -109,6 +112,33 @@ fn trace(name: &str, seed: u64, policy: &str) -> Value {
     })
 }
 
+/// The Rust renderer's pictures (400 × 400 RGB, raw bytes written to `dir`) of `trace`'s
+/// end: after replaying its actions from its reset (the car's trace included), and of its
+/// final state restored into a fresh env (`set_state`, which starts the trace again).
+fn frames(trace: &Value, index: usize, dir: &Path) -> Value {
+    let name = trace["env"].as_str().unwrap();
+    let mut env = AnyEnv::from_config(&shipped_env(name)).unwrap();
+    let mut obs = vec![0.0f32; env.spec().obs_dim()];
+    let mut renderer = Renderer::new(400, 400);
+    env.reset(trace["seed"].as_u64(), &mut obs);
+    renderer.reset(&env);
+    let actions: Vec<Vec<f32>> = serde_json::from_value(trace["actions"].clone()).unwrap();
+    for a in &actions {
+        env.step(a, &mut obs).unwrap();
+        renderer.record(&env);
+    }
+    let replayed = dir.join(format!("frame-{index}-replay.rgb"));
+    std::fs::write(&replayed, renderer.render(&env).pixels()).unwrap();
+    let mut state = vec![0.0; env.spec().state_dim()];
+    env.state_into(&mut state);
+    let mut fresh = AnyEnv::from_config(&shipped_env(name)).unwrap();
+    fresh.set_state(&state).unwrap();
+    renderer.reset(&fresh);
+    let restored = dir.join(format!("frame-{index}-state.rgb"));
+    std::fs::write(&restored, renderer.render(&fresh).pixels()).unwrap();
+    json!({"replay": replayed, "state": state, "state_frame": restored, "size": 400})
+}
+
 /// The `[env]` table of `configs/NAME.toml`, read here independently of the package.
 fn shipped_env(name: &str) -> EnvConfig {
     let text = std::fs::read_to_string(repo_root().join(format!("configs/{name}.toml"))).unwrap();
@@ -180,6 +210,9 @@ fn the_python_package_matches_the_rust_crates() {
     ];
     let car_rewards = proxy_rewards(&proxy, &traces[2]);
     traces[2]["proxy_rewards"] = json!(car_rewards);
+    for (i, trace) in traces.iter_mut().enumerate() {
+        trace["frames"] = frames(trace, i, sb.path());
+    }
     let fixtures = json!({
         "traces": traces,
         "expert_dir": expert, "expert_csv_dir": expert_csv, "proxy": proxy,

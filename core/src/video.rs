@@ -132,8 +132,10 @@ pub fn write_video(
                 renderer.reset(env);
                 return;
             }
-            renderer.record(env);
-            if t % options.every == 0 && failed.is_none() {
+            if t % 2 == 0 {
+                renderer.record(env);
+            }
+            if t % options.every == 0 && (t > 1 || options.size_px == 400) && failed.is_none() {
                 if let Err(e) = gif.frame(renderer.render(env)) {
                     failed = Some(e.into());
                 }

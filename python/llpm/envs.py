@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from llpm import render
 from llpm._llpm import RustEnv
 
 #: Gymnasium id → llpm env name (as on llpm's command line).
@@ -56,7 +55,11 @@ class LlpmEnv(gym.Env):
         config: str | os.PathLike[str] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        self._rust = RustEnv(name, None if config is None else os.fspath(config))
+        if render_mode is not None and render_mode != "rgb_array":
+            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
+        self._rust = RustEnv(
+            name, None if config is None else os.fspath(config), render=render_mode == "rgb_array"
+        )
         self.llpm_spec: dict[str, Any] = self._rust.spec
         self.llpm_name: str = self.llpm_spec["name"]
         self.observation_space, self.action_space = spaces_of(self.llpm_spec)
@@ -69,18 +72,13 @@ class LlpmEnv(gym.Env):
             "render_modes": ["rgb_array"],
             "render_fps": max(1, round(1.0 / self.dt_s)),
         }
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
         self.render_mode = render_mode
-        self._car_path = self._rust.car_path()
-        self._trail: list[tuple[float, float]] = []
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         obs = self._rust.reset(seed)
-        self._trail.clear()
         return obs, {}
 
     def step(
@@ -112,19 +110,17 @@ class LlpmEnv(gym.Env):
         return int(a[0]) if self._discrete else a
 
     def render(self) -> np.ndarray | None:
-        """An RGB picture (``render_mode='rgb_array'``) of the current state."""
+        """The current state as an RGB picture, ``[400, 400, 3]`` uint8 (``render_mode='rgb_array'``).
+
+        Drawn in Rust by ``llpm_sim::render``, the drawing ``llpm eval --video`` writes: the
+        car from above on its path with the trace it drove since the reset, Acrobot's links,
+        the quadrotor in an oblique view at its position and attitude, Hopper and Walker as
+        their capsules at the bodies' poses.
+        """
         if self.render_mode is None:
             gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array'")
             return None
-        state = self._rust.state()
-        if self.llpm_name == "car":
-            self._trail.append((float(state[0]), float(state[1])))
-            return render.car(self._car_path, self._trail, state, self._rust.car_half_width_m())
-        if self.llpm_name == "acrobot":
-            return render.acrobot(state)
-        if self.llpm_name == "quadrotor":
-            return render.quadrotor(self._rust.observe())
-        return render.standing(self.llpm_name, self._rust.observe())
+        return self._rust.render()
 
 
 def register_envs() -> None:

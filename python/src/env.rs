@@ -2,32 +2,45 @@
 
 use std::path::PathBuf;
 
+use llpm_sim::render::{Renderer, REFERENCE_SIZE_PX};
 use llpm_sim::{
     ActionSpace, AnyEnv, AnyExpert, Env, EnvSpec, Expert, StepInfo, TerminationMeaning,
 };
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::config::env_config;
 use crate::error::argument;
 
-/// One llpm env: `reset(seed)`, `step(action)`, its spec, state and expert.
+/// One llpm env: `reset(seed)`, `step(action)`, its spec, state and expert; with
+/// `render=True` also `render()`, drawn by `llpm_sim::render` (what `llpm eval --video` draws).
 #[pyclass(name = "RustEnv", module = "llpm._llpm")]
 pub struct PyEnv {
     env: AnyEnv,
     expert: AnyExpert,
     obs: Vec<f32>,
     action: Vec<f32>,
+    /// Made only with `render=True`: nothing is drawn or kept otherwise.
+    renderer: Option<Renderer>,
 }
 
 #[pymethods]
 impl PyEnv {
     /// The env `name` (`acrobot`, `car`, ...) with the `[env]` table of its shipped config,
-    /// or of the TOML file `config`.
+    /// or of the TOML file `config`; `render=True` keeps a renderer of `size` × `size`
+    /// pixels (and the car's trace) for `render()`.
     #[new]
-    #[pyo3(signature = (name=None, config=None))]
-    fn new(name: Option<&str>, config: Option<PathBuf>) -> PyResult<Self> {
+    #[pyo3(signature = (name=None, config=None, render=false, size=REFERENCE_SIZE_PX))]
+    fn new(
+        name: Option<&str>,
+        config: Option<PathBuf>,
+        render: bool,
+        size: usize,
+    ) -> PyResult<Self> {
+        if render && size == 0 {
+            return Err(argument("size: 0 pixels, expected at least 1").into());
+        }
         let config = env_config(name, config.as_deref())?;
         let env = AnyEnv::from_config(&config).map_err(crate::error::BindingError::from)?;
         let expert = AnyExpert::for_env(&env);
@@ -38,6 +51,7 @@ impl PyEnv {
             expert,
             obs,
             action,
+            renderer: render.then(|| Renderer::new(size, size)),
         })
     }
 
@@ -54,6 +68,9 @@ impl PyEnv {
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f32>> {
         self.env.reset(seed, &mut self.obs);
+        if let Some(r) = &mut self.renderer {
+            r.reset(&self.env);
+        }
         PyArray1::from_slice(py, &self.obs)
     }
 
@@ -75,6 +92,9 @@ impl PyEnv {
             .env
             .step(action, &mut self.obs)
             .map_err(crate::error::BindingError::from)?;
+        if let Some(r) = &mut self.renderer {
+            r.record(&self.env);
+        }
         Ok((
             PyArray1::from_slice(py, &self.obs),
             task_reward,
@@ -96,7 +116,8 @@ impl PyEnv {
         PyArray1::from_vec(py, out)
     }
 
-    /// Restores a state returned by `state()`. Raises `ValueError` for a bad one.
+    /// Restores a state returned by `state()` (the car's trace starts again from it).
+    /// Raises `ValueError` for a bad one.
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
         let state = state
             .as_slice()
@@ -104,7 +125,21 @@ impl PyEnv {
         self.env
             .set_state(state)
             .map_err(crate::error::BindingError::from)?;
+        if let Some(r) = &mut self.renderer {
+            r.reset(&self.env);
+        }
         Ok(())
+    }
+
+    /// The current state drawn as an RGB picture, `[size, size, 3]` uint8. Raises
+    /// `ValueError` for an env made without `render=True`.
+    fn render<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let Some(r) = &mut self.renderer else {
+            return Err(argument("render(): the env was made without render=True").into());
+        };
+        let canvas = r.render(&self.env);
+        let (h, w) = (canvas.height(), canvas.width());
+        PyArray1::from_slice(py, canvas.pixels()).reshape([h, w, 3])
     }
 
     /// The built-in expert's action for the current state.
@@ -112,29 +147,6 @@ impl PyEnv {
         self.env.observe_into(&mut self.obs);
         self.expert.act(&self.env, &self.obs, &mut self.action);
         PyArray1::from_slice(py, &self.action)
-    }
-
-    /// The car's path as `[N, 2]` points (x, y in metres), for drawing; None for other envs.
-    fn car_path<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
-        let AnyEnv::Car(car) = &self.env else {
-            return None;
-        };
-        let path = car.path();
-        let rows: Vec<Vec<f64>> = (0..path.len())
-            .map(|i| {
-                let (x, y, _) = path.pose(i);
-                vec![x, y]
-            })
-            .collect();
-        PyArray2::from_vec2(py, &rows).ok()
-    }
-
-    /// The car's track half-width in metres (for drawing); None for other envs.
-    fn car_half_width_m(&self) -> Option<f64> {
-        match &self.env {
-            AnyEnv::Car(car) => Some(car.params().track_half_width_m),
-            _ => None,
-        }
     }
 }
 

@@ -70,6 +70,26 @@ def test_gym_env_replays_the_rust_trace_bit_for_bit() -> None:
         assert term or trunc, "the trace ends its episode"
 
 
+def test_render_draws_the_pixels_of_the_rust_renderer() -> None:
+    for tr in FIX["traces"]:
+        fr = tr["frames"]
+        shape = (fr["size"], fr["size"], 3)
+        where = f"{tr['env']} ({tr['policy']})"
+        env = gym.make(NAME_TO_ID[tr["env"]], render_mode="rgb_array")
+        env.reset(seed=tr["seed"])
+        for a in tr["actions"]:
+            env.step(int(a[0]) if tr["discrete_n"] is not None else np.float32(a))
+        img = env.render()
+        assert img.shape == shape and img.dtype == np.uint8, where
+        expected = np.fromfile(fr["replay"], dtype=np.uint8).reshape(shape)
+        assert np.array_equal(img, expected), f"{where}: {(img != expected).any(axis=2).sum()} pixels differ after the replay"
+        fresh = gym.make(NAME_TO_ID[tr["env"]], render_mode="rgb_array").unwrap()
+        fresh.set_state(np.float64(fr["state"]))
+        expected = np.fromfile(fr["state_frame"], dtype=np.uint8).reshape(shape)
+        assert np.array_equal(fresh.render(), expected), f"{where}: the restored state's picture differs"
+    _raises(ValueError, gym.make("llpm/Car-v0").unwrapped._rust.render, "render=True")
+
+
 def test_terminated_and_truncated_carry_the_rust_meaning() -> None:
     by = {(t["env"], t["policy"]): t for t in FIX["traces"]}
     goal = by[("acrobot", "expert")]

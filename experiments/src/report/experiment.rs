@@ -53,13 +53,16 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
         .iter()
         .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
+    let (clips_md, clips) = super::clips::clips(&runs, &dir);
     let md = dir.join("report.md");
     write_atomic(&md, |w| {
         w.write_all(report_md(root, &runs, &names).as_bytes())?;
-        w.write_all(certificates_md(&runs).as_bytes())
+        w.write_all(certificates_md(&runs).as_bytes())?;
+        w.write_all(clips_md.as_bytes())
     })?;
     files.push(md);
     files.extend(figures);
+    files.extend(clips);
     Ok(Written {
         dir,
         runs: runs.len(),

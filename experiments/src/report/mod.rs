@@ -1,11 +1,12 @@
 //! Reports of runs: plots of the paths a car drove and of certificates, as PNG; and the report
 //! of a whole experiment (`llpm report DIR`: the runs found
-//! and grouped in [`aggregate`], the tables in [`markdown`] and [`results_csv`], the figures in [`figures`], all
+//! and grouped in [`aggregate`], the tables in [`markdown`] and [`results_csv`], the figures in [`figures`], a clip per env (`clips`), all
 //! written by [`experiment::report`]).
 
 pub mod aggregate;
 mod car_paths;
 mod certify;
+mod clips;
 pub mod experiment;
 pub mod figures;
 pub mod markdown;
