@@ -40,6 +40,8 @@ pub struct EvalArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    video: crate::video::VideoArgs,
 }
 
 /// What `llpm eval` measured: `--json` prints it as JSON, else [`EvalReport::table`].
@@ -118,6 +120,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     let bar = progress::bar(args.episodes as u64, "eval");
     let episodes = run_episodes(&env, policy, args.seed, args.episodes, false, || bar.inc(1))?;
     bar.finish_and_clear();
+    crate::video::run(&args.video, &env, policy, args.seed)?;
     // The car's time to the end is compared with the expert's on the same starts.
     let reference = reference_time_to_end(&env, args.seed, args.episodes)?;
     let summary = EpisodeSummary::of(env.spec(), &episodes).with_reference(&episodes, reference);
