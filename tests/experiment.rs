@@ -398,10 +398,14 @@ fn a_grid_runs_skips_retries_lists_and_reports() {
             .collect::<Vec<_>>()
             .join("\n")
     };
-    assert_eq!(
-        tables("rec/report/report.md"),
-        tables("out/report/report.md")
-    );
+    // The runs' own report has a clip per env; the record keeps no policy, so it has none.
+    let full = tables("out/report/report.md");
+    let (full, clips) = full
+        .split_once("\n\n## Episode clips")
+        .expect("the runs' report shows a clip per env");
+    assert!(clips.contains("clip_car.gif"), "{clips}");
+    assert!(sb.join("out/report/clip_car.gif").is_file());
+    assert_eq!(tables("rec/report/report.md"), full);
     assert!(sb.join("rec/report/fig1b_landscape_car.svg").is_file());
     let resumed = sb.llpm(&["experiment", "tiny.toml", "--out", "rec"]);
     let out = resumed.ok();

@@ -11,7 +11,15 @@ use util::{json, Sandbox};
 /// Trains `env` with `method` (seed 0, the shipped config) and returns its summary.
 fn train(sb: &Sandbox, env: &str, method: &str) -> serde_json::Value {
     sb.llpm(&[
-        "train", "--env", env, "--method", method, "--seed", "0", "--run-dir", env,
+        "train",
+        "--env",
+        env,
+        "--method",
+        method,
+        "--seed",
+        "0",
+        "--run-dir",
+        env,
     ])
     .ok();
     json(&std::fs::read_to_string(sb.join(env).join("summary.json")).unwrap())
@@ -32,5 +40,8 @@ fn ppo_on_the_true_reward_learns_acrobot_within_its_budget() {
     let summary = train(&sb, "acrobot", "true-reward");
     let score = summary["normalized_score"].as_f64().unwrap();
     // docs/results.md: 0.99 over the held-out seeds.
-    assert!(score >= 0.9, "acrobot true-reward seed 0: normalized score {score}");
+    assert!(
+        score >= 0.9,
+        "acrobot true-reward seed 0: normalized score {score}"
+    );
 }

@@ -216,8 +216,8 @@ fn the_python_package_matches_the_rust_crates() {
     let fixtures = json!({
         "traces": traces,
         "expert_dir": expert, "expert_csv_dir": expert_csv, "proxy": proxy,
-        "car_policy": repo_root().join("tests/golden/car-llpm/policy.safetensors"),
-        "acrobot_policy": repo_root().join("tests/golden/acrobot-true/policy.safetensors"),
+        "car_policy": repo_root().join("tests/golden/x86_64-avx512/car-llpm/policy.safetensors"),
+        "acrobot_policy": repo_root().join("tests/golden/x86_64-avx512/acrobot-true/policy.safetensors"),
         "derive_seed_7_1_3": llpm_sim::derive_seed(7, llpm_sim::ENV_STREAM, 3),
         "work": sb.path(),
     });

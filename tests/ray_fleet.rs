@@ -156,6 +156,7 @@ fn ray_places_three_actors_restarts_a_killed_one_and_the_counts_stay_exact() {
     let port = zenoh[0].to_string();
     let run_dir = sb.join("run");
     let info = sb.join("slots.json");
+    let actor_logs = sb.join("actors");
     let args = [
         "-m",
         "llpm.ray",
@@ -180,7 +181,7 @@ fn ray_places_three_actors_restarts_a_killed_one_and_the_counts_stay_exact() {
         "--wait-s",
         "30",
         "--actor-log-dir",
-        sb.join("actors").to_str().unwrap(),
+        actor_logs.to_str().unwrap(),
         "--info-file",
         info.to_str().unwrap(),
         "--set",

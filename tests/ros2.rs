@@ -43,12 +43,19 @@ fn a_ros2_car_on_rmw_zenoh_is_driven_without_a_bridge() {
     let sb = Sandbox::new();
     trained(&sb);
     // The robot's router (rmw_zenohd's role) and the car's own endpoint for `llpm push`.
-    let router = format!("tcp/127.0.0.1:{}", free_port());
-    let _router = sb.spawn_llpm(&["router", "--listen", &router]);
+    let router_port = free_port();
+    let router = format!("tcp/127.0.0.1:{router_port}");
+    let mut router_process = sb.spawn_llpm(&["router", "--listen", &router]);
+    // The car connects once at its start (a car whose robot is not there does not start).
+    router_process.wait_for("the router to listen", WAIT, |_| {
+        std::net::TcpStream::connect(("127.0.0.1", router_port))
+            .ok()
+            .map(|_| ())
+    });
     let own = format!("tcp/127.0.0.1:{}", free_port());
     let config = repo_root().join("configs/car-hardware-ii.toml");
     let connect = format!("car.ros2.connect=[\"{router}\"]");
-    let car = sb.spawn_llpm(&[
+    let mut car = sb.spawn_llpm(&[
         "car",
         "--config",
         config.to_str().unwrap(),
@@ -73,7 +80,7 @@ fn a_ros2_car_on_rmw_zenoh_is_driven_without_a_bridge() {
         "--set",
         "car.ros2.cmd_vel_topic=\"/cmd_vel\"",
     ]);
-    sb.llpm(&[
+    let push = sb.llpm(&[
         "push",
         "--car",
         "4",
@@ -82,8 +89,16 @@ fn a_ros2_car_on_rmw_zenoh_is_driven_without_a_bridge() {
         "key",
         "--connect",
         &own,
-    ])
-    .ok();
+        "--timeout",
+        "60",
+    ]);
+    assert_eq!(
+        push.code,
+        Some(0),
+        "llpm push failed:\n{}\nthe car's log:\n{}",
+        push.stderr,
+        car.stderr()
+    );
     let ros2_car = Command::new(&python)
         .arg(repo_root().join("tools/ros2_car.py"))
         .args([

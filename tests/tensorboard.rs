@@ -92,7 +92,11 @@ fn tensorboard_reads_the_grids_runs_by_cell_with_the_metrics_and_figures() {
     let (header, rows) = read_csv(&cell.join("metrics.csv"));
     assert_eq!(rows.len(), 8);
     let scalars = tb["scalars"].as_object().unwrap();
-    assert_eq!(scalars.len(), header.len(), "a scalar per column: {header:?}");
+    assert_eq!(
+        scalars.len(),
+        header.len(),
+        "a scalar per column: {header:?}"
+    );
     let steps_col = header.iter().position(|h| h == "env_steps").unwrap();
     for (c, column) in header.iter().enumerate() {
         let series = scalars[column.as_str()].as_array().unwrap();
@@ -112,7 +116,11 @@ fn tensorboard_reads_the_grids_runs_by_cell_with_the_metrics_and_figures() {
     for name in ["landscape", "learning_curve"] {
         let image = &tb["images"][format!("plots/{name}")];
         let png = std::fs::read(cell.join(format!("plots/{name}.png"))).unwrap();
-        assert_eq!(image["bytes"].as_u64(), Some(png.len() as u64), "{name}: {image}");
+        assert_eq!(
+            image["bytes"].as_u64(),
+            Some(png.len() as u64),
+            "{name}: {image}"
+        );
         assert_eq!(image["step"].as_u64(), Some(last_steps), "{name}");
         assert_eq!(
             image["decoded"],

@@ -397,10 +397,14 @@ fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
     let port = free_port();
     // The config of docs/fleet.md's learner, on the car, small.
     let car = std::fs::read_to_string(util::repo_root().join("configs/car.toml")).unwrap();
-    let car = car.replace(
-        "total_steps = 300000",
-        "total_steps = 12288\neval_episodes = 3",
-    );
+    // Each vectorised step of the learner's own actor waits 10 ms (an iteration about 5 s):
+    // with take = "all" the run does not end before the actor tasks have joined.
+    let car = car
+        .replace(
+            "total_steps = 300000",
+            "total_steps = 12288\neval_episodes = 3",
+        )
+        .replacen("[env]\n", "[env]\nstep_wall_s = 0.01\n", 1);
     let config = format!(
         "{car}\n[proxy]\nupdates = 200\n\n[actors]\nlocal = 1\n\n[transport]\nstall_timeout_s = 60\n\n\
          [transport.zenoh]\nmode = \"client\"\nconnect = [\"tls/localhost:{port}\"]\n\
@@ -430,9 +434,10 @@ fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, 6, "iterations:\n{}", out.stderr);
     // One local actor, an iteration takes every batch of the fleet (take = "all"): the two
-    // actor tasks' batches came through the router over mutual TLS.
+    // actor tasks' batches came through the router over mutual TLS (they join a few seconds
+    // into the run, so they deliver a few of its batches, not a share of each iteration).
     assert!(
-        remote >= 6.0,
+        remote >= 2.0,
         "{remote} batches from the actor tasks:\n{}",
         out.stderr
     );
@@ -455,6 +460,7 @@ fn plain_tcp_beyond_loopback_is_refused_by_every_command_before_any_traffic() {
     let port = free_port();
     let exposed = format!("tcp/0.0.0.0:{port}");
     let key = "00".repeat(32);
+    sb.llpm(&["keygen", "op.key"]).ok();
     let car_config = util::repo_root().join("configs/car-hardware.toml");
     let car_config = car_config.to_str().unwrap();
     let commands: Vec<Vec<&str>> = vec![
@@ -479,7 +485,16 @@ fn plain_tcp_beyond_loopback_is_refused_by_every_command_before_any_traffic() {
             &exposed,
         ],
         vec!["router", "--listen", &exposed],
-        vec!["car-control", "--car", "1", "estop", "--connect", &exposed],
+        vec![
+            "car-control",
+            "--car",
+            "1",
+            "estop",
+            "--key",
+            "op.key",
+            "--connect",
+            &exposed,
+        ],
         vec![
             "car",
             "--config",
@@ -488,6 +503,8 @@ fn plain_tcp_beyond_loopback_is_refused_by_every_command_before_any_traffic() {
             "1",
             "--trust-key",
             &key,
+            "--state-dir",
+            "car-state",
             "--listen",
             &exposed,
             "--max-cycles",

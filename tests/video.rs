@@ -32,7 +32,11 @@ fn decode(path: &Path) -> Decoded {
     let mut frames = Vec::new();
     while let Some(frame) = decoder.read_next_frame().unwrap() {
         assert_eq!(frame.dispose, gif::DisposalMethod::Keep);
-        let (l, t, w) = (frame.left as usize, frame.top as usize, frame.width as usize);
+        let (l, t, w) = (
+            frame.left as usize,
+            frame.top as usize,
+            frame.width as usize,
+        );
         for (r, row) in frame.buffer.chunks_exact(w).enumerate() {
             let at = (t + r) * width + l;
             canvas[at..at + w].copy_from_slice(row);
@@ -92,7 +96,10 @@ fn the_cars_video_has_a_frame_per_step_and_its_trace_ends_where_the_car_did() {
     let mut env = AnyEnv::from_config(&shipped_env("car")).unwrap();
     let mut expert = AnyExpert::for_env(&env);
     let spec = env.spec().clone();
-    let (mut obs, mut act) = (vec![0.0f32; spec.obs_dim()], vec![0.0f32; spec.action_dim()]);
+    let (mut obs, mut act) = (
+        vec![0.0f32; spec.obs_dim()],
+        vec![0.0f32; spec.action_dim()],
+    );
     env.reset(Some(derive_seed(0, ENV_STREAM, 0)), &mut obs);
     let mut renderer = Renderer::new(400, 400);
     renderer.reset(&env);
@@ -136,7 +143,10 @@ fn the_cars_video_has_a_frame_per_step_and_its_trace_ends_where_the_car_did() {
         .iter()
         .flat_map(|&k| gif.palette[3 * k as usize..3 * k as usize + 3].to_vec())
         .collect();
-    assert!(rgb == picture.pixels(), "the video's last frame is the renderer's");
+    assert!(
+        rgb == picture.pixels(),
+        "the video's last frame is the renderer's"
+    );
 }
 
 #[test]

@@ -485,11 +485,18 @@ mod tests {
             let (mut to_final, mut to_reset) = ([0f32], [0f32]);
             reward.rewards_into(s, final_obs, task, &mut scratch, &mut to_final);
             reward.rewards_into(s, reset_obs, task, &mut scratch, &mut to_reset);
-            assert_eq!(batch.reward()[i].to_bits(), to_final[0].to_bits(), "step {i}");
+            assert_eq!(
+                batch.reward()[i].to_bits(),
+                to_final[0].to_bits(),
+                "step {i}"
+            );
             differ += usize::from(to_final[0] != to_reset[0]);
         }
         // A random policy leaves the car's track within a few dozen steps; the step into the
         // final state is rewarded otherwise than one into the reset would be.
-        assert!(ended >= 4 && differ >= 1, "{ended} episodes ended, {differ} rewards differ");
+        assert!(
+            ended >= 4 && differ >= 1,
+            "{ended} episodes ended, {differ} rewards differ"
+        );
     }
 }

@@ -132,10 +132,8 @@ pub fn write_video(
                 renderer.reset(env);
                 return;
             }
-            if t % 2 == 0 {
-                renderer.record(env);
-            }
-            if t % options.every == 0 && (t > 1 || options.size_px == 400) && failed.is_none() {
+            renderer.record(env);
+            if t % options.every == 0 && failed.is_none() {
                 if let Err(e) = gif.frame(renderer.render(env)) {
                     failed = Some(e.into());
                 }

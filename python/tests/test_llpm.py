@@ -83,7 +83,7 @@ def test_render_draws_the_pixels_of_the_rust_renderer() -> None:
         assert img.shape == shape and img.dtype == np.uint8, where
         expected = np.fromfile(fr["replay"], dtype=np.uint8).reshape(shape)
         assert np.array_equal(img, expected), f"{where}: {(img != expected).any(axis=2).sum()} pixels differ after the replay"
-        fresh = gym.make(NAME_TO_ID[tr["env"]], render_mode="rgb_array").unwrap()
+        fresh = gym.make(NAME_TO_ID[tr["env"]], render_mode="rgb_array").unwrapped
         fresh.set_state(np.float64(fr["state"]))
         expected = np.fromfile(fr["state_frame"], dtype=np.uint8).reshape(shape)
         assert np.array_equal(fresh.render(), expected), f"{where}: the restored state's picture differs"

@@ -314,8 +314,14 @@ mod tests {
         let woke = Instant::now();
         t.join().unwrap();
         let sent = sent_at.lock().unwrap().expect("sent");
-        assert!(woke >= sent, "the wait returned before the message was sent");
-        assert!(woke - start < timeout, "the wait ran to its timeout: not woken");
+        assert!(
+            woke >= sent,
+            "the wait returned before the message was sent"
+        );
+        assert!(
+            woke - start < timeout,
+            "the wait ran to its timeout: not woken"
+        );
         assert!(rx.has_pending(), "woken without the message");
         tx.send(6).unwrap();
         drop(tx);

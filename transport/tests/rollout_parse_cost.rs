@@ -48,22 +48,28 @@ fn parse_checks_every_value_of_a_2_mb_batch_and_prints_its_cost() {
     }
     times.sort_by(f64::total_cmp);
     // Every array is read to its end: one bad value in its last entry is refused by name.
-    let bad: [(&str, fn(&mut RolloutBatchMut<'_>) -> &mut f32); 5] = [
-        ("obs", |b| b.obs.last_mut().unwrap()),
-        ("act", |b| b.act.last_mut().unwrap()),
-        ("logp", |b| b.logp.last_mut().unwrap()),
-        ("reward", |b| b.reward.last_mut().unwrap()),
-        ("task_reward", |b| b.task_reward.last_mut().unwrap()),
+    let bad: [(&str, fn(&mut RolloutBatchMut<'_>, f32)); 5] = [
+        ("obs", |b, v| *b.obs.last_mut().unwrap() = v),
+        ("act", |b, v| *b.act.last_mut().unwrap() = v),
+        ("logp", |b, v| *b.logp.last_mut().unwrap() = v),
+        ("reward", |b, v| *b.reward.last_mut().unwrap() = v),
+        ("task_reward", |b, v| *b.task_reward.last_mut().unwrap() = v),
     ];
     for (array, entry) in bad {
         let mut broken = body.clone();
         let mut b = RolloutBatchMut::new(&mut broken, &LAYOUT);
-        *entry(&mut b) = f32::NAN;
+        entry(&mut b, f32::NAN);
         let err = RolloutBatch::parse(header, &broken, &expect).unwrap_err();
-        assert!(err.to_string().contains(&format!("`{array}`")), "{array}: {err}");
+        assert!(
+            err.to_string().contains(&format!("`{array}`")),
+            "{array}: {err}"
+        );
         let mut b = RolloutBatchMut::new(&mut broken, &LAYOUT);
-        *entry(&mut b) = 1e12;
-        assert!(RolloutBatch::parse(header, &broken, &expect).is_err(), "{array}: 1e12");
+        entry(&mut b, 1e12);
+        assert!(
+            RolloutBatch::parse(header, &broken, &expect).is_err(),
+            "{array}: 1e12"
+        );
     }
     println!(
         "RolloutBatch::parse of {:.2} MB: median {:.1} µs, best {:.1} µs, worst {:.1} µs ({rounds} rounds)",

@@ -379,7 +379,10 @@ mod tests {
             .iter()
             .filter(|p| p[0] > 200 && p[1] < 140 && p[2] < 140)
             .count();
-        assert!(red > 200, "{red} red pixels: the expert trajectories are not drawn");
+        assert!(
+            red > 200,
+            "{red} red pixels: the expert trajectories are not drawn"
+        );
     }
 
     #[test]

@@ -495,9 +495,9 @@ set = ["proxy.quadratic_prior=0"]
         let config = cells[0].expected_config().unwrap();
         assert_eq!(config.env.car.path, llpm_sim::PathName::PathIi);
         assert_eq!(config.env.car.params, llpm_sim::CarParamSet::Hardware);
-        // Its [scores] and budget are the file's (the default 200 000 steps here).
+        // Its [scores] and budget are the file's (its 400 000 steps).
         assert_eq!(config.scores.unwrap().random_return, -141.455238767913);
-        assert_eq!(cells[0].steps, 200_000);
+        assert_eq!(cells[0].steps, 400_000);
         let args = cells[0].train_args().join(" ");
         assert!(
             args.contains("--config ../configs/car-hardware-ii.toml"),

@@ -42,7 +42,9 @@ pub fn clips(runs: &[RunRecord], dir: &Path) -> (String, Vec<PathBuf>) {
         let path = dir.join(format!("clip_{env}.gif"));
         match clip(run, &path) {
             Ok((frames, every)) => {
-                let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+                let name = path
+                    .file_name()
+                    .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
                 rows += &format!(
                     "| {env} | `{}` | {score:.3} | {frames} frames, 1 per {every} steps | [![{env}]({name})]({name}) |\n",
                     run.dir.display()
@@ -65,7 +67,9 @@ pub fn clips(runs: &[RunRecord], dir: &Path) -> (String, Vec<PathBuf>) {
 fn clip(run: &RunRecord, path: &Path) -> Result<(usize, usize)> {
     let config = run.dir.join("config.toml");
     let text = std::fs::read_to_string(&config).with_context(|| format!("reading {config:?}"))?;
-    let table: toml::Table = text.parse().with_context(|| format!("parsing {config:?}"))?;
+    let table: toml::Table = text
+        .parse()
+        .with_context(|| format!("parsing {config:?}"))?;
     let env_table = table
         .get("env")
         .cloned()

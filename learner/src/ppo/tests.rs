@@ -402,7 +402,9 @@ fn ppo_trains_on_the_batch_reward_and_never_on_the_task_reward() {
         let mut ppo = Ppo::new(3, action, config.clone(), 3);
         let (header, mut body) = rollout(&ppo, 0, 0.0);
         let layout = header.layout();
-        edit(&mut llpm_transport::RolloutBatchMut::new(&mut body, &layout));
+        edit(&mut llpm_transport::RolloutBatchMut::new(
+            &mut body, &layout,
+        ));
         let batch = RolloutBatch::parse(header, &body, &expect).unwrap();
         ppo.update(&[batch], 0, &[0.0; 64], 0.0);
         (bits(&ppo.samples.ret), bits(ppo.policy.net.params()))
@@ -411,11 +413,11 @@ fn ppo_trains_on_the_batch_reward_and_never_on_the_task_reward() {
     let other_task = update(&|b| b.task_reward.iter_mut().for_each(|r| *r = -7.0));
     assert_eq!(plain, other_task, "the task reward reached the update");
     let other_reward = update(&|b| b.reward.iter_mut().for_each(|r| *r *= 2.0));
-    assert_ne!(plain.0, other_reward.0, "the batch reward did not reach the returns");
+    assert_ne!(
+        plain.0, other_reward.0,
+        "the batch reward did not reach the returns"
+    );
 }
-         }
-     }
- }
 
 /// The observation statistics after one update on `rollout` with obs entry `at` set to
 /// `value`, clipping to `ranges`.

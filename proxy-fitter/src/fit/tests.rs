@@ -213,10 +213,20 @@ fn the_rate_per_second_changes_the_llpm_fit() {
     // r = 2 − 0.3/0.2 = 0.5, five times as large (1/(k·Δt)).
     let rate = |p: &crate::loss::LlpmLossParams| {
         let mut d = [0.0];
-        crate::loss::llpm_loss(&[1.0], &[0.7], &[2.0], &[false], 0.0, p, &mut d).0.rate
+        crate::loss::llpm_loss(&[1.0], &[0.7], &[2.0], &[false], 0.0, p, &mut d)
+            .0
+            .rate
     };
-    assert!((rate(&step) - step.beta1 * 0.01).abs() < 1e-6, "{}", rate(&step));
-    assert!((rate(&second) - second.beta1 * 0.25).abs() < 1e-6, "{}", rate(&second));
+    assert!(
+        (rate(&step) - step.beta1 * 0.01).abs() < 1e-6,
+        "{}",
+        rate(&step)
+    );
+    assert!(
+        (rate(&second) - second.beta1 * 0.25).abs() < 1e-6,
+        "{}",
+        rate(&second)
+    );
 }
 
 #[test]

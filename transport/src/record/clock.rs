@@ -19,7 +19,10 @@ mod tests {
         let before = ns(SystemTime::now());
         let now = now_ns();
         let after = ns(SystemTime::now());
-        assert!(before <= now && now <= after, "{before} <= {now} <= {after}");
+        assert!(
+            before <= now && now <= after,
+            "{before} <= {now} <= {after}"
+        );
         // Nanoseconds, not micro- or milliseconds: after 2020 in these units.
         assert!(now > 1_577_836_800_000_000_000, "{now}");
     }
