@@ -3,6 +3,7 @@
 //! subcommand and prints errors with their full context.
 
 mod cli;
+mod faults;
 mod panic_hook;
 
 use std::process::ExitCode;
@@ -13,6 +14,7 @@ fn main() -> ExitCode {
     panic_hook::install();
     let args = cli::Cli::parse();
     init_logging(args.verbose);
+    faults::warn_if_set();
     panic_hook::inject_fault();
     // A bare `llpm` runs the main job on the built-in default.
     let result = match args.command {

@@ -66,6 +66,9 @@ fn report(info: &PanicHookInfo<'_>, thread: Option<&str>) -> String {
 
 /// Panics as [`FAULT_PANIC_ENV`] asks; does nothing when it is unset.
 pub fn inject_fault() {
+    if !cfg!(feature = "fault-injection") {
+        return;
+    }
     match std::env::var(FAULT_PANIC_ENV).as_deref() {
         Ok("1") => panic!("{FAULT_PANIC_ENV} is set (test-only fault injection)"),
         Ok("thread") => {

@@ -71,8 +71,16 @@ const CASES: [(&str, &str, &str, u64, &[&str]); 5] = [
 /// never passes for a comparison.
 const RECORD: &str = "LLPM_RECORD_GOLDEN";
 /// With [`RECORD`]: the family to record for, instead of this CPU's (the AVX2 recordings are
-/// made with faer's dispatch forced to AVX2: `tools/record_golden_avx2.sh`).
+/// made under emulation: `tools/record_golden_family.sh`).
 const RECORD_FAMILY: &str = "LLPM_GOLDEN_FAMILY";
+
+/// A command to run instead of this build's `llpm`, split at whitespace, e.g.
+/// `qemu-x86_64 -cpu Haswell /var/tmp/llpm-x86_64-avx2/release/llpm`: how another family's
+/// runs are recorded and checked on this machine (`tools/record_golden_family.sh`). With it the
+/// cases' actors are threads (`actors.processes=false`, the same bits as processes), since
+/// such a wrapper does not follow the processes `llpm train` starts. Set it together with
+/// [`RECORD_FAMILY`] (the family it emulates) to compare against that family's recordings.
+const RUNNER: &str = "LLPM_GOLDEN_LLPM";
 
 /// Columns that measure the machine, not the run.
 const WALL_CLOCK: [&str; 2] = ["wall_s", "fps"];
@@ -152,8 +160,11 @@ fn compare_policy(case: &str, golden: &Path, new: &Path) {
 #[test]
 fn short_runs_give_the_bits_recorded_for_this_cpu_family() {
     let record = std::env::var_os(RECORD).is_some();
+    let runner: Option<Vec<String>> = std::env::var(RUNNER)
+        .ok()
+        .map(|r| r.split_whitespace().map(str::to_owned).collect());
     let family = match std::env::var(RECORD_FAMILY) {
-        Ok(f) if record => f,
+        Ok(f) if record || runner.is_some() => f,
         _ => cpu_family().to_owned(),
     };
     let dir = repo_root().join("tests/golden").join(&family);
@@ -185,7 +196,20 @@ fn short_runs_give_the_bits_recorded_for_this_cpu_family() {
             "actors.steps_per_env=64",
         ];
         args.extend_from_slice(extra);
-        sb.llpm(&args).ok();
+        match &runner {
+            None => {
+                sb.llpm(&args).ok();
+            }
+            Some(command) => {
+                let (program, before) = command.split_first().expect("LLPM_GOLDEN_LLPM is empty");
+                let mut all: Vec<&str> = before.iter().map(String::as_str).collect();
+                all.extend_from_slice(&args);
+                all.extend_from_slice(&["--set", "actors.processes=false"]);
+                sb.spawn_program(Path::new(program), &all, &[])
+                    .finish(std::time::Duration::from_secs(3600))
+                    .ok();
+            }
+        }
         let golden = dir.join(case);
         let new = sb.join(case);
         if record {

@@ -228,5 +228,21 @@ fn the_python_package_matches_the_rust_crates() {
         .arg(repo_root().join("python/tests/test_llpm.py"))
         .arg(&fixtures_path));
     eprintln!("{out}");
-    assert!(out.contains(" passed, 0 failed"), "{out}");
+    // Every `test_*` function of the script ran and passed: "N passed, 0 failed" with N the
+    // number of them (a script that found no tests prints "0 passed, 0 failed").
+    let script = std::fs::read_to_string(repo_root().join("python/tests/test_llpm.py")).unwrap();
+    let tests = script
+        .lines()
+        .filter(|l| l.starts_with("def test_"))
+        .count();
+    assert!(
+        tests >= 13,
+        "{tests} test functions in python/tests/test_llpm.py"
+    );
+    let last = out
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    assert_eq!(last.trim(), format!("{tests} passed, 0 failed"), "{out}");
 }

@@ -297,6 +297,9 @@ fn log_schema() -> Value {
 
 /// The cycle count of [`FAULT_LOG_FULL_ENV`], with a warning, if it is set.
 fn fault_full_after() -> Option<u64> {
+    if !cfg!(feature = "fault-injection") {
+        return None;
+    }
     let value = std::env::var(FAULT_LOG_FULL_ENV).ok()?;
     let n = value.parse().ok();
     match n {

@@ -123,6 +123,9 @@ fn publish_all(
 
 /// The pause [`FAULT_STALL_TELEMETRY_ENV`] asks for (zero when unset), with a warning.
 fn fault_stall() -> Duration {
+    if !cfg!(feature = "fault-injection") {
+        return Duration::ZERO;
+    }
     let Ok(value) = std::env::var(FAULT_STALL_TELEMETRY_ENV) else {
         return Duration::ZERO;
     };

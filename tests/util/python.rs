@@ -8,7 +8,7 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 
 /// The packages the tests use, pinned: numpy (to read the datasets llpm writes, and the
 /// numpy policy runner), mcap (the official MCAP reader) and eclipse-zenoh (the Python Zenoh
@@ -37,13 +37,39 @@ pub fn python3() -> &'static Path {
 }
 
 /// The python3 of the virtual environment `<target>/NAME` with `packages` (pinned)
-/// installed: made from the machine's `python3` on first use, under the file lock
-/// `<target>/NAME.lock`, and made again only when the package list changes. The lock is held
-/// until this returns.
+/// installed: made from the machine's `python3` (3.11 or newer) on first use, under the file
+/// lock `<target>/NAME.lock`, and made again only when the package list changes. The lock is
+/// held until this returns. pip honours `PIP_FIND_LINKS` and `PIP_NO_INDEX`: the offline route
+/// is a wheelhouse of the pinned packages (README, "Tests offline").
 ///
 /// # Panics
-/// As [`python3`].
+/// With one message naming what is missing (python3, its venv module, or the packages: the
+/// first run downloads them) and, the first time in a test binary, pip's own last lines; a
+/// later call for the same environment in the same binary panics with the short message only.
 pub fn venv(name: &str, packages: &[&str]) -> PathBuf {
+    static FAILED: Mutex<Vec<(String, String)>> = Mutex::new(Vec::new());
+    if let Some((_, why)) = FAILED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .iter()
+        .find(|(n, _)| n == name)
+    {
+        panic!("{why} (as reported above)");
+    }
+    match make_venv(name, packages) {
+        Ok(python) => python,
+        Err((why, detail)) => {
+            FAILED
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((name.to_owned(), why.clone()));
+            panic!("{why}\n{detail}");
+        }
+    }
+}
+
+/// [`venv`]'s work; an error is (what is missing, the tool's last lines).
+fn make_venv(name: &str, packages: &[&str]) -> Result<PathBuf, (String, String)> {
     let target = target_dir();
     let venv = target.join(name);
     let python = venv.join("bin").join("python3");
@@ -53,13 +79,41 @@ pub fn venv(name: &str, packages: &[&str]) -> PathBuf {
     let lock = File::create(target.join(format!("{name}.lock"))).expect("creating the venv lock");
     lock.lock().expect("locking the venv lock");
     if std::fs::read_to_string(&stamp).ok().as_deref() == Some(want.as_str()) && python.exists() {
-        return python;
+        return Ok(python);
+    }
+    let version = Command::new("python3")
+        .args(["-c", "import sys; print('%d.%d' % sys.version_info[:2])"])
+        .output()
+        .map_err(|e| {
+            (
+                format!("the tests need python3 (3.11 or newer) on PATH: {e}"),
+                String::new(),
+            )
+        })?;
+    let version = String::from_utf8_lossy(&version.stdout).trim().to_owned();
+    let numbers: Vec<u32> = version.split('.').filter_map(|n| n.parse().ok()).collect();
+    if numbers.len() != 2 || (numbers[0], numbers[1]) < (3, 11) {
+        return Err((
+            format!("the tests need python3 3.11 or newer on PATH; found {version:?}"),
+            String::new(),
+        ));
     }
     eprintln!("making the tests' Python environment {venv:?} ({want})");
-    run(Command::new("python3")
+    let made = Command::new("python3")
         .args(["-m", "venv", "--clear"])
-        .arg(&venv));
-    run(Command::new(&python)
+        .arg(&venv)
+        .output()
+        .expect("python3 ran a moment ago");
+    if !made.status.success() {
+        return Err((
+            format!(
+                "python3 {version} cannot make a virtual environment at {venv:?}: its venv module \
+                 (and ensurepip) is missing (Debian, Ubuntu: apt-get install python3-venv)"
+            ),
+            last_lines(&made.stderr),
+        ));
+    }
+    let installed = Command::new(&python)
         .args([
             "-m",
             "pip",
@@ -67,9 +121,35 @@ pub fn venv(name: &str, packages: &[&str]) -> PathBuf {
             "--quiet",
             "--disable-pip-version-check",
         ])
-        .args(packages));
+        .args(packages)
+        .output()
+        .expect("the new environment's python3");
+    if !installed.status.success() {
+        let offline = std::env::var_os("PIP_FIND_LINKS").is_none();
+        return Err((
+            format!(
+                "pip could not install {} into {venv:?}{}",
+                packages.join(" "),
+                if offline {
+                    ": the first test run downloads them from the Python package index; \
+                     offline, point pip at a wheelhouse that holds them: PIP_FIND_LINKS=DIR \
+                     PIP_NO_INDEX=1 (README, \"Tests offline\")"
+                } else {
+                    ": PIP_FIND_LINKS is set; does its wheelhouse hold all of them?"
+                }
+            ),
+            last_lines(&installed.stderr),
+        ));
+    }
     std::fs::write(&stamp, &want).expect("writing the environment's stamp");
-    python
+    Ok(python)
+}
+
+/// The last 12 lines of a tool's output, for a failure message.
+fn last_lines(out: &[u8]) -> String {
+    let text = String::from_utf8_lossy(out);
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(12)..].join("\n")
 }
 
 /// Runs `cmd`, returning its stdout.

@@ -7,6 +7,7 @@ mod checkpoint;
 mod evaluate;
 mod finish;
 mod iterate;
+pub use iterate::FAULT_SLOW_UPDATE_ENV;
 mod metrics;
 mod phases;
 mod progress_log;

@@ -4,6 +4,7 @@
 //! (`tools/car_bridge.py`, a microcontroller gateway); [`Ros2Vehicle`] is a ROS 2 robot on
 //! rmw_zenoh, reached without a bridge.
 
+mod inbox;
 pub mod rmw_zenoh;
 mod ros2;
 pub mod ros2_msgs;

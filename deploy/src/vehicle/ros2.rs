@@ -10,8 +10,8 @@
 //! that the reading gate drops a replayed, reordered or old message as it does any other.
 //! Odometry faster than the control period is taken once per period (the newest).
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use llpm_sim::car::CarParams;
@@ -21,6 +21,7 @@ use llpm_transport::net::{
 use llpm_transport::record::now_ns;
 use serde::{Deserialize, Serialize};
 
+use super::inbox::Inbox;
 use super::rmw_zenoh::{
     self, gid_of, Attachment, AttachmentError, EntityKind, History, NodeName, QosConfig,
     Reliability, RosType, ACKERMANN_TYPE, ODOMETRY_TYPE, TWIST_TYPE,
@@ -252,13 +253,6 @@ pub fn reading_of(odom: &Odometry) -> Result<SensorReading, String> {
     })
 }
 
-/// What the odometry callback shares with the control loop.
-#[derive(Default)]
-struct Inbox {
-    newest: Mutex<Option<Reading>>,
-    rejected: AtomicU64,
-}
-
 /// One command publisher with its GID and counter.
 struct CommandPort {
     publisher: ExternalPublisher,
@@ -327,29 +321,11 @@ impl Ros2Vehicle {
         let node_token = session.liveliness_token(&names.node_token)?;
         let inbox = Arc::new(Inbox::default());
         let shared = Arc::clone(&inbox);
-        let topic = names.odometry.name.clone();
+        let dropped = format!("{}: dropped an odometry message", names.odometry.name);
         let odometry = session.subscribe(&names.odometry.key, move |payload, attachment| {
             let arrived = Instant::now();
             let decoded = decode_odometry(payload, attachment);
-            match decoded {
-                Ok(sensors) => {
-                    let mut newest = shared.newest.lock().unwrap_or_else(|e| e.into_inner());
-                    if newest.is_none_or(|n| sensors.seq > n.sensors.seq) {
-                        *newest = Some(Reading { sensors, arrived });
-                    }
-                    drop(newest);
-                    waker.notify();
-                }
-                Err(err) => {
-                    let n = shared.rejected.fetch_add(1, Ordering::Relaxed);
-                    if n < 10 || n.is_power_of_two() {
-                        tracing::warn!(
-                            "{topic}: dropped an odometry message: {err} ({} so far)",
-                            n + 1
-                        );
-                    }
-                }
-            }
+            shared.offer(decoded, arrived, &waker, &dropped);
         })?;
         let odometry_token = session.liveliness_token(&names.odometry.token)?;
         let port = |topic: &Option<Ros2Topic>| -> Result<Option<CommandPort>, CarError> {

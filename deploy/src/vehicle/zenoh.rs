@@ -2,23 +2,17 @@
 //! (56-byte records, [`SensorReading`]); commands leave on `llpm/car/<id>/command` (48 bytes,
 //! [`Command`]).
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
 use std::time::Instant;
 
 use llpm_transport::net::{BytesPublisher, NetSession, Subscription};
 
+use super::inbox::Inbox;
 use super::{Reading, Vehicle, Waker};
 use crate::error::CarError;
 use crate::error::WireError;
 use crate::wire::{Command, SensorReading, SENSOR_BYTES};
-
-/// What the subscriber callback shares with the control loop.
-#[derive(Default)]
-struct Inbox {
-    newest: Mutex<Option<Reading>>,
-    rejected: AtomicU64,
-}
 
 /// A vehicle bridge reached over Zenoh.
 pub struct ZenohVehicle {
@@ -36,6 +30,7 @@ impl ZenohVehicle {
     pub fn open(session: &NetSession, id: u32, waker: Arc<Waker>) -> Result<Self, CarError> {
         let inbox = Arc::new(Inbox::default());
         let shared = Arc::clone(&inbox);
+        let dropped = format!("car {id}: dropped a sensor message");
         let sensors = session.subscribe_to(&format!("{id}/sensors"), move |payload| {
             let arrived = Instant::now();
             // A record is 56 bytes; anything else is refused before it is copied.
@@ -54,27 +49,7 @@ impl ZenohVehicle {
                     expected: SENSOR_BYTES,
                 })
             };
-            match decoded {
-                Ok(sensors) => {
-                    // A newer reading replaces one not yet taken; an older one never does (the
-                    // runtime's gate then judges the one it takes: seq, stamp, period).
-                    let mut newest = shared.newest.lock().unwrap_or_else(|e| e.into_inner());
-                    if newest.is_none_or(|n| sensors.seq > n.sensors.seq) {
-                        *newest = Some(Reading { sensors, arrived });
-                    }
-                    drop(newest);
-                    waker.notify();
-                }
-                Err(err) => {
-                    let n = shared.rejected.fetch_add(1, Ordering::Relaxed);
-                    if n < 10 || n.is_power_of_two() {
-                        tracing::warn!(
-                            "car {id}: dropped a sensor message: {err} ({} so far)",
-                            n + 1
-                        );
-                    }
-                }
-            }
+            shared.offer(decoded, arrived, &waker, &dropped);
         })?;
         // A command is dropped rather than queued behind a stalled link: the loop keeps its
         // period, and the bridge's dead-man rule stops the vehicle when commands stop coming.

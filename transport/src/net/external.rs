@@ -17,6 +17,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
 use super::config::{open_error, zenoh_config};
+use super::session::declare_publisher;
 use super::{NetError, Payload, Role, ZenohConfig};
 
 /// A zenoh session whose keys are another system's.
@@ -77,12 +78,7 @@ impl ExternalSession {
     /// [`NetError::KeyExpr`] or [`NetError::Declare`].
     pub fn dropping_publisher(&self, key: &str) -> Result<ExternalPublisher, NetError> {
         let key = key_expr(key)?;
-        let publisher = self
-            .session
-            .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Drop)
-            .wait()
-            .map_err(NetError::declare("publisher", &key))?;
+        let publisher = declare_publisher(&self.session, &key, CongestionControl::Drop)?;
         Ok(ExternalPublisher {
             publisher,
             key,

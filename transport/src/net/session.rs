@@ -209,17 +209,7 @@ impl NetSession {
     /// outputs (a car's commands), which must never stall the loop.
     pub fn dropping_publisher(&self, rest: &str) -> Result<BytesPublisher, NetError> {
         let key = key_expr(format!("{}/{rest}", self.prefix))?;
-        let publisher = self
-            .session
-            .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Drop)
-            .wait()
-            .map_err(NetError::declare("publisher", &key))?;
-        Ok(BytesPublisher::new(Port::new(
-            publisher,
-            key,
-            &self.session,
-        )))
+        self.bytes_publisher_with(key, CongestionControl::Drop)
     }
 
     /// A subscriber on `llpm/<run>/<rest>` calling `on_msg` with each payload.
@@ -259,12 +249,15 @@ impl NetSession {
 
     /// A publisher on `key` with CongestionControl::Block.
     fn bytes_publisher(&self, key: KeyExpr<'static>) -> Result<BytesPublisher, NetError> {
-        let publisher = self
-            .session
-            .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(NetError::declare("publisher", &key))?;
+        self.bytes_publisher_with(key, CongestionControl::Block)
+    }
+
+    fn bytes_publisher_with(
+        &self,
+        key: KeyExpr<'static>,
+        congestion: CongestionControl,
+    ) -> Result<BytesPublisher, NetError> {
+        let publisher = declare_publisher(&self.session, &key, congestion)?;
         Ok(BytesPublisher::new(Port::new(
             publisher,
             key,
@@ -313,6 +306,19 @@ fn key_expr(key: String) -> Result<KeyExpr<'static>, NetError> {
         key,
         reason: e.to_string(),
     })
+}
+
+/// A publisher on `key` of `session` with `congestion` (Block or Drop).
+pub(super) fn declare_publisher(
+    session: &Session,
+    key: &KeyExpr<'static>,
+    congestion: CongestionControl,
+) -> Result<zenoh::pubsub::Publisher<'static>, NetError> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(congestion)
+        .wait()
+        .map_err(NetError::declare("publisher", key))
 }
 
 #[cfg(test)]
