@@ -494,6 +494,19 @@ fn sensor_loss_stops_the_car_within_two_periods_and_resume_is_refused_while_it_l
     push(&sb, 5, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
     let stop = op.status_where("the watchdog stop", |v| v["event"] == "stop");
     assert_eq!(stop["reason"], "sensor_stale", "{stop}");
+    // The car's own clock: the stop came two periods (2 × 50 ms) after the last reading, not
+    // before, and at most one period (the loop's tick) later.
+    let detail = stop["detail"].as_str().unwrap();
+    let since_us: u64 = detail
+        .rsplit("arrived ")
+        .next()
+        .and_then(|t| t.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no time since the last reading in {detail:?}"));
+    assert!(
+        (100_000..=150_000).contains(&since_us),
+        "stopped {since_us} µs after the last reading: {stop}"
+    );
     // The last reading was cycle 39: no cycle ran after it, and the stop came without one.
     assert_eq!(stop["cycle"], 40, "{stop}");
     let last = op.telemetry_where("the last cycle", |v| v["cycle"] == 39);

@@ -626,9 +626,25 @@ fn bench_reports_sequential_and_rayon_rates() {
             ])
             .ok()
             .to_string();
-        assert!(out.contains("sequential (1 thread)"), "{out}");
-        assert!(out.contains("rayon (2 threads)"), "{out}");
-        assert!(out.contains("env steps/s"), "{out}");
+        assert!(
+            out.starts_with(&format!("bench {env}: 4 envs x 50 steps = 200 env steps")),
+            "{out}"
+        );
+        // Each row's rate and time per step are positive and agree with each other.
+        for row in ["sequential (1 thread)", "rayon (2 threads)"] {
+            let line = out
+                .lines()
+                .find(|l| l.starts_with(row))
+                .unwrap_or_else(|| panic!("no row {row:?}:\n{out}"));
+            let numbers: Vec<f64> = line[row.len()..]
+                .split_whitespace()
+                .filter_map(|w| w.trim_start_matches('(').trim_end_matches('x').parse().ok())
+                .collect();
+            let (rate, ns) = (numbers[0], numbers[1]);
+            assert!(rate > 0.0 && ns > 0.0, "{line}");
+            let product = rate * ns * 1e-9;
+            assert!((product - 1.0).abs() < 0.01, "{line}: rate × time per step = {product}");
+        }
     }
 }
 

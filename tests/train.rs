@@ -127,16 +127,26 @@ fn check_run_dir(dir: &Path, iterations: usize) -> serde_json::Value {
 
 /// `llpm eval --env ENV --policy DIR/policy.safetensors -n 3 --json` loads the policy.
 fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
+    // `llpm eval` on the run's own evaluation seed gives the run's final evaluation, bit for
+    // bit: the policy file holds the policy that was evaluated, and eval runs it as training did.
+    let summary = json(&std::fs::read_to_string(sb.join(dir).join("summary.json")).unwrap());
+    let seed = summary["seed"].as_u64().unwrap();
+    let eval_seed = llpm_sim::derive_seed(seed, llpm_sim::streams::EVAL_STREAM, 0).to_string();
+    let episodes = summary["eval"]["episodes"].as_u64().unwrap().to_string();
     let policy = format!("{dir}/policy.safetensors");
     let out = sb
         .llpm(&[
-            "eval", "--env", env, "--policy", &policy, "-n", "3", "--json",
+            "eval", "--env", env, "--policy", &policy, "-n", &episodes, "--seed", &eval_seed,
+            "--json",
         ])
         .ok()
         .to_string();
     let report = json(&out);
     assert_eq!(report["env"], env);
-    assert_eq!(report["episodes"], 3, "{report}");
+    assert_eq!(report["episodes"], summary["eval"]["episodes"], "{report}");
+    for key in ["task_return", "length"] {
+        assert_eq!(report[key], summary["eval"][key], "{dir}: eval's {key} against the run's");
+    }
     assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
 }
 

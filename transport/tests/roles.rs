@@ -273,7 +273,11 @@ fn a_zenoh_flood_is_held_to_the_bound_and_the_newest_weights_survive() {
     )
     .expect("join the weights");
     let mut sink = learner.weights_publisher().expect("weights publisher");
-    std::thread::sleep(Duration::from_millis(300));
+    // Ordered by zenoh's matching status, not by a pause: the actor's subscriber is known.
+    assert!(
+        sink.wait_for_subscribers(TIMEOUT),
+        "the actor's weights subscriber was not matched within {TIMEOUT:?}"
+    );
     for version in 1..=20 {
         publish(&mut sink, version);
     }

@@ -134,13 +134,8 @@ pub fn finish(
         .map(|(k, v)| (k.as_str(), v.as_str()))
         .collect();
     policy.save(dir.join("policy.safetensors"), &metadata)?;
-    let episodes = evaluate_policy(
-        env,
-        policy,
-        config.train.eval_episodes,
-        derive_seed(config.seed, llpm_sim::streams::EVAL_STREAM, 0),
-    )?;
     let eval_seed = derive_seed(config.seed, llpm_sim::streams::EVAL_STREAM, 0);
+    let episodes = evaluate_policy(env, policy, config.train.eval_episodes, eval_seed)?;
     let reference = reference_time_to_end(env, eval_seed, config.train.eval_episodes)?;
     let eval = EpisodeSummary::of(spec, &episodes).with_reference(&episodes, reference);
     let title = format!("{method} on {}, seed {}", spec.name, config.seed);

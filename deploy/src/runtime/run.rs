@@ -76,9 +76,13 @@ impl CarRuntime {
             let waiting = last_cycle.is_none();
             if now >= stale_at
                 && !waiting
+                && !self.safety.causes().any(|c| c == StopReason::SensorStale)
                 && self.stop(
                     StopReason::SensorStale,
-                    "no fresh sensor reading for 2 control periods",
+                    &format!(
+                        "no fresh sensor reading for 2 control periods: the last arrived {} µs before",
+                        now.saturating_duration_since(last_arrival).as_micros()
+                    ),
                 )
             {
                 next_stop_resend = now;
