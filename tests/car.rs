@@ -618,6 +618,10 @@ fn a_training_pushes_each_better_policy_mid_drive_over_mutual_tls() {
         &car_at,
         "--push-key",
         "key",
+        // Half the shipped budget: the pushes, not the policy, are under test, and the car
+        // must still be on its path (about 10 s at this period) when the last one comes.
+        "--set",
+        "train.total_steps=200000",
         "--set",
         "push.tls.root_ca=\"certs/ca.pem\"",
         "--set",

@@ -643,7 +643,10 @@ fn bench_reports_sequential_and_rayon_rates() {
             let (rate, ns) = (numbers[0], numbers[1]);
             assert!(rate > 0.0 && ns > 0.0, "{line}");
             let product = rate * ns * 1e-9;
-            assert!((product - 1.0).abs() < 0.01, "{line}: rate × time per step = {product}");
+            assert!(
+                (product - 1.0).abs() < 0.01,
+                "{line}: rate × time per step = {product}"
+            );
         }
     }
 }

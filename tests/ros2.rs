@@ -55,7 +55,7 @@ fn a_ros2_car_on_rmw_zenoh_is_driven_without_a_bridge() {
     let own = format!("tcp/127.0.0.1:{}", free_port());
     let config = repo_root().join("configs/car-hardware-ii.toml");
     let connect = format!("car.ros2.connect=[\"{router}\"]");
-    let mut car = sb.spawn_llpm(&[
+    let car = sb.spawn_llpm(&[
         "car",
         "--config",
         config.to_str().unwrap(),

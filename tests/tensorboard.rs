@@ -164,7 +164,7 @@ fn a_run_whose_events_cannot_be_written_warns_once_and_trains_to_the_end() {
     let warnings: Vec<&str> = run
         .stderr
         .lines()
-        .filter(|l| l.contains("TensorBoard"))
+        .filter(|l| l.contains("TensorBoard:"))
         .collect();
     assert_eq!(warnings.len(), 1, "one warning:\n{}", run.stderr);
     assert!(

@@ -145,7 +145,10 @@ fn check_eval(sb: &Sandbox, env: &str, dir: &str) {
     assert_eq!(report["env"], env);
     assert_eq!(report["episodes"], summary["eval"]["episodes"], "{report}");
     for key in ["task_return", "length"] {
-        assert_eq!(report[key], summary["eval"][key], "{dir}: eval's {key} against the run's");
+        assert_eq!(
+            report[key], summary["eval"][key],
+            "{dir}: eval's {key} against the run's"
+        );
     }
     assert!(report["task_return"]["mean"].as_f64().unwrap().is_finite());
 }

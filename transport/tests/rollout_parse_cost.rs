@@ -14,6 +14,9 @@ const LAYOUT: RolloutLayout = RolloutLayout {
     act_dim: 6,
 };
 
+/// Sets the last entry of one of a batch's arrays.
+type SetLast = fn(&mut RolloutBatchMut<'_>, f32);
+
 #[test]
 fn parse_checks_every_value_of_a_2_mb_batch_and_prints_its_cost() {
     let mut body = vec![0.0f32; LAYOUT.body_len()];
@@ -48,7 +51,7 @@ fn parse_checks_every_value_of_a_2_mb_batch_and_prints_its_cost() {
     }
     times.sort_by(f64::total_cmp);
     // Every array is read to its end: one bad value in its last entry is refused by name.
-    let bad: [(&str, fn(&mut RolloutBatchMut<'_>, f32)); 5] = [
+    let bad: [(&str, SetLast); 5] = [
         ("obs", |b, v| *b.obs.last_mut().unwrap() = v),
         ("act", |b, v| *b.act.last_mut().unwrap() = v),
         ("logp", |b, v| *b.logp.last_mut().unwrap() = v),

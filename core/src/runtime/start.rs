@@ -175,8 +175,10 @@ mod tests {
 
     #[test]
     fn actors_are_sent_only_the_sections_they_read() {
-        let mut config = RunConfig::default();
-        config.seed = 11;
+        let mut config = RunConfig {
+            seed: 11,
+            ..RunConfig::default()
+        };
         config.actors.envs_per_actor = 3;
         config.transport.signing_key = Some("/secret/learner.key".into());
         config.transport.zenoh = Some(llpm_transport::net::ZenohConfig {
