@@ -60,6 +60,12 @@ fn train_args<'a>(steps: &'a str, zenoh: &'a str, stall: &'a str) -> Vec<&'a str
         "proxy.updates=200",
         "--set",
         "actors.local=1",
+        // The synchronous fixed take (not the fleet's default, take = "all"): an iteration
+        // waits for its second batch.
+        "--set",
+        "actors.take=\"fixed\"",
+        "--set",
+        "actors.max_lag=0",
         "--set",
         stall,
         "--set",
@@ -138,16 +144,17 @@ fn a_remote_actor_over_mutual_tls_contributes_batches() {
     );
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, iterations);
-    assert!(
-        remote >= 1.0,
-        "the TLS actor contributed no batch:\n{}",
+    assert_eq!(
+        remote, iterations as f64,
+        "every iteration's second batch is the TLS actor's:\n{}",
         actor.stderr
     );
-    // Remote actors may join: the fleet's scheme, said in the log and in summary.json.
+    // The scheme the config asked for, said in the log and in summary.json (the fleet's
+    // default scheme is checked by the SLURM recipe's test, whose config sets none).
     assert!(
         learner
             .stderr
-            .contains("collection scheme: take = \"all\", max_lag = 2"),
+            .contains("collection scheme: take = \"fixed\", max_lag = 0"),
         "{}",
         learner.stderr
     );
@@ -156,7 +163,7 @@ fn a_remote_actor_over_mutual_tls_contributes_batches() {
             .unwrap();
     assert_eq!(
         summary["collection"],
-        serde_json::json!({"take": "all", "max_lag": 2, "remote_actors": true})
+        serde_json::json!({"take": "fixed", "max_lag": 0, "remote_actors": true})
     );
 }
 
@@ -433,6 +440,21 @@ fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
     out.ok();
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, 6, "iterations:\n{}", out.stderr);
+    // Remote actors may join and the config sets no scheme: the fleet's, said in the log and
+    // in summary.json.
+    assert!(
+        out.stderr
+            .contains("collection scheme: take = \"all\", max_lag = 2"),
+        "{}",
+        out.stderr
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        summary["collection"],
+        serde_json::json!({"take": "all", "max_lag": 2, "remote_actors": true})
+    );
     // One local actor, an iteration takes every batch of the fleet (take = "all"): the two
     // actor tasks' batches came through the router over mutual TLS (they join a few seconds
     // into the run, so they deliver a few of its batches, not a share of each iteration).
