@@ -565,6 +565,26 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
     let listen = format!("transport.zenoh.listen=[\"{endpoint}\"]");
     let iterations = 30;
     let steps = (iterations * STEPS_PER_ITER).to_string();
+    // The same run without a peer first: the flood is judged against it.
+    let base_port = free_port();
+    let base_listen = format!("transport.zenoh.listen=[\"tcp/127.0.0.1:{base_port}\"]");
+    let base = sb.llpm(&train_args(
+        "base",
+        &steps,
+        &[
+            "--actors",
+            "2",
+            "--set",
+            &base_listen,
+            SYNC[0],
+            SYNC[1],
+            SYNC[2],
+            SYNC[3],
+        ],
+    ));
+    base.ok();
+    let base_rss = peak_rss_mb(&base.stderr);
+    let base_iteration = median(&iteration_seconds(&sb.join("base")));
     let mut learner = sb.spawn_llpm(&train_args(
         "run",
         &steps,
@@ -673,18 +693,48 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
         "{}",
         out.stderr
     );
-    let rss_mb: f64 = out
-        .stderr
+    // Against the run without a peer: the 220 MB flood may fill the bounded queue (64 batches
+    // of 73 kB, under 5 MB) and zenoh's own buffers, nothing more; and no iteration stalls.
+    let rss_mb = peak_rss_mb(&out.stderr);
+    let slowest = iteration_seconds(&sb.join("run"))
+        .into_iter()
+        .fold(0.0, f64::max);
+    println!(
+        "learner peak RSS {rss_mb} MB under the flood, {base_rss} MB without ({rejected} rejected); \
+         slowest iteration {slowest:.3} s, median {base_iteration:.3} s without"
+    );
+    assert!(
+        rss_mb <= base_rss + 64.0,
+        "the flood of 220 MB grew the learner to {rss_mb} MB, against {base_rss} MB without it"
+    );
+    assert!(
+        slowest <= (20.0 * base_iteration).max(2.0),
+        "an iteration took {slowest:.3} s under the flood, against a median of \
+         {base_iteration:.3} s without it"
+    );
+}
+
+/// The learner's peak RSS in MB, from its log's last line about the transport.
+fn peak_rss_mb(stderr: &str) -> f64 {
+    stderr
         .split("learner peak RSS ")
         .nth(1)
         .and_then(|s| s.split_whitespace().next())
         .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no peak RSS in the log:\n{}", out.stderr));
-    println!("learner peak RSS under the flood: {rss_mb} MB ({rejected} rejected)");
-    assert!(
-        rss_mb < 400.0,
-        "the flood of 220 MB grew the learner to {rss_mb} MB"
-    );
+        .unwrap_or_else(|| panic!("no peak RSS in the log:\n{stderr}"))
+}
+
+/// Each iteration's wall time (s), from metrics.csv's cumulative `wall_s`.
+fn iteration_seconds(dir: &Path) -> Vec<f64> {
+    let (header, rows) = metrics(dir);
+    let wall = column(&header, &rows, "wall_s");
+    wall.windows(2).map(|w| w[1] - w[0]).collect()
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// 300 made-up actor ids, one valid batch each of version 0, flood a learner whose two local
