@@ -714,6 +714,17 @@ fn a_hostile_zenoh_peer_cannot_crash_stall_or_bloat_the_learner() {
     );
 }
 
+/// Whether process `pid` runs (exists and is neither a zombie nor dead).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|stat| {
+            stat.rsplit_once(") ")
+                .and_then(|(_, rest)| rest.chars().next())
+        })
+        .is_some_and(|state| !matches!(state, 'Z' | 'X' | 'x'))
+}
+
 /// The learner's peak RSS in MB, from its log's last line about the transport.
 fn peak_rss_mb(stderr: &str) -> f64 {
     stderr
@@ -1140,7 +1151,9 @@ fn twenty_kill_9_of_random_actors_at_random_moments_and_every_batch_is_counted_o
         let burst = next() % 4 == 0;
         let one = next() % children.len();
         for (i, pid) in children.iter().enumerate() {
-            if burst || i == one {
+            // Only a living actor counts: one that already exited (a zombie the supervisor has
+            // not reaped yet) needs no restart for this kill.
+            if (burst || i == one) && alive(*pid) {
                 util::kill(*pid, "KILL");
                 kills += 1;
             }
