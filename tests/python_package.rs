@@ -17,7 +17,7 @@ use llpm_proxy::RewardModel;
 use llpm_sim::render::Renderer;
 use llpm_sim::{AnyEnv, AnyExpert, Env, EnvConfig, Expert};
 use serde_json::{json, Value};
-use util::python::{run, target_dir, venv};
+use util::python::{install_llpm_package, run, venv};
 use util::{repo_root, Sandbox};
 
 /// The test environment's packages, pinned (maturin builds the package without isolation).
@@ -33,33 +33,9 @@ const PINNED: [&str; 7] = [
 
 /// The venv's python with the pinned packages and a fresh build of `python/` installed.
 fn python_with_package() -> PathBuf {
-    let target = target_dir();
     let python = venv("py-pkg-venv", &PINNED);
-    let bin = python.parent().expect("<venv>/bin/python3").to_path_buf();
-    run(Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "--no-deps",
-            "--no-build-isolation",
-            "--force-reinstall",
-        ])
-        .arg(repo_root().join("python"))
-        .env("PATH", path_with(&bin))
-        .env("CARGO_TARGET_DIR", target.join("py-pkg-cargo")));
+    install_llpm_package(&python, &repo_root().join("python"));
     python
-}
-
-/// `PATH` with `dir` first (pip's build backend runs the venv's `maturin`).
-fn path_with(dir: &Path) -> std::ffi::OsString {
-    let mut paths = vec![dir.to_path_buf()];
-    paths.extend(std::env::split_paths(
-        &std::env::var_os("PATH").unwrap_or_default(),
-    ));
-    std::env::join_paths(paths).expect("a PATH")
 }
 
 /// A small deterministic action source (xorshift), so that the trace needs no RNG crate.

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use util::python::{run, target_dir, venv};
+use util::python::{install_llpm_package, run, venv};
 use util::{free_ports, json, kill, repo_root, Background, Sandbox};
 
 /// The driver's environment: the package's build tools and Ray, pinned.
@@ -31,23 +31,7 @@ const RAY_ENV: [(&str, &str); 2] = [
 /// tests/python_package.rs).
 fn python_with_ray() -> PathBuf {
     let python = venv("py-ray-venv", &RAY_PACKAGES);
-    let bin = python.parent().expect("<venv>/bin/python3").to_path_buf();
-    let mut path = vec![bin];
-    path.extend(std::env::split_paths(
-        &std::env::var_os("PATH").unwrap_or_default(),
-    ));
-    run(Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-        ])
-        .args(["--no-deps", "--no-build-isolation", "--force-reinstall"])
-        .arg(repo_root().join("python"))
-        .env("PATH", std::env::join_paths(path).unwrap())
-        .env("CARGO_TARGET_DIR", target_dir().join("py-pkg-cargo")));
+    install_llpm_package(&python, &repo_root().join("python"));
     python
 }
 

@@ -149,21 +149,26 @@ fn a_remote_actor_over_mutual_tls_contributes_batches() {
         "every iteration's second batch is the TLS actor's:\n{}",
         actor.stderr
     );
-    // The scheme the config asked for, said in the log and in summary.json (the fleet's
-    // default scheme is checked by the SLURM recipe's test, whose config sets none).
+    // The scheme the config asked for (the fleet's default scheme is checked by the SLURM
+    // recipe's test, whose config sets none).
+    check_scheme(&sb, &learner.stderr, "fixed", 0);
+}
+
+/// The run in `run/` said its collection scheme, `take` and `max_lag` with remote actors, in
+/// its log (`stderr`) and in summary.json.
+fn check_scheme(sb: &Sandbox, stderr: &str, take: &str, max_lag: u64) {
     assert!(
-        learner
-            .stderr
-            .contains("collection scheme: take = \"fixed\", max_lag = 0"),
-        "{}",
-        learner.stderr
+        stderr.contains(&format!(
+            "collection scheme: take = \"{take}\", max_lag = {max_lag}"
+        )),
+        "{stderr}"
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap())
             .unwrap();
     assert_eq!(
         summary["collection"],
-        serde_json::json!({"take": "fixed", "max_lag": 0, "remote_actors": true})
+        serde_json::json!({"take": take, "max_lag": max_lag, "remote_actors": true})
     );
 }
 
@@ -440,21 +445,8 @@ fn the_slurm_recipe_runs_on_one_machine_with_stand_ins_for_srun() {
     out.ok();
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, 6, "iterations:\n{}", out.stderr);
-    // Remote actors may join and the config sets no scheme: the fleet's, said in the log and
-    // in summary.json.
-    assert!(
-        out.stderr
-            .contains("collection scheme: take = \"all\", max_lag = 2"),
-        "{}",
-        out.stderr
-    );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sb.join("run/summary.json")).unwrap())
-            .unwrap();
-    assert_eq!(
-        summary["collection"],
-        serde_json::json!({"take": "all", "max_lag": 2, "remote_actors": true})
-    );
+    // Remote actors may join and the config sets no scheme: the fleet's.
+    check_scheme(&sb, &out.stderr, "all", 2);
     // One local actor, an iteration takes every batch of the fleet (take = "all"): the two
     // actor tasks' batches came through the router over mutual TLS (they join a few seconds
     // into the run, so they deliver a few of its batches, not a share of each iteration).

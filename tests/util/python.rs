@@ -152,6 +152,35 @@ fn last_lines(out: &[u8]) -> String {
     lines[lines.len().saturating_sub(12)..].join("\n")
 }
 
+/// Installs a fresh build of the Python package at `package` (the repository's `python/`)
+/// into the environment of `python`, without its dependencies (the environment has them
+/// pinned); its cargo build goes to `<target>/py-pkg-cargo`, shared by every test that
+/// installs it, and maturin is found on the environment's PATH.
+///
+/// # Panics
+/// As [`run`].
+pub fn install_llpm_package(python: &Path, package: &Path) {
+    let bin = python.parent().expect("<venv>/bin/python3").to_path_buf();
+    let mut paths = vec![bin];
+    paths.extend(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    ));
+    run(Command::new(python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--no-build-isolation",
+            "--force-reinstall",
+        ])
+        .arg(package)
+        .env("PATH", std::env::join_paths(paths).expect("a PATH"))
+        .env("CARGO_TARGET_DIR", target_dir().join("py-pkg-cargo")));
+}
+
 /// Runs `cmd`, returning its stdout.
 ///
 /// # Panics
