@@ -49,20 +49,27 @@ fn main() -> ExitCode {
     }
 }
 
-/// Logs to stderr; `RUST_LOG` overrides the level that `-v` picks.
+/// Logs to stderr; `RUST_LOG` overrides the level that `-v` picks. Zenoh's failed links are
+/// printed whatever the level, in llpm's words (`llpm_transport::net::refusals`).
 fn init_logging(verbose: u8) {
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    use tracing_subscriber::Layer as _;
     // Zenoh logs through tracing too: only its errors, unless -v asks for more.
     let default = match verbose {
-        0 => "info,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error,zenoh_runtime=error,zenoh_config=error",
+        0 => "info,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error,zenoh_link_tls=error,zenoh_runtime=error,zenoh_config=error",
         1 => "debug",
         _ => "trace",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let log = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
+        .with_filter(filter);
+    tracing_subscriber::registry()
+        .with(log)
+        .with(llpm_transport::net::refusals::RefusalLayer::new(true).filtered())
         .init();
 }

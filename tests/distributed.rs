@@ -1062,14 +1062,24 @@ fn a_lagged_run_stopped_by_sigint_and_resumed_counts_every_batch_once() {
 #[test]
 fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
     let sb = Sandbox::new();
-    let iterations = 400;
+    // Actor 0 exits at once every time (fault injection): it never delivers a batch. Its six
+    // deaths and the backoffs between them take about 4 s; the run takes at least 100 ×
+    // 256 ms (2 batches of 256 steps waiting 0.5 ms each, from one actor), so it cannot end
+    // first, however fast this machine or the code gets.
+    let iterations = 100;
     let steps = (iterations * STEPS_PER_ITER).to_string();
-    // Actor 0 exits at once every time (fault injection): it never delivers a batch.
     let run = sb.spawn_llpm_with_env(
         &train_args(
             "run",
             &steps,
-            &["--actors", "2", "--set", "actors.on_failure=\"fail\""],
+            &[
+                "--actors",
+                "2",
+                "--set",
+                "actors.on_failure=\"fail\"",
+                "--set",
+                "env.step_wall_s=0.0005",
+            ],
         ),
         &[("LLPM_FAULT_ACTOR_EXIT", "0")],
     );
@@ -1085,12 +1095,18 @@ fn an_actor_that_keeps_dying_fails_the_run_with_a_clear_error() {
 #[test]
 fn a_slot_that_keeps_dying_is_retired_and_the_living_actor_makes_up_its_batches() {
     let sb = Sandbox::new();
-    let iterations = 150;
+    // Actor 0 exits at once every time (fault injection); slot 1 works. The restarts and
+    // their backoffs take about 4 s; the run at least 80 × 256 ms (slot 1's two batches of
+    // 256 steps waiting 0.5 ms each), so every restart happens before it ends, by construction.
+    let iterations = 80;
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let dir = sb.join("run");
-    // Actor 0 exits at once every time (fault injection); slot 1 works.
     let run = sb.spawn_llpm_with_env(
-        &train_args("run", &steps, &["--actors", "2"]),
+        &train_args(
+            "run",
+            &steps,
+            &["--actors", "2", "--set", "env.step_wall_s=0.0005"],
+        ),
         &[("LLPM_FAULT_ACTOR_EXIT", "0")],
     );
     let out = run.finish(TIMEOUT);

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use llpm_core::certs::{tls_in_dir, CertsOptions};
-use llpm_transport::net::{NetSession, Role, TlsConfig, ZenohConfig};
+use llpm_transport::net::{refusals, NetSession, Role, TlsConfig, ZenohConfig};
 use util::{free_port, read_csv, Sandbox, TIMEOUT};
 
 /// Steps per iteration of the car config: 2 batches × 4 envs × 256 steps.
@@ -73,6 +73,45 @@ fn train_args<'a>(steps: &'a str, zenoh: &'a str, stall: &'a str) -> Vec<&'a str
     ]
 }
 
+/// The run id in a learner's log (`(run <16 hex digits>`).
+fn learner_run_id(stderr: &str) -> &str {
+    let at = stderr.find("(run ").expect("the learner logs its run id") + 5;
+    &stderr[at..at + 16]
+}
+
+/// Records zenoh's failed links in this test process (`refusals::recent`), once.
+fn record_refusals() {
+    use tracing_subscriber::layer::SubscriberExt as _;
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let subscriber =
+            tracing_subscriber::registry().with(refusals::RefusalLayer::new(false).filtered());
+        tracing::subscriber::set_global_default(subscriber).expect("the first subscriber");
+    });
+}
+
+/// Waits up to 20 s until a connection to `endpoint` failed with a reason containing `why`;
+/// returns the reason.
+fn wait_refusal(endpoint: &str, why: &str) -> String {
+    let start = Instant::now();
+    loop {
+        let found = refusals::recent().into_iter().find(|r| {
+            r.kind == refusals::RefusalKind::Connect
+                && r.endpoint.as_deref() == Some(endpoint)
+                && r.reason.contains(why)
+        });
+        if let Some(refusal) = found {
+            return refusal.reason;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no connection to {endpoint} failed with {why:?} within 20 s: {:?}",
+            refusals::recent()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// The last row's value of `name` in `run/metrics.csv`, and the number of rows.
 fn last(sb: &Sandbox, name: &str) -> (f64, usize) {
     let (header, rows) = read_csv(&sb.join("run/metrics.csv"));
@@ -85,7 +124,10 @@ fn last(sb: &Sandbox, name: &str) -> (f64, usize) {
 }
 
 /// A learner listening on TLS, and one `llpm actor` with `actor_tls` flags: returns the
-/// learner's and the actor's results after both exit.
+/// learner's and the actor's results after both exit, and the endpoint. A refused actor
+/// (`wait_s` = [`REFUSED_WAIT_S`]) starts once the learner's first iteration is done, so that
+/// its weights are out and it keeps publishing for as long as the actor waits (its stall
+/// timeout of 2 s makes every iteration without the remote actor's batch last 2 s at least).
 fn learner_and_actor(
     sb: &Sandbox,
     learner_dir: &Path,
@@ -93,13 +135,21 @@ fn learner_and_actor(
     stall: &str,
     actor_tls: &[&str],
     wait_s: &str,
-) -> (util::Run, util::Run) {
+) -> (util::Run, util::Run, String) {
     let port = free_port();
     let endpoint = format!("tls/127.0.0.1:{port}");
     let zenoh = tls_learner_set(&endpoint, learner_dir);
     let steps = (iterations * STEPS_PER_ITER).to_string();
     let mut learner = sb.spawn_llpm(&train_args(&steps, &zenoh, stall));
     let run_id = learner.run_id();
+    if wait_s == REFUSED_WAIT_S {
+        let metrics = sb.join("run/metrics.csv");
+        learner.wait_for("the first iteration", TIMEOUT, |_| {
+            std::fs::read_to_string(&metrics)
+                .is_ok_and(|t| t.lines().count() >= 2)
+                .then_some(())
+        });
+    }
     let mut args = vec![
         "actor",
         "--run",
@@ -117,7 +167,7 @@ fn learner_and_actor(
     let actor = sb.spawn_llpm(&args);
     let learner = learner.finish(TIMEOUT);
     let actor = actor.finish(Duration::from_secs(60));
-    (learner, actor)
+    (learner, actor, endpoint)
 }
 
 #[test]
@@ -127,7 +177,7 @@ fn a_remote_actor_over_mutual_tls_contributes_batches() {
     let tls_dir = dir.to_str().unwrap();
     let iterations = 6;
     // A long stall timeout: every second batch must come from the remote actor.
-    let (learner, actor) = learner_and_actor(
+    let (learner, actor, _) = learner_and_actor(
         &sb,
         &dir,
         iterations,
@@ -182,8 +232,8 @@ fn an_actor_with_a_certificate_of_another_ca_is_refused_and_the_run_goes_on() {
     let ca = ours.join("ca.pem").to_str().unwrap().to_owned();
     let file = |name: &str| theirs.join(name).to_str().unwrap().to_owned();
     let (cert, key) = (file("actor-7.pem"), file("actor-7.key"));
-    let iterations = 3;
-    let (learner, actor) = learner_and_actor(
+    let iterations = 6;
+    let (learner, actor, endpoint) = learner_and_actor(
         &sb,
         &ours,
         iterations,
@@ -192,8 +242,24 @@ fn an_actor_with_a_certificate_of_another_ca_is_refused_and_the_run_goes_on() {
         REFUSED_WAIT_S,
     );
     learner.ok();
+    // The refusal itself, on both sides: the learner refused the certificate at the
+    // handshake, and the actor was told so (it never had a peer).
     let err = actor.failed();
-    assert!(err.contains("no weights from the learner"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "no weights from the learner of run {} within {REFUSED_WAIT_S}s; no Zenoh peer connected; \
+             the last attempt: could not connect to {endpoint}: received fatal alert",
+            learner_run_id(&learner.stderr)
+        )),
+        "{err}"
+    );
+    assert!(
+        learner
+            .stderr
+            .contains("WARN zenoh: refused an incoming connection: invalid peer certificate"),
+        "{}",
+        learner.stderr
+    );
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, iterations, "the learner's run is unaffected");
     assert_eq!(remote, 0.0, "a batch came from the foreign actor");
@@ -206,9 +272,10 @@ fn a_valid_certificate_of_the_wrong_role_is_denied_by_the_access_control() {
     let dir = certs(&sb, "certs");
     let file = |name: &str| dir.join(name).to_str().unwrap().to_owned();
     let (ca, cert, key) = (file("ca.pem"), file("car-1.pem"), file("car-1.key"));
-    // The learner runs longer than the actor waits, so the actor is connected throughout.
-    let iterations = 4;
-    let (learner, actor) = learner_and_actor(
+    // The actor starts after the learner's first iteration, and the learner's 5 more
+    // iterations of at least 2 s each outlast the actor's wait of 4 s.
+    let iterations = 6;
+    let (learner, actor, _) = learner_and_actor(
         &sb,
         &dir,
         iterations,
@@ -217,8 +284,21 @@ fn a_valid_certificate_of_the_wrong_role_is_denied_by_the_access_control() {
         REFUSED_WAIT_S,
     );
     learner.ok();
+    // The refusal is the access control's: the TLS link was up when the actor gave up, and
+    // nothing came through it.
     let err = actor.failed();
-    assert!(err.contains("no weights from the learner"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "no weights from the learner of run {} within {REFUSED_WAIT_S}s; connected to 1 Zenoh peer, which sent none",
+            learner_run_id(&learner.stderr)
+        )),
+        "{err}"
+    );
+    assert!(
+        !learner.stderr.contains("refused an incoming connection"),
+        "the TLS handshake of a certificate of our CA failed:\n{}",
+        learner.stderr
+    );
     let (remote, rows) = last(&sb, "batches_remote");
     assert_eq!(rows, iterations);
     assert_eq!(remote, 0.0, "the learner took batches from llpm-car-1");
@@ -253,6 +333,7 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
     let sb = Sandbox::new();
     let ours = certs(&sb, "ours");
     let theirs = certs(&sb, "theirs");
+    record_refusals();
     let run = format!("tls{:x}", std::process::id());
     let port = free_port();
     let learner = NetSession::open(
@@ -266,7 +347,8 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
     )
     .expect("the TLS learner session opens");
 
-    let plain = connect(Role::Actor(7), &format!("tcp/127.0.0.1:{port}"), None, &run);
+    let plain_endpoint = format!("tcp/127.0.0.1:{port}");
+    let plain = connect(Role::Actor(7), &plain_endpoint, None, &run);
     let tls_endpoint = format!("tls/127.0.0.1:{port}");
     let foreign = connect(
         Role::Actor(7),
@@ -284,8 +366,12 @@ fn only_peers_with_a_certificate_of_the_same_ca_connect_to_a_tls_endpoint() {
         }),
         &run,
     );
-    // Peers retry in the background: give each a few attempts.
-    std::thread::sleep(Duration::from_secs(2));
+    // Each was refused at the link (peers retry in the background: these are their first
+    // failed attempts, or later ones).
+    wait_refusal(&plain_endpoint, "");
+    // The foreign actor refused the learner's certificate, the learner the intruder's.
+    wait_refusal(&tls_endpoint, "invalid peer certificate");
+    wait_refusal(&tls_endpoint, "received fatal alert");
     assert_eq!(
         intruder.connected_peers(),
         0,
@@ -693,6 +779,7 @@ fn an_expired_certificate_is_refused_at_the_handshake() {
     })
     .unwrap();
     assert_eq!(report.valid_until, date(5));
+    record_refusals();
     let run = format!("exp{:x}", std::process::id());
     for (dir, should_connect) in [(&expired, false), (&sb.join("fresh"), true)] {
         let port = free_port();
@@ -706,17 +793,18 @@ fn an_expired_certificate_is_refused_at_the_handshake() {
             &run,
         )
         .expect("the learner session opens");
+        let endpoint = format!("tls/127.0.0.1:{port}");
         let actor = connect(
             Role::Actor(7),
-            &format!("tls/127.0.0.1:{port}"),
+            &endpoint,
             Some(tls_in_dir(dir, Role::Actor(7))),
             &run,
         );
         if should_connect {
             wait_peers(&actor, 1, Duration::from_secs(20), "the fresh certificates");
         } else {
-            // Peers retry in the background: give them a few attempts.
-            std::thread::sleep(Duration::from_secs(3));
+            // The actor refused the learner's certificate for its date.
+            wait_refusal(&endpoint, "invalid peer certificate: certificate expired");
             assert_eq!(
                 actor.connected_peers(),
                 0,

@@ -93,6 +93,7 @@ where
                 id,
                 run_id: spec.run_id,
                 wait: spec.wait,
+                link: source.link_status(),
             });
         }
         source.drain(&mut |drained| match inbox.offer(drained) {

@@ -15,7 +15,10 @@ use crate::{ActorError, ActorsConfigError};
 #[derive(Debug, thiserror::Error)]
 pub enum ActorLoopError {
     /// No weights came within the wait for the first ones.
-    #[error("actor {id}: no weights from the learner of run {run_id:016x} within {wait:?}")]
+    #[error(
+        "actor {id}: no weights from the learner of run {run_id:016x} within {wait:?}{}",
+        link_note(.link.as_deref())
+    )]
     NoWeights {
         /// The actor.
         id: u32,
@@ -23,6 +26,9 @@ pub enum ActorLoopError {
         run_id: u64,
         /// How long it waited.
         wait: Duration,
+        /// Over a network: whether a peer was reached (`connected to 1 Zenoh peer`, or the
+        /// last failed attempt).
+        link: Option<String>,
     },
     /// The run config of a weights message does not parse.
     #[error("weights message: the run config does not parse")]
@@ -96,4 +102,16 @@ pub enum ActorLoopError {
     /// The actor's MCAP log failed.
     #[error(transparent)]
     Log(#[from] RecordError),
+}
+
+/// `; <link>` and what a peer that sends nothing may mean, for [`ActorLoopError::NoWeights`].
+fn link_note(link: Option<&str>) -> String {
+    match link {
+        None => String::new(),
+        Some(link) if link.starts_with("connected") => format!(
+            "; {link}, which sent none: not this run's learner, or its access control does not \
+             let this certificate's role receive weights"
+        ),
+        Some(link) => format!("; {link}"),
+    }
 }

@@ -219,6 +219,12 @@ pub trait WeightsSource {
     fn dropped(&self) -> u64 {
         0
     }
+
+    /// For a source over a network, whether it reached a peer (see
+    /// [`NetSession::link_status`](crate::net::NetSession::link_status)); `None` for local ones.
+    fn link_status(&self) -> Option<String> {
+        None
+    }
 }
 
 impl<S: RolloutSource + ?Sized> RolloutSource for Box<S> {
@@ -230,6 +236,9 @@ impl<S: RolloutSource + ?Sized> RolloutSource for Box<S> {
     }
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         (**self).wait(timeout)
+    }
+    fn dropped(&self) -> u64 {
+        (**self).dropped()
     }
 }
 
@@ -251,6 +260,12 @@ impl<S: WeightsSource + ?Sized> WeightsSource for Box<S> {
     }
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         (**self).wait(timeout)
+    }
+    fn dropped(&self) -> u64 {
+        (**self).dropped()
+    }
+    fn link_status(&self) -> Option<String> {
+        (**self).link_status()
     }
 }
 

@@ -29,6 +29,7 @@ mod error;
 mod external;
 mod payload;
 mod ports;
+pub mod refusals;
 mod rollouts;
 mod session;
 mod tls;

@@ -1,6 +1,7 @@
 //! [`NetSession`]: one zenoh session of an llpm process, scoped to a run, and what it declares.
 
 use std::fmt;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use zenoh::key_expr::KeyExpr;
@@ -31,6 +32,8 @@ pub struct NetSession {
     session: Session,
     /// `llpm/<run>`.
     prefix: String,
+    /// The endpoints it connects to (for [`NetSession::link_status`]).
+    connect: Arc<[String]>,
 }
 
 impl fmt::Debug for NetSession {
@@ -83,7 +86,11 @@ impl NetSession {
             connect = ?config.connect,
             "zenoh session open"
         );
-        Ok(Self { session, prefix })
+        Ok(Self {
+            session,
+            prefix,
+            connect: config.connect.clone().into(),
+        })
     }
 
     /// Another view of the same zenoh session scoped to a different run (no new connection).
@@ -91,6 +98,7 @@ impl NetSession {
         Ok(Self {
             session: self.session.clone(),
             prefix: run_prefix(run)?,
+            connect: self.connect.clone(),
         })
     }
 
@@ -99,6 +107,7 @@ impl NetSession {
         Self {
             session: self.session.clone(),
             prefix: self.prefix.clone(),
+            connect: self.connect.clone(),
         }
     }
 
@@ -234,6 +243,22 @@ impl NetSession {
     pub fn connected_peers(&self) -> usize {
         let info = self.session.info();
         info.peers_zid().wait().count() + info.routers_zid().wait().count()
+    }
+
+    /// Whether the session reached a peer, for a message about something that did not come:
+    /// `connected to N Zenoh peers`, or `no Zenoh peer connected` with the last failed attempt
+    /// on one of its connect endpoints (recorded by a [`RefusalLayer`](super::refusals::RefusalLayer)
+    /// when the process installed one), e.g. `could not connect to tls/10.0.0.2:7447: invalid
+    /// peer certificate: BadSignature`.
+    pub fn link_status(&self) -> String {
+        match self.connected_peers() {
+            0 => match super::refusals::last_connect_failure(&self.connect) {
+                Some(refusal) => format!("no Zenoh peer connected; the last attempt: {refusal}"),
+                None => "no Zenoh peer connected".to_owned(),
+            },
+            1 => "connected to 1 Zenoh peer".to_owned(),
+            n => format!("connected to {n} Zenoh peers"),
+        }
     }
 
     /// Closes the zenoh session now, even if publishers or subscriptions made from it (or

@@ -264,6 +264,10 @@ impl WeightsSource for NetWeightsSource {
     fn dropped(&self) -> u64 {
         self.inbox.dropped()
     }
+
+    fn link_status(&self) -> Option<String> {
+        Some(self.session.link_status())
+    }
 }
 
 #[cfg(test)]
