@@ -1,5 +1,5 @@
 //! `llpm report DIR`: the runs under DIR aggregated into DIR/report — `results.csv`,
-//! `report.md` and the figures (PNG and SVG).
+//! `stats.csv` (intervals and paired comparisons), `report.md` and the figures (PNG and SVG).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -8,6 +8,7 @@ use super::aggregate::{find_runs, ReportError, RunRecord};
 use super::figures::{fig1b, fig2, fig3};
 use super::markdown::report_md;
 use super::results_csv::results_csv;
+use super::stats::{stats_csv, stats_md};
 use llpm_core::files::write_atomic;
 
 /// What `llpm report DIR` wrote.
@@ -41,6 +42,9 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
     let csv = dir.join("results.csv");
     write_atomic(&csv, |w| w.write_all(results_csv(&runs).as_bytes()))?;
     files.push(csv);
+    let stats = dir.join("stats.csv");
+    write_atomic(&stats, |w| w.write_all(stats_csv(&runs).as_bytes()))?;
+    files.push(stats);
     let plot = |path: &str, e: anyhow::Error| ReportError::Plot {
         path: dir.join(path),
         message: format!("{e:#}"),
@@ -57,6 +61,7 @@ pub fn report(root: &Path) -> Result<Written, ReportError> {
     let md = dir.join("report.md");
     write_atomic(&md, |w| {
         w.write_all(report_md(root, &runs, &names).as_bytes())?;
+        w.write_all(stats_md(&runs).as_bytes())?;
         w.write_all(certificates_md(&runs).as_bytes())?;
         w.write_all(clips_md.as_bytes())
     })?;
