@@ -1207,6 +1207,20 @@ fn a_finished_gaifo_run_resumes_to_a_larger_budget_with_its_discriminator() {
         disc.iter().all(|v| v.is_finite()),
         "the discriminator trains on: {disc:?}"
     );
+    // It goes on from where it was: a fresh discriminator's loss starts near its first
+    // iteration's (seed 5: 1.16 at iteration 1, 0.79 at iteration 4, and 0.77 at iteration
+    // 5 continued; about 1.1 with a new one), so the first resumed iteration's loss lies below
+    // the midpoint of the first run's first and last, and the expert's mean D does not fall
+    // back to its first iteration's.
+    let d_expert = column(&header, &rows, "disc_d_expert");
+    assert!(
+        disc[4] < (disc[0] + disc[3]) / 2.0 && d_expert[4] > (d_expert[0] + d_expert[3]) / 2.0,
+        "the resumed run's discriminator starts over: loss {disc:?}, mean D on the expert {d_expert:?}"
+    );
+    // Bit identity with an uninterrupted run cannot be asked of a resume: the actors' episodes
+    // in progress are not checkpointed (the resumed actors start new ones), and the larger
+    // budget changes the learning-rate schedule; learner/src/checkpoint/tests/resume.rs
+    // checks that the discriminator's state comes back bit for bit.
     assert_ne!(
         std::fs::read(dir.join("policy.safetensors")).unwrap(),
         before

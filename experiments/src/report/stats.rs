@@ -255,8 +255,7 @@ pub fn stats_md(runs: &[RunRecord]) -> String {
             let cells: Vec<String> = ks
                 .iter()
                 .map(|&k| {
-                    let Some(s) = here.iter().find(|s| s.row == *row && s.trajectories == k)
-                    else {
+                    let Some(s) = here.iter().find(|s| s.row == *row && s.trajectories == k) else {
                         return "–".into();
                     };
                     let mut notes = vec![format!("n = {}", s.interval.n)];
@@ -302,9 +301,8 @@ pub fn stats_md(runs: &[RunRecord]) -> String {
 /// `stats.csv`: a header, then a `score` row per (env, k, row) and a `paired` row per (env,
 /// k, other row) of llpm's comparisons.
 pub fn stats_csv(runs: &[RunRecord]) -> String {
-    let mut out = String::from(
-        "kind,env,trajectories,row,against,n,mean,lo,hi,verdict,fit_rejected,seeds\n",
-    );
+    let mut out =
+        String::from("kind,env,trajectories,row,against,n,mean,lo,hi,verdict,fit_rejected,seeds\n");
     for s in score_stats(runs) {
         let i = s.interval;
         out.push_str(&format!(
@@ -381,7 +379,12 @@ mod tests {
             .iter()
             .cloned()
             .map(|mut r| {
-                r.method = if r.method == "llpm" { "quadratic" } else { "llpm" }.into();
+                r.method = if r.method == "llpm" {
+                    "quadratic"
+                } else {
+                    "llpm"
+                }
+                .into();
                 r
             })
             .collect();
@@ -408,7 +411,10 @@ mod tests {
         let p = paired_stats(&runs);
         let d = p[0].diff;
         assert!(d.mean.abs() < 1e-12, "{d:?}");
-        assert!(d.lo < 0.0 && d.hi > 0.0 && d.lo >= -0.5 && d.hi <= 0.5, "{d:?}");
+        assert!(
+            d.lo < 0.0 && d.hi > 0.0 && d.lo >= -0.5 && d.hi <= 0.5,
+            "{d:?}"
+        );
         assert_eq!(p[0].verdict, Verdict::Tie);
         // Of 4 values ±0.5 the resample mean is a multiple of 0.25; the bootstrap distribution
         // is Binomial(4, 1/2) over {−0.5, −0.25, 0, 0.25, 0.5} with P(±0.5) = 1/16 each, so
@@ -423,7 +429,11 @@ mod tests {
             runs.push(run("gaifo", 10, seed as u64, 0.5 - d / 2.0));
         }
         let p = paired_stats(&runs);
-        assert!((p[0].diff.mean - 0.2).abs() < 1e-12 && p[0].diff.lo < 0.0, "{:?}", p[0].diff);
+        assert!(
+            (p[0].diff.mean - 0.2).abs() < 1e-12 && p[0].diff.lo < 0.0,
+            "{:?}",
+            p[0].diff
+        );
         assert_eq!(p[0].verdict, Verdict::Tie);
     }
 
@@ -453,7 +463,10 @@ mod tests {
         let a = bootstrap_mean(&v, RESAMPLES, BOOTSTRAP_SEED).unwrap();
         assert_eq!(a, bootstrap_mean(&v, RESAMPLES, BOOTSTRAP_SEED).unwrap());
         assert!((a.mean - 0.48).abs() < 1e-12);
-        assert!(a.lo < a.mean && a.mean < a.hi && a.lo >= 0.1 && a.hi <= 0.9, "{a:?}");
+        assert!(
+            a.lo < a.mean && a.mean < a.hi && a.lo >= 0.1 && a.hi <= 0.9,
+            "{a:?}"
+        );
         assert_eq!(bootstrap_mean(&[], 10, 0), None);
         assert_eq!(percentile(&[0.0, 1.0, 2.0, 3.0, 4.0], 0.025), 0.1);
         assert_eq!(percentile(&[0.0, 1.0], 1.0), 1.0);
@@ -478,7 +491,10 @@ mod tests {
             md.contains("| lyap-risk | 0.00 [0.00, 0.00] (n = 1; 1 fit rejected) |"),
             "{md}"
         );
-        assert!(md.contains("| gaifo | **beats** +0.45 [+0.45, +0.45] |"), "{md}");
+        assert!(
+            md.contains("| gaifo | **beats** +0.45 [+0.45, +0.45] |"),
+            "{md}"
+        );
         assert!(md.contains("| lyap-risk | too few seeds +0.95"), "{md}");
         let csv = stats_csv(&runs);
         let lines: Vec<&str> = csv.lines().collect();
@@ -492,6 +508,9 @@ mod tests {
             assert!((x.parse::<f64>().unwrap() - 0.45).abs() < 1e-12, "{paired}");
         }
         assert_eq!(&fields[9..], ["beats", "", "0 1 2"], "{paired}");
-        assert!(csv.contains("score,car,2,gaifo,,3,0.5,0.5,0.5,,0,"), "{csv}");
+        assert!(
+            csv.contains("score,car,2,gaifo,,3,0.5,0.5,0.5,,0,"),
+            "{csv}"
+        );
     }
 }
