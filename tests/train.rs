@@ -373,6 +373,32 @@ fn a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one() {
     let refused = train(&sb, "acrobot", "llpm", 101, "llpm", &plain_extra);
     let err = refused.failed();
     assert!(err.contains("llpm fit is degenerate"), "{err}");
+    assert_eq!(summary["fit_degenerate"], true, "{summary}");
+    // `proxy.gate` sets the rule for every method: with "flag" the same llpm fit trains,
+    // flagged (an ablation row then measures the method, not the gate); with "reject" the
+    // paper's degenerate fit fails as llpm's does.
+    let mut flag_extra = plain_extra.clone();
+    flag_extra.extend([
+        "--set",
+        "proxy.gate=\"flag\"",
+        "--set",
+        "train.eval_episodes=2",
+    ]);
+    let flagged = train(&sb, "acrobot", "llpm", 101, "flagged", &flag_extra);
+    flagged.ok();
+    assert!(
+        flagged.stderr.contains("fit is degenerate"),
+        "{}",
+        flagged.stderr
+    );
+    let text = std::fs::read_to_string(sb.join("flagged/summary.json")).unwrap();
+    let flagged: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(flagged["fit_degenerate"], true, "{flagged}");
+    assert!(flagged["normalized_score"].as_f64().unwrap().is_finite());
+    let mut reject = SMOKE.to_vec();
+    reject.extend(["--set", "proxy.gate=\"reject\""]);
+    let err = train(&sb, "quadrotor", "llpm-paper", 0, "paper-rejected", &reject);
+    assert!(err.failed().contains("fit is degenerate"), "{}", err.stderr);
     // The shipped Acrobot config's fit (bounded, Huber rate term; the 183-step looping
     // trajectory left out) passes the gate on the same demonstrations.
     extra.extend(["--set", "train.eval_episodes=2"]);
@@ -380,6 +406,7 @@ fn a_degenerate_paper_fit_warns_and_trains_while_llpm_refuses_one() {
     let text = std::fs::read_to_string(sb.join("shipped/summary.json")).unwrap();
     let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(summary["fit"]["left_out"], 1, "{summary}");
+    assert_eq!(summary["fit_degenerate"], false, "{summary}");
     let descending = summary["fit"]["descending_fraction"].as_f64().unwrap();
     assert!(descending >= 0.6, "{summary}");
 }

@@ -138,7 +138,10 @@ impl std::fmt::Display for FitOutcome {
         r.descending_fraction * 100.0
         )?;
         if let Some(reason) = &r.degenerate {
-            writeln!(f, "  warning: {reason} (kept: llpm-paper trains on it)")?;
+            writeln!(
+                f,
+                "  warning: {reason} (kept: the gate flags it, and a training trains on it)"
+            )?;
         }
         writeln!(
             f,

@@ -76,6 +76,39 @@ pub enum VForm {
     Scalar,
 }
 
+/// How `llpm`'s rate residual `r` (`ΔV + c·k·Δt` per step, or per second) enters the loss.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RateLoss {
+    /// `β1·r²` (the default, the paper's): V descends at exactly the rate `c`, no faster and
+    /// no slower (with `rate_huber`, linear beyond it).
+    #[default]
+    Squared,
+    /// `β1·max(0, r)`: V descends at least at the rate `c` and is not penalised for descending
+    /// faster, the one-sided form of Lyapunov risk's descent term, so that llpm's loss and
+    /// Lyapunov risk's can be compared at the same V (`rate_huber` does not apply).
+    Hinge,
+}
+
+/// What a fit the degeneracy check rejects does (V constant on the expert states, nowhere
+/// larger along them than at the goal, or descending along fewer than 60% of the moving
+/// transitions).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitGate {
+    /// Each method's own rule (the default): `llpm` and `lyap-risk` reject it (the run fails
+    /// and a report counts it 0), `llpm-paper` flags it and trains on it (the paper's
+    /// method has no gate).
+    #[default]
+    Method,
+    /// Every fitted method rejects it.
+    Reject,
+    /// Every fitted method flags it (the fit report's `degenerate`, summary.json's
+    /// `fit_degenerate`) and trains on it: an ablation row then measures the method, not
+    /// the gate.
+    Flag,
+}
+
 /// Per-feature weights of the quadratic proxy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -122,6 +155,18 @@ pub struct ProxyConfig {
     pub anchor_weight: f32,
     /// `llpm`: the form of V, `sum-of-squares` or `scalar`.
     pub form: VForm,
+    /// `llpm-paper` and `lyap-risk`: the form of V, `scalar` (theirs, the default) or
+    /// `sum-of-squares` (llpm's, with `sos_dim` and `quadratic_prior`), so that each loss can
+    /// be compared at the same V.
+    #[serde(skip_serializing_if = "is_scalar")]
+    pub baseline_form: VForm,
+    /// How the rate residual enters the loss of `llpm` and `llpm-paper`: `squared` or
+    /// `hinge`.
+    #[serde(skip_serializing_if = "is_squared")]
+    pub rate_loss: RateLoss,
+    /// What a degenerate fit does: `method` (each method's own rule), `reject` or `flag`.
+    #[serde(skip_serializing_if = "is_method_gate")]
+    pub gate: FitGate,
     /// `llpm`: outputs `m` of the network `h` in `V = ‖h(x) − h(x*)‖²/m + prior·‖x − x*‖²/d`.
     pub sos_dim: usize,
     /// `llpm`: weight of the quadratic prior in that form (V ≥ prior·‖x − x*‖²/d, x the
@@ -184,6 +229,9 @@ impl Default for ProxyConfig {
             settle_radius: 0.3,
             anchor_weight: 1.0,
             form: VForm::SumOfSquares,
+            baseline_form: VForm::Scalar,
+            rate_loss: RateLoss::Squared,
+            gate: FitGate::Method,
             sos_dim: 16,
             quadratic_prior: 0.1,
             rate_horizon: 0,
@@ -202,7 +250,32 @@ impl Default for ProxyConfig {
     }
 }
 
+// The keys added after run directories first recorded this table are left out of a resolved
+// config at their defaults, so that a grid's record of earlier runs still matches its cells.
+fn is_scalar(form: &VForm) -> bool {
+    *form == VForm::Scalar
+}
+
+fn is_squared(loss: &RateLoss) -> bool {
+    *loss == RateLoss::Squared
+}
+
+fn is_method_gate(gate: &FitGate) -> bool {
+    *gate == FitGate::Method
+}
+
 impl ProxyConfig {
+    /// The form of V that `method` fits: `form` for `llpm`, `baseline_form` for `llpm-paper`
+    /// and `lyap-risk` (the quadratic proxy has neither).
+    pub fn form_of(&self, method: ProxyMethod) -> VForm {
+        match method {
+            ProxyMethod::Llpm => self.form,
+            ProxyMethod::LlpmPaper | ProxyMethod::LyapRisk | ProxyMethod::Quadratic => {
+                self.baseline_form
+            }
+        }
+    }
+
     /// Checks the table: hidden widths as a stored network allows (at most 15 layers of 1
     /// to 4096), `c`, `beta1`, `settle_radius`, `quadratic_prior` finite and ≥ 0, `beta2` in
     /// [0, 1e6], `k` and `v_clip` in (0, 1e6], `epsilon` in (0, 1], `rate_horizon_frac` in

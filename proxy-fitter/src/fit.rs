@@ -21,7 +21,7 @@ use report::check_degenerate;
 pub use report::{FitReport, LossTermsReport};
 use train::{train, TrainData};
 
-use crate::config::{ProxyConfig, ProxyMethod, QuadraticScale};
+use crate::config::{FitGate, ProxyConfig, ProxyMethod, QuadraticScale};
 use crate::dataset::ExpertDataset;
 use crate::error::ProxyError;
 use crate::loss::LossTerms;
@@ -52,7 +52,9 @@ pub struct FitTask<'a> {
 /// width;
 /// [`ProxyError::Degenerate`] when the fitted V is constant on expert states, not larger
 /// anywhere along the trajectories than at the goal, or does not decrease along most expert
-/// transitions.
+/// transitions, and `config.gate` rejects such a fit (`method`: llpm and lyap-risk do,
+/// llpm-paper flags it in [`FitReport::degenerate`] and returns it; `reject`; `flag`: every
+/// method returns it flagged).
 pub fn fit_proxy(
     task: FitTask<'_>,
     config: &ProxyConfig,
@@ -197,9 +199,19 @@ pub fn fit_proxy(
     let mut report = report;
     match (config.method, check_degenerate(&report)) {
         (ProxyMethod::Quadratic, _) | (_, Ok(())) => {}
-        // The 60% gate is llpm's invention: the paper's method trains on its fit regardless.
-        (ProxyMethod::LlpmPaper, Err(err)) => report.degenerate = Some(err.to_string()),
-        (_, Err(err)) => return Err(err),
+        (method, Err(err)) => {
+            // The 60% gate is llpm's invention: the paper's method trains on its fit
+            // regardless, and so does any method in an ungated ablation (`gate = "flag"`).
+            let flag = match config.gate {
+                FitGate::Method => method == ProxyMethod::LlpmPaper,
+                FitGate::Reject => false,
+                FitGate::Flag => true,
+            };
+            if !flag {
+                return Err(err);
+            }
+            report.degenerate = Some(err.to_string());
+        }
     }
     Ok((model, report))
 }

@@ -19,7 +19,10 @@ mod reward_model;
 mod robustness;
 mod spans;
 
-pub use config::{ProxyConfig, ProxyMethod, QuadraticScale, RewardShape, VForm, MAX_FIT_UPDATES};
+pub use config::{
+    FitGate, ProxyConfig, ProxyMethod, QuadraticScale, RateLoss, RewardShape, VForm,
+    MAX_FIT_UPDATES,
+};
 pub use config_checks::MAX_BATCH_SIZE;
 pub use dataset::{DatasetFormat, ExpertDataset};
 pub use error::{DatasetError, GaifoConfigError, ProxyConfigError, ProxyError};

@@ -19,6 +19,9 @@ pub struct LlpmLossParams {
     pub huber: f32,
     /// Weight of the anchor term on settled samples (1 in the llpm default).
     pub anchor: f32,
+    /// The one-sided rate term `max(0, r)` instead of `r²` (`proxy.rate_loss = "hinge"`):
+    /// descending faster than `c` costs nothing; `huber` does not apply.
+    pub hinge: bool,
 }
 
 /// The loss and its terms, each already weighted, for a fit report.
@@ -53,7 +56,8 @@ impl LossTerms {
 /// `V(s') − V(s) + c·k·Δt` (per step). `V(s')` is a constant (stopped gradient).
 /// `settled[b]` replaces sample `b`'s rate term with the anchor `V(s)²`; pass all `false`
 /// (and all `k = 1`, `huber = 0`) for the paper's loss. With `huber = δ > 0`, `r²` becomes
-/// `2δ|r| − δ²` where `|r| > δ`.
+/// `2δ|r| − δ²` where `|r| > δ`; with `hinge`, `r²` becomes `max(0, r)` (its gradient 1
+/// where `r > 0`, else 0).
 ///
 /// Writes `∂L/∂V(s_b)` into `d_v_s` and returns the terms and `∂L/∂V(s*)`.
 ///
@@ -93,8 +97,15 @@ pub fn llpm_loss(
             } else {
                 (p.c + delta / span_s, -1.0 / span_s)
             };
-            // r² or, past the Huber threshold, its tangent continuation 2δ|r| − δ².
-            let (loss, dloss_dr) = if p.huber > 0.0 && r.abs() > p.huber {
+            // r² or, past the Huber threshold, its tangent continuation 2δ|r| − δ²; or the
+            // hinge max(0, r).
+            let (loss, dloss_dr) = if p.hinge {
+                if r > 0.0 {
+                    (r, 1.0)
+                } else {
+                    (0.0, 0.0)
+                }
+            } else if p.huber > 0.0 && r.abs() > p.huber {
                 (
                     2.0 * p.huber * r.abs() - p.huber * p.huber,
                     2.0 * p.huber * r.signum(),
@@ -171,6 +182,7 @@ mod tests {
             per_step: false,
             anchor: 1.0,
             huber: 0.0,
+            hinge: false,
         };
         let v_s = [1.0, -0.5];
         let v_next = [0.5, -0.25];
@@ -199,6 +211,7 @@ mod tests {
             per_step: true,
             anchor: 1.0,
             huber: 0.0,
+            hinge: false,
         };
         let v_s = [0.4, 0.1];
         let v_next = [0.2, 0.1];
@@ -244,6 +257,7 @@ mod tests {
             per_step: true,
             anchor: 1.0,
             huber: 0.1,
+            hinge: false,
         };
         let mut d = [0.0; 2];
         // r = 0.9 − 1.0 + 0.1 = 0 and r = 1.3 − 1.0 + 0.1 = 0.4 (> δ = 0.1):
@@ -273,6 +287,7 @@ mod tests {
             per_step: true,
             anchor: 1.0,
             huber: 0.0,
+            hinge: false,
         };
         let mut d = [0.0];
         // V falls by 0.3 over 3 steps of 0.1 s at rate 1: no residual.
@@ -320,7 +335,9 @@ mod tests {
                     c + delta / span_s
                 };
                 let h = p.huber as f64;
-                let loss = if h > 0.0 && r.abs() > h {
+                let loss = if p.hinge {
+                    r.max(0.0)
+                } else if h > 0.0 && r.abs() > h {
                     2.0 * h * r.abs() - h * h
                 } else {
                     r * r
@@ -374,6 +391,7 @@ mod tests {
                 per_step,
                 huber,
                 anchor: 0.5,
+                hinge: false,
             };
             let mut d = [0.0; 4];
             let (t, d_goal) = llpm_loss(&v_s, &v_next, &steps, &settled, v_goal, &p, &mut d);
@@ -391,6 +409,80 @@ mod tests {
                     "per_step {per_step} input {k}: got {g} fd {fd}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_hinge_rate_term_counts_only_too_slow_descents() {
+        // Per step, c·Δt = 0.1: r = ΔV + 0.1. Sample 0 descends by 0.3 (r = −0.2: faster than
+        // c, free), sample 1 by 0.05 (r = 0.05), sample 2 ascends by 0.2 (r = 0.3).
+        let p = LlpmLossParams {
+            c: 1.0,
+            beta1: 2.0,
+            dt_s: 0.1,
+            per_step: true,
+            anchor: 1.0,
+            huber: 0.1, // does not apply to the hinge
+            hinge: true,
+        };
+        let mut d = [0.0; 3];
+        let (t, _) = llpm_loss(
+            &[1.0, 1.0, 1.0],
+            &[0.7, 0.95, 1.2],
+            &[1.0; 3],
+            &[false; 3],
+            0.0,
+            &p,
+            &mut d,
+        );
+        // rate = 2·(0 + 0.05 + 0.3)/3; ∂/∂V(s) = β1·(∂r/∂V(s) = −1)/B where r > 0.
+        assert!((t.rate - 0.7 / 3.0).abs() < 1e-6, "{t:?}");
+        assert_eq!(d[0], 0.0);
+        assert!(
+            (d[1] + 2.0 / 3.0).abs() < 1e-6 && (d[2] + 2.0 / 3.0).abs() < 1e-6,
+            "{d:?}"
+        );
+    }
+
+    #[test]
+    fn hinge_gradients_match_f64_finite_differences() {
+        // Residuals on both sides of the hinge, each at least 0.15 from its kink, per step and
+        // per second (c = 1.5, Δt = 0.1); a settled sample and a negative V for the other
+        // terms; and the goal term.
+        let v_s = [0.3f32, -0.2, 0.9, -0.4, 0.5];
+        let v_next = [0.0f32, 0.0, 1.0, -0.1, 0.2];
+        let settled = [false, true, false, false, false];
+        let steps = [1.0, 1.0, 3.0, 2.0, 1.0];
+        let v_goal = 0.2f32;
+        // Per step: r = −0.15, (settled), 0.55, 0.6, −0.15. Per second (k·Δt = 0.1, 0.3, 0.2,
+        // 0.1): r = −1.5, (settled), 1.83, 3.0, −1.5.
+        for per_step in [true, false] {
+            let p = LlpmLossParams {
+                c: 1.5,
+                beta1: 0.7,
+                dt_s: 0.1,
+                per_step,
+                huber: 0.0,
+                anchor: 0.5,
+                hinge: true,
+            };
+            let mut d = [0.0; 5];
+            let (t, d_goal) = llpm_loss(&v_s, &v_next, &steps, &settled, v_goal, &p, &mut d);
+            let x: Vec<f64> = v_s.iter().chain([&v_goal]).map(|&v| v as f64).collect();
+            let f = |x: &[f64]| llpm_reference(x, &v_next, &steps, &settled, &p);
+            assert!(close(t.total, f(&x)), "per_step {per_step}: {t:?}");
+            assert!(t.rate > 0.0, "{t:?}");
+            let mut zero = 0;
+            for (k, &g) in d.iter().chain([&d_goal]).enumerate() {
+                let fd = central_difference(f, &x, k);
+                zero += usize::from(fd == 0.0);
+                assert!(
+                    close(g, fd),
+                    "per_step {per_step} input {k}: got {g} fd {fd}"
+                );
+            }
+            // Samples 0 and 4 descend faster than c and are positive: no gradient at all.
+            assert_eq!((d[0], d[4], zero), (0.0, 0.0, 2), "{d:?}");
         }
     }
 

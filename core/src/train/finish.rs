@@ -48,6 +48,10 @@ pub struct TrainSummary {
     pub normalized_score: f64,
     /// The proxy fit, for fitted methods.
     pub fit: Option<FitReport>,
+    /// For fitted methods: whether the run trained on a fit the degeneracy check flagged
+    /// (`proxy.gate`; the reason and the check's figures are in `fit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit_degenerate: Option<bool>,
     /// Which batches the iterations trained on: the collection scheme.
     pub collection: Collection,
     /// Counts and waiting time of the transport (zero for actor threads).
@@ -171,6 +175,7 @@ pub fn finish(
         normalized_score: normalized_score(eval.task_return.mean, &setup.scores),
         scores: setup.scores,
         eval,
+        fit_degenerate: setup.fit.as_ref().map(|f| f.degenerate.is_some()),
         fit: setup.fit,
         collection: Collection::of(config),
         transport: trained.counters,

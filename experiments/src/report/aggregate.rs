@@ -97,6 +97,10 @@ pub struct RunRecord {
     pub seed: u64,
     /// How it ended.
     pub outcome: RunOutcome,
+    /// It trained on a fit the degeneracy check flagged instead of rejecting it
+    /// (`proxy.gate = "flag"`, or llpm-paper's own rule): summary.json's `fit_degenerate`, or
+    /// a reason in its `fit.degenerate`.
+    pub fit_flagged: bool,
     /// `(env_steps, normalized_score)` of each `metrics.csv` row with a finite score.
     pub curve: Vec<(f64, f64)>,
 }
@@ -261,6 +265,8 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
                 )
             })
         };
+        let fit_flagged = field(&["fit_degenerate"]).as_bool() == Some(true)
+            || field(&["fit", "degenerate"]).is_string();
         let metrics = dir.join("metrics.csv");
         let curve = if metrics.is_file() {
             read_curve(&metrics)?
@@ -290,6 +296,7 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
                     }
                 },
             },
+            fit_flagged,
             curve,
         }));
     }
@@ -338,6 +345,7 @@ fn read_run(dir: &Path) -> Result<Option<RunRecord>, ReportError> {
         trajectories,
         seed,
         outcome,
+        fit_flagged: false,
         curve: Vec::new(),
     }))
 }
@@ -412,6 +420,11 @@ impl Group<'_> {
             .iter()
             .filter(|r| matches!(r.outcome, RunOutcome::FitRejected(_)))
             .count()
+    }
+
+    /// Runs that trained on a fit the degeneracy check flagged.
+    pub fn fit_flagged(&self) -> usize {
+        self.runs.iter().filter(|r| r.fit_flagged).count()
     }
 
     /// Runs that failed otherwise.

@@ -94,6 +94,7 @@ mod tests {
                 wall_seconds: None,
                 driving: Some(DrivingSummary::of(&figures, Some(30.0))),
             },
+            fit_flagged: false,
             curve: Vec::new(),
         }
     }

@@ -496,6 +496,7 @@ mod tests {
             trajectories: 2,
             seed: 100,
             outcome: RunOutcome::Failed("x".into()),
+            fit_flagged: false,
             curve: Vec::new(),
         }
     }

@@ -459,6 +459,7 @@ mod tests {
             trajectories: k,
             seed,
             outcome,
+            fit_flagged: false,
             curve: Vec::new(),
         }
     }

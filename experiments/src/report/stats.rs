@@ -122,6 +122,9 @@ pub struct ScoreStat {
     pub interval: Interval,
     /// Runs whose fit was rejected (counted 0).
     pub fit_rejected: usize,
+    /// Runs that trained on a fit the degeneracy check flagged (`proxy.gate = "flag"`, or
+    /// llpm-paper's own rule).
+    pub fit_flagged: usize,
 }
 
 /// llpm against one other row in one (env, k), paired by seed.
@@ -153,6 +156,7 @@ pub fn score_stats(runs: &[RunRecord]) -> Vec<ScoreStat> {
                 row: g.label.clone(),
                 interval: bootstrap_mean(&scores, RESAMPLES, BOOTSTRAP_SEED)?,
                 fit_rejected: g.fit_rejected(),
+                fit_flagged: g.fit_flagged(),
             })
         })
         .collect()
@@ -211,7 +215,7 @@ pub fn fmt_difference(i: &Interval) -> String {
 }
 
 /// The section of `report.md` with the intervals and the paired comparisons, per env: a
-/// table of rows × k (mean [lo, hi], with rejected fits counted) and one of
+/// table of rows × k (mean [lo, hi], with rejected and flagged fits counted) and one of
 /// llpm's verdicts against each other row. Empty without runs that count.
 pub fn stats_md(runs: &[RunRecord]) -> String {
     use std::fmt::Write as _;
@@ -262,6 +266,9 @@ pub fn stats_md(runs: &[RunRecord]) -> String {
                     if s.fit_rejected > 0 {
                         notes.push(format!("{} fit rejected", s.fit_rejected));
                     }
+                    if s.fit_flagged > 0 {
+                        notes.push(format!("{} fit flagged", s.fit_flagged));
+                    }
                     format!("{} ({})", fmt_interval(&s.interval), notes.join("; "))
                 })
                 .collect();
@@ -301,20 +308,21 @@ pub fn stats_md(runs: &[RunRecord]) -> String {
 /// `stats.csv`: a header, then a `score` row per (env, k, row) and a `paired` row per (env,
 /// k, other row) of llpm's comparisons.
 pub fn stats_csv(runs: &[RunRecord]) -> String {
-    let mut out =
-        String::from("kind,env,trajectories,row,against,n,mean,lo,hi,verdict,fit_rejected,seeds\n");
+    let mut out = String::from(
+        "kind,env,trajectories,row,against,n,mean,lo,hi,verdict,fit_rejected,fit_flagged,seeds\n",
+    );
     for s in score_stats(runs) {
         let i = s.interval;
         out.push_str(&format!(
-            "score,{},{},{},,{},{},{},{},,{},\n",
-            s.env, s.trajectories, s.row, i.n, i.mean, i.lo, i.hi, s.fit_rejected
+            "score,{},{},{},,{},{},{},{},,{},{},\n",
+            s.env, s.trajectories, s.row, i.n, i.mean, i.lo, i.hi, s.fit_rejected, s.fit_flagged
         ));
     }
     for p in paired_stats(runs) {
         let i = p.diff;
         let seeds: Vec<String> = p.seeds.iter().map(u64::to_string).collect();
         out.push_str(&format!(
-            "paired,{},{},{BASE_ROW},{},{},{},{},{},{},,{}\n",
+            "paired,{},{},{BASE_ROW},{},{},{},{},{},{},,,{}\n",
             p.env,
             p.trajectories,
             p.other,
@@ -351,6 +359,7 @@ mod tests {
                 wall_seconds: None,
                 driving: None,
             },
+            fit_flagged: false,
             curve: Vec::new(),
         }
     }
@@ -484,9 +493,13 @@ mod tests {
             outcome: RunOutcome::FitRejected("degenerate".into()),
             ..run("lyap-risk", 2, 0, 0.0)
         });
+        runs[1].fit_flagged = true;
         let md = stats_md(&runs);
         assert!(md.contains("| llpm | 0.95 [0.95, 0.95] (n = 3) |"), "{md}");
-        assert!(md.contains("| gaifo | 0.50 [0.50, 0.50] (n = 3) |"), "{md}");
+        assert!(
+            md.contains("| gaifo | 0.50 [0.50, 0.50] (n = 3; 1 fit flagged) |"),
+            "{md}"
+        );
         assert!(
             md.contains("| lyap-risk | 0.00 [0.00, 0.00] (n = 1; 1 fit rejected) |"),
             "{md}"
@@ -507,9 +520,9 @@ mod tests {
         for x in &fields[6..9] {
             assert!((x.parse::<f64>().unwrap() - 0.45).abs() < 1e-12, "{paired}");
         }
-        assert_eq!(&fields[9..], ["beats", "", "0 1 2"], "{paired}");
+        assert_eq!(&fields[9..], ["beats", "", "", "0 1 2"], "{paired}");
         assert!(
-            csv.contains("score,car,2,gaifo,,3,0.5,0.5,0.5,,0,"),
+            csv.contains("score,car,2,gaifo,,3,0.5,0.5,0.5,,0,1,"),
             "{csv}"
         );
     }

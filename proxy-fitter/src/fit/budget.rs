@@ -1,7 +1,7 @@
 //! The fit's budget: how many minibatch updates, how far the rate term looks, the descent
 //! rate, the learning-rate schedule and the updates the report averages over.
 
-use crate::config::{ProxyConfig, ProxyMethod, MAX_FIT_UPDATES};
+use crate::config::{ProxyConfig, ProxyMethod, RateLoss, MAX_FIT_UPDATES};
 use crate::error::ProxyError;
 use crate::loss::LlpmLossParams;
 
@@ -69,6 +69,7 @@ pub(super) fn loss_params(
             _ => 0.0,
         },
         anchor: config.anchor_weight,
+        hinge: config.rate_loss == RateLoss::Hinge,
     }
 }
 

@@ -34,9 +34,11 @@ pub struct FitReport {
     pub v_peak_median: f32,
     /// Fraction of moving expert transitions along which V decreases.
     pub descending_fraction: f32,
-    /// Why the fit is degenerate, for `llpm-paper` (whose fit is kept and trained on, as the
-    /// paper's method would, so that the baseline reports what it actually scores); every
-    /// other learned method refuses a degenerate fit instead.
+    /// Why the fit is degenerate, where the gate flags it instead of rejecting it
+    /// (`proxy.gate`: `llpm-paper` by default, whose fit is kept and trained on, as the
+    /// paper's method would, so that the baseline reports what it actually scores; every
+    /// fitted method with `gate = "flag"`); with the default gate every other learned method
+    /// refuses a degenerate fit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub degenerate: Option<String>,
 }

@@ -1,7 +1,7 @@
 //! The tests of the proxy fit.
 
 use super::*;
-use crate::config::VForm;
+use crate::config::{FitGate, RateLoss, VForm};
 
 /// A 2-D system that contracts to the origin: s' = 0.9 s, from several starts.
 fn contracting_dataset() -> ExpertDataset {
@@ -336,4 +336,113 @@ fn a_constant_landscape_is_reported_as_degenerate() {
     };
     let err = check_degenerate(&report).unwrap_err().to_string();
     assert!(err.contains("constant on the expert states"), "{err}");
+}
+
+/// Trajectories of independent uniform states in [−1, 1]²: no V of the state descends along
+/// more than about half of their transitions (a pair is as likely either way round), so every
+/// learned fit of them fails the 60% check.
+fn shuffled_dataset() -> ExpertDataset {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let obs: Vec<f32> = (0..5 * 30 * 2)
+        .map(|_| rng.random_range(-1.0f32..1.0))
+        .collect();
+    ExpertDataset::new(obs, 2, vec![30; 5]).unwrap()
+}
+
+#[test]
+fn the_gate_rejects_or_flags_a_degenerate_fit_as_configured() {
+    let data = shuffled_dataset();
+    let fit = |method: ProxyMethod, gate: FitGate| {
+        let config = ProxyConfig {
+            method,
+            gate,
+            updates: 300,
+            ..ProxyConfig::default()
+        };
+        fit_proxy(task(&data), &config, 5)
+    };
+    let degenerate = |e: ProxyError| {
+        let text = e.to_string();
+        assert!(text.contains("fit is degenerate"), "{text}");
+    };
+    // Each method's own rule: llpm and lyap-risk refuse it, llpm-paper trains on it flagged.
+    degenerate(fit(ProxyMethod::Llpm, FitGate::Method).unwrap_err());
+    degenerate(fit(ProxyMethod::LyapRisk, FitGate::Method).unwrap_err());
+    let (_, paper) = fit(ProxyMethod::LlpmPaper, FitGate::Method).unwrap();
+    let reason = paper.degenerate.unwrap_or_default();
+    assert!(reason.contains("fit is degenerate"), "{reason}");
+    // `reject` refuses llpm-paper's too; `flag` returns every method's, flagged, with the
+    // check's figures.
+    degenerate(fit(ProxyMethod::LlpmPaper, FitGate::Reject).unwrap_err());
+    for method in [
+        ProxyMethod::Llpm,
+        ProxyMethod::LyapRisk,
+        ProxyMethod::LlpmPaper,
+    ] {
+        let (model, report) = fit(method, FitGate::Flag).unwrap();
+        assert!(report.degenerate.is_some(), "{method:?}: {report:?}");
+        assert!(report.descending_fraction < 0.6, "{report:?}");
+        assert!(model.value(&[0.5, 0.5]).is_finite());
+    }
+    // A fit that passes is never flagged.
+    let contracting = contracting_dataset();
+    let config = ProxyConfig {
+        gate: FitGate::Flag,
+        updates: 1500,
+        ..ProxyConfig::default()
+    };
+    let (_, report) = fit_proxy(task(&contracting), &config, 7).unwrap();
+    assert_eq!(report.degenerate, None);
+}
+
+#[test]
+fn the_paper_loss_and_lyapunov_risk_take_llpms_sum_of_squares_form() {
+    let data = contracting_dataset();
+    let fit = |method: ProxyMethod, baseline_form: VForm| {
+        let config = ProxyConfig {
+            method,
+            baseline_form,
+            updates: 1500,
+            ..ProxyConfig::default()
+        };
+        fit_proxy(task(&data), &config, 7).unwrap()
+    };
+    for method in [ProxyMethod::LlpmPaper, ProxyMethod::LyapRisk] {
+        let (scalar, _) = fit(method, VForm::Scalar);
+        let (sos, report) = fit(method, VForm::SumOfSquares);
+        // Zero at the goal and never negative by construction, stored with its head.
+        assert_eq!(sos.value(&[0.0, 0.0]), 0.0, "{method:?}");
+        assert!(scalar.value(&[0.0, 0.0]) != 0.0, "{method:?}");
+        assert!(sos.value(&[-3.0, 2.0]) > 0.0);
+        assert_eq!(sos.method(), method);
+        let mut file = llpm_nn::TensorFile::default();
+        sos.write_to(&mut file).unwrap();
+        assert!(file.metadata("v.sos_prior").is_some(), "{method:?}");
+        let mut file = llpm_nn::TensorFile::default();
+        scalar.write_to(&mut file).unwrap();
+        assert!(file.metadata("v.sos_prior").is_none(), "{method:?}");
+        assert!(report.descending_fraction > 0.6, "{method:?}: {report:?}");
+    }
+    // `baseline_form` is not llpm's: llpm keeps `form`.
+    let (llpm, _) = fit(ProxyMethod::Llpm, VForm::Scalar);
+    assert_eq!(llpm.value(&[0.0, 0.0]), 0.0);
+}
+
+#[test]
+fn the_hinge_rate_loss_changes_the_llpm_fit_and_still_descends() {
+    let data = contracting_dataset();
+    let fit = |rate_loss: RateLoss| {
+        let config = ProxyConfig {
+            rate_loss,
+            updates: 1500,
+            ..ProxyConfig::default()
+        };
+        fit_proxy(task(&data), &config, 7).unwrap()
+    };
+    let (squared, _) = fit(RateLoss::Squared);
+    let (hinge, report) = fit(RateLoss::Hinge);
+    assert_ne!(squared, hinge);
+    assert!(report.descending_fraction > 0.9, "{report:?}");
+    assert!(hinge.value(&[0.8, 0.0]) > hinge.value(&[0.2, 0.0]));
 }

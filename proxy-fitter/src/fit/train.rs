@@ -56,9 +56,9 @@ pub(super) fn train(
     let row = |r: usize| &obs[r * d..(r + 1) * d];
     let mut report_terms = LossTerms::default();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    // llpm: the sum-of-squares form with m outputs (unless `form = "scalar"`); the
-    // others: one scalar output.
-    let m = if method == ProxyMethod::Llpm && config.form == VForm::SumOfSquares {
+    // The sum-of-squares form with m outputs (llpm unless `form = "scalar"`, llpm-paper and
+    // lyap-risk with `baseline_form = "sum-of-squares"`), else one scalar output.
+    let m = if config.form_of(method) == VForm::SumOfSquares {
         config.sos_dim.max(2)
     } else {
         1
