@@ -1096,11 +1096,21 @@ fn a_stalled_telemetry_link_does_not_delay_the_commands() {
     let started = Instant::now();
     let (car, car_port) = spawn_car_over(&sb, 9, port, "tcp", &["--max-cycles", "60"], &envs);
     op.status_where("start", |v| v["event"] == "started");
+    // The car stands and reports for 2 s first: some 40 telemetry records wait in their queue,
+    // a second each. The answer to the push must not wait behind them (it did when status and
+    // telemetry shared one queue: the push gave up after its 10 s).
+    std::thread::sleep(Duration::from_secs(2));
+    let pushed = Instant::now();
     push(&sb, 9, &format!("tcp/127.0.0.1:{car_port}"), &[]).ok();
+    let answered = pushed.elapsed();
+    assert!(
+        answered < Duration::from_secs(8),
+        "the car's answer to the push took {answered:?}"
+    );
     let summary = json(car.finish(WAIT).ok());
     let took = started.elapsed();
     assert_eq!(summary["cycles"], 60, "{summary}");
-    assert!(took < Duration::from_secs(15), "60 cycles took {took:?}");
+    assert!(took < Duration::from_secs(17), "60 cycles took {took:?}");
     let p99 = summary["latency_p99_us"].as_f64().unwrap();
     assert!(
         p99 < 100_000.0,

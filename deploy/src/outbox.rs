@@ -1,7 +1,9 @@
-//! [`Outbox`]: the car's status events and telemetry leave the control loop through a bounded
-//! queue to a thread of their own, which publishes them. The loop never waits for the
-//! network: when the queue is full (a subscriber stopped reading and zenoh blocks the put),
-//! the message is dropped and counted, and the loop keeps its period and its watchdog.
+//! [`Outbox`]: the car's status events and telemetry leave the control loop through bounded
+//! queues, one per channel, each to a thread of its own that publishes it. The loop never
+//! waits for the network: when a queue is full (a subscriber stopped reading and zenoh blocks
+//! the put), the message is dropped and counted, and the loop keeps its period and its
+//! watchdog. A stalled telemetry link never delays a status event (a stop, the answer to a
+//! pushed policy or a control word): the two do not share a queue.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
@@ -11,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use llpm_transport::net::BytesPublisher;
 
-/// Messages the queue holds before it drops.
+/// Messages each queue holds before it drops.
 pub const OUTBOX_CAPACITY: usize = 256;
 
 /// Fault injection (tests of the loop's timing): the publisher thread sleeps this many
@@ -30,14 +32,19 @@ pub enum Channel {
 /// The sending side; cheap to clone (the verifier thread has one).
 #[derive(Clone)]
 pub struct OutboxSender {
-    tx: SyncSender<(Channel, Vec<u8>)>,
+    status: SyncSender<Vec<u8>>,
+    telemetry: SyncSender<Vec<u8>>,
     dropped: Arc<AtomicU64>,
 }
 
 impl OutboxSender {
-    /// Queues `message` for `channel`; drops it (counted) when the queue is full.
+    /// Queues `message` for `channel`; drops it (counted) when that channel's queue is full.
     pub fn send(&self, channel: Channel, message: Vec<u8>) {
-        match self.tx.try_send((channel, message)) {
+        let tx = match channel {
+            Channel::Status => &self.status,
+            Channel::Telemetry => &self.telemetry,
+        };
+        match tx.try_send(message) {
             Ok(()) => {}
             Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
@@ -45,78 +52,77 @@ impl OutboxSender {
         }
     }
 
-    /// Messages dropped so far because the queue was full.
+    /// Messages dropped so far because a queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
 }
 
-/// The queue and its publisher thread.
+/// The queues and their publisher threads.
 pub struct Outbox {
     sender: Option<OutboxSender>,
-    thread: Option<JoinHandle<()>>,
+    threads: Vec<JoinHandle<()>>,
 }
 
 impl Outbox {
-    /// Starts the thread that publishes on `status` and `telemetry`.
+    /// Starts the threads that publish on `status` and `telemetry`.
     pub fn spawn(status: BytesPublisher, telemetry: BytesPublisher) -> Self {
-        let (tx, rx) = sync_channel(OUTBOX_CAPACITY);
+        let (status_tx, status_rx) = sync_channel(OUTBOX_CAPACITY);
+        let (telemetry_tx, telemetry_rx) = sync_channel(OUTBOX_CAPACITY);
         let stall = fault_stall();
-        let thread = std::thread::Builder::new()
-            .name("car-outbox".into())
-            .spawn(move || publish_all(&rx, &status, &telemetry, stall))
-            .ok();
+        let threads = [
+            ("car-status", status, status_rx, Duration::ZERO),
+            ("car-telemetry", telemetry, telemetry_rx, stall),
+        ]
+        .into_iter()
+        .filter_map(|(name, publisher, rx, stall)| {
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn(move || publish_all(&rx, &publisher, stall))
+                .ok()
+        })
+        .collect();
         Self {
             sender: Some(OutboxSender {
-                tx,
+                status: status_tx,
+                telemetry: telemetry_tx,
                 dropped: Arc::new(AtomicU64::new(0)),
             }),
-            thread,
+            threads,
         }
     }
 
-    /// A sender onto the queue.
+    /// A sender onto the queues.
     pub fn sender(&self) -> OutboxSender {
         self.sender
             .clone()
             .expect("the outbox is open until closed")
     }
 
-    /// Closes the queue and waits up to `timeout` for what is queued to be published; a
+    /// Closes the queues and waits up to `timeout` for what is queued to be published; a
     /// thread still blocked in a put after that is left to the process's exit.
     pub fn close(&mut self, timeout: Duration) {
         self.sender = None;
-        let Some(thread) = self.thread.take() else {
-            return;
-        };
         let deadline = Instant::now() + timeout;
-        while !thread.is_finished() && Instant::now() < deadline {
+        while self.threads.iter().any(|t| !t.is_finished()) && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
         }
-        if thread.is_finished() {
-            let _ = thread.join();
+        for thread in std::mem::take(&mut self.threads) {
+            if thread.is_finished() {
+                let _ = thread.join();
+            }
         }
     }
 }
 
-fn publish_all(
-    rx: &Receiver<(Channel, Vec<u8>)>,
-    status: &BytesPublisher,
-    telemetry: &BytesPublisher,
-    stall: Duration,
-) {
-    while let Ok((channel, message)) = rx.recv() {
-        let result = match channel {
-            Channel::Status => status.put(&message),
-            Channel::Telemetry => {
-                if !stall.is_zero() {
-                    std::thread::sleep(stall);
-                }
-                telemetry.put(&message)
-            }
-        };
-        if let Err(err) = result {
-            tracing::debug!("car outbox: {channel:?} not sent: {err}");
+/// Publishes every message of `rx` on `publisher`, each after `stall` (fault injection).
+fn publish_all(rx: &Receiver<Vec<u8>>, publisher: &BytesPublisher, stall: Duration) {
+    while let Ok(message) = rx.recv() {
+        if !stall.is_zero() {
+            std::thread::sleep(stall);
+        }
+        if let Err(err) = publisher.put(&message) {
+            tracing::debug!("car outbox: {} not sent: {err}", publisher.key());
         }
     }
 }
