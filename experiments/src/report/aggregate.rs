@@ -436,6 +436,17 @@ impl Group<'_> {
     }
 }
 
+/// The distinct `names`, in the order they first appear (envs, rows of a table).
+pub fn first_seen<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut seen: Vec<&str> = Vec::new();
+    for name in names {
+        if !seen.contains(&name) {
+            seen.push(name);
+        }
+    }
+    seen
+}
+
 /// The runs grouped by (env, method row, trajectories), in [`find_runs`]'s order.
 pub fn groups(runs: &[RunRecord]) -> Vec<Group<'_>> {
     type Key = (usize, String, usize, String, usize);

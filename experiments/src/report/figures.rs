@@ -9,7 +9,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::aggregate::{groups, mean_std, Group, RunOutcome, RunRecord};
+use super::aggregate::{first_seen, groups, mean_std, Group, RunOutcome, RunRecord};
 use super::method_color;
 use llpm_core::files::write_atomic;
 use llpm_core::plots::draw::{ensure_font, format_count, format_value, padded, FONT};
@@ -411,13 +411,7 @@ where
 /// A run whose proxy, expert data or config cannot be read; a file that cannot be written.
 pub fn fig1b(runs: &[RunRecord], dir: &Path) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    let mut envs: Vec<&str> = Vec::new();
-    for r in runs {
-        if !envs.contains(&r.env.as_str()) {
-            envs.push(&r.env);
-        }
-    }
-    for env in envs {
+    for env in first_seen(runs.iter().map(|r| r.env.as_str())) {
         let pick = runs
             .iter()
             .filter(|r| {

@@ -4,7 +4,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::aggregate::{env_rank, groups, method_rank, Group, RunOutcome, RunRecord, THRESHOLD};
+use super::aggregate::{
+    env_rank, first_seen, groups, method_rank, Group, RunOutcome, RunRecord, THRESHOLD,
+};
 use super::driving::driving_table;
 
 /// How long the finished runs took: the sum of their `wall_seconds`, in all and per env, and
@@ -78,23 +80,12 @@ pub fn report_md(root: &Path, runs: &[RunRecord], figures: &[String]) -> String 
     if let Some(wall) = wall_sentence(runs) {
         let _ = writeln!(md, "{wall}\n");
     }
-    let mut envs: Vec<&str> = Vec::new();
-    for g in &all {
-        if !envs.contains(&g.env.as_str()) {
-            envs.push(&g.env);
-        }
-    }
-    for env in envs {
+    for env in first_seen(all.iter().map(|g| g.env.as_str())) {
         let here: Vec<&Group<'_>> = all.iter().filter(|g| g.env == env).collect();
         let mut ks: Vec<usize> = here.iter().map(|g| g.trajectories).collect();
         ks.sort_unstable();
         ks.dedup();
-        let mut labels: Vec<&str> = Vec::new();
-        for g in &here {
-            if !labels.contains(&g.label.as_str()) {
-                labels.push(&g.label);
-            }
-        }
+        let labels = first_seen(here.iter().map(|g| g.label.as_str()));
         let find = |label: &str, k: usize| {
             here.iter()
                 .find(|g| g.label == label && g.trajectories == k)

@@ -13,7 +13,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::aggregate::{groups, Group, RunRecord};
+use super::aggregate::{first_seen, groups, Group, RunRecord};
 
 /// Bootstrap resamples per interval.
 pub const RESAMPLES: usize = 10_000;
@@ -234,23 +234,12 @@ pub fn stats_md(runs: &[RunRecord]) -> String {
         100.0 * LEVEL,
         100.0 * LEVEL
     );
-    let mut envs: Vec<&str> = Vec::new();
-    for s in &scores {
-        if !envs.contains(&s.env.as_str()) {
-            envs.push(&s.env);
-        }
-    }
-    for env in envs {
+    for env in first_seen(scores.iter().map(|s| s.env.as_str())) {
         let here: Vec<&ScoreStat> = scores.iter().filter(|s| s.env == env).collect();
         let mut ks: Vec<usize> = here.iter().map(|s| s.trajectories).collect();
         ks.sort_unstable();
         ks.dedup();
-        let mut rows: Vec<&str> = Vec::new();
-        for s in &here {
-            if !rows.contains(&s.row.as_str()) {
-                rows.push(&s.row);
-            }
-        }
+        let rows = first_seen(here.iter().map(|s| s.row.as_str()));
         let cols: Vec<String> = ks.iter().map(|k| format!("k = {k}")).collect();
         let _ = writeln!(md, "\n### {env}\n");
         let _ = writeln!(md, "| row | {} |", cols.join(" | "));
